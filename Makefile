@@ -1,0 +1,37 @@
+# Two commands on a fresh machine with Python 3.11+ and make:
+#   make demo   creates .venv, installs the project, runs the main job
+#   make test   creates .venv if missing, installs with the test extra, runs every test
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+
+.PHONY: demo test test-fast lint bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+
+demo: $(BIN)/python
+	$(BIN)/python -m pip install -q .
+	$(BIN)/hil run tip-in --no-control --mil
+
+# The project is installed (not editable) so the tests run against what `pip install .` ships.
+test: $(BIN)/python
+	$(BIN)/python -m pip install -q '.[test]'
+	$(BIN)/python -m pytest -q
+
+test-fast: $(BIN)/python
+	$(BIN)/python -m pip install -q '.[test]'
+	$(BIN)/python -m pytest -q -m "not slow"
+
+lint: $(BIN)/python
+	$(BIN)/python -m pip install -q '.[dev]'
+	$(BIN)/ruff check .
+	$(BIN)/mypy ecu dbc plant
+
+bench: $(BIN)/python
+	$(BIN)/python -m pip install -q '.[dev]'
+	$(BIN)/python bench/bench_plant.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

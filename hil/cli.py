@@ -1,0 +1,168 @@
+"""``hil``: the command line of the rig.
+
+    hil model --gear N [--json]                     the design model's numbers
+    hil run SCENARIO --no-control --mil [--gear N] [--param NAME=VALUE ...] [--json]
+
+Every error is one line on stderr naming the input and what was expected, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from hil.errors import HilError, UsageError
+from hil.kpi import compute_kpis
+from hil.mil import run_open_loop
+from plant.design_model import design_model
+from plant.params import default_params
+from plant.scenario import ScenarioError, load_scenario, scenario_names
+
+__all__ = ["main"]
+
+#: --param names that change the scenario, with their types
+_SCENARIO_PARAMS: dict[str, type] = {
+    "gear": int, "backlash": bool, "engine_speed_rpm": float, "torque_from_nm": float,
+    "torque_to_nm": float, "ramp_s": float, "event_s": float, "duration_s": float,
+    "grade_rad": float,
+}
+#: --param names that change the plant model
+_MODEL_PARAMS: dict[str, type] = {"actuator_tau_s": float, "mu_scale": float}
+
+
+def _parse_value(name: str, text: str, typ: type) -> Any:
+    try:
+        if typ is bool:
+            low = text.strip().lower()
+            if low in ("1", "true", "on", "yes"):
+                return True
+            if low in ("0", "false", "off", "no"):
+                return False
+            raise ValueError
+        return typ(text)
+    except ValueError:
+        raise UsageError(f"--param {name}={text!r}: expected a {typ.__name__}") from None
+
+
+def _parse_params(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    scen: dict[str, Any] = {}
+    model: dict[str, Any] = {}
+    known = {**_SCENARIO_PARAMS, **_MODEL_PARAMS}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in known:
+            raise UsageError(f"--param {item!r}: expected NAME=VALUE with NAME one of "
+                             f"{', '.join(sorted(known))}")
+        value = _parse_value(name, text, known[name])
+        (scen if name in _SCENARIO_PARAMS else model)[name] = value
+    return scen, model
+
+
+def _print_table(title: str, rows: dict[str, Any]) -> None:
+    print(title)
+    width = max(len(k) for k in rows)
+    for key, val in rows.items():
+        if isinstance(val, float):
+            text = f"{val:.6g}"
+        elif val is None:
+            text = "-"
+        else:
+            text = str(val)
+        print(f"  {key:<{width}}  {text}")
+
+
+def _cmd_model(args: argparse.Namespace) -> int:
+    try:
+        dm = design_model(default_params(), args.gear)
+    except ValueError as exc:
+        raise UsageError(f"--gear: {exc}") from None
+    d = dm.as_dict()
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    rows = {k: v for k, v in d.items() if not isinstance(v, dict)}
+    rows["y/Tf"] = _fmt_tf(d["tf_engine"])
+    rows["y/Tt"] = _fmt_tf(d["tf_load"])
+    _print_table(f"design model, gear {dm.gear} (y = wheel acceleration, rad/s^2)", rows)
+    return 0
+
+
+def _fmt_tf(tf: Any) -> str:
+    def poly(c: list[float]) -> str:
+        deg = len(c) - 1
+        return " + ".join(f"{x:.6g}" + (f" s^{deg - i}" if deg - i > 1 else " s" if deg - i == 1
+                                        else "") for i, x in enumerate(c))
+    return f"({poly(tf['num'])}) / ({poly(tf['den'])})"
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    scen_over, model_over = _parse_params(args.param or [])
+    if args.gear is not None:
+        scen_over["gear"] = args.gear
+    try:
+        scenario = load_scenario(args.scenario)
+        if scen_over:
+            scenario = scenario.with_overrides(**scen_over)
+    except ScenarioError as exc:
+        raise UsageError(str(exc)) from None
+    if not args.no_control:
+        raise UsageError("hil run without --no-control: the ECU is not part of this build yet; "
+                         "expected --no-control")
+    if args.mode not in (None, "mil"):
+        raise UsageError(f"--{args.mode}: not available in this build; expected --mil")
+    try:
+        trace = run_open_loop(scenario, **model_over)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    kpis = compute_kpis(trace["t_s"], trace["accel_m_s2"], scenario.event_s,
+                        slip_rad_s=trace["slip_rad_s"], clutch_loss_w=trace["clutch_loss_w"],
+                        locked_full=trace["locked"].astype(bool))
+    result = {"scenario": scenario.name, "gear": scenario.gear, "control": False,
+              "mode": "mil", **kpis}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        _print_table(f"{scenario.title} (gear {scenario.gear}, no control, mil)", kpis)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hil", description="Anti-shuffle clutch ECU rig.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p_model = sub.add_parser("model", help="design-model transfer functions for a gear")
+    p_model.add_argument("--gear", type=int, default=1, help="gear 1-3 (default 1)")
+    p_model.add_argument("--json", action="store_true", help="print JSON")
+    p_model.set_defaults(func=_cmd_model)
+
+    p_run = sub.add_parser("run", help="run a scenario and print its KPIs")
+    p_run.add_argument("scenario", help=f"one of {', '.join(scenario_names())} or a .toml path")
+    p_run.add_argument("--no-control", action="store_true", help="clutch fully clamped")
+    mode = p_run.add_mutually_exclusive_group()
+    mode.add_argument("--mil", dest="mode", action="store_const", const="mil",
+                      help="plant and ECU in one process, no bus")
+    mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
+    mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
+    p_run.add_argument("--gear", type=int, help="override the scenario's gear (1-3)")
+    p_run.add_argument("--param", action="append", metavar="NAME=VALUE",
+                       help="override a scenario or model parameter (repeatable)")
+    p_run.add_argument("--json", action="store_true", help="print JSON")
+    p_run.set_defaults(func=_cmd_run, mode=None)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except HilError as exc:
+        print(f"hil: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,112 @@
+"""Key performance indicators of a tip-in / tip-out run, defined once for every path
+(in-process, lock-step over CAN, real time).
+
+All times are from the start of the event (``event_s``). On vehicle acceleration a (m/s^2):
+
+* ``overshoot_pct`` = 100*(a_peak - a_final)/(a_final - a_initial): the shunt. a_peak is the
+  extreme in the direction of the change (the maximum for a tip-in, the minimum for a tip-out);
+  a_initial is the mean over the 0.1 s before the event, a_final the mean over the run's last
+  0.5 s. Below 0.5 % it is reported as 0.0 and ``t_peak_s`` as null (the paper's "-").
+* ``t_peak_s``: time of a_peak.
+* ``oscillation_hz``: shuffle frequency, from the mean spacing of upward crossings of a_final
+  by a once the swing exceeds 1 % of the step; null with fewer than two crossings.
+* ``settling_s``: last time |a - a_final| exceeds 5 % of |a_final - a_initial| (the step size:
+  a percentage of a tip-out's near-zero final value would measure drag drift, not shuffle).
+* ``slip_area_rad`` = integral of |omega_e - n*omega_t| dt (paper §4's clutch-wear measure).
+* ``slip_energy_j`` = integral of the clutch's friction power |Tc*slip| dt.
+* ``peak_jerk_m_s3``: the largest |da/dt| after the event, with a over 10 ms windows (a finer
+  derivative of a 1 ms plant measures the integrator, not the ride).
+* ``relock_s``: time from which the clutch stays locked at >= 99 % of full clamp to the end;
+  null if it never does.
+
+Limits: assumes one event per run and a run long enough for the shuffle to die out in its last
+0.5 s (the shipped scenarios leave 2.5 s after the event).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["KPI_KEYS", "compute_kpis"]
+
+KPI_KEYS = ("overshoot_pct", "t_peak_s", "oscillation_hz", "settling_s", "slip_area_rad",
+            "slip_energy_j", "peak_jerk_m_s3", "relock_s")
+
+_NO_OVERSHOOT_PCT = 0.5
+_JERK_WINDOW_S = 0.010
+
+
+def _opt(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
+                 slip_rad_s: np.ndarray | None = None,
+                 clutch_loss_w: np.ndarray | None = None,
+                 locked_full: np.ndarray | None = None) -> dict[str, Any]:
+    """KPIs of one run sampled at ``t_s`` (uniform step). Missing optional series give null."""
+    t = np.asarray(t_s, dtype=float)
+    a = np.asarray(accel_m_s2, dtype=float)
+    if t.ndim != 1 or t.shape != a.shape or t.size < 10:
+        raise ValueError("t_s and accel_m_s2: expected two equal 1-D arrays of >= 10 samples")
+    dt = float(t[1] - t[0])
+    before = (t > event_s - 0.1) & (t <= event_s)
+    after = t > event_s
+    tail = t >= t[-1] - 0.5
+    if not before.any() or not after.any():
+        raise ValueError(f"event_s {event_s}: expected inside the run ({t[0]} .. {t[-1]} s)")
+    a0 = float(a[before].mean())
+    af = float(a[tail].mean())
+    step = af - a0
+    sign = 1.0 if step >= 0.0 else -1.0
+    ta, aa = t[after], a[after]
+    k = int(np.argmax(sign * aa))
+    overshoot = 100.0 * (aa[k] - af) / step if step != 0.0 else 0.0
+    t_peak: float | None = float(ta[k] - event_s)
+    if overshoot < _NO_OVERSHOOT_PCT:
+        overshoot, t_peak = 0.0, None
+
+    band = 0.05 * abs(step)
+    outside = np.nonzero(np.abs(aa - af) > band)[0]
+    settling = float(ta[outside[-1]] - event_s) if outside.size else 0.0
+
+    freq: float | None = None
+    dev = aa - af
+    big = np.nonzero(np.abs(dev) > 0.01 * abs(step))[0]
+    if big.size:
+        dev = dev[big[0]:]
+        tt = ta[big[0]:]
+        up = np.nonzero((dev[:-1] < 0.0) & (dev[1:] >= 0.0))[0]
+        if up.size >= 2:
+            freq = 1.0 / float(np.mean(np.diff(tt[up])))
+
+    w = max(1, int(round(_JERK_WINDOW_S / dt)))
+    n_win = aa.size // w
+    jerk = None
+    if n_win >= 2:
+        a_win = aa[: n_win * w].reshape(n_win, w).mean(axis=1)
+        jerk = float(np.max(np.abs(np.diff(a_win))) / (w * dt))
+
+    slip_area = float(np.sum(np.abs(slip_rad_s)) * dt) if slip_rad_s is not None else None
+    slip_energy = float(np.sum(clutch_loss_w) * dt) if clutch_loss_w is not None else None
+    relock: float | None = None
+    if locked_full is not None:
+        lf = np.asarray(locked_full, dtype=bool)[after]
+        if lf[-1]:
+            not_ok = np.nonzero(~lf)[0]
+            relock = 0.0 if not not_ok.size else float(ta[not_ok[-1] + 1] - event_s)
+    return {
+        "overshoot_pct": float(overshoot),
+        "t_peak_s": _opt(t_peak),
+        "oscillation_hz": _opt(freq),
+        "settling_s": settling,
+        "slip_area_rad": slip_area,
+        "slip_energy_j": slip_energy,
+        "peak_jerk_m_s3": jerk,
+        "relock_s": relock,
+        "a_initial_m_s2": a0,
+        "a_final_m_s2": af,
+    }

@@ -1,0 +1,334 @@
+"""The full nonlinear driveline (SPEC §2, paper Eqs. 1-12) as one pure fixed-step function.
+
+``step(state, inputs, model)`` returns the next :class:`PlantState` and a :class:`Truth` record of
+what a test bench would measure inside the car. No I/O, no clock: time advances by
+``model.step_s`` per call.
+
+Bodies, all speeds in rad/s, the transmission and wheels on the wheel side of the ratio n:
+engine+flywheel ``omega_e`` -- dry clutch -- transmission ``omega_t`` -- driveshaft (ks, cs, dead
+zone 2*alpha) -- both wheels ``omega_w`` -- tyres (magic formula on slip S) -- vehicle ``v``.
+
+Numerical choices (why the step is stable, does not chatter, and conserves energy):
+
+* **Clutch: friction-mode state machine, not a stick spring.** The paper's reset integrator
+  (Haessig & Friedland) holds the stick phase with a spring Kstick between If and It; It seen
+  from the clutch is It/n^2 ~ 6e-5 kg m^2, so any Kstick stiff enough to hold is far beyond a
+  1 ms step. We take its limit Kstick -> infinity, as Modelica's ``Rotational.Components.Clutch``
+  and Simscape's friction clutch do: while *locked*, engine and transmission are one body
+  (If*n^2 + It) and the torque the clutch must carry is solved from the engine's torque balance.
+  The clutch unlocks only when that torque exceeds the static capacity mu_stick*Fn*rc, with the
+  slip direction of the excess; while *slipping* it carries mu(|slip|)*Fn*rc*sign(slip) with the
+  paper's Stribeck curve (Eq. 10) and locks again in the step where the slip changes sign,
+  merging the two bodies with conserved angular momentum. A locked clutch therefore stays
+  exactly locked (no creeping slip) and there is no stick-slip chatter: there is no spring.
+* **Implicit where stiff, exact where conservative.** The transmission alone (It = 0.01) on the
+  shaft rings at ~130 Hz and its damping cs/It = 9000 1/s, and the tyre's slip stiffness over the
+  wheel inertia is ~1000-10000 1/s: explicit Euler at 1 ms would explode. Each step solves one
+  3x3 tridiagonal linear system (transmission, wheel, vehicle; closed form, no numpy) in which
+  the shaft spring is taken at the step's midpoint twist (implicit midpoint: a linear
+  spring-mass conserves its energy exactly, no numerical damping of the shuffle), and the shaft
+  damper, transmission loss and tyre force at the step's end (backward Euler, linearised about
+  the step's start: dissipative terms stay dissipative for any step). Aero and rolling forces,
+  slow and smooth, are explicit.
+* **Backlash as Modelica's ElastoBacklash.** Inside the gap the shaft carries no torque; in
+  contact the spring-damper torque is not allowed to change sign (the damper never pulls the
+  teeth apart): if the solved torque has the wrong sign the step is solved again with the shaft
+  open.
+* The actuator is a first-order lag discretised exactly (a lag of ``tau`` over ``h``), then rate-
+  and range-limited.
+
+Limits: one equivalent friction surface; both wheels one state; the tyre has no relaxation
+length; the lock test uses the step-end slip, so a lock-up is resolved to one step (1 ms).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from plant.params import DrivelineParams
+
+__all__ = [
+    "PlantInputs",
+    "PlantModel",
+    "PlantState",
+    "Truth",
+    "magic_formula_force_n",
+    "stribeck_mu",
+    "step",
+    "tyre_slip",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class PlantState:
+    """Integrated state. ``slip_dir`` is +1/-1 while slipping (sign of omega_e - n*omega_t)."""
+
+    t_s: float
+    omega_e_rad_s: float
+    omega_t_rad_s: float
+    shaft_twist_rad: float  # theta_t - theta_w, Eq. 12
+    omega_w_rad_s: float
+    v_m_s: float
+    clamp_force_n: float
+    locked: bool
+    slip_dir: int = 1
+    distance_m: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class PlantInputs:
+    """What drives the plant for one step."""
+
+    engine_torque_nm: float  # Tf, demanded; the rev limiter may cut it
+    clamp_force_cmd_n: float  # actuator demand Nc
+    grade_rad: float = 0.0  # beta, positive uphill
+
+
+@dataclass(frozen=True, slots=True)
+class Truth:
+    """Quantities inside the car over the step just taken (for analysis, not for the ECU)."""
+
+    engine_torque_nm: float  # Tf actually produced
+    clutch_torque_nm: float  # Tc, engine side
+    shaft_torque_nm: float  # Td, both shafts
+    tyre_force_n: float  # Ft, both tyres
+    accel_m_s2: float  # vehicle acceleration over the step
+    slip_rad_s: float  # omega_e - n*omega_t at the step's end
+    tyre_slip: float  # S, Eq. 8
+    backlash_contact: int  # +1 drive flank, -1 coast flank, 0 inside the gap
+    clutch_loss_w: float  # friction power dissipated in the clutch
+    tyre_loss_w: float  # power dissipated by tyre slip
+
+
+class PlantModel:
+    """Parameters for one gear, with the constants the step needs precomputed."""
+
+    def __init__(self, params: DrivelineParams, gear: int, *, backlash: bool = True,
+                 mu_scale: float = 1.0, actuator_tau_s: float | None = None) -> None:
+        self.params = params
+        self.gear = gear
+        self.ratio = params.ratio(gear)
+        self.step_s = params.step_s
+        self.alpha_rad = params.backlash_half_rad if backlash else 0.0
+        self.mu_scale = mu_scale
+        self.actuator_tau_s = params.actuator_tau_s if actuator_tau_s is None else actuator_tau_s
+        if self.actuator_tau_s < 0.0:
+            raise ValueError(f"actuator_tau_s {self.actuator_tau_s}: expected >= 0")
+        h = self.step_s
+        self.lag_factor = 1.0 if self.actuator_tau_s == 0.0 else (
+            1.0 - math.exp(-h / self.actuator_tau_s))
+        self.rate_step_n = params.actuator_rate_n_s * h
+        self.locked_inertia = params.flywheel_inertia_kg_m2 * self.ratio**2 + \
+            params.transmission_inertia_kg_m2
+        self.wheel_inertia = 2.0 * params.wheel_inertia_kg_m2
+        self.aero_k = 0.5 * params.drag_coefficient * params.frontal_area_m2 * \
+            params.air_density_kg_m3
+        self.rolling_n = params.rolling_coefficient * params.mass_kg * params.gravity_m_s2
+        self.fz_n = params.driven_axle_load_n
+
+
+def stribeck_mu(slip_speed_rad_s: float, p: DrivelineParams, mu_scale: float = 1.0) -> float:
+    """Kinetic friction coefficient at |slip| (Eq. 10); equals mu_stick at zero slip."""
+    s = abs(slip_speed_rad_s)
+    return mu_scale * (p.mu_slip + (p.mu_stick - p.mu_slip) *
+                       math.exp(-3.0 * s / p.stribeck_speed_rad_s) + p.mu_viscous_s_rad * s)
+
+
+def tyre_slip(omega_w_rad_s: float, v_m_s: float, p: DrivelineParams) -> float:
+    """Longitudinal slip S (Eq. 8), signed: positive in traction. The denominator is the larger
+    of the two speeds, floored so S stays finite at standstill."""
+    vw = p.wheel_radius_m * omega_w_rad_s
+    return (vw - v_m_s) / max(abs(vw), abs(v_m_s), p.tyre_slip_speed_floor_m_s)
+
+
+def magic_formula_force_n(slip: float, fz_n: float, p: DrivelineParams) -> float:
+    """Pacejka magic formula Ft = D sin(C atan(B S - E (B S - atan(B S)))), D = mu*Fz."""
+    bs = p.tyre_b * slip
+    return p.tyre_mu * fz_n * math.sin(p.tyre_c * math.atan(bs - p.tyre_e * (bs - math.atan(bs))))
+
+
+def _magic_formula_slope(slip: float, fz_n: float, p: DrivelineParams) -> float:
+    """dFt/dS, analytic."""
+    b, c, e = p.tyre_b, p.tyre_c, p.tyre_e
+    bs = b * slip
+    phi = bs - e * (bs - math.atan(bs))
+    dphi = b * (1.0 - e + e / (1.0 + bs * bs))
+    return p.tyre_mu * fz_n * math.cos(c * math.atan(phi)) * c * dphi / (1.0 + phi * phi)
+
+
+def _solve(jt: float, rt: float, dd: float, td0: float, st: PlantState, model: PlantModel,
+           ft0: float, aw: float, av: float, fres: float) -> tuple[float, float, float]:
+    """Backward/midpoint step of (transmission, wheel, vehicle): the 3x3 tridiagonal system
+
+        (jt/h + bt + dd) dwt - dd dww                  = rt - bt wt - td0 - dd wrel
+        -dd dwt + (jw/h + dd + rw aw) dww + rw av dv   = td0 + dd wrel - rw ft0
+                  -aw dww + (m/h - av) dv              = ft0 - fres
+
+    solved in closed form (Thomas algorithm). Returns the speed changes.
+    """
+    p = model.params
+    h = model.step_s
+    rw = p.wheel_radius_m
+    bt = p.transmission_damping_nms_rad
+    wrel = st.omega_t_rad_s - st.omega_w_rad_s
+    a11 = jt / h + bt + dd
+    a12 = -dd
+    b1 = rt - bt * st.omega_t_rad_s - td0 - dd * wrel
+    a21 = -dd
+    a22 = model.wheel_inertia / h + dd + rw * aw
+    a23 = rw * av
+    b2 = td0 + dd * wrel - rw * ft0
+    a32 = -aw
+    a33 = p.mass_kg / h - av
+    b3 = ft0 - fres
+    # forward elimination
+    m2 = a21 / a11
+    a22p = a22 - m2 * a12
+    b2p = b2 - m2 * b1
+    m3 = a32 / a22p
+    a33p = a33 - m3 * a23
+    b3p = b3 - m3 * b2p
+    dv = b3p / a33p
+    dww = (b2p - a23 * dv) / a22p
+    dwt = (b1 - a12 * dww) / a11
+    return dwt, dww, dv
+
+
+def step(st: PlantState, u: PlantInputs, model: PlantModel) -> tuple[PlantState, Truth]:
+    """Advance the plant by ``model.step_s`` seconds."""
+    p = model.params
+    h = model.step_s
+    n = model.ratio
+    rw = p.wheel_radius_m
+    alpha = model.alpha_rad
+    ks = p.shaft_stiffness_nm_rad
+    cs = p.shaft_damping_nms_rad
+
+    # Actuator: exact first-order lag, then rate and range limits.
+    cmd = min(max(u.clamp_force_cmd_n, 0.0), p.clamp_force_max_n)
+    dfn = (cmd - st.clamp_force_n) * model.lag_factor
+    dfn = min(max(dfn, -model.rate_step_n), model.rate_step_n)
+    fn = min(max(st.clamp_force_n + dfn, 0.0), p.clamp_force_max_n)
+
+    # Engine: fuel cut above the rev limit (drag only).
+    tf = u.engine_torque_nm
+    if st.omega_e_rad_s > p.engine_rev_limit_rad_s and tf > p.engine_drag_torque_nm:
+        tf = p.engine_drag_torque_nm
+
+    # Shaft: contact decided on the predicted mid-step twist (dead zone, Eq. 11).
+    wrel0 = st.omega_t_rad_s - st.omega_w_rad_s
+    phi = st.shaft_twist_rad
+    phi_mid_pred = phi + 0.5 * h * wrel0
+    if phi_mid_pred > alpha:
+        contact = 1
+    elif phi_mid_pred < -alpha:
+        contact = -1
+    else:
+        contact = 0
+    if contact:
+        # spring at the midpoint twist: ks*(phi + h/4*(wrel0 + wrel1) -+ alpha) + cs*wrel1
+        dd = ks * h * 0.25 + cs
+        td0 = ks * (phi + 0.25 * h * wrel0 - contact * alpha)
+    else:
+        dd = 0.0
+        td0 = 0.0
+
+    # Tyre, linearised about the step's start (backward Euler on the force).
+    fz = model.fz_n
+    vw = rw * st.omega_w_rad_s
+    v = st.v_m_s
+    den = max(abs(vw), abs(v), p.tyre_slip_speed_floor_m_s)
+    slip_s = (vw - v) / den
+    ft0 = magic_formula_force_n(slip_s, fz, p)
+    dft_ds = _magic_formula_slope(slip_s, fz, p)
+    # dS/dvw and dS/dv with the denominator held (exact when den is the floor, near-exact else)
+    aw = dft_ds * rw / den
+    av = -dft_ds / den
+    # Resistances, explicit.
+    rolling = model.rolling_n * math.tanh(v / p.rolling_speed_smoothing_m_s)
+    fres = model.aero_k * v * abs(v) + rolling + p.mass_kg * p.gravity_m_s2 * math.sin(u.grade_rad)
+
+    locked = st.locked
+    slip_dir = st.slip_dir
+    capacity_static = model.mu_scale * p.mu_stick * fn * p.clutch_radius_m
+    tc = 0.0
+    if locked:
+        dwt, dww, dv = _solve(model.locked_inertia, n * tf, dd, td0, st, model, ft0, aw, av, fres)
+        tc_req = tf - p.flywheel_inertia_kg_m2 * n * dwt / h
+        if abs(tc_req) > capacity_static:
+            locked = False
+            slip_dir = 1 if tc_req > 0.0 else -1
+        else:
+            tc = tc_req
+    if not locked:
+        slip0 = st.omega_e_rad_s - n * st.omega_t_rad_s
+        mu = stribeck_mu(slip0, p, model.mu_scale)
+        tc = slip_dir * mu * fn * p.clutch_radius_m
+        dwt, dww, dv = _solve(p.transmission_inertia_kg_m2, n * tc, dd, td0, st, model,
+                              ft0, aw, av, fres)
+
+    wt1 = st.omega_t_rad_s + dwt
+    ww1 = st.omega_w_rad_s + dww
+    if contact:
+        td = td0 + dd * (wt1 - ww1)
+        if td * contact < 0.0:  # the damper would pull the flanks apart: shaft open this step
+            contact = 0
+            dd = 0.0
+            td0 = 0.0
+            td = 0.0
+            if locked:
+                dwt, dww, dv = _solve(model.locked_inertia, n * tf, 0.0, 0.0, st, model,
+                                      ft0, aw, av, fres)
+                tc = tf - p.flywheel_inertia_kg_m2 * n * dwt / h
+            else:
+                dwt, dww, dv = _solve(p.transmission_inertia_kg_m2, n * tc, 0.0, 0.0, st, model,
+                                      ft0, aw, av, fres)
+            wt1 = st.omega_t_rad_s + dwt
+            ww1 = st.omega_w_rad_s + dww
+    else:
+        td = 0.0
+    v1 = v + dv
+
+    if locked:
+        we1 = n * wt1
+    else:
+        we1 = st.omega_e_rad_s + h * (tf - tc) / p.flywheel_inertia_kg_m2
+        slip1 = we1 - n * wt1
+        if slip1 * slip_dir <= 0.0:
+            # Slip changed sign within the step: lock, merging the two bodies' momentum.
+            jf = p.flywheel_inertia_kg_m2
+            jt = p.transmission_inertia_kg_m2
+            wt1 = (jf * n * we1 + jt * wt1) / (jf * n * n + jt)
+            we1 = n * wt1
+            locked = True
+
+    phi1 = phi + 0.5 * h * (wrel0 + (wt1 - ww1))
+    slip_end = we1 - n * wt1
+    ft = ft0 + aw * dww + av * dv
+    slip_mid = 0.5 * ((st.omega_e_rad_s - n * st.omega_t_rad_s) + slip_end)
+    new = PlantState(
+        t_s=st.t_s + h,
+        omega_e_rad_s=we1,
+        omega_t_rad_s=wt1,
+        shaft_twist_rad=phi1,
+        omega_w_rad_s=ww1,
+        v_m_s=v1,
+        clamp_force_n=fn,
+        locked=locked,
+        slip_dir=slip_dir,
+        distance_m=st.distance_m + 0.5 * h * (v + v1),
+    )
+    truth = Truth(
+        engine_torque_nm=tf,
+        clutch_torque_nm=tc,
+        shaft_torque_nm=td,
+        tyre_force_n=ft,
+        accel_m_s2=dv / h,
+        slip_rad_s=slip_end,
+        tyre_slip=slip_s,
+        backlash_contact=contact,
+        clutch_loss_w=0.0 if locked and st.locked else abs(tc * slip_mid),
+        tyre_loss_w=ft * (rw * ww1 - v1),
+    )
+    return new, truth

@@ -1,0 +1,53 @@
+"""The command line, run as a user runs it: a separate process of the installed program."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def hil(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hil", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_model_json_has_the_documented_keys():
+    r = hil("model", "--gear", "2", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["gear"] == 2 and d["ratio"] == 7.65
+    for key in ("ic_kg_m2", "tf_engine", "tf_load", "dc_gain_engine", "dc_gain_load",
+                "natural_frequency_hz", "damped_frequency_hz", "damping_ratio"):
+        assert key in d
+    assert d["tf_load"]["num"][0] < 0
+    assert 3.5 < d["natural_frequency_hz"] < 5.0
+
+
+def test_open_loop_tip_in_json_kpis():
+    r = hil("run", "tip-in", "--no-control", "--mil", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for key in ("overshoot_pct", "t_peak_s", "oscillation_hz", "settling_s"):
+        assert key in d
+    assert d["overshoot_pct"] > 20.0  # an uncontrolled tip-in shunts
+    assert 2.3 < d["oscillation_hz"] < 2.9  # 1st-gear shuffle, design model 2.59 Hz
+
+
+def test_higher_gear_on_the_command_line_rings_faster():
+    f = [json.loads(hil("run", "tip-in", "--no-control", "--mil", "--gear", g, "--json")
+                    .stdout)["oscillation_hz"] for g in ("1", "3")]
+    assert f[1] > f[0]
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (("model", "--gear", "9"), "gear 9"),
+    (("run", "nope", "--no-control", "--mil"), "scenario 'nope'"),
+    (("run", "tip-in", "--no-control", "--mil", "--param", "mu_scale=abc"), "mu_scale"),
+    (("run", "tip-in", "--no-control", "--mil", "--param", "bogus=1"), "bogus"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, needle):
+    r = hil(*args)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0]

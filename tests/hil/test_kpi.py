@@ -1,0 +1,67 @@
+"""KPI definitions on signals whose answer is known in closed form."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hil.kpi import compute_kpis
+
+DT = 0.001
+T = np.arange(0.0, 3.0, DT)
+EVENT = 0.5
+
+
+def damped_step(zeta=0.1, f_hz=2.5, a0=0.0, a1=2.0):
+    wn = 2 * math.pi * f_hz
+    wd = wn * math.sqrt(1 - zeta**2)
+    tau = np.clip(T - EVENT, 0.0, None)
+    resp = 1 - np.exp(-zeta * wn * tau) * (np.cos(wd * tau) + zeta * wn / wd * np.sin(wd * tau))
+    return a0 + (a1 - a0) * resp
+
+
+def test_second_order_step_overshoot_peak_time_and_frequency():
+    zeta, f = 0.2, 2.5
+    k = compute_kpis(T, damped_step(zeta, f), EVENT)
+    expected_os = 100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    wd = 2 * math.pi * f * math.sqrt(1 - zeta**2)
+    assert k["overshoot_pct"] == pytest.approx(expected_os, abs=0.5)
+    assert k["t_peak_s"] == pytest.approx(math.pi / wd, abs=2 * DT)
+    assert k["oscillation_hz"] == pytest.approx(f * math.sqrt(1 - zeta**2), rel=0.01)
+    # the envelope exp(-zeta wn t)/sqrt(1 - zeta^2) drops below 5 % at t = 0.96 s
+    assert 0.75 < k["settling_s"] < 0.97
+
+
+def test_tip_out_overshoot_is_measured_downwards():
+    k = compute_kpis(T, damped_step(0.2, 2.5, a0=2.0, a1=0.1), EVENT)
+    assert k["overshoot_pct"] == pytest.approx(100 * math.exp(-math.pi * 0.2 / math.sqrt(0.96)),
+                                               abs=0.5)
+
+
+def test_first_order_response_has_no_overshoot_and_null_peak():
+    a = 2.0 * (1 - np.exp(-np.clip(T - EVENT, 0, None) / 0.1))
+    k = compute_kpis(T, a, EVENT)
+    assert k["overshoot_pct"] == 0.0
+    assert k["t_peak_s"] is None
+    assert k["oscillation_hz"] is None
+    assert k["settling_s"] == pytest.approx(0.1 * math.log(20), abs=0.01)
+
+
+def test_slip_area_energy_and_relock():
+    slip = np.where((T > 0.6) & (T < 1.1), 10.0, 0.0)  # 10 rad/s for 0.5 s
+    locked = slip == 0.0
+    k = compute_kpis(T, damped_step(), EVENT, slip_rad_s=slip, clutch_loss_w=slip * 50.0,
+                     locked_full=locked)
+    assert k["slip_area_rad"] == pytest.approx(5.0, abs=0.02)
+    assert k["slip_energy_j"] == pytest.approx(250.0, rel=0.01)
+    assert k["relock_s"] == pytest.approx(0.6, abs=2 * DT)
+
+
+def test_never_relocked_is_null():
+    k = compute_kpis(T, damped_step(), EVENT, locked_full=T < 1.0)
+    assert k["relock_s"] is None
+
+
+def test_bad_arrays_are_rejected():
+    with pytest.raises(ValueError, match="equal"):
+        compute_kpis(T, T[:-1], EVENT)
