@@ -1,6 +1,7 @@
 """``hil``: the command line of the rig.
 
     hil model --gear N [--json]                     the design model's numbers
+    hil busload [--json]                            worst-case CAN bus load of the DBC
     hil run SCENARIO --no-control --mil [--gear N] [--param NAME=VALUE ...] [--json]
 
 Every error is one line on stderr naming the input and what was expected, exit status 2.
@@ -14,6 +15,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from dbc.busload import bus_load
+from dbc.network import load_network
 from hil.errors import HilError, UsageError
 from hil.kpi import compute_kpis
 from hil.mil import run_open_loop
@@ -129,6 +132,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_busload(args: argparse.Namespace) -> int:
+    net = load_network()
+    load = bus_load(net)
+    if args.json:
+        print(json.dumps({"bitrate_bit_s": load.bitrate_bit_s, "total_pct": 100 * load.total,
+                          "per_message_pct": {k: 100 * v for k, v in load.per_message.items()}},
+                         indent=2))
+        return 0
+    print(f"worst-case bus load at {load.bitrate_bit_s // 1000} kbit/s "
+          f"(bit stuffing worst case, {net.path.name})")
+    for name, frac in load.per_message.items():
+        spec = net.spec(name)
+        print(f"  0x{spec.frame_id:03X} {name:<17} {spec.length} B every "
+              f"{spec.cycle_s * 1e3:5.0f} ms  {100 * frac:5.2f} %")
+    print(f"  total{'':<37}{100 * load.total:5.2f} %")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description="Anti-shuffle clutch ECU rig.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -137,6 +158,10 @@ def build_parser() -> argparse.ArgumentParser:
     p_model.add_argument("--gear", type=int, default=1, help="gear 1-3 (default 1)")
     p_model.add_argument("--json", action="store_true", help="print JSON")
     p_model.set_defaults(func=_cmd_model)
+
+    p_bus = sub.add_parser("busload", help="worst-case bus load of the DBC's cycle times")
+    p_bus.add_argument("--json", action="store_true", help="print JSON")
+    p_bus.set_defaults(func=_cmd_busload)
 
     p_run = sub.add_parser("run", help="run a scenario and print its KPIs")
     p_run.add_argument("scenario", help=f"one of {', '.join(scenario_names())} or a .toml path")

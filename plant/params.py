@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 __all__ = ["DrivelineParams", "GEAR_RATIOS", "default_params"]
 
@@ -106,7 +107,7 @@ class DrivelineParams:
     def engine_rev_limit_rad_s(self) -> float:
         return self.engine_rev_limit_rpm * math.pi / 30.0
 
-    def with_overrides(self, **changes: float) -> DrivelineParams:
+    def with_overrides(self, **changes: Any) -> DrivelineParams:
         """A copy with some fields changed; unknown names raise ``ValueError``."""
         known = set(self.__dataclass_fields__)
         unknown = sorted(set(changes) - known)

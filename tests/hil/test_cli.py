@@ -51,3 +51,12 @@ def test_bad_input_is_one_line_and_exit_2(args, needle):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0]
+
+
+def test_busload_command_prints_under_30_percent():
+    r = hil("busload", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["bitrate_bit_s"] == 500_000
+    assert 10.0 < d["total_pct"] < 30.0
+    assert set(d["per_message_pct"]) >= {"CLUTCH_REQ", "EMS_1", "HARNESS_SYNC"}

@@ -1,0 +1,176 @@
+"""Encoding and decoding through cantools, with E2E on the way out and in.
+
+One rounding rule from physical to raw on every node: **round half up**, ``floor(x + 0.5)``
+(opendbc's rule; cantools' Python encoder rounds half to even and its generated C truncates, so
+we convert ourselves and hand cantools raw integers). Physical values outside a signal's DBC
+range raise :class:`EncodeError` on the sending side; on the receiving side nothing raises:
+:class:`Receiver` counts unknown IDs, wrong lengths, E2E failures and out-of-range or "invalid"
+signal values, and exposes per-signal validity for the ECU core.
+
+Limits: standard 11-bit IDs, classic CAN (the DBC has no FD frames); one receive state per
+message ID (a second sender of the same ID is indistinguishable, as on a real bus).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+from dbc.e2e import COUNTER_MODULO, E2EChecker, E2EStatus, protect
+from dbc.network import MessageSpec, Network, SignalSpec
+
+__all__ = ["CodecError", "EncodeError", "Receiver", "RxResult", "Transmitter", "phys_to_raw",
+           "raw_to_phys"]
+
+
+_HALF_TOLERANCE_LSB = 1e-9
+
+
+class CodecError(Exception):
+    """Base of the codec's errors."""
+
+
+class EncodeError(CodecError, ValueError):
+    """A value to send does not fit its signal."""
+
+
+def phys_to_raw(sig: SignalSpec, value: float) -> int:
+    """Physical to raw, rounding half up; raises :class:`EncodeError` out of the DBC range."""
+    if not (sig.minimum - 1e-9 <= value <= sig.maximum + 1e-9) or math.isnan(value):
+        raise EncodeError(f"signal {sig.name} = {value} {sig.unit}: expected "
+                          f"{sig.minimum} to {sig.maximum}")
+    # +1e-9 LSB: a decimal half such as -99.95 Nm is 0.49999999999997 LSB in binary floating
+    # point; it is meant as a half and rounds up like every other half.
+    return math.floor((value - sig.offset) / sig.scale + 0.5 + _HALF_TOLERANCE_LSB)
+
+
+def raw_to_phys(sig: SignalSpec, raw: int) -> float:
+    return raw * sig.scale + sig.offset
+
+
+class Transmitter:
+    """Builds the frames one node sends: E2E counter and CRC filled just before sending."""
+
+    def __init__(self, network: Network) -> None:
+        self.network = network
+        self.counters: dict[str, int] = {}
+
+    def encode(self, name: str, values: Mapping[str, float], *, raw: bool = False) -> bytes:
+        """The bytes of message ``name``. ``values`` are physical (or raw with ``raw=True``);
+        missing signals are 0 raw; the E2E counter and CRC are the transmitter's."""
+        spec = self.network.spec(name)
+        raw_values: dict[str, int] = {}
+        for sig_name, sig in spec.signals.items():
+            if sig_name in values:
+                v = values[sig_name]
+                if raw:
+                    iv = int(v)
+                    if iv != v or not sig.raw_min <= iv <= sig.raw_max:
+                        raise EncodeError(f"signal {sig_name} raw = {v}: expected an integer "
+                                          f"{sig.raw_min} to {sig.raw_max}")
+                    raw_values[sig_name] = iv
+                else:
+                    raw_values[sig_name] = phys_to_raw(sig, float(v))
+            else:
+                raw_values[sig_name] = 0
+        unknown = set(values) - set(spec.signals)
+        if unknown:
+            raise EncodeError(f"message {name}: unknown signal(s) {', '.join(sorted(unknown))}")
+        msg = self.network.cantools_by_id[spec.frame_id]
+        data = bytearray(msg.encode(raw_values, scaling=False, strict=False))
+        if spec.e2e is not None:
+            counter = (self.counters.get(name, -1) + 1) % COUNTER_MODULO
+            self.counters[name] = counter
+            protect(data, spec.e2e.data_id, counter)
+        return bytes(data)
+
+
+@dataclass
+class RxResult:
+    """What one received frame was."""
+
+    name: str | None  # None: unknown ID
+    status: E2EStatus | None  # None: not E2E protected (harness frames) or unknown
+    accepted: bool  # decoded and stored as the latest value
+
+
+@dataclass
+class _RxState:
+    spec: MessageSpec
+    checker: E2EChecker | None
+    raw: dict[str, int] = field(default_factory=dict)
+
+
+class Receiver:
+    """Receive side of one node for the messages it listens to. Never raises on a frame."""
+
+    def __init__(self, network: Network, names: Iterable[str]) -> None:
+        self.network = network
+        self.states: dict[int, _RxState] = {}
+        for name in names:
+            spec = network.spec(name)
+            checker = E2EChecker(spec.e2e) if spec.e2e is not None else None
+            self.states[spec.frame_id] = _RxState(spec, checker)
+        self.unknown_frames = 0
+        self.out_of_range: dict[str, int] = {}
+
+    def receive(self, frame_id: int, data: bytes, now_s: float) -> RxResult:
+        """Check and decode one frame received at ``now_s``."""
+        st = self.states.get(frame_id)
+        if st is None:
+            self.unknown_frames += 1
+            return RxResult(None, None, False)
+        spec = st.spec
+        if st.checker is not None:
+            status = st.checker.check(bytes(data), now_s)
+            if status not in (E2EStatus.OK, E2EStatus.OK_SOME_LOST):
+                return RxResult(spec.name, status, False)
+        elif len(data) != spec.length:
+            self.unknown_frames += 1
+            return RxResult(spec.name, E2EStatus.WRONG_LENGTH, False)
+        else:
+            status = None
+        msg = self.network.cantools_by_id[frame_id]
+        try:
+            decoded = msg.decode(bytes(data), scaling=False, decode_choices=False)
+        except Exception:  # noqa: BLE001 - a frame must never crash a node
+            self.unknown_frames += 1
+            return RxResult(spec.name, status, False)
+        st.raw = {k: int(v) for k, v in decoded.items()}  # type: ignore[union-attr,arg-type]
+        return RxResult(spec.name, status, True)
+
+    def poll(self, now_s: float) -> None:
+        """Advance time: timeouts."""
+        for st in self.states.values():
+            if st.checker is not None:
+                st.checker.poll(now_s)
+
+    def checker(self, name: str) -> E2EChecker | None:
+        return self.states[self.network.spec(name).frame_id].checker
+
+    def message_valid(self, name: str) -> bool:
+        st = self.states[self.network.spec(name).frame_id]
+        if st.checker is None:
+            return bool(st.raw)
+        return st.checker.valid
+
+    def raw(self, name: str) -> dict[str, int]:
+        """Latest accepted raw values of ``name`` (empty before the first)."""
+        return self.states[self.network.spec(name).frame_id].raw
+
+    def signal(self, name: str, signal: str) -> tuple[int, bool]:
+        """(raw value, valid): valid when the message is valid and the value is neither the
+        signal's "invalid" value nor outside its DBC range."""
+        st = self.states[self.network.spec(name).frame_id]
+        raw = st.raw.get(signal)
+        if raw is None or not self.message_valid(name):
+            return (0 if raw is None else raw), False
+        sig = st.spec.signals[signal]
+        if sig.invalid_raw is not None and raw == sig.invalid_raw:
+            return raw, False
+        phys = raw * sig.scale + sig.offset
+        if not sig.minimum - 1e-9 <= phys <= sig.maximum + 1e-9:
+            self.out_of_range[signal] = self.out_of_range.get(signal, 0) + 1
+            return raw, False
+        return raw, True

@@ -1,0 +1,149 @@
+"""The powertrain network as data: the DBC file loaded once into per-message rule tables.
+
+Everything a node needs to know about a frame (ID, length, cycle time, sender, receivers, which
+signal is the E2E counter and which the CRC, the Data ID, the timeout, each signal's scaling and
+"invalid" raw value) is read from ``powertrain.dbc`` here; no other module hard-codes an ID.
+The E2E declarations are custom DBC attributes (``E2EProfile``, ``E2EDataID``,
+``E2ECounterSignal``, ``E2ECrcSignal``, ``E2ETimeoutCycles``, ``E2EMaxDeltaCounter``), so any
+DBC tool shows them and the codec finds them generically. ``SigInvalidRaw`` marks a signal's
+"signal invalid" raw value; ``HarnessFrame`` marks rig-only frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+import cantools
+from cantools.database.can import Database, Message
+
+from dbc.e2e import E2EConfig
+
+__all__ = ["DBC_PATH", "MessageSpec", "Network", "SignalSpec", "load_network"]
+
+DBC_PATH = Path(str(resources.files("dbc") / "powertrain.dbc"))
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    """One signal's scaling and limits; raw limits are those of its bit field."""
+
+    name: str
+    scale: float
+    offset: float
+    minimum: float  # physical, from the DBC
+    maximum: float
+    unit: str
+    length: int
+    is_signed: bool
+    invalid_raw: int | None  # the "signal invalid" raw value, if the sensor has one
+
+    @property
+    def raw_min(self) -> int:
+        return -(1 << (self.length - 1)) if self.is_signed else 0
+
+    @property
+    def raw_max(self) -> int:
+        return (1 << (self.length - 1)) - 1 if self.is_signed else (1 << self.length) - 1
+
+
+@dataclass(frozen=True)
+class MessageSpec:
+    """One frame's rules: what opendbc keeps in its const safety tables, read from the DBC."""
+
+    name: str
+    frame_id: int
+    length: int
+    cycle_s: float
+    senders: tuple[str, ...]
+    receivers: tuple[str, ...]
+    signals: dict[str, SignalSpec]
+    e2e: E2EConfig | None
+    counter_signal: str | None
+    crc_signal: str | None
+    harness: bool
+
+
+def _attr(obj: object, name: str, default: object) -> object:
+    """An attribute's value; ENUM values as their label (cantools gives the index)."""
+    dbc = getattr(obj, "dbc", None)
+    if dbc is None or name not in dbc.attributes:
+        return default
+    attr = dbc.attributes[name]
+    if attr.definition.type_name == "ENUM" and isinstance(attr.value, int):
+        return attr.definition.choices[attr.value]
+    return attr.value
+
+
+def _message_spec(db: Database, msg: Message) -> MessageSpec:
+    assert db.dbc is not None  # a DBC file always has its specifics
+    defaults = {name: d.default_value for name, d in db.dbc.attribute_definitions.items()}
+    signals = {}
+    receivers: set[str] = set()
+    for sig in msg.signals:
+        if sig.minimum is None or sig.maximum is None:
+            raise ValueError(f"signal {msg.name}.{sig.name}: expected a [min|max] range")
+        invalid = _attr(sig, "SigInvalidRaw", None)  # set on the signal, or no invalid value
+        signals[sig.name] = SignalSpec(
+            name=sig.name, scale=float(sig.scale), offset=float(sig.offset),
+            minimum=float(sig.minimum), maximum=float(sig.maximum), unit=sig.unit or "",
+            length=sig.length, is_signed=sig.is_signed,
+            invalid_raw=None if invalid is None else int(invalid),  # type: ignore[call-overload]
+        )
+        receivers.update(sig.receivers)
+    profile = _attr(msg, "E2EProfile", "None")
+    cycle_s = (msg.cycle_time or 0) / 1000.0
+    e2e = None
+    counter = crc = None
+    if profile == "P01":
+        counter = str(_attr(msg, "E2ECounterSignal", ""))
+        crc = str(_attr(msg, "E2ECrcSignal", ""))
+        e2e = E2EConfig(
+            data_id=int(_attr(msg, "E2EDataID", 0)),  # type: ignore[call-overload]
+            length=msg.length, cycle_s=cycle_s,
+            timeout_cycles=int(_attr(msg, "E2ETimeoutCycles",  # type: ignore[call-overload]
+                                     defaults["E2ETimeoutCycles"])),
+            max_delta_counter=int(_attr(msg, "E2EMaxDeltaCounter",  # type: ignore[call-overload]
+                                        defaults["E2EMaxDeltaCounter"])),
+        )
+    return MessageSpec(
+        name=msg.name, frame_id=msg.frame_id, length=msg.length, cycle_s=cycle_s,
+        senders=tuple(msg.senders), receivers=tuple(sorted(receivers)), signals=signals,
+        e2e=e2e, counter_signal=counter, crc_signal=crc,
+        harness=_attr(msg, "HarnessFrame", "No") == "Yes",
+    )
+
+
+class Network:
+    """The loaded DBC: cantools database plus the rule tables."""
+
+    def __init__(self, path: Path | str = DBC_PATH) -> None:
+        self.path = Path(path)
+        db = cantools.database.load_file(str(self.path), strict=True)
+        if not isinstance(db, Database):
+            raise TypeError(f"{self.path}: expected a CAN database")
+        self.db: Database = db
+        self.messages: dict[str, MessageSpec] = {m.name: _message_spec(self.db, m)
+                                                 for m in self.db.messages}
+        self.by_id: dict[int, MessageSpec] = {s.frame_id: s for s in self.messages.values()}
+        self.cantools_by_id: dict[int, Message] = {m.frame_id: m for m in self.db.messages}
+
+    def spec(self, name: str) -> MessageSpec:
+        try:
+            return self.messages[name]
+        except KeyError:
+            raise KeyError(f"message {name!r}: not in {self.path.name}") from None
+
+    def sent_by(self, node: str) -> list[MessageSpec]:
+        return [s for s in self.messages.values() if node in s.senders]
+
+    def received_by(self, node: str) -> list[MessageSpec]:
+        return [s for s in self.messages.values() if node in s.receivers]
+
+
+@cache
+def load_network() -> Network:
+    """The shipped network, loaded once per process."""
+    return Network()
