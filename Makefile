@@ -1,5 +1,5 @@
 # Two commands on a fresh machine with Python 3.11+ and make:
-#   make demo   creates .venv, installs the project, runs the main job
+#   make demo   creates .venv, installs the project, runs S1 open loop and with the ECU
 #   make test   creates .venv if missing, installs with the test extra, runs every test
 PYTHON ?= python3
 VENV ?= .venv
@@ -14,6 +14,7 @@ $(BIN)/python:
 demo: $(BIN)/python
 	$(BIN)/python -m pip install -q .
 	$(BIN)/hil run tip-in --no-control --mil
+	$(BIN)/hil run tip-in --mil
 
 # The project is installed (not editable) so the tests run against what `pip install .` ships.
 test: $(BIN)/python
@@ -32,6 +33,8 @@ lint: $(BIN)/python
 bench: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[dev]'
 	$(BIN)/python bench/bench_plant.py
+	$(BIN)/python bench/bench_codec.py
+	$(BIN)/python bench/bench_ecu.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

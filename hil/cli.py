@@ -2,7 +2,8 @@
 
     hil model --gear N [--json]                     the design model's numbers
     hil busload [--json]                            worst-case CAN bus load of the DBC
-    hil run SCENARIO --no-control --mil [--gear N] [--param NAME=VALUE ...] [--json]
+    hil run SCENARIO [--no-control] --mil [--gear N] [--param NAME=VALUE ...] [--json]
+    hil calibrate [--param NAME=VALUE ...] [--out FILE]
 
 Every error is one line on stderr naming the input and what was expected, exit status 2.
 """
@@ -17,9 +18,11 @@ from typing import Any
 
 from dbc.busload import bus_load
 from dbc.network import load_network
+from ecu.calibration import Calibration, CalibrationError, calibrate
 from hil.errors import HilError, UsageError
-from hil.kpi import compute_kpis
-from hil.mil import run_open_loop
+from hil.kpi import trace_kpis
+from hil.mil import run
+from hil.sensors import vehicle_data
 from plant.design_model import design_model
 from plant.params import default_params
 from plant.scenario import ScenarioError, load_scenario, scenario_names
@@ -34,6 +37,9 @@ _SCENARIO_PARAMS: dict[str, type] = {
 }
 #: --param names that change the plant model
 _MODEL_PARAMS: dict[str, type] = {"actuator_tau_s": float, "mu_scale": float}
+#: --param names that change the ECU calibration
+_ECU_PARAMS: dict[str, type] = {"gain": float, "schedule": str, "gain_form": str,
+                                "task_period_ms": float}
 
 
 def _parse_value(name: str, text: str, typ: type) -> Any:
@@ -50,18 +56,40 @@ def _parse_value(name: str, text: str, typ: type) -> Any:
         raise UsageError(f"--param {name}={text!r}: expected a {typ.__name__}") from None
 
 
-def _parse_params(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+def _parse_params(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any],
+                                                 dict[str, Any]]:
     scen: dict[str, Any] = {}
     model: dict[str, Any] = {}
-    known = {**_SCENARIO_PARAMS, **_MODEL_PARAMS}
+    ecu: dict[str, Any] = {}
+    known = {**_SCENARIO_PARAMS, **_MODEL_PARAMS, **_ECU_PARAMS}
     for item in items:
         name, sep, text = item.partition("=")
         if not sep or name not in known:
             raise UsageError(f"--param {item!r}: expected NAME=VALUE with NAME one of "
                              f"{', '.join(sorted(known))}")
         value = _parse_value(name, text, known[name])
-        (scen if name in _SCENARIO_PARAMS else model)[name] = value
-    return scen, model
+        target = scen if name in _SCENARIO_PARAMS else model if name in _MODEL_PARAMS else ecu
+        target[name] = value
+    return scen, model, ecu
+
+
+def build_calibration(ecu: dict[str, Any], calibration_file: str | None = None) -> Calibration:
+    """The ECU calibration for a run: a file, or computed from the plant's parameters with
+    the --param overrides (``gain`` sets all three constant gains)."""
+    if calibration_file:
+        try:
+            return Calibration.load(calibration_file)
+        except OSError as exc:
+            raise UsageError(f"--calibration {calibration_file}: {exc.strerror}") from None
+        except CalibrationError as exc:
+            raise UsageError(f"--calibration {calibration_file}: {exc}") from None
+    period_ms = ecu.get("task_period_ms", 10.0)
+    try:
+        return calibrate(vehicle_data(default_params()), period_ms / 1000.0,
+                         schedule=ecu.get("schedule", "paper"),
+                         gain_form=ecu.get("gain_form", "after"), gain=ecu.get("gain"))
+    except CalibrationError as exc:
+        raise UsageError(f"--param: {exc}") from None
 
 
 def _print_table(title: str, rows: dict[str, Any]) -> None:
@@ -102,7 +130,7 @@ def _fmt_tf(tf: Any) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    scen_over, model_over = _parse_params(args.param or [])
+    scen_over, model_over, ecu_over = _parse_params(args.param or [])
     if args.gear is not None:
         scen_over["gear"] = args.gear
     try:
@@ -111,24 +139,36 @@ def _cmd_run(args: argparse.Namespace) -> int:
             scenario = scenario.with_overrides(**scen_over)
     except ScenarioError as exc:
         raise UsageError(str(exc)) from None
-    if not args.no_control:
-        raise UsageError("hil run without --no-control: the ECU is not part of this build yet; "
-                         "expected --no-control")
     if args.mode not in (None, "mil"):
         raise UsageError(f"--{args.mode}: not available in this build; expected --mil")
+    cal = None if args.no_control else build_calibration(ecu_over, args.calibration)
     try:
-        trace = run_open_loop(scenario, **model_over)
+        trace = run(scenario, cal, **model_over)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    kpis = compute_kpis(trace["t_s"], trace["accel_m_s2"], scenario.event_s,
-                        slip_rad_s=trace["slip_rad_s"], clutch_loss_w=trace["clutch_loss_w"],
-                        locked_full=trace["locked"].astype(bool))
-    result = {"scenario": scenario.name, "gear": scenario.gear, "control": False,
+    kpis = trace_kpis(trace)
+    result = {"scenario": scenario.name, "gear": scenario.gear, "control": cal is not None,
               "mode": "mil", **kpis}
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        _print_table(f"{scenario.title} (gear {scenario.gear}, no control, mil)", kpis)
+        what = "no control" if cal is None else (
+            f"ECU {cal.task_period_us / 1000:g} ms, "
+            f"{'paper gain programs' if cal.schedule else 'constant gain'}")
+        _print_table(f"{scenario.title} (gear {scenario.gear}, {what}, mil)", kpis)
+    return 0
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    _, _, ecu_over = _parse_params(args.param or [])
+    cal = build_calibration(ecu_over)
+    if args.out:
+        try:
+            cal.save(args.out)
+        except OSError as exc:
+            raise UsageError(f"--out {args.out}: {exc.strerror}") from None
+    else:
+        print(cal.to_json())
     return 0
 
 
@@ -174,8 +214,15 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--gear", type=int, help="override the scenario's gear (1-3)")
     p_run.add_argument("--param", action="append", metavar="NAME=VALUE",
                        help="override a scenario or model parameter (repeatable)")
+    p_run.add_argument("--calibration", metavar="FILE", help="ECU calibration JSON file")
     p_run.add_argument("--json", action="store_true", help="print JSON")
     p_run.set_defaults(func=_cmd_run, mode=None)
+
+    p_cal = sub.add_parser("calibrate", help="print or save the ECU calibration")
+    p_cal.add_argument("--param", action="append", metavar="NAME=VALUE",
+                       help="gain, schedule, gain_form, task_period_ms")
+    p_cal.add_argument("--out", metavar="FILE", help="write JSON here instead of printing")
+    p_cal.set_defaults(func=_cmd_calibrate)
     return parser
 
 

@@ -8,8 +8,10 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   a_initial is the mean over the 0.1 s before the event, a_final the mean over the run's last
   0.5 s. Below 0.5 % it is reported as 0.0 and ``t_peak_s`` as null (the paper's "-").
 * ``t_peak_s``: time of a_peak.
-* ``oscillation_hz``: shuffle frequency, from the mean spacing of upward crossings of a_final
-  by a once the swing exceeds 1 % of the step; null with fewer than two crossings.
+* ``oscillation_hz``: shuffle frequency, from the mean spacing of upward crossings of the
+  straight line fitted to the second half of the run after the event (the drift of a with
+  speed), while the swing exceeds 1 % of the step;
+  null with fewer than two crossings.
 * ``settling_s``: last time |a - a_final| exceeds 5 % of |a_final - a_initial| (the step size:
   a percentage of a tip-out's near-zero final value would measure drag drift, not shuffle).
 * ``slip_area_rad`` = integral of |omega_e - n*omega_t| dt (paper §4's clutch-wear measure).
@@ -18,6 +20,8 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   derivative of a 1 ms plant measures the integrator, not the ride).
 * ``relock_s``: time from which the clutch stays locked at >= 99 % of full clamp to the end;
   null if it never does.
+* ``lockup_jerk_m_s3``: the largest |da/dt| (10 ms windows) within 0.1 s of the last instant
+  the clutch went from slipping to locked; null if it never slipped.
 
 Limits: assumes one event per run and a run long enough for the shuffle to die out in its last
 0.5 s (the shipped scenarios leave 2.5 s after the event).
@@ -30,10 +34,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["KPI_KEYS", "compute_kpis"]
+__all__ = ["KPI_KEYS", "compute_kpis", "trace_kpis"]
 
 KPI_KEYS = ("overshoot_pct", "t_peak_s", "oscillation_hz", "settling_s", "slip_area_rad",
-            "slip_energy_j", "peak_jerk_m_s3", "relock_s")
+            "slip_energy_j", "peak_jerk_m_s3", "relock_s", "lockup_jerk_m_s3")
 
 _NO_OVERSHOOT_PCT = 0.5
 _JERK_WINDOW_S = 0.010
@@ -74,11 +78,15 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     settling = float(ta[outside[-1]] - event_s) if outside.size else 0.0
 
     freq: float | None = None
-    dev = aa - af
+    # crossings of the straight line fitted after the event: the slow fall of acceleration
+    # with speed (aero) would bias crossings of a fixed level
+    late = ta >= event_s + 0.5 * (ta[-1] - event_s)  # the shuffle has mostly died out there
+    fit = np.polyfit(ta[late] - event_s, aa[late], 1)
+    dev = aa - np.polyval(fit, ta - event_s)
     big = np.nonzero(np.abs(dev) > 0.01 * abs(step))[0]
     if big.size:
-        dev = dev[big[0]:]
-        tt = ta[big[0]:]
+        dev = dev[big[0]:big[-1] + 1]  # while the swing is above 1 % of the step
+        tt = ta[big[0]:big[-1] + 1]
         up = np.nonzero((dev[:-1] < 0.0) & (dev[1:] >= 0.0))[0]
         if up.size >= 2:
             freq = 1.0 / float(np.mean(np.diff(tt[up])))
@@ -86,9 +94,21 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     w = max(1, int(round(_JERK_WINDOW_S / dt)))
     n_win = aa.size // w
     jerk = None
+    jerk_series = None
     if n_win >= 2:
         a_win = aa[: n_win * w].reshape(n_win, w).mean(axis=1)
-        jerk = float(np.max(np.abs(np.diff(a_win))) / (w * dt))
+        jerk_series = np.abs(np.diff(a_win)) / (w * dt)
+        jerk = float(np.max(jerk_series))
+    lockup_jerk: float | None = None
+    if slip_rad_s is not None and jerk_series is not None:
+        s = np.asarray(slip_rad_s, dtype=float)[after]
+        locks = np.nonzero((s[:-1] != 0.0) & (s[1:] == 0.0))[0]
+        if locks.size:
+            k_lock = int(locks[-1]) + 1
+            lo = max(0, (k_lock - int(0.1 / dt)) // w)
+            hi = min(jerk_series.size, (k_lock + int(0.1 / dt)) // w + 1)
+            if hi > lo:
+                lockup_jerk = float(np.max(jerk_series[lo:hi]))
 
     slip_area = float(np.sum(np.abs(slip_rad_s)) * dt) if slip_rad_s is not None else None
     slip_energy = float(np.sum(clutch_loss_w) * dt) if clutch_loss_w is not None else None
@@ -107,6 +127,14 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
         "slip_energy_j": slip_energy,
         "peak_jerk_m_s3": jerk,
         "relock_s": relock,
+        "lockup_jerk_m_s3": lockup_jerk,
         "a_initial_m_s2": a0,
         "a_final_m_s2": af,
     }
+
+
+def trace_kpis(trace: Any) -> dict[str, Any]:
+    """KPIs of a recorded run (a :class:`hil.mil.Trace` or anything with the same series)."""
+    return compute_kpis(trace["t_s"], trace["accel_m_s2"], trace.scenario.event_s,
+                        slip_rad_s=trace["slip_rad_s"], clutch_loss_w=trace["clutch_loss_w"],
+                        locked_full=np.asarray(trace["locked"]).astype(bool))

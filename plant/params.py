@@ -71,7 +71,8 @@ class DrivelineParams:
     engine_rev_limit_rpm: float = 6500.0  # fuel cut above this speed.
     actuator_tau_s: float = 0.02  # electro-mechanical AMT clutch actuator, 10-30 ms typical;
     # the paper's T = 0.1 s is its worst case and is set per scenario.
-    actuator_rate_n_s: float = 40000.0  # full clamp range in 0.1 s, a fast AMT actuator.
+    actuator_rate_n_s: float = 100000.0  # full clamp range in 40 ms: the paper assumes an
+    # actuator faster than the driveline (§5.1); at 40 kN/s a tip-out's release comes too late.
     step_s: float = 0.001  # plant step: 1 ms, 10x the ECU rate and ~8 steps per period of the
     # fastest mode (transmission on its shaft, ~130 Hz while the clutch slips).
 

@@ -60,3 +60,27 @@ def test_busload_command_prints_under_30_percent():
     assert d["bitrate_bit_s"] == 500_000
     assert 10.0 < d["total_pct"] < 30.0
     assert set(d["per_message_pct"]) >= {"CLUTCH_REQ", "EMS_1", "HARNESS_SYNC"}
+
+
+def test_closed_loop_run_through_the_cli_beats_open_loop():
+    ctrl = json.loads(hil("run", "tip-in", "--mil", "--param", "schedule=constant",
+                          "--json").stdout)
+    open_ = json.loads(hil("run", "tip-in", "--mil", "--no-control", "--json").stdout)
+    assert ctrl["control"] is True and open_["control"] is False
+    assert ctrl["overshoot_pct"] < 0.2 * open_["overshoot_pct"]
+    assert ctrl["relock_s"] is not None
+    for key in ("slip_area_rad", "slip_energy_j", "peak_jerk_m_s3", "relock_s"):
+        assert key in ctrl
+
+
+def test_calibration_file_round_trip_through_the_cli(tmp_path):
+    path = tmp_path / "cal.json"
+    r = hil("calibrate", "--param", "task_period_ms=5", "--out", str(path))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(path.read_text())["task_period_us"] == 5000
+    r = hil("run", "tip-out", "--mil", "--calibration", str(path), "--json")
+    assert r.returncode == 0, r.stderr
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    r = hil("run", "tip-out", "--mil", "--calibration", str(bad))
+    assert r.returncode == 2 and "--calibration" in r.stderr

@@ -1,0 +1,279 @@
+"""Offline calibration: the vehicle's physical parameters in, the integer constants of the step out.
+
+Floats live here and only here. :func:`calibrate` turns a :class:`VehicleData` (handed over by
+the harness; the ECU never imports the plant) and a task period into a :class:`Calibration`: a
+frozen dataclass of ints a calibration engineer can print, save as JSON, edit and load back.
+
+Internal units of the core (chosen so the DBC's raw values feed it directly):
+
+=================  ============================  =========================================
+quantity           unit (1 LSB)                  why
+=================  ============================  =========================================
+wheel speed sum    0.00125 rad/s (FL+FR raw)     keeps both sensors' LSBs, no halving
+acceleration       0.001 rad/s^2                 = CLUTCH_DIAG AccelDesired/Measured LSB
+torque             1e-6 N m (uNm)                integrates K*e*T exactly at 5 and 10 ms
+torque (inputs)    0.01 N m (cNm)                10x the EMS torque LSB, room for gains
+gain K             0.1 N m s/rad                 = CLUTCH_STATUS ControllerGain LSB
+clamp force        0.1 N                         = CLUTCH_REQ ClampForceReq LSB
+slip               0.25 rpm                      = EngineSpeed and TransInputSpeed LSB
+time               task periods (steps)          no clock in the core
+=================  ============================  =========================================
+
+Every value the paper does not give is chosen here once, with its reason in a comment.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+__all__ = ["Calibration", "CalibrationError", "GearCal", "VehicleData", "calibrate",
+           "desired_accel_gains"]
+
+# schedules and gain forms (ints so the core compares ints)
+SCHEDULE_CONSTANT = 0
+SCHEDULE_PAPER = 1
+FORM_GAIN_INSIDE = 0  # Tc = integral of K(t)*e dt
+FORM_GAIN_AFTER = 1  # Tc = K(t) * integral of e dt
+
+WHEEL_SUM_LSB_RAD_S = 0.0025 / 2  # WheelSpeedFL + WheelSpeedFR raw, as one sum
+ACCEL_LSB = 1e-3  # rad/s^2
+UNM = 1e-6  # N m
+CNM = 1e-2  # N m
+GAIN_LSB = 0.1  # N m s/rad
+CLAMP_LSB_N = 0.1
+SLIP_LSB_RAD_S = 0.25 * math.pi / 30.0
+GRADE_LSB_RAD = 1e-4
+
+
+class CalibrationError(ValueError):
+    """A calibration value or file is not what is expected."""
+
+
+@dataclass(frozen=True)
+class VehicleData:
+    """Physical data the calibration needs (SI units); the harness fills it from the plant's
+    parameters, a calibration engineer from the vehicle's data sheet."""
+
+    flywheel_inertia_kg_m2: float
+    wheel_inertia_kg_m2: float  # per driven wheel
+    mass_kg: float
+    wheel_radius_m: float
+    rolling_coefficient: float
+    drag_coefficient: float
+    frontal_area_m2: float
+    air_density_kg_m3: float
+    gravity_m_s2: float
+    gear_ratios: dict[int, float]
+    clutch_radius_m: float
+    clamp_force_max_n: float
+
+    @property
+    def vehicle_inertia_kg_m2(self) -> float:
+        """Ic = 2*Iw + m*rw^2 (Eq. 16)."""
+        return 2.0 * self.wheel_inertia_kg_m2 + self.mass_kg * self.wheel_radius_m**2
+
+
+def desired_accel_gains(v: VehicleData, gear: int) -> tuple[float, float]:
+    """DC gains of the design model (Eqs. 31-32) for ``gear``: (y/Tf, y/Tt) in
+    (rad/s^2)/(N m), y/Tt negative. At s = 0 the shaft is rigid, so they are the rigid-body
+    gains n/(If n^2 + Ic) and -1/(If n^2 + Ic), the exact limits of Eqs. 29-30."""
+    n = v.gear_ratios[gear]
+    j = v.flywheel_inertia_kg_m2 * n * n + v.vehicle_inertia_kg_m2
+    return n / j, -1.0 / j
+
+
+@dataclass(frozen=True)
+class GearCal:
+    """Per-gear constants."""
+
+    gear: int
+    gf_q16: int  # desired accel per engine torque: mrad/s^2 per cNm, Q16
+    gt_q16: int  # desired accel per load torque (positive; subtracted): mrad/s^2 per cNm, Q16
+    ifn_q8: int  # flywheel inertia torque If*n*y: uNm per mrad/s^2, Q8 (bumpless start)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Integer constants of the ECU step. ``task_period_us`` fixes every per-step value."""
+
+    task_period_us: int
+    gears: tuple[GearCal, ...]
+    # measured acceleration: difference of wheel-speed sums over a fixed 40 ms window
+    accel_window_steps: int
+    accel_gain_q8: int  # mrad/s^2 per wheel-sum LSB of difference, Q8
+    # load torque Tt = rolling + aero*w^2 + grade (cNm)
+    rolling_torque_cnm: int
+    aero_q40: int  # cNm per (wheel-sum LSB)^2, Q40
+    grade_q8: int  # cNm per RoadGradient LSB, Q8
+    # controller gains, 0.1 N m s/rad
+    gain_tip_in: int
+    gain_backlash: int
+    gain_tip_out: int
+    gain_max: int
+    schedule: int  # SCHEDULE_CONSTANT or SCHEDULE_PAPER
+    gain_form: int  # FORM_GAIN_INSIDE or FORM_GAIN_AFTER
+    sched_nobl_k0: int  # Eq. 35
+    sched_nobl_steps: int
+    sched_nobl_slope_q8: int  # gain LSB per step, Q8
+    sched_bl_k0: int  # Eq. 36
+    sched_bl_steps: int
+    sched_bl_slope_q8: int
+    dt_q8: int  # task period / 10 ms, Q8 (K*e*T in uNm)
+    # clamp-force command, Eq. 20
+    clamp_per_unm_q32: int  # 0.1 N per uNm of Tc: 1e-5/(mu_c*r_c), Q32
+    clamp_max_raw: int
+    mu_c_milli: int  # the mu_c used, for the record
+    # mode detection
+    pedal_window_steps: int
+    pedal_rate_threshold_raw: int  # pedal LSBs within the window
+    debounce_steps: int
+    backlash_accel_threshold: int  # mrad/s^2: pre-event y at or below -> backlash mode
+    control_steps: int  # steps of I-control before re-engagement
+    tip_out_margin_q8: int  # tip-out capacity / locked torque while the torque falls, Q8
+    torque_settled_cnm: int  # engine torque change per step below which it has settled
+    # re-engagement
+    reengage_du_max: int  # mrad/s^2
+    reengage_du_min: int
+    reengage_slip_low_raw: int  # slip below which du drops to du_min
+    reengage_du_rate: int  # mrad/s^2 per step
+    lock_slip_raw: int
+    lock_confirm_steps: int
+    clamp_ramp_raw: int  # clamp rise per step back to full
+    reengage_escalate_steps: int
+    # fault handling
+    recover_steps: int
+    vehicle: dict[str, Any] = field(default_factory=dict)  # the physical data, for the record
+
+    def gear(self, gear_raw: int) -> GearCal | None:
+        for g in self.gears:
+            if g.gear == gear_raw:
+                return g
+        return None
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(self.to_json() + "\n", encoding="utf-8")
+
+    @classmethod
+    def from_json(cls, text: str) -> Calibration:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise CalibrationError(f"calibration: not valid JSON ({exc})") from None
+        names = {f.name for f in fields(cls)}
+        if not isinstance(data, dict) or set(data) - names or names - set(data) - {"vehicle"}:
+            raise CalibrationError(f"calibration: expected exactly the fields "
+                                   f"{', '.join(sorted(names))}")
+        try:
+            gears = tuple(GearCal(**g) for g in data.pop("gears"))
+        except TypeError as exc:
+            raise CalibrationError(f"calibration gears: {exc}") from None
+        for key, val in data.items():
+            if key != "vehicle" and (not isinstance(val, int) or isinstance(val, bool)):
+                raise CalibrationError(f"calibration {key} = {val!r}: expected an integer")
+        return cls(gears=gears, **data)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Calibration:
+        return cls.from_json(Path(path).read_text(encoding="utf-8"))
+
+    def with_changes(self, **changes: Any) -> Calibration:
+        unknown = sorted(set(changes) - {f.name for f in fields(self)})
+        if unknown:
+            raise CalibrationError(f"unknown calibration field(s) {', '.join(unknown)}")
+        return replace(self, **changes)
+
+
+def _q(x: float, bits: int) -> int:
+    return int(round(x * (1 << bits)))
+
+
+def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.30,
+              schedule: str = "paper", gain_form: str = "after",
+              gain: float | None = None) -> Calibration:
+    """Integer constants for task period ``task_period_s`` (10 ms default; 5 ms supported).
+
+    ``gain`` (N m s/rad) overrides the three constant gains at once (a sweep's knob);
+    ``schedule`` is ``paper`` (Eqs. 35-36 for the tip-ins) or ``constant``; ``gain_form`` is
+    ``after`` (Tc = K(t)*integral e, the default: it is the one that cuts slip area, see the
+    README) or ``inside`` (Tc = integral K(t)*e).
+    """
+    steps_per_s = 1.0 / task_period_s
+    if abs(round(task_period_s * 1e6) - task_period_s * 1e6) > 1e-6 or not (
+            0.001 <= task_period_s <= 0.02):
+        raise CalibrationError(f"task period {task_period_s} s: expected 1 to 20 ms in whole us")
+    if schedule not in ("paper", "constant"):
+        raise CalibrationError(f"schedule {schedule!r}: expected paper or constant")
+    if gain_form not in ("after", "inside"):
+        raise CalibrationError(f"gain_form {gain_form!r}: expected after or inside")
+
+    def steps(seconds: float) -> int:
+        return max(1, int(round(seconds * steps_per_s)))
+
+    gears = []
+    for g in sorted(v.gear_ratios):
+        gf, gt = desired_accel_gains(v, g)
+        gears.append(GearCal(
+            gear=g,
+            gf_q16=_q(gf * CNM / ACCEL_LSB, 16),
+            gt_q16=_q(-gt * CNM / ACCEL_LSB, 16),
+            ifn_q8=_q(v.flywheel_inertia_kg_m2 * v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
+        ))
+    window = steps(0.040)  # 40 ms: 0.01 m/s^2 per LSB of noise, 20 ms lag (19 deg at 2.6 Hz)
+    rw = v.wheel_radius_m
+    aero_k = 0.5 * v.drag_coefficient * v.frontal_area_m2 * v.air_density_kg_m3
+    k_const = None if gain is None else int(round(gain / GAIN_LSB))
+    if k_const is not None and not 0 <= k_const <= 20000:
+        raise CalibrationError(f"gain {gain}: expected 0 to 2000 N m s/rad")
+    return Calibration(
+        task_period_us=int(round(task_period_s * 1e6)),
+        gears=tuple(gears),
+        accel_window_steps=window,
+        accel_gain_q8=_q(WHEEL_SUM_LSB_RAD_S / (window * task_period_s) / ACCEL_LSB, 8),
+        rolling_torque_cnm=int(round(rw * v.rolling_coefficient * v.mass_kg * v.gravity_m_s2
+                                     / CNM)),
+        aero_q40=_q(rw * aero_k * (rw * WHEEL_SUM_LSB_RAD_S) ** 2 / CNM, 40),
+        grade_q8=_q(rw * v.mass_kg * v.gravity_m_s2 * GRADE_LSB_RAD / CNM, 8),
+        gain_tip_in=2500 if k_const is None else k_const,  # paper: K = 250 (Figs. 14-17)
+        gain_backlash=1500 if k_const is None else k_const,  # paper: K = 150 (Figs. 18-22)
+        gain_tip_out=200 if k_const is None else k_const,  # paper: K = 20 (Figs. 23-27)
+        # K*n/Ic*T must stay well below 1 with the 40 ms filter's lag: 500 gives 0.45 at 10 ms
+        gain_max=5000,
+        schedule=SCHEDULE_PAPER if schedule == "paper" else SCHEDULE_CONSTANT,
+        gain_form=FORM_GAIN_AFTER if gain_form == "after" else FORM_GAIN_INSIDE,
+        sched_nobl_k0=2350, sched_nobl_steps=steps(0.30),  # Eq. 35
+        sched_nobl_slope_q8=_q(400.0 / GAIN_LSB * task_period_s, 8),
+        sched_bl_k0=1250, sched_bl_steps=steps(0.15),  # Eq. 36
+        sched_bl_slope_q8=_q(300.0 / GAIN_LSB * task_period_s, 8),
+        dt_q8=_q(task_period_s / 0.010, 8),
+        clamp_per_unm_q32=_q(UNM / (mu_c * v.clutch_radius_m) / CLAMP_LSB_N, 32),
+        clamp_max_raw=int(round(v.clamp_force_max_n / CLAMP_LSB_N)),
+        mu_c_milli=int(round(mu_c * 1000)),
+        pedal_window_steps=steps(0.020),  # 20 ms: the paper's 0.1 s ramp moves 10 % in it
+        pedal_rate_threshold_raw=8,  # 3.2 % in 20 ms = 160 %/s: a brisk press, 8x pedal noise
+        debounce_steps=2,  # two windows in a row: one noisy sample cannot start an event
+        backlash_accel_threshold=50,  # 0.05 rad/s^2 = 0.016 m/s^2, above sensor noise
+        control_steps=steps(0.40),  # shunt is over in < 0.3 s (paper §4.1); 0.1 s margin
+        # tip-out: 80 % of the locked torque keeps the clutch slipping forward (engine ahead),
+        # so the wheels get +capacity, never the negative swing that crosses the backlash
+        tip_out_margin_q8=_q(0.70, 8),
+        torque_settled_cnm=50,  # 0.5 Nm per step: the EMS torque has stopped ramping
+        # 0.18 rad/s^2: the bump (with the estimator's bias) stays inside S1's +-5 % band
+        reengage_du_max=180,
+        reengage_du_min=120,  # > 2x the estimator's bias; lock-up step only 0.04 m/s^2
+        reengage_slip_low_raw=int(round(2.0 / SLIP_LSB_RAD_S)),  # 2 rad/s: final approach
+        reengage_du_rate=max(1, int(round(2.0 * task_period_s / ACCEL_LSB))),  # 2 rad/s^3
+        lock_slip_raw=20,  # 5 rpm: 20 LSB of 0.25 rpm, well above quantisation
+        lock_confirm_steps=steps(0.03),
+        clamp_ramp_raw=int(round(10_000.0 * task_period_s / CLAMP_LSB_N)),  # 10 kN/s
+        reengage_escalate_steps=steps(3.0),  # overdue: du rises until the clutch locks
+        recover_steps=steps(0.10),  # 100 ms of good inputs before intervening again
+        vehicle={k: (dict(val) if isinstance(val, dict) else val)
+                 for k, val in asdict(v).items()},
+    )

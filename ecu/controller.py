@@ -1,0 +1,89 @@
+"""The scheduled I-controller, the clamp-force command and the re-engagement torque.
+
+* Gain K (0.1 N m s/rad): constant per mode, or the paper's programs (Eq. 35 for a tip-in on a
+  loaded driveline, Eq. 36 across backlash), counted in steps from the event, capped at
+  ``gain_max``.
+* I-law on e = u - y, two forms (SPEC §4): *inside*, Tc += K(t)*e*T, state in uNm; *after*,
+  I += e*T and Tc = K(t)*I, state in 1e-5 rad/s so that K*I is directly uNm. Equal for a
+  constant K; with a rising K only *after* raises the clutch torque by itself and closes the
+  slip. Anti-windup: the integrator holds while the command is saturated and e pushes further.
+* Clamp force Nc = Tc/(mu_c*r_c) (Eq. 20) within [0, full clamp].
+* Re-engagement: the I-law keeps running with the desired acceleration raised by du (``du_max``
+  while the slip is large, ``du_min`` on the final approach, slewed): the slightly larger clutch
+  torque decelerates the engine onto the transmission speed while adding < 5 % to the car's
+  acceleration, and the small final du makes the lock-up soft. Both stay above the estimator's
+  bias (u is ~0.05 rad/s^2 below the true locked acceleration: measured), or the slip would
+  stall. Keeping the loop closed (rather than adding a fixed
+  torque) makes the closing rate immune to the load's drift. Overdue
+  (``reengage_escalate_steps``), du rises without a cap, which bounds the time to lock-up.
+"""
+
+from __future__ import annotations
+
+from ecu.calibration import FORM_GAIN_AFTER, SCHEDULE_PAPER, Calibration
+from ecu.fixed import clamp, mul_shift_round, sat_s32
+from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
+
+__all__ = ["INTEG_AFTER_LIMIT", "TC_MAX_UNM", "clamp_command", "gain", "integrate",
+           "reengage_accel_offset", "torque_from_integrator"]
+
+TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
+INTEG_AFTER_LIMIT = 1 << 20  # 10.5 rad/s of integrated error: 1000 N m at K = 95
+
+
+def gain(mode: int, steps_since_event: int, cal: Calibration) -> int:
+    """K for ``mode`` at ``steps_since_event`` (0 at the event)."""
+    if cal.schedule == SCHEDULE_PAPER and mode in (TIP_IN, TIP_IN_BACKLASH):
+        if mode == TIP_IN:
+            k0, knee, slope_q8 = cal.sched_nobl_k0, cal.sched_nobl_steps, cal.sched_nobl_slope_q8
+        else:
+            k0, knee, slope_q8 = cal.sched_bl_k0, cal.sched_bl_steps, cal.sched_bl_slope_q8
+        t = clamp(steps_since_event, 0, 1_000_000)
+        k = k0 if t <= knee else k0 + mul_shift_round(t - knee, slope_q8, 8)
+    elif mode == TIP_IN:
+        k = cal.gain_tip_in
+    elif mode == TIP_IN_BACKLASH:
+        k = cal.gain_backlash
+    elif mode == TIP_OUT:
+        k = cal.gain_tip_out
+    else:
+        k = 0
+    return clamp(k, 0, cal.gain_max)
+
+
+def torque_from_integrator(integ: int, k: int, cal: Calibration) -> int:
+    """Tc in uNm from the integrator state for the calibrated form."""
+    if cal.gain_form == FORM_GAIN_AFTER:
+        # |integ| <= 2**20 and k <= 2**15: the product is an int64 intermediate
+        return clamp(integ * k, 0, TC_MAX_UNM)
+    return clamp(integ, 0, TC_MAX_UNM)
+
+
+def integrate(integ: int, error: int, k: int, saturated_high: bool, saturated_low: bool,
+              cal: Calibration) -> int:
+    """One step of the I-law. ``error`` in mrad/s^2; holds against a saturated command."""
+    if (saturated_high and error > 0) or (saturated_low and error < 0):
+        return integ
+    if cal.gain_form == FORM_GAIN_AFTER:
+        new = integ + mul_shift_round(error, cal.dt_q8, 8)  # 1e-5 rad/s per mrad/s^2 * 10 ms
+        return clamp(new, -INTEG_AFTER_LIMIT, INTEG_AFTER_LIMIT)
+    inc = mul_shift_round(error * k, cal.dt_q8, 8)  # |error*k| < 2**30: int64 only after *dt
+    return clamp(sat_s32(integ + inc), -TC_MAX_UNM, TC_MAX_UNM)
+
+
+def clamp_command(tc_unm: int, cal: Calibration) -> int:
+    """Nc raw (0.1 N) for a torque capacity in uNm, Eq. 20."""
+    return clamp(mul_shift_round(tc_unm, cal.clamp_per_unm_q32, 32), 0, cal.clamp_max_raw)
+
+
+def reengage_accel_offset(previous: int, slip_raw: int, escalate: bool,
+                          cal: Calibration) -> int:
+    """Next extra desired acceleration (mrad/s^2) of the re-engagement: ``du_max`` while the
+    slip is large, ``du_min`` on the final approach, slewed; when ``escalate`` it keeps rising
+    by the slew, uncapped."""
+    rate = cal.reengage_du_rate
+    if escalate:
+        return clamp(previous + rate, 0, 32767)
+    mag = slip_raw if slip_raw >= 0 else -slip_raw
+    target = cal.reengage_du_max if mag > cal.reengage_slip_low_raw else cal.reengage_du_min
+    return clamp(target, previous - rate, previous + rate)

@@ -1,0 +1,208 @@
+"""A floating-point reference of the control law, for back-to-back tests of the integer core.
+
+Plain, readable physics units (rad/s^2, N m, N, s) and the same state machine as
+:mod:`ecu.core`, driven by the same raw inputs and the same :class:`Calibration` (its integer
+constants converted back to physical values here, so both implement one design). Not used by
+any node: it exists so the tests can show the fixed-point code implements the design.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ecu.calibration import (
+    ACCEL_LSB,
+    CLAMP_LSB_N,
+    FORM_GAIN_AFTER,
+    GAIN_LSB,
+    SCHEDULE_PAPER,
+    UNM,
+    Calibration,
+)
+from ecu.core import EcuInputs
+from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
+
+__all__ = ["ReferenceEcu"]
+
+_WHEEL_LSB = 0.0025
+
+
+@dataclass
+class ReferenceEcu:
+    """Float twin of the core; ``step`` returns (mode, clamp force in N)."""
+
+    cal: Calibration
+    mode: int = INIT
+    steps: int = 0
+    event_mode: int = IDLE
+    event_steps: int = 0
+    wheel: list[float] = field(default_factory=list)  # wheel speed sums, rad/s
+    pedal: list[float] = field(default_factory=list)  # %
+    debounce: int = 0
+    integ: float = 0.0
+    tc_nm: float = 0.0
+    du: float = 0.0
+    clamp_n: float = 0.0
+    lock_count: int = 0
+    ramping: bool = False
+    good: int = 0
+    filled: int = 0
+    tf_prev: float = 0.0
+    feedforward: bool = False
+
+    def __post_init__(self) -> None:
+        c = self.cal
+        nw = c.accel_window_steps + c.pedal_window_steps + c.debounce_steps + 1
+        self.wheel = [0.0] * nw
+        self.pedal = [0.0] * (c.pedal_window_steps + 1)
+        self.clamp_n = c.clamp_max_raw * CLAMP_LSB_N
+        self.dt = c.task_period_us * 1e-6
+
+    # -- physical constants recovered from the calibration --------------------------------
+    def _gains(self, gear: int) -> tuple[float, float, float] | None:
+        g = self.cal.gear(gear)
+        if g is None:
+            return None
+        per_cnm = ACCEL_LSB / 0.01 / 65536.0  # (rad/s^2 per N m) per Q16 LSB
+        return g.gf_q16 * per_cnm, g.gt_q16 * per_cnm, g.ifn_q8 / 256.0 * UNM / ACCEL_LSB
+
+    def _gain(self, mode: int, t_steps: int) -> float:
+        c = self.cal
+        if c.schedule == SCHEDULE_PAPER and mode in (TIP_IN, TIP_IN_BACKLASH):
+            if mode == TIP_IN:
+                k0, knee, slope = c.sched_nobl_k0, c.sched_nobl_steps, c.sched_nobl_slope_q8
+            else:
+                k0, knee, slope = c.sched_bl_k0, c.sched_bl_steps, c.sched_bl_slope_q8
+            k = k0 if t_steps <= knee else k0 + (t_steps - knee) * slope / 256.0
+        else:
+            k = {TIP_IN: c.gain_tip_in, TIP_IN_BACKLASH: c.gain_backlash,
+                 TIP_OUT: c.gain_tip_out}.get(mode, 0)
+        return min(max(k, 0.0), c.gain_max) * GAIN_LSB
+
+    def _torque(self, k: float) -> float:
+        if self.cal.gain_form == FORM_GAIN_AFTER:
+            return max(0.0, k * self.integ)
+        return max(0.0, self.integ)
+
+    def _integrate(self, e: float, k: float, full: float) -> None:
+        if (self.clamp_n >= full and e > 0) or (self.tc_nm <= 0 and e < 0):
+            return
+        self.integ += (e * self.dt) if self.cal.gain_form == FORM_GAIN_AFTER else (
+            k * e * self.dt)
+
+    def _clamp_for(self, tc: float, full: float) -> float:
+        return min(max(tc / (self.cal.mu_c_milli / 1000.0 * self.cal.vehicle[
+            "clutch_radius_m"]), 0.0), full)
+
+    def step(self, x: EcuInputs) -> tuple[int, float]:
+        c = self.cal
+        full = c.clamp_max_raw * CLAMP_LSB_N
+        ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
+        g = self._gains(x.gear_raw) if x.trans_ok else None
+        w = (x.wheel_fl_raw + x.wheel_fr_raw) * _WHEEL_LSB
+        self.wheel = self.wheel[1:] + [w if x.wheels_ok else self.wheel[-1]]
+        self.pedal = self.pedal[1:] + [x.pedal_raw * 0.4 if x.pedal_ok else self.pedal[-1]]
+        win = c.accel_window_steps
+        span = win * self.dt
+        y = (self.wheel[-1] - self.wheel[-1 - win]) / 2.0 / span
+        y_pre = (self.wheel[win] - self.wheel[0]) / 2.0 / span
+        tf = (x.engine_torque_raw - 1000) * 0.1
+        vehicle = c.vehicle
+        rw = vehicle["wheel_radius_m"]
+        wheel = self.wheel[-1] / 2.0
+        grade = x.grade_raw * 1e-4 if x.grade_ok else 0.0
+        aero_k = 0.5 * vehicle["drag_coefficient"] * vehicle["frontal_area_m2"] * vehicle[
+            "air_density_kg_m3"]
+        tt = rw * (vehicle["rolling_coefficient"] * vehicle["mass_kg"] * vehicle["gravity_m_s2"]
+                   + aero_k * (rw * wheel) ** 2
+                   + vehicle["mass_kg"] * vehicle["gravity_m_s2"] * grade)
+        u = g[0] * tf - g[1] * tt if g else 0.0
+        slip_raw = x.engine_speed_raw - x.trans_speed_raw
+        self.lock_count = self.lock_count + 1 if abs(slip_raw) <= c.lock_slip_raw else 0
+        dp = (self.pedal[-1] - self.pedal[0]) / 0.4
+        th = c.pedal_rate_threshold_raw
+        if dp >= th - 1e-9:
+            self.debounce = self.debounce + 1 if self.debounce > 0 else 1
+        elif dp <= -th + 1e-9:
+            self.debounce = self.debounce - 1 if self.debounce < 0 else -1
+        else:
+            self.debounce = 0
+        self.filled += 1 if ok else 0
+        self.good = self.good + 1 if ok else 0
+        self.steps += 1
+        self.event_steps += 1
+        if not ok and self.mode != INIT:
+            if self.mode != FAULT:
+                self.mode, self.steps = FAULT, 0
+            self.integ = self.tc_nm = self.du = 0.0
+            self.ramping = self.feedforward = False
+            self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
+        elif self.mode == INIT:
+            self.clamp_n = full
+            if ok and self.filled >= len(self.wheel):
+                self.mode, self.steps = IDLE, 0
+        elif self.mode == FAULT:
+            self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
+            if self.good >= c.recover_steps and self.clamp_n >= full:
+                self.mode, self.steps = IDLE, 0
+        elif self.mode == IDLE:
+            self.clamp_n = full
+            event = IDLE
+            if g is not None:
+                if self.debounce >= c.debounce_steps:
+                    thr = c.backlash_accel_threshold * ACCEL_LSB
+                    event = TIP_IN if y_pre > thr + 1e-9 else TIP_IN_BACKLASH
+                elif self.debounce <= -c.debounce_steps:
+                    event = TIP_OUT
+            if event != IDLE and g is not None:
+                self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
+                k = self._gain(event, 0)
+                self.feedforward = event == TIP_OUT
+                if event == TIP_OUT:
+                    tc = self._feedforward(tf, u, g)
+                else:
+                    tc = max(0.0, tf - g[2] * y)
+                self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
+                self.tc_nm = self._torque(k)
+                self.clamp_n = self._clamp_for(self.tc_nm, full)
+                self.ramping, self.du = False, 0.0
+        elif self.mode in (TIP_IN, TIP_IN_BACKLASH, TIP_OUT):
+            k = self._gain(self.mode, self.steps)
+            if self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
+                                     or self.steps <= c.debounce_steps):
+                tc = self._feedforward(tf, u, g) if g else 0.0
+                self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
+            else:
+                self.feedforward = False
+                self._integrate(u - y, k, full)
+            self.tc_nm = self._torque(k)
+            self.clamp_n = self._clamp_for(self.tc_nm, full)
+            if self.steps >= c.control_steps:
+                self.mode, self.steps, self.du = REENGAGE, 0, 0.0
+                self.ramping = self.lock_count >= c.lock_confirm_steps
+        elif self.mode == REENGAGE:
+            k = self._gain(self.event_mode, self.event_steps)
+            if not self.ramping:
+                rate = c.reengage_du_rate * ACCEL_LSB
+                if self.steps >= c.reengage_escalate_steps:
+                    self.du += rate
+                else:
+                    low = abs(slip_raw) <= c.reengage_slip_low_raw
+                    target = (c.reengage_du_min if low else c.reengage_du_max) * ACCEL_LSB
+                    self.du = min(max(target, self.du - rate), self.du + rate)
+                self._integrate(u + self.du - y, k, full)
+                self.tc_nm = self._torque(k)
+                self.clamp_n = self._clamp_for(self.tc_nm, full)
+                if self.lock_count >= c.lock_confirm_steps or self.clamp_n >= full:
+                    self.ramping = True
+            else:
+                self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
+                if self.clamp_n >= full:
+                    self.mode, self.steps, self.integ, self.tc_nm = IDLE, 0, 0.0, 0.0
+                    self.ramping = False
+        self.tf_prev = tf
+        return self.mode, self.clamp_n
+
+    def _feedforward(self, tf: float, u: float, g: tuple[float, float, float]) -> float:
+        return max(0.0, (tf - g[2] * u) * self.cal.tip_out_margin_q8 / 256.0)
+
