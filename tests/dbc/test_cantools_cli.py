@@ -3,8 +3,12 @@
 import subprocess
 import sys
 
+import pytest
+
 from dbc.codec import Transmitter
 from dbc.network import DBC_PATH, load_network
+
+pytestmark = pytest.mark.slow  # separate processes
 
 
 def cantools(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:

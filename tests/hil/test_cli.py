@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.slow  # separate processes
+
 
 def hil(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "hil", *args], capture_output=True, text=True,
