@@ -13,7 +13,7 @@ import time
 from ecu.calibration import calibrate
 from ecu.core import initial_state, step
 from hil.mil import run
-from hil.sensors import vehicle_data
+from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
 

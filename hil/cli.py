@@ -22,7 +22,7 @@ from ecu.calibration import Calibration, CalibrationError, calibrate
 from hil.errors import HilError, UsageError
 from hil.kpi import trace_kpis
 from hil.mil import run
-from hil.sensors import vehicle_data
+from hil.vehicle import vehicle_data
 from plant.design_model import design_model
 from plant.params import default_params
 from plant.scenario import ScenarioError, load_scenario, scenario_names

@@ -9,7 +9,7 @@ from ecu.calibration import calibrate
 from ecu.reference import ReferenceEcu
 from hil.kpi import trace_kpis
 from hil.mil import run
-from hil.sensors import vehicle_data
+from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
 

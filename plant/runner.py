@@ -1,0 +1,119 @@
+"""A scenario run of the plant, one ECU period at a time: the piece the in-process loop and the
+plant node share, so both feed the ECU the same raw values and apply its requests at the same
+instants (lock-step over CAN reproduces MIL bit for bit because of this module).
+
+Per period: :meth:`PlantRunner.sensor_raw` gives every sensor signal as its raw DBC value
+(quantised with the codec's round-half-up rule, saturated at the signal's range), then
+:meth:`PlantRunner.advance` integrates ``steps`` plant steps under a clamp-force command and
+records every step into :attr:`PlantRunner.record`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from dbc.codec import phys_to_raw
+from dbc.network import Network, SignalSpec, load_network
+from plant.engine import torque_from_pedal_nm
+from plant.params import DrivelineParams, default_params
+from plant.physics import PlantInputs, PlantModel, step
+from plant.scenario import Scenario
+from plant.trim import trimmed_state
+
+__all__ = ["SERIES", "PlantRunner", "saturated_raw"]
+
+_RPM_PER_RAD_S = 30.0 / math.pi
+
+#: the per-step record of a run
+SERIES = ("t_s", "accel_m_s2", "v_m_s", "omega_e_rad_s", "omega_t_rad_s", "omega_w_rad_s",
+          "engine_torque_nm", "pedal_pct", "clutch_torque_nm", "shaft_torque_nm",
+          "clamp_force_n", "clamp_cmd_n", "slip_rad_s", "clutch_loss_w", "locked",
+          "backlash_contact")
+
+
+def saturated_raw(sig: SignalSpec, value: float) -> int:
+    """Raw value of a sensor reading; a sensor saturates at its signal's DBC range."""
+    return phys_to_raw(sig, min(max(value, sig.minimum), sig.maximum))
+
+
+class PlantRunner:
+    """The plant on a scenario, from its trimmed steady state."""
+
+    def __init__(self, scenario: Scenario, params: DrivelineParams | None = None,
+                 network: Network | None = None, **model_options: Any) -> None:
+        self.scenario = scenario
+        self.model = PlantModel(params or default_params(), scenario.gear,
+                                backlash=scenario.backlash, **model_options)
+        self.params = self.model.params
+        self.net = network or load_network()
+        self.state = trimmed_state(self.model, scenario.engine_speed_rpm,
+                                   scenario.engine_torque_nm(0.0), scenario.grade_rad)
+        self.k = 0  # plant steps done
+        self.total_steps = int(round(scenario.duration_s / self.model.step_s))
+        self.engine_torque_nm = torque_from_pedal_nm(scenario.pedal_pct(0.0, self.params),
+                                                     self.params)
+        self.record: dict[str, list[float]] = {key: [] for key in SERIES}
+
+    @property
+    def t_s(self) -> float:
+        return self.k * self.model.step_s
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.total_steps
+
+    def pedal_pct(self) -> float:
+        return self.scenario.pedal_pct(self.t_s, self.params)
+
+    def sensor_raw(self, clamp_actual_status: int = 0) -> dict[str, dict[str, int]]:
+        """Every sensor signal now, as raw DBC values per message (E2E fields excluded)."""
+        st, m = self.state, self.model
+        phys = {
+            "EMS_1": {"EngineSpeed": st.omega_e_rad_s * _RPM_PER_RAD_S,
+                      "EngineTorqueActual": self.engine_torque_nm,
+                      "AccelPedalPos": self.pedal_pct()},
+            "ESC_WHEEL": {"WheelSpeedFL": st.omega_w_rad_s, "WheelSpeedFR": st.omega_w_rad_s},
+            "TCU_1": {"TransInputSpeed": m.ratio * st.omega_t_rad_s * _RPM_PER_RAD_S,
+                      "GearEngaged": float(m.gear), "ClampForceActual": st.clamp_force_n,
+                      "ActuatorStatus": float(clamp_actual_status)},
+            "ESC_2": {"RoadGradient": self.scenario.grade_rad, "VehicleSpeed": st.v_m_s,
+                      "LongAccel": 0.0},
+        }
+        out: dict[str, dict[str, int]] = {}
+        for msg, values in phys.items():
+            sigs = self.net.spec(msg).signals
+            out[msg] = {name: saturated_raw(sigs[name], v) for name, v in values.items()}
+        return out
+
+    def advance(self, clamp_cmd_n: float, steps: int) -> None:
+        """Integrate up to ``steps`` plant steps under ``clamp_cmd_n`` (stops at the end)."""
+        p, rec = self.params, self.record
+        full = p.clamp_force_max_n
+        grade = self.scenario.grade_rad
+        for _ in range(steps):
+            if self.done:
+                return
+            pedal = self.pedal_pct()
+            tf = torque_from_pedal_nm(pedal, p)
+            self.engine_torque_nm = tf
+            st, tr = step(self.state, PlantInputs(tf, clamp_cmd_n, grade), self.model)
+            self.state = st
+            self.k += 1
+            for key, val in (("t_s", st.t_s), ("accel_m_s2", tr.accel_m_s2),
+                             ("v_m_s", st.v_m_s), ("omega_e_rad_s", st.omega_e_rad_s),
+                             ("omega_t_rad_s", st.omega_t_rad_s),
+                             ("omega_w_rad_s", st.omega_w_rad_s),
+                             ("engine_torque_nm", tr.engine_torque_nm), ("pedal_pct", pedal),
+                             ("clutch_torque_nm", tr.clutch_torque_nm),
+                             ("shaft_torque_nm", tr.shaft_torque_nm),
+                             ("clamp_force_n", st.clamp_force_n), ("clamp_cmd_n", clamp_cmd_n),
+                             ("slip_rad_s", tr.slip_rad_s), ("clutch_loss_w", tr.clutch_loss_w),
+                             ("locked", float(st.locked and st.clamp_force_n >= 0.99 * full)),
+                             ("backlash_contact", float(tr.backlash_contact))):
+                rec[key].append(val)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v) for k, v in self.record.items()}
