@@ -2,7 +2,12 @@
 
     hil model --gear N [--json]                     the design model's numbers
     hil busload [--json]                            worst-case CAN bus load of the DBC
-    hil run SCENARIO [--no-control] --mil [--gear N] [--param NAME=VALUE ...] [--json]
+    hil run SCENARIO [--no-control] [--mil|--lockstep|--realtime] [-i I -c C] [--gear N]
+            [--param NAME=VALUE ...] [--log FILE] [--out DIR] [--json]
+    hil decode LOG [--csv OUT] [--json]
+    hil plot LOG|RUN_DIR [--out PNG]
+    hil bus [--host H] [--port P]
+    hil plant ... / hil ecu ...                      the nodes (python -m plant / python -m ecu)
     hil calibrate [--param NAME=VALUE ...] [--out FILE]
 
 Every error is one line on stderr naming the input and what was expected, exit status 2.
@@ -13,15 +18,22 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from dbc.busload import bus_load
 from dbc.network import load_network
 from ecu.calibration import Calibration, CalibrationError, calibrate
+from hil.decode import decode_log, write_csv
 from hil.errors import HilError, UsageError
 from hil.kpi import trace_kpis
 from hil.mil import run
+from hil.plot import plot_log, plot_run_dir
+from hil.rig import run_rig
 from hil.vehicle import vehicle_data
 from plant.design_model import design_model
 from plant.params import default_params
@@ -139,24 +151,142 @@ def _cmd_run(args: argparse.Namespace) -> int:
             scenario = scenario.with_overrides(**scen_over)
     except ScenarioError as exc:
         raise UsageError(str(exc)) from None
-    if args.mode not in (None, "mil"):
-        raise UsageError(f"--{args.mode}: not available in this build; expected --mil")
+    mode = args.mode or ("mil" if args.no_control else "realtime")
     cal = None if args.no_control else build_calibration(ecu_over, args.calibration)
-    try:
-        trace = run(scenario, cal, **model_over)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    out_dir = Path(args.out) if args.out else None
+    if out_dir is not None:
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"--out {out_dir}: {exc.strerror}") from None
+    rig = None
+    if mode == "mil":
+        if args.interface or args.channel or args.log:
+            raise UsageError("--interface/--channel/--log: expected --lockstep or --realtime "
+                             "(--mil has no bus)")
+        try:
+            trace = run(scenario, cal, **model_over)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    else:
+        logs = list(args.log or [])
+        if out_dir is not None:
+            logs += [str(out_dir / f"run.{ext}") for ext in ("blf", "asc", "log")]
+        params = [p for p in (args.param or []) if p.partition("=")[0] not in _ECU_PARAMS]
+        if args.gear is not None:
+            params.append(f"gear={args.gear}")
+        if not args.json:
+            print(f"hil: {mode} run of {scenario.name} ({scenario.duration_s:g} s simulated) on "
+                  f"{args.interface or 'the loopback broker'} ...", file=sys.stderr, flush=True)
+        with tempfile.TemporaryDirectory(prefix="hil-") as tmp:
+            rig = run_rig(scenario, args.scenario, cal, mode=mode, interface=args.interface,
+                          channel=args.channel, work_dir=Path(tmp), params=params,
+                          model_options=model_over, logs=logs,
+                          on_started=lambda pids: print(
+                              "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
+                                                          pids.items()),
+                              file=sys.stderr, flush=True))
+        trace = rig.trace
     kpis = trace_kpis(trace)
-    result = {"scenario": scenario.name, "gear": scenario.gear, "control": cal is not None,
-              "mode": "mil", **kpis}
+    result: dict[str, Any] = {"scenario": scenario.name, "gear": scenario.gear,
+                              "control": cal is not None, "mode": mode, **kpis}
+    if rig is not None:
+        result["bus"] = rig.bus_figures()
+    if out_dir is not None:
+        _write_run_dir(out_dir, trace, result, scenario, model_over, rig)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         what = "no control" if cal is None else (
             f"ECU {cal.task_period_us / 1000:g} ms, "
             f"{'paper gain programs' if cal.schedule else 'constant gain'}")
-        _print_table(f"{scenario.title} (gear {scenario.gear}, {what}, mil)", kpis)
+        _print_table(f"{scenario.title} (gear {scenario.gear}, {what}, {mode})", kpis)
+        if rig is not None:
+            _print_bus(rig)
+        if out_dir is not None:
+            print(f"  wrote {out_dir}/ (logs, decoded.csv, kpis.json, plot.png)")
     return 0
+
+
+def _write_run_dir(out_dir: Path, trace: Any, result: dict[str, Any], scenario: Any,
+                   model_over: dict[str, Any], rig: Any) -> None:
+    np.savez(out_dir / "trace.npz", **trace.series)
+    np.savez(out_dir / "open_loop.npz", **run(scenario, None, **model_over).series)
+    (out_dir / "kpis.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    if rig is not None:
+        write_csv(decode_log(out_dir / "run.blf"), out_dir / "decoded.csv")
+    plot_run_dir(out_dir)
+
+
+def _print_bus(rig: Any) -> None:
+    fig = rig.bus_figures()
+    print(f"bus: {fig['interface']}, {fig['mode']}, {fig['wall_s']:.2f} s wall "
+          f"({fig['realtime_factor']:.1f}x real time)")
+    for name, n in sorted(fig["frames"].items()):
+        print(f"  {name:<17} {n:6d} frames")
+    e2e = fig["ecu"].get("e2e", {})
+    errors = sum(n for counts in e2e.values() for s, n in counts.items()
+                 if s not in ("ok", "ok_some_lost"))
+    print(f"  ECU E2E errors {errors}, ECU overruns {fig['ecu'].get('overruns', 0)}, "
+          f"plant overruns {fig['plant'].get('overruns', 0)}, plant safe-default periods "
+          f"{fig['plant'].get('safe_default_periods', 0)}")
+    jit = fig["ecu"].get("jitter_ms") or {}
+    if jit.get("p50") is not None:
+        print(f"  ECU jitter p50 {jit['p50']:.3f} ms, p99 {jit['p99']:.3f} ms, "
+              f"max {jit['max']:.3f} ms")
+
+
+def _cmd_decode(args: argparse.Namespace) -> int:
+    dec = decode_log(args.log)
+    if args.csv:
+        write_csv(dec, args.csv)
+    stats = {name: vars(st) for name, st in dec.stats.items()}
+    if args.json:
+        print(json.dumps({"duration_s": dec.duration_s, "time_base": dec.time_base,
+                          "bus_load_pct": dec.bus_load_pct, "unknown_frames": dec.unknown_frames,
+                          "messages": stats}, indent=2))
+        return 0
+    print(f"{args.log}: {len(dec.rows)} frames, {dec.duration_s:.2f} s, measured bus load "
+          f"{dec.bus_load_pct:.1f} %, cycle times in {dec.time_base} time")
+    print(f"  {'message':<17} {'count':>6} {'cycle ms':>9} {'jitter ms':>9} {'DBC ms':>7} "
+          f"{'late':>5} {'E2E err':>7}")
+    for name, st in stats.items():
+        cyc = "-" if st["cycle_ms"] is None else f"{st['cycle_ms']:.2f}"
+        jit = "-" if st["jitter_ms"] is None else f"{st['jitter_ms']:.3f}"
+        print(f"  {name:<17} {st['count']:>6} {cyc:>9} {jit:>9} {st['dbc_cycle_ms']:>7.0f} "
+              f"{st['violations']:>5} {st['e2e_errors']:>7}")
+    if args.csv:
+        print(f"  wrote {args.csv}")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    path = Path(args.source)
+    target = plot_run_dir(path, args.out) if path.is_dir() else plot_log(path, args.out)
+    print(f"wrote {target}")
+    return 0
+
+
+def _cmd_bus(args: argparse.Namespace) -> int:
+    from hil.broker import serve
+
+    print(f"hil bus: serving on ws://{args.host}:{args.port or '<free port>'}/ "
+          f"(attach with -i remote -c ws://{args.host}:PORT/); Ctrl-C stops",
+          file=sys.stderr, flush=True)
+    try:
+        serve(args.host, args.port)
+    except OSError as exc:
+        raise UsageError(f"hil bus: cannot bind {args.host}:{args.port} "
+                         f"({exc.strerror})") from None
+    return 0
+
+
+def _cmd_node(args: argparse.Namespace) -> int:
+    if args.command == "plant":
+        from plant.__main__ import main as node_main
+    else:
+        from ecu.__main__ import main as node_main
+    return int(node_main(args.rest))
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
@@ -214,9 +344,37 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--gear", type=int, help="override the scenario's gear (1-3)")
     p_run.add_argument("--param", action="append", metavar="NAME=VALUE",
                        help="override a scenario or model parameter (repeatable)")
+    p_run.add_argument("-i", "--interface", help="python-can interface (default: the "
+                       "loopback broker, nodes as processes; 'virtual': threads)")
+    p_run.add_argument("-c", "--channel", help="python-can channel")
+    p_run.add_argument("--log", action="append", metavar="FILE",
+                       help="also log the bus here (.blf, .asc, .log, .csv, .mf4; repeatable)")
+    p_run.add_argument("--out", metavar="DIR", help="write logs, CSV, KPI JSON and a plot")
     p_run.add_argument("--calibration", metavar="FILE", help="ECU calibration JSON file")
     p_run.add_argument("--json", action="store_true", help="print JSON")
     p_run.set_defaults(func=_cmd_run, mode=None)
+
+    p_dec = sub.add_parser("decode", help="decode a CAN log with the DBC, with statistics")
+    p_dec.add_argument("log")
+    p_dec.add_argument("--csv", metavar="OUT", help="write the physical signals as CSV")
+    p_dec.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    p_dec.set_defaults(func=_cmd_decode)
+
+    p_plot = sub.add_parser("plot", help="PNG of a run directory or a log")
+    p_plot.add_argument("source", metavar="LOG|RUN_DIR")
+    p_plot.add_argument("--out", metavar="PNG")
+    p_plot.set_defaults(func=_cmd_plot)
+
+    p_b = sub.add_parser("bus", help="start the loopback CAN broker standalone")
+    p_b.add_argument("--host", default="127.0.0.1")
+    p_b.add_argument("--port", type=int, default=0)
+    p_b.set_defaults(func=_cmd_bus)
+
+    for node in ("plant", "ecu"):
+        p_n = sub.add_parser(node, help=f"run the {node} node (python -m {node} --help)",
+                             add_help=False)
+        p_n.add_argument("rest", nargs=argparse.REMAINDER)
+        p_n.set_defaults(func=_cmd_node)
 
     p_cal = sub.add_parser("calibrate", help="print or save the ECU calibration")
     p_cal.add_argument("--param", action="append", metavar="NAME=VALUE",

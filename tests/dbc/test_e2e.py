@@ -6,7 +6,7 @@ from crccheck.crc import Crc8SaeJ1850
 from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 
-from dbc.e2e import E2EChecker, E2EConfig, E2EStatus, crc8_p01, protect
+from dbc.e2e import Crc8P01Reference, E2EChecker, E2EConfig, E2EStatus, crc8_p01, protect
 
 # AUTOSAR SWS CRC Library, Crc_CalculateCRC8 (SAE J1850) check values.
 AUTOSAR_CRC8_VECTORS = [
@@ -55,6 +55,14 @@ def test_every_single_bit_flip_is_detected():
         bad = bytearray(good)
         bad[bit // 8] ^= 1 << (bit % 8)
         assert checker.check(bytes(bad), 0.01) is E2EStatus.WRONG_CRC, bit
+
+
+@seed(20261214)
+@settings(max_examples=300)
+@given(data_id=st.integers(0, 0xFFFF), body=st.binary(min_size=1, max_size=7))
+def test_fast_crc_equals_the_crccheck_reference(data_id, body):
+    full = bytes((data_id & 0xFF, data_id >> 8)) + body
+    assert crc8_p01(data_id, body) == Crc8P01Reference.calc(full)
 
 
 def test_a_frame_protected_with_another_data_id_is_rejected():

@@ -1,0 +1,73 @@
+"""``python -m ecu``: the clutch ECU node on a python-can bus.
+
+    python -m ecu --calibration FILE [--lockstep|--realtime] [-i INTERFACE] [-c CHANNEL]
+                  [--max-s S] [--stats FILE.json]
+
+``hil calibrate --out FILE`` writes a calibration. Stops on the plant's end-of-run sync (or
+after ``--max-s``, or on SIGTERM/Ctrl-C) and writes its counters to ``--stats``. Exit status:
+0 done, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from collections.abc import Sequence
+
+from dbc.bus import BusOpenError, open_bus
+from dbc.network import load_network
+from ecu.calibration import Calibration, CalibrationError
+from ecu.node import EcuNode
+
+
+class _StopError(Exception):
+    pass
+
+
+def _on_term(signum: int, frame: object) -> None:
+    raise _StopError
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ecu", description="clutch ECU node")
+    ap.add_argument("--calibration", required=True, metavar="FILE")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
+    mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
+    ap.add_argument("-i", "--interface")
+    ap.add_argument("-c", "--channel")
+    ap.add_argument("--max-s", type=float)
+    ap.add_argument("--stats", help="write the node's counters here (.json)")
+    ap.set_defaults(mode="realtime")
+    args = ap.parse_args(argv)
+    try:
+        cal = Calibration.load(args.calibration)
+        bus = open_bus(args.interface, args.channel)
+    except OSError as exc:
+        print(f"ecu: error: --calibration {args.calibration}: {exc.strerror}", file=sys.stderr)
+        return 2
+    except (CalibrationError, BusOpenError) as exc:
+        print(f"ecu: error: {exc}", file=sys.stderr)
+        return 2
+    node = EcuNode(cal, bus, load_network())
+    signal.signal(signal.SIGTERM, _on_term)
+    try:
+        if args.mode == "lockstep":
+            node.run_lockstep()
+        else:
+            node.run_realtime(args.max_s)
+    except (_StopError, KeyboardInterrupt):
+        pass
+    finally:
+        if args.stats:
+            with open(args.stats, "w", encoding="utf-8") as fh:
+                json.dump(node.stats.as_dict(node.e2e_counts(), node.rx.unknown_frames)
+                          | {"requests_raw": node.stats.requests_raw}, fh)
+        bus.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

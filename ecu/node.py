@@ -1,0 +1,164 @@
+"""The ECU node: the integer core on a python-can bus.
+
+Frames in go through the codec's receiver (E2E, timeouts, ranges become per-signal validity for
+the core); each task period the core steps once and ``CLUTCH_REQ``, ``CLUTCH_STATUS`` and
+``CLUTCH_DIAG`` go out (``CLUTCH_E2E_DIAG`` every 100 ms). Two ways to keep time:
+
+* **lock-step**: step on each ``HARNESS_SYNC`` (E2E time = its simulation time), answer
+  ``HARNESS_SYNC_ACK`` after the frames; stop on the end-of-run sync.
+* **real time**: step at absolute deadlines ``t0 + k*T`` (no drift); the lateness of every
+  step is recorded (jitter) and a step later than one period is an overrun.
+
+A bad frame is counted, never raised. Limits: one bus, one calibration per run.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+
+from dbc.codec import Receiver, Transmitter
+from dbc.network import Network
+from ecu.calibration import Calibration
+from ecu.core import EcuOutputs, initial_state, step
+from ecu.io import ECU_RX, inputs_from_raw, outputs_to_raw
+
+__all__ = ["END_OF_RUN", "EcuNode", "EcuStats"]
+
+END_OF_RUN = 0xFFFFFFFF
+_E2E_DIAG_EVERY_S = 0.1
+
+
+@dataclass
+class EcuStats:
+    steps: int = 0
+    overruns: int = 0
+    lateness_s: list[float] = field(default_factory=list)
+    sent: dict[str, int] = field(default_factory=dict)
+    received: dict[str, int] = field(default_factory=dict)
+    requests_raw: list[int] = field(default_factory=list)
+
+    def as_dict(self, e2e: dict[str, dict[str, int]], unknown: int) -> dict[str, Any]:
+        lat = sorted(self.lateness_s)
+
+        def pct(q: float) -> float | None:
+            return lat[min(len(lat) - 1, int(q * len(lat)))] * 1e3 if lat else None
+
+        return {"steps": self.steps, "overruns": self.overruns, "sent": self.sent,
+                "received": self.received, "e2e": e2e, "unknown_frames": unknown,
+                "jitter_ms": {"p50": pct(0.50), "p99": pct(0.99),
+                              "max": lat[-1] * 1e3 if lat else None}}
+
+
+class EcuNode:
+    def __init__(self, cal: Calibration, bus: can.BusABC, network: Network) -> None:
+        self.cal = cal
+        self.bus = bus
+        self.net = network
+        self.tx = Transmitter(network)
+        self.rx = Receiver(network, [*ECU_RX, "HARNESS_SYNC"])
+        self.state = initial_state(cal)
+        self.stats = EcuStats()
+        self.last: EcuOutputs | None = None
+        self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
+
+    def _send(self, name: str, raw: dict[str, int]) -> None:
+        spec = self.net.spec(name)
+        data = self.tx.encode(name, raw, raw=True)
+        self.bus.send(can.Message(arbitration_id=spec.frame_id, data=data,
+                                  is_extended_id=False))
+        self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
+
+    def handle(self, msg: can.Message, now_s: float) -> int | None:
+        """One received frame; returns the SyncStep if it was a valid harness sync."""
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            self.rx.unknown_frames += 1
+            return None
+        res = self.rx.receive(msg.arbitration_id, bytes(msg.data), now_s)
+        if res.name is None:
+            return None
+        self.stats.received[res.name] = self.stats.received.get(res.name, 0) + 1
+        if res.name == "HARNESS_SYNC" and res.accepted:
+            return self.rx.raw("HARNESS_SYNC")["SyncStep"]
+        return None
+
+    def e2e_counts(self) -> dict[str, dict[str, int]]:
+        out = {}
+        for name in ECU_RX:
+            chk = self.rx.checker(name)
+            if chk is not None:
+                out[name] = {s.value: n for s, n in chk.counts.items() if n}
+        return out
+
+    def step(self, now_s: float) -> EcuOutputs:
+        """One task period at E2E time ``now_s``: read, step the core, send."""
+        self.rx.poll(now_s)
+        raw: dict[str, dict[str, int]] = {}
+        valid: dict[str, dict[str, bool]] = {}
+        for name in ECU_RX:
+            raw[name], valid[name] = {}, {}
+            for sig in self.net.spec(name).signals:
+                raw[name][sig], valid[name][sig] = self.rx.signal(name, sig)
+        self.state, out = step(self.state, inputs_from_raw(raw, valid), self.cal)
+        for name, values in outputs_to_raw(out).items():
+            self._send(name, values)
+        self.stats.steps += 1
+        if self.stats.steps % self._diag_every == 0:
+            counts = [min(255, c.errors) if (c := self.rx.checker(n)) else 0 for n in ECU_RX]
+            timeouts = sum(c.counts_timeout() for n in ECU_RX if (c := self.rx.checker(n)))
+            self._send("CLUTCH_E2E_DIAG", {
+                "ErrorsEMS1": counts[0], "ErrorsESC1": counts[1], "ErrorsTCU1": counts[2],
+                "ErrorsESC2": counts[3], "Timeouts": min(255, timeouts),
+                "UnknownFrames": min(255, self.rx.unknown_frames)})
+        self.stats.requests_raw.append(out.clamp_force_req_raw)
+        self.last = out
+        return out
+
+    def run_lockstep(self, idle_timeout_s: float = 10.0) -> None:
+        """Step on every sync until the end-of-run sync (or ``idle_timeout_s`` of silence).
+        A ``None`` from ``recv`` is not proof of silence (python-can-remote returns it for its
+        own protocol events), so silence is measured on the clock."""
+        last = time.monotonic()
+        while True:
+            msg = self.bus.recv(timeout=idle_timeout_s)
+            if msg is None:
+                if time.monotonic() - last >= idle_timeout_s:
+                    return
+                continue
+            last = time.monotonic()
+            sync = self.handle(msg, self._sim_now())
+            if sync is None:
+                continue
+            if sync == END_OF_RUN:
+                return
+            self.step(self._sim_now())
+            self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
+
+    def _sim_now(self) -> float:
+        raw = self.rx.raw("HARNESS_SYNC")
+        return raw.get("SimTime", 0) * 1e-6
+
+    def run_realtime(self, max_s: float | None = None) -> None:
+        """Step at absolute deadlines until the end-of-run sync (or ``max_s``)."""
+        period = self.cal.task_period_us * 1e-6
+        t0 = time.monotonic()
+        k = 0
+        while max_s is None or k * period < max_s:
+            deadline = t0 + k * period
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                msg = self.bus.recv(timeout=left)
+                if msg is not None and self.handle(msg, time.monotonic() - t0) == END_OF_RUN:
+                    return
+            late = time.monotonic() - deadline
+            self.stats.lateness_s.append(late)
+            if late > period:
+                self.stats.overruns += 1
+                k += int(late // period)  # skip the missed periods: deadlines stay absolute
+            self.step(time.monotonic() - t0)
+            k += 1

@@ -1,0 +1,109 @@
+"""The loopback CAN broker: python-can-remote's websocket server hosting one ``virtual`` channel.
+
+Every client (``can.Bus(interface="remote", channel="ws://127.0.0.1:PORT/")``) gets its own
+virtual bus in the broker process, all on one channel, so a frame one client sends reaches all
+the others, in order. It binds 127.0.0.1 (a free port unless one is given): nothing outside
+this machine can reach it. The broker also serves python-can-remote's live trace page at
+``http://127.0.0.1:PORT/``.
+
+Why python-can-remote (measured in ``bench/bench_broker.py``): it is the maintained python-can
+transport that crosses processes without SocketCAN, keeps per-sender order, and any python-can
+tool attaches to it (``-i remote -c ws://127.0.0.1:PORT/``). Its cost is latency: a JSON/
+binary websocket hop through a threaded server, ~0.36 ms per round trip (p50). A client that
+loses the connection must reconnect itself (the library does not); the rig treats a lost broker
+as a dead child and stops.
+
+    python -m hil.broker [--host 127.0.0.1] [--port 0]     prints the port, serves until killed
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+
+__all__ = ["Broker", "main", "serve"]
+
+
+def serve(host: str = "127.0.0.1", port: int = 0, ready: bool = True) -> None:
+    """Run the broker in this process until interrupted; prints ``PORT <n>`` when ready."""
+    from can_remote.server import RemoteServer
+
+    logging.getLogger("can_remote").setLevel(logging.WARNING)
+    server = RemoteServer(host=host, port=port, bustype="virtual", channel="hil-broker",
+                          receive_own_messages=False)
+    if ready:
+        print(f"PORT {server.server_port}", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+
+
+class Broker:
+    """A broker in a child process (``with Broker() as b: b.url``)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, timeout_s: float = 15.0) -> None:
+        self.host = host
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "hil.broker", "--host", host, "--port", str(port)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + timeout_s
+        line = ""
+        assert self.proc.stdout is not None
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if line.startswith("PORT ") or not line:
+                break
+        if not line.startswith("PORT "):
+            err = self.proc.stderr.read() if self.proc.stderr else ""
+            self.close()
+            last = err.strip().splitlines()[-1] if err.strip() else "no output"
+            raise OSError(f"broker on {host}:{port} could not start: {last}")
+        self.port = int(line.split()[1])
+
+    @property
+    def url(self) -> str:
+        return f"ws://{self.host}:{self.port}/"
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+    def __enter__(self) -> Broker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m hil.broker",
+                                     description="loopback CAN broker (python-can-remote)")
+    parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=0, help="TCP port (default: a free one)")
+    args = parser.parse_args(argv)
+    try:
+        serve(args.host, args.port)
+    except OSError as exc:
+        print(f"hil bus: error: cannot bind {args.host}:{args.port}: {exc.strerror}",
+              file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

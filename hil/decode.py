@@ -1,0 +1,141 @@
+"""Reading a CAN log back with the DBC: physical signals per frame, and per-message statistics.
+
+Any log python-can reads (``.blf``, ``.asc``, ``.log``, ``.csv``, ``.mf4`` ...). Simulation
+time comes from the latest ``HARNESS_SYNC`` frame (``SimTime``), so a lock-step log, recorded
+faster than real time, is analysed on the simulation's clock: cycle times are measured in
+simulation time when the log has sync frames, in log time otherwise.
+
+Statistics per message: count, mean cycle time and its jitter (standard deviation), cycle-time
+violations (a gap longer than 1.5x the DBC cycle), E2E errors (the receive checker run over the
+log), and the measured bus load (worst-case stuffed frame lengths over the log's duration).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+
+from dbc.busload import frame_bits_worst_case
+from dbc.e2e import E2EChecker, E2EStatus
+from dbc.network import Network, load_network
+from hil.errors import HilError
+
+__all__ = ["DecodedLog", "MessageStats", "decode_log", "write_csv"]
+
+_VIOLATION_FACTOR = 1.5
+
+
+@dataclass
+class MessageStats:
+    name: str
+    count: int = 0
+    cycle_ms: float | None = None
+    jitter_ms: float | None = None
+    violations: int = 0
+    e2e_errors: int = 0
+    dbc_cycle_ms: float | None = None
+
+
+@dataclass
+class DecodedLog:
+    rows: list[dict[str, Any]] = field(default_factory=list)  # time_s, sim_time_s, message, ...
+    stats: dict[str, MessageStats] = field(default_factory=dict)
+    unknown_frames: int = 0
+    duration_s: float = 0.0
+    bus_load_pct: float = 0.0
+    time_base: str = "log"
+
+    def series(self, message: str, signal: str, clock: str = "sim_time_s") -> tuple[
+            list[float], list[float]]:
+        ts, vs = [], []
+        for r in self.rows:
+            if r["message"] == message and signal in r and r[clock] is not None:
+                ts.append(r[clock])
+                vs.append(r[signal])
+        return ts, vs
+
+
+def _read(path: Path) -> list[can.Message]:
+    if not path.exists():
+        raise HilError(f"log {path}: no such file")
+    try:
+        return list(can.LogReader(str(path)))
+    except Exception as exc:  # noqa: BLE001 - each reader raises its own kind
+        raise HilError(f"log {path}: cannot be read as a CAN log ({exc})") from None
+
+
+def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
+    net = net or load_network()
+    msgs = _read(Path(path))
+    out = DecodedLog()
+    if not msgs:
+        return out
+    has_sync = any(m.arbitration_id == net.spec("HARNESS_SYNC").frame_id for m in msgs)
+    out.time_base = "sim" if has_sync else "log"
+    checkers = {s.frame_id: E2EChecker(s.e2e) for s in net.messages.values() if s.e2e}
+    times: dict[str, list[float]] = {}
+    sim: float | None = None
+    t_first = msgs[0].timestamp
+    bits = 0
+    for m in msgs:
+        spec = net.by_id.get(m.arbitration_id)
+        bits += frame_bits_worst_case(len(m.data))
+        if spec is None or m.is_extended_id:
+            out.unknown_frames += 1
+            continue
+        try:
+            values = net.cantools_by_id[spec.frame_id].decode(bytes(m.data),
+                                                              decode_choices=False)
+        except Exception:  # noqa: BLE001 - a bad frame is counted, not fatal
+            out.unknown_frames += 1
+            continue
+        if spec.name == "HARNESS_SYNC" and values["SyncStep"] != 0xFFFFFFFF:
+            sim = float(values["SimTime"])
+        st = out.stats.setdefault(spec.name, MessageStats(spec.name,
+                                                          dbc_cycle_ms=spec.cycle_s * 1e3))
+        st.count += 1
+        clock = sim if has_sync else m.timestamp - t_first
+        if clock is not None:
+            times.setdefault(spec.name, []).append(clock)
+        chk = checkers.get(spec.frame_id)
+        if chk is not None:
+            status = chk.check(bytes(m.data), clock if clock is not None else 0.0)
+            if status not in (E2EStatus.OK, E2EStatus.OK_SOME_LOST):
+                st.e2e_errors += 1
+        row = {"time_s": m.timestamp - t_first, "sim_time_s": sim, "message": spec.name}
+        row.update({k: float(v) for k, v in values.items()})
+        out.rows.append(row)
+    out.duration_s = msgs[-1].timestamp - t_first
+    if out.duration_s > 0:
+        out.bus_load_pct = 100.0 * bits / out.duration_s / 500_000
+    for name, ts in times.items():
+        st = out.stats[name]
+        gaps = [b - a for a, b in zip(ts, ts[1:], strict=False) if b > a]
+        if gaps:
+            mean = sum(gaps) / len(gaps)
+            st.cycle_ms = mean * 1e3
+            st.jitter_ms = math.sqrt(sum((g - mean) ** 2 for g in gaps) / len(gaps)) * 1e3
+            if st.dbc_cycle_ms:
+                st.violations = sum(g * 1e3 > _VIOLATION_FACTOR * st.dbc_cycle_ms for g in gaps)
+    return out
+
+
+def write_csv(decoded: DecodedLog, path: str | Path, net: Network | None = None) -> None:
+    """One row per frame: time, simulation time, message, then every signal of the DBC."""
+    net = net or load_network()
+    columns = ["time_s", "sim_time_s", "message"]
+    for spec in net.messages.values():
+        columns += [s for s in spec.signals if s not in columns]
+    try:
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, fieldnames=columns, restval="")
+            w.writeheader()
+            for row in decoded.rows:
+                w.writerow(row)
+    except OSError as exc:
+        raise HilError(f"--csv {path}: {exc.strerror}") from None

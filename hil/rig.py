@@ -1,0 +1,268 @@
+"""The rig: plant and ECU nodes on a real python-can bus, supervised, logged.
+
+* ``virtual``: both nodes as threads of this process on one virtual channel (python-can's
+  virtual bus does not cross processes).
+* no interface given: a loopback broker (``hil.broker``) is started and both nodes run as
+  separate processes (``python -m plant``, ``python -m ecu``) over it.
+* any other python-can interface (``socketcan``/``vcan0``, a real adapter): separate processes
+  on that bus, no broker.
+
+A listener on the same bus counts every frame and writes the logs through python-can's writers
+(the extension picks the format: ``.blf``, ``.asc``, ``.log``, ``.csv``, ``.mf4`` ...), harness
+frames included. If a child dies the others are stopped, the plant still writes what it
+recorded, and :class:`RigError` says which child and how; nothing is left running (also on
+Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from dbc.bus import BusOpenError, open_bus
+from dbc.network import Network, load_network
+from ecu.calibration import Calibration
+from ecu.node import EcuNode
+from hil.broker import Broker
+from hil.errors import HilError
+from hil.mil import PREROLL_STEPS, Trace
+from plant.node import NodeError, PlantNode
+from plant.runner import PlantRunner
+from plant.scenario import Scenario
+
+__all__ = ["RigError", "RigResult", "run_rig"]
+
+
+class RigError(HilError):
+    """A node died, the bus failed, or the run was interrupted. ``result`` holds what the
+    plant recorded up to then, when it could write it."""
+
+    def __init__(self, message: str, result: RigResult | None = None) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class RigResult:
+    trace: Trace
+    mode: str
+    interface: str
+    wall_s: float
+    frames: dict[str, int]
+    plant: dict[str, Any]
+    ecu: dict[str, Any]
+    logs: list[str] = field(default_factory=list)
+
+    def bus_figures(self) -> dict[str, Any]:
+        return {"interface": self.interface, "mode": self.mode, "wall_s": self.wall_s,
+                "realtime_factor": self.trace.scenario.duration_s / self.wall_s,
+                "frames": self.frames, "plant": {k: v for k, v in self.plant.items()
+                                                 if k != "clamp_requests_raw"},
+                "ecu": {k: v for k, v in self.ecu.items() if k != "requests_raw"}}
+
+
+class _Counter(can.Listener):
+    def __init__(self, net: Network) -> None:
+        self.net = net
+        self.frames: dict[str, int] = {}
+
+    def on_message_received(self, msg: can.Message) -> None:
+        spec = self.net.by_id.get(msg.arbitration_id)
+        name = spec.name if spec else f"0x{msg.arbitration_id:X}"
+        self.frames[name] = self.frames.get(name, 0) + 1
+
+
+def _listen(bus: can.BusABC, net: Network, logs: Sequence[str]) -> tuple[can.Notifier, _Counter,
+                                                                          list[Any]]:
+    counter = _Counter(net)
+    writers: list[Any] = []
+    for path in logs:
+        try:
+            writers.append(can.Logger(path))
+        except Exception as exc:  # noqa: BLE001 - python-can raises several kinds
+            for w in writers:
+                w.stop()
+            raise RigError(f"--log {path}: cannot write it ({exc})") from None
+    return can.Notifier(bus, [counter, *writers], timeout=0.05), counter, writers
+
+
+def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, mode: str,
+            interface: str | None, channel: str | None, work_dir: Path,
+            params: Sequence[str] = (), model_options: dict[str, Any] | None = None,
+            logs: Sequence[str] = (), on_started: Callable[[dict[str, int]], None] | None = None
+            ) -> RigResult:
+    """Run ``scenario`` on the rig; ``scenario_ref`` and ``params`` are what the child
+    processes are given to rebuild the same scenario."""
+    if cal is None:
+        raise RigError("the rig needs the ECU: use --mil for --no-control runs")
+    if mode not in ("lockstep", "realtime"):
+        raise RigError(f"mode {mode!r}: expected lockstep or realtime")
+    work_dir.mkdir(parents=True, exist_ok=True)
+    net = load_network()
+    if interface == "virtual":
+        return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}",
+                            net, logs, model_options or {})
+    return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, work_dir,
+                          params, net, logs, on_started)
+
+
+def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
+    return Trace(scenario=scenario, gear=scenario.gear, series=dict(arrays))
+
+
+def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, net: Network,
+                 logs: Sequence[str], model_options: dict[str, Any]) -> RigResult:
+    plant_bus = can.Bus(interface="virtual", channel=channel)
+    ecu_bus = can.Bus(interface="virtual", channel=channel)
+    log_bus = can.Bus(interface="virtual", channel=channel)
+    notifier, counter, _ = _listen(log_bus, net, logs)
+    runner = PlantRunner(scenario, network=net, **model_options)
+    period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
+    plant = PlantNode(runner, plant_bus, net, period)
+    ecu = EcuNode(cal, ecu_bus, net)
+    errors: list[BaseException] = []
+
+    def ecu_main() -> None:
+        try:
+            ecu.run_lockstep() if mode == "lockstep" else ecu.run_realtime()
+        except BaseException as exc:  # noqa: BLE001 - reported by the harness
+            errors.append(exc)
+
+    thread = threading.Thread(target=ecu_main, name="ecu", daemon=True)
+    t0 = time.perf_counter()
+    thread.start()
+    try:
+        plant.run_lockstep(PREROLL_STEPS) if mode == "lockstep" else plant.run_realtime()
+    except NodeError as exc:
+        raise RigError(f"plant: {exc}") from None
+    finally:
+        wall = time.perf_counter() - t0
+        thread.join(10.0)
+        notifier.stop()  # stops (and closes) the log writers too
+        for b in (plant_bus, ecu_bus, log_bus):
+            b.shutdown()
+    if errors:
+        raise RigError(f"ECU thread failed: {errors[0]!r}")
+    ecu_stats = ecu.stats.as_dict(ecu.e2e_counts(), ecu.rx.unknown_frames)
+    ecu_stats["requests_raw"] = ecu.stats.requests_raw
+    plant_stats = plant.stats.as_dict() | {"clamp_requests_raw": plant.stats.clamp_requests_raw,
+                                           "completed": runner.done}
+    return RigResult(_trace(scenario, runner.arrays()), mode, "virtual", wall, counter.frames,
+                     plant_stats, ecu_stats, list(logs))
+
+
+def _stop(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _describe(code: int) -> str:
+    return f"signal {-code}" if code < 0 else f"status {code}"
+
+
+def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode: str,
+                   interface: str | None, channel: str | None, work_dir: Path,
+                   params: Sequence[str], net: Network, logs: Sequence[str],
+                   on_started: Callable[[dict[str, int]], None] | None) -> RigResult:
+    broker: Broker | None = None
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    log_bus: can.BusABC | None = None
+    notifier = None
+    cal_path = work_dir / "calibration.json"
+    cal.save(cal_path)
+    files = {k: work_dir / f"{k}" for k in ("trace.npz", "plant.json", "ecu.json")}
+    try:
+        if interface is None and channel is None:
+            try:
+                broker = Broker()
+            except OSError as exc:
+                raise RigError(str(exc)) from None
+            interface, channel = "remote", broker.url
+        try:
+            log_bus = open_bus(interface, channel)
+        except BusOpenError as exc:
+            raise RigError(str(exc)) from None
+        notifier, counter, _ = _listen(log_bus, net, logs)
+        bus_args = [a for a in (["-i", interface] if interface else []) +
+                    (["-c", channel] if channel else [])]
+        flag = f"--{mode}"
+        period_ms = cal.task_period_us / 1000.0
+        ecu_cmd = [sys.executable, "-m", "ecu", "--calibration", str(cal_path), flag,
+                   "--stats", str(files["ecu.json"]), *bus_args]
+        plant_cmd = [sys.executable, "-m", "plant", scenario_ref, flag, "--period-ms",
+                     str(period_ms), "--preroll", str(PREROLL_STEPS),
+                     "--trace", str(files["trace.npz"]), "--stats", str(files["plant.json"]),
+                     *bus_args]
+        for p in params:
+            plant_cmd += ["--param", p]
+        t0 = time.perf_counter()
+        procs["ecu"] = subprocess.Popen(ecu_cmd)
+        procs["plant"] = subprocess.Popen(plant_cmd)
+        if on_started is not None:
+            on_started({name: p.pid for name, p in procs.items()})
+        failure = _supervise(procs, broker)
+        wall = time.perf_counter() - t0
+    except KeyboardInterrupt:
+        raise RigError("interrupted: every node stopped") from None
+    finally:
+        for p in procs.values():
+            _stop(p)
+        if notifier is not None:
+            notifier.stop()  # stops (and closes) the log writers too
+        if log_bus is not None:
+            log_bus.shutdown()
+        if broker is not None:
+            broker.close()
+    result = None
+    if files["trace.npz"].exists() and files["plant.json"].exists():
+        arrays = dict(np.load(files["trace.npz"]))
+        plant_stats = json.loads(files["plant.json"].read_text())
+        ecu_stats = json.loads(files["ecu.json"].read_text()) if files["ecu.json"].exists() \
+            else {}
+        result = RigResult(_trace(scenario, arrays), mode, interface or "config", wall,
+                           counter.frames, plant_stats, ecu_stats, list(logs))
+    if failure or result is None:
+        raise RigError(failure or "plant wrote no record", result)
+    return result
+
+
+def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None) -> str | None:
+    """Wait for the plant to finish; a dead ECU or broker stops the run. Returns the failure."""
+    plant, ecu = procs["plant"], procs["ecu"]
+    while True:
+        code = plant.poll()
+        if code is not None:
+            if code != 0:
+                return f"plant process exited with {_describe(code)}"
+            try:
+                ecu.wait(10.0)
+            except subprocess.TimeoutExpired:
+                return "ECU process did not stop after the end of the run"
+            return None if ecu.returncode == 0 else \
+                f"ECU process exited with {_describe(ecu.returncode)}"
+        code = ecu.poll()
+        if code is not None and code != 0:  # 0: it saw the end-of-run sync first
+            _stop(plant)
+            return f"ECU process died ({_describe(code)}) before the run ended"
+        if broker is not None and not broker.alive():
+            return "broker process died"
+        try:
+            plant.wait(0.05)  # wakes at once when the plant exits
+        except subprocess.TimeoutExpired:
+            pass

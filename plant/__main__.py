@@ -1,0 +1,120 @@
+"""``python -m plant``: the plant node (real-time simulator) on a python-can bus.
+
+    python -m plant SCENARIO [--lockstep|--realtime] [-i INTERFACE] [-c CHANNEL]
+                    [--gear N] [--param NAME=VALUE ...] [--period-ms 10] [--preroll N]
+                    [--trace FILE.npz] [--stats FILE.json]
+
+Writes the per-step truth (``--trace``) and the node's counters (``--stats``) when the run
+ends, also on SIGTERM or Ctrl-C. Exit status: 0 done, 2 bad input, 3 the ECU stopped answering.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from dbc.bus import BusOpenError, open_bus
+from dbc.network import load_network
+from plant.node import NodeError, PlantNode
+from plant.runner import PlantRunner
+from plant.scenario import ScenarioError, load_scenario
+
+_FLOAT = ("engine_speed_rpm", "torque_from_nm", "torque_to_nm", "ramp_s", "event_s",
+          "duration_s", "grade_rad")
+_MODEL = ("actuator_tau_s", "mu_scale")
+
+
+def _overrides(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    scen: dict[str, Any] = {}
+    model: dict[str, Any] = {}
+    for item in items:
+        name, _, text = item.partition("=")
+        try:
+            if name == "gear":
+                scen[name] = int(text)
+            elif name == "backlash":
+                scen[name] = text.lower() in ("1", "true", "on", "yes")
+            elif name in _FLOAT:
+                scen[name] = float(text)
+            elif name in _MODEL:
+                model[name] = float(text)
+            else:
+                raise ValueError
+        except ValueError:
+            raise ScenarioError(f"--param {item!r}: expected NAME=VALUE with NAME one of "
+                                f"gear, backlash, {', '.join(_FLOAT + _MODEL)}") from None
+    return scen, model
+
+
+class _StopError(Exception):
+    pass
+
+
+def _on_term(signum: int, frame: object) -> None:
+    raise _StopError
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m plant", description="plant node")
+    ap.add_argument("scenario")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
+    mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
+    ap.add_argument("-i", "--interface")
+    ap.add_argument("-c", "--channel")
+    ap.add_argument("--gear", type=int)
+    ap.add_argument("--param", action="append", default=[])
+    ap.add_argument("--period-ms", type=float, default=10.0, help="ECU period (lock-step)")
+    ap.add_argument("--preroll", type=int, default=64, help="lock-step pre-roll syncs")
+    ap.add_argument("--trace", help="write the per-step truth here (.npz)")
+    ap.add_argument("--stats", help="write the node's counters here (.json)")
+    ap.set_defaults(mode="realtime")
+    args = ap.parse_args(argv)
+    try:
+        scen_over, model_over = _overrides(args.param)
+        if args.gear is not None:
+            scen_over["gear"] = args.gear
+        scenario = load_scenario(args.scenario)
+        if scen_over:
+            scenario = scenario.with_overrides(**scen_over)
+        net = load_network()
+        runner = PlantRunner(scenario, network=net, **model_over)
+        bus = open_bus(args.interface, args.channel)
+    except (ScenarioError, BusOpenError, ValueError) as exc:
+        print(f"plant: error: {exc}", file=sys.stderr)
+        return 2
+    period_steps = max(1, int(round(args.period_ms * 1e-3 / runner.model.step_s)))
+    node = PlantNode(runner, bus, net, period_steps)
+    signal.signal(signal.SIGTERM, _on_term)
+    status = 0
+    try:
+        if args.mode == "lockstep":
+            node.run_lockstep(args.preroll)
+        else:
+            node.run_realtime()
+    except NodeError as exc:
+        print(f"plant: error: {exc}", file=sys.stderr)
+        status = 3
+    except (_StopError, KeyboardInterrupt):
+        status = 0 if runner.done else 1
+    finally:
+        if args.trace:
+            np.savez(args.trace, **runner.arrays())  # type: ignore[arg-type]
+        if args.stats:
+            stats = node.stats.as_dict()
+            stats["clamp_requests_raw"] = node.stats.clamp_requests_raw
+            stats["completed"] = runner.done
+            with open(args.stats, "w", encoding="utf-8") as fh:
+                json.dump(stats, fh)
+        bus.shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

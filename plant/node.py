@@ -1,0 +1,188 @@
+"""The plant node: EMS, ESC and TCU on the bus, and the rig's harness clock.
+
+It owns the :class:`~plant.runner.PlantRunner`, sends the sensor frames (E2E counter and CRC
+filled by the codec's transmitter), applies the latest valid ``CLUTCH_REQ``, and paces the run:
+
+* **lock-step**: per ECU period, publish the sensors, send ``HARNESS_SYNC`` (step index and
+  simulation time), wait for the ECU's ``HARNESS_SYNC_ACK``, then integrate one period with
+  the request the ECU just sent. E2E time is simulation time, so the run is deterministic and
+  reproduces the in-process loop bit for bit (sensor frames go out every ECU period).
+* **real time**: integrate against the wall clock with absolute deadlines (no drift); frames go
+  out at their DBC cycle times; a step more than 2 ms late counts as an overrun.
+
+If ``CLUTCH_REQ`` is missing, times out or fails E2E, the actuator gets its safe default (full
+clamp; the plant's actuator model rate-limits the return) and ``ActuatorStatus`` says so. A bad
+frame is counted, never raised.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+
+from dbc.codec import Receiver, Transmitter
+from dbc.network import Network
+from plant.runner import PlantRunner
+
+__all__ = ["END_OF_RUN", "NodeError", "PlantNode", "PlantStats"]
+
+END_OF_RUN = 0xFFFFFFFF
+_SENSORS = ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2")
+
+
+class NodeError(Exception):
+    """The run cannot go on (the peer stopped answering)."""
+
+
+@dataclass
+class PlantStats:
+    sent: dict[str, int] = field(default_factory=dict)
+    received: dict[str, int] = field(default_factory=dict)
+    request_e2e_errors: int = 0
+    safe_default_periods: int = 0
+    overruns: int = 0
+    unknown_frames: int = 0
+    clamp_requests_raw: list[int] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"sent": self.sent, "received": self.received,
+                "request_e2e_errors": self.request_e2e_errors,
+                "safe_default_periods": self.safe_default_periods, "overruns": self.overruns,
+                "unknown_frames": self.unknown_frames}
+
+
+class PlantNode:
+    def __init__(self, runner: PlantRunner, bus: can.BusABC, network: Network,
+                 period_steps: int = 10) -> None:
+        self.runner = runner
+        self.bus = bus
+        self.net = network
+        self.period_steps = period_steps
+        self.tx = Transmitter(network)
+        self.rx = Receiver(network, ["CLUTCH_REQ", "HARNESS_SYNC_ACK"])
+        self.full_n = runner.params.clamp_force_max_n
+        self.cmd_n = self.full_n
+        self.safe_default = True
+        self.stats = PlantStats()
+        self._req_sig = network.spec("CLUTCH_REQ").signals["ClampForceReq"]
+        self._last_ack: int | None = None
+
+    # -- frames ---------------------------------------------------------------------------
+    def _send(self, name: str, raw: dict[str, int]) -> None:
+        spec = self.net.spec(name)
+        data = self.tx.encode(name, raw, raw=True)
+        self.bus.send(can.Message(arbitration_id=spec.frame_id, data=data,
+                                  is_extended_id=False))
+        self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
+
+    def publish(self, names: tuple[str, ...] = _SENSORS) -> None:
+        raw = self.runner.sensor_raw(1 if self.safe_default else 0)
+        for name in names:
+            self._send(name, raw[name])
+
+    def send_sync(self, step_index: int, sim_time_s: float) -> None:
+        self._send("HARNESS_SYNC", {"SyncStep": step_index,
+                                    "SimTime": int(round(sim_time_s * 1e6))})
+
+    def handle(self, msg: can.Message, now_s: float) -> None:
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            self.stats.unknown_frames += 1
+            return
+        res = self.rx.receive(msg.arbitration_id, bytes(msg.data), now_s)
+        if res.name is None:
+            return
+        self.stats.received[res.name] = self.stats.received.get(res.name, 0) + 1
+        if res.name == "CLUTCH_REQ" and not res.accepted:
+            self.stats.request_e2e_errors += 1
+        if res.name == "HARNESS_SYNC_ACK" and res.accepted:
+            self._last_ack = self.rx.raw("HARNESS_SYNC_ACK")["SyncStepAck"]
+
+    def update_command(self, now_s: float) -> None:
+        """Latest valid request, or the safe default."""
+        self.rx.poll(now_s)
+        raw, ok = self.rx.signal("CLUTCH_REQ", "ClampForceReq")
+        self.safe_default = not ok
+        if ok:
+            self.cmd_n = raw * self._req_sig.scale + self._req_sig.offset
+        else:
+            self.cmd_n = self.full_n
+            self.stats.safe_default_periods += 1
+
+    # -- lock-step ------------------------------------------------------------------------
+    def _sync_round(self, index: int, sim_s: float, ack_timeout_s: float) -> None:
+        self.publish()
+        self.send_sync(index, sim_s)
+        deadline = time.monotonic() + ack_timeout_s
+        while self._last_ack != index:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise NodeError(f"ECU did not answer sync {index} within {ack_timeout_s} s")
+            msg = self.bus.recv(timeout=left)
+            if msg is not None:  # None: a timeout, or a transport's own event
+                self.handle(msg, sim_s)
+
+    def run_lockstep(self, preroll: int, ack_timeout_s: float = 5.0) -> None:
+        """Pre-roll ``preroll`` syncs on the trimmed state, then the scenario."""
+        for i in range(preroll):
+            self._sync_round(i, 0.0, ack_timeout_s)
+        index = preroll
+        r = self.runner
+        while not r.done:
+            t = r.t_s
+            self._sync_round(index, t, ack_timeout_s)
+            self.update_command(t)
+            self.stats.clamp_requests_raw.append(self.rx.raw("CLUTCH_REQ").get("ClampForceReq",
+                                                                                -1))
+            r.advance(self.cmd_n, self.period_steps)
+            index += 1
+        self.send_sync(END_OF_RUN, r.t_s)
+
+    # -- real time ------------------------------------------------------------------------
+    def run_realtime(self, preroll_s: float = 0.3) -> None:
+        """Wall-clock run: ``preroll_s`` of trimmed steady state first (the ECU's E2E checks
+        and histories fill), then the scenario, each plant step at its absolute deadline."""
+        r = self.runner
+        h = r.model.step_s
+        cycles = {n: max(1, int(round(self.net.spec(n).cycle_s / h))) for n in _SENSORS}
+        sync_every = self.period_steps
+        pre_steps = int(round(preroll_s / h))
+        t0 = time.monotonic()
+        k = 0  # steps since t0, pre-roll included
+        index = 0
+        while not r.done:
+            deadline = t0 + k * h
+            now = time.monotonic()
+            if now < deadline:
+                self._drain(deadline, t0)
+                continue
+            if now - deadline > 2 * h:
+                self.stats.overruns += 1
+            sim = r.t_s
+            due = tuple(n for n in _SENSORS if k % cycles[n] == 0)
+            if due:
+                self.publish(due)
+            if k % sync_every == 0:
+                self.send_sync(index, sim)
+                index += 1
+            self.update_command(now - t0)
+            if k >= pre_steps:
+                if k % sync_every == 0:
+                    self.stats.clamp_requests_raw.append(
+                        self.rx.raw("CLUTCH_REQ").get("ClampForceReq", -1))
+                r.advance(self.cmd_n, 1)
+            k += 1
+        self.send_sync(END_OF_RUN, r.t_s)
+
+    def _drain(self, until: float, t0: float) -> None:
+        """Handle frames until the monotonic time ``until`` (E2E time: wall since ``t0``)."""
+        while True:
+            left = until - time.monotonic()
+            if left <= 0:
+                return
+            msg = self.bus.recv(timeout=left)
+            if msg is None:
+                return
+            self.handle(msg, time.monotonic() - t0)

@@ -1,0 +1,152 @@
+"""The rig with real nodes on a real python-can bus: lock-step reproduces the in-process loop
+bit for bit, real time keeps its cycle times, a dead ECU is caught. Separate processes over the
+loopback broker where the product uses processes; no mocks of our own parts."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+
+import can
+import pytest
+
+from dbc.network import load_network
+from ecu.calibration import calibrate
+from hil.broker import Broker
+from hil.decode import decode_log
+from hil.kpi import trace_kpis
+from hil.mil import run
+from hil.rig import RigError, run_rig
+from hil.vehicle import vehicle_data
+from plant.params import default_params
+from plant.scenario import load_scenario
+
+pytestmark = pytest.mark.slow
+
+CAL = calibrate(vehicle_data(default_params()), 0.010)
+KPI_KEYS = ("overshoot_pct", "t_peak_s", "settling_s", "slip_area_rad", "slip_energy_j",
+            "relock_s")
+
+
+def mil_requests(name):
+    log = []
+    trace = run(load_scenario(name), CAL, ecu_log=log)
+    return [out.clamp_force_req_raw for _, out in log], trace_kpis(trace)
+
+
+@pytest.mark.parametrize("name", ["tip-in", "tip-in-backlash"])
+@pytest.mark.parametrize("interface", ["virtual", None])  # None: broker, separate processes
+def test_lockstep_is_bit_identical_to_the_in_process_loop(tmp_path, name, interface):
+    requests, kpis = mil_requests(name)
+    res = run_rig(load_scenario(name), name, CAL, mode="lockstep", interface=interface,
+                  channel=None, work_dir=tmp_path)
+    assert res.plant["clamp_requests_raw"] == requests
+    rig_kpis = trace_kpis(res.trace)
+    for key in KPI_KEYS:
+        assert rig_kpis[key] == kpis[key], key
+    assert res.plant["safe_default_periods"] == 0
+
+
+#: real time: every message's mean cycle within this of its DBC cycle time
+CYCLE_TOLERANCE = 0.10
+#: real time vs lock-step: overshoot within this many percentage points (the asynchronous ECU
+#: samples up to one period late; measured ~10 points on S1's gain programme)
+REALTIME_OVERSHOOT_POINTS = 15.0
+
+
+def test_short_realtime_run_keeps_cycle_times_and_kpis(tmp_path):
+    scen = load_scenario("tip-in").with_overrides(duration_s=2.5)
+    log = tmp_path / "rt.blf"
+    res = run_rig(scen, "tip-in", CAL, mode="realtime", interface=None, channel=None,
+                  work_dir=tmp_path / "w", params=["duration_s=2.5"], logs=[str(log)])
+    dec = decode_log(log)
+    net = load_network()
+    for name in ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2", "CLUTCH_REQ", "CLUTCH_STATUS",
+                 "CLUTCH_DIAG"):
+        st = dec.stats[name]
+        assert st.count > 100, name
+        assert st.cycle_ms == pytest.approx(net.spec(name).cycle_s * 1e3,
+                                            rel=CYCLE_TOLERANCE), name
+    lock = trace_kpis(run(scen, CAL))
+    rt = trace_kpis(res.trace)
+    assert abs(rt["overshoot_pct"] - lock["overshoot_pct"]) <= REALTIME_OVERSHOOT_POINTS
+    assert rt["relock_s"] is not None
+
+
+def test_killing_the_ecu_mid_run_gives_safe_default_and_no_orphans(tmp_path):
+    with Broker() as broker:
+        watcher = can.Bus(interface="remote", channel=broker.url)
+        sync_id = load_network().spec("HARNESS_SYNC").frame_id
+        reached = threading.Event()
+        pids = {}
+
+        def watch() -> None:
+            while not reached.is_set():
+                msg = watcher.recv(timeout=1.0)
+                if msg is not None and msg.arbitration_id == sync_id:
+                    sim_us = int.from_bytes(msg.data[4:8], "little")
+                    if 1_000_000 <= sim_us < 0xFFFFFFFF:  # 1 s into the scenario: slipping
+                        os.kill(pids["ecu"], signal.SIGKILL)
+                        reached.set()
+
+        thread = threading.Thread(target=watch, daemon=True)
+        with pytest.raises(RigError, match=r"ECU process died \(signal 9\)") as err:
+            run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
+                    interface="remote", channel=broker.url, work_dir=tmp_path,
+                    on_started=lambda p: (pids.update(p), thread.start()))
+        reached.set()
+        thread.join(5)
+        watcher.shutdown()
+    res = err.value.result
+    assert res is not None and res.plant["safe_default_periods"] > 0
+    t, cmd = res.trace["t_s"], res.trace["clamp_cmd_n"]
+    after = (t > 1.0)
+    # the actuator demand is back at full clamp within the request timeout (3 x 10 ms) plus
+    # one ECU period of phase, and stays there
+    full_from = next(i for i in range(len(t)) if after[i] and all(cmd[i:] == 4000.0))
+    assert t[full_from] - 1.0 <= 0.10
+    for pid in pids.values():
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_cli_end_to_end_run_decode_plot_and_stock_tools(tmp_path):
+    out = tmp_path / "run"
+
+    def hil(*args):
+        return subprocess.run([sys.executable, "-m", "hil", *args], capture_output=True,
+                              text=True, timeout=300)
+
+    r = hil("run", "tip-in", "--lockstep", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    for f in ("run.blf", "run.asc", "run.log", "decoded.csv", "kpis.json", "plot.png"):
+        assert (out / f).stat().st_size > 0, f
+    r = hil("decode", str(out / "run.blf"), "--csv", str(tmp_path / "d.csv"))
+    assert r.returncode == 0 and "CLUTCH_REQ" in r.stdout
+    assert "EngineSpeed" in (tmp_path / "d.csv").read_text().splitlines()[0]
+    r = hil("plot", str(out / "run.asc"), "--out", str(tmp_path / "p.png"))
+    assert r.returncode == 0 and (tmp_path / "p.png").stat().st_size > 10_000
+    with open(out / "run.log") as fh:
+        r = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line",
+                            str(load_network().path)], stdin=fh, capture_output=True,
+                           text=True, timeout=120)
+    assert r.returncode == 0 and "CLUTCH_REQ(" in r.stdout and "HARNESS_SYNC(" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "can.player", "-i", "virtual", "-c", "replay",
+                        str(out / "run.blf")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert len(list(can.LogReader(str(out / "run.asc")))) == \
+        len(list(can.LogReader(str(out / "run.blf"))))
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (("run", "tip-in", "--lockstep", "-i", "nosuchbus"), "interface 'nosuchbus'"),
+    (("decode", "/nonexistent.blf"), "no such file"),
+    (("run", "nope", "--lockstep"), "scenario 'nope'"),
+])
+def test_bad_rig_input_is_one_line(args, needle):
+    r = subprocess.run([sys.executable, "-m", "hil", *args], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2
+    err = [ln for ln in r.stderr.strip().splitlines() if ln.startswith("hil: error")]
+    assert len(err) == 1 and needle in err[0]
