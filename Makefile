@@ -1,5 +1,6 @@
 # Two commands on a fresh machine with Python 3.11+ and make:
-#   make demo   creates .venv, installs the project, runs S1 open loop and with the ECU
+#   make demo   creates .venv, installs the project, runs S1 on the real-time rig (plant and
+#               ECU as processes over the loopback CAN broker) and writes out/demo/
 #   make test   creates .venv if missing, installs with the test extra, runs every test
 PYTHON ?= python3
 VENV ?= .venv
@@ -13,8 +14,7 @@ $(BIN)/python:
 
 demo: $(BIN)/python
 	$(BIN)/python -m pip install -q .
-	$(BIN)/hil run tip-in --no-control --mil
-	$(BIN)/hil run tip-in --mil
+	$(BIN)/hil run tip-in --out out/demo
 
 # The project is installed (not editable) so the tests run against what `pip install .` ships.
 test: $(BIN)/python
@@ -35,6 +35,7 @@ bench: $(BIN)/python
 	$(BIN)/python bench/bench_plant.py
 	$(BIN)/python bench/bench_codec.py
 	$(BIN)/python bench/bench_ecu.py
+	$(BIN)/python bench/bench_rig.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -17,6 +17,8 @@ import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
+import can
+
 from dbc.e2e import COUNTER_MODULO, E2EChecker, E2EStatus, protect
 from dbc.network import MessageSpec, Network, SignalSpec
 
@@ -84,6 +86,12 @@ class Transmitter:
             self.counters[name] = counter
             protect(data, spec.e2e.data_id, counter)
         return bytes(data)
+
+    def message(self, name: str, values: Mapping[str, float], *, raw: bool = False
+                ) -> can.Message:
+        """:meth:`encode` as a python-can message with the message's standard ID."""
+        return can.Message(arbitration_id=self.network.spec(name).frame_id,
+                           data=self.encode(name, values, raw=raw), is_extended_id=False)
 
 
 @dataclass

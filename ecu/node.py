@@ -66,10 +66,7 @@ class EcuNode:
         self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
 
     def _send(self, name: str, raw: dict[str, int]) -> None:
-        spec = self.net.spec(name)
-        data = self.tx.encode(name, raw, raw=True)
-        self.bus.send(can.Message(arbitration_id=spec.frame_id, data=data,
-                                  is_extended_id=False))
+        self.bus.send(self.tx.message(name, raw, raw=True))
         self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
 
     def handle(self, msg: can.Message, now_s: float) -> int | None:

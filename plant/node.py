@@ -72,10 +72,7 @@ class PlantNode:
 
     # -- frames ---------------------------------------------------------------------------
     def _send(self, name: str, raw: dict[str, int]) -> None:
-        spec = self.net.spec(name)
-        data = self.tx.encode(name, raw, raw=True)
-        self.bus.send(can.Message(arbitration_id=spec.frame_id, data=data,
-                                  is_extended_id=False))
+        self.bus.send(self.tx.message(name, raw, raw=True))
         self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
 
     def publish(self, names: tuple[str, ...] = _SENSORS) -> None:

@@ -1,0 +1,58 @@
+"""Benchmark: the rig. Lock-step speed over ``virtual`` (threads) and over the loopback broker
+(processes); a 60 s real-time run's ECU cycle jitter, overruns and CPU use.
+
+    python bench/bench_rig.py [--realtime-s 60]
+
+Lock-step over the broker is timed both as a whole (process start-up included) and per
+simulated second of the run proper (start-up subtracted via a 1 s run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+from ecu.calibration import calibrate
+from hil.rig import run_rig
+from hil.vehicle import vehicle_data
+from plant.params import default_params
+from plant.scenario import load_scenario
+
+
+def _run(mode: str, interface: str | None, duration: float, tmp: Path):
+    scen = load_scenario("tip-in").with_overrides(duration_s=duration)
+    cal = calibrate(vehicle_data(default_params()), 0.010)
+    t0 = time.perf_counter()
+    res = run_rig(scen, "tip-in", cal, mode=mode, interface=interface, channel=None,
+                  work_dir=tmp, params=[f"duration_s={duration}"])
+    return time.perf_counter() - t0, res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--realtime-s", type=float, default=60.0)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        wall, _ = _run("lockstep", "virtual", 10.0, tmp)
+        print(f"lock-step, virtual (threads), 10 s simulated: {10.0 / wall:.1f}x real time")
+        short, _ = _run("lockstep", None, 1.0, tmp)
+        wall, _ = _run("lockstep", None, 10.0, tmp)
+        print(f"lock-step, broker (processes), 10 s simulated: {10.0 / wall:.1f}x real time "
+              f"whole; {9.0 / (wall - short):.1f}x without start-up")
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        wall, res = _run("realtime", None, args.realtime_s, tmp)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+        jit = res.ecu["jitter_ms"]
+        print(f"real time, broker, {args.realtime_s:g} s: ECU jitter p50 {jit['p50']:.3f} ms, "
+              f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; ECU overruns "
+              f"{res.ecu['overruns']}, plant overruns {res.plant['overruns']}; CPU of the "
+              f"child processes (plant + ECU + broker) {100 * cpu / wall:.0f} % of one core")
+
+
+if __name__ == "__main__":
+    main()
