@@ -43,6 +43,8 @@ from plant.scenario import Scenario
 
 __all__ = ["RigError", "RigResult", "run_rig"]
 
+_RECORD_AFTER_DEATH_S = 0.5  # the plant runs on this long after the ECU dies (its fallback)
+
 
 class RigError(HilError):
     """A node died, the bus failed, or the run was interrupted. ``result`` holds what the
@@ -258,6 +260,10 @@ def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None)
                 f"ECU process exited with {_describe(ecu.returncode)}"
         code = ecu.poll()
         if code is not None and code != 0:  # 0: it saw the end-of-run sync first
+            try:  # let the plant record its safe-default reaction before stopping it
+                plant.wait(_RECORD_AFTER_DEATH_S)
+            except subprocess.TimeoutExpired:
+                pass
             _stop(plant)
             return f"ECU process died ({_describe(code)}) before the run ended"
         if broker is not None and not broker.alive():
