@@ -38,7 +38,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         wall, _ = _run("lockstep", "virtual", 10.0, tmp)
-        print(f"lock-step, virtual (threads), 10 s simulated: {10.0 / wall:.1f}x real time")
+        print(f"lock-step, virtual (one thread), 10 s simulated: {10.0 / wall:.1f}x real time")
         short, _ = _run("lockstep", None, 1.0, tmp)
         wall, _ = _run("lockstep", None, 10.0, tmp)
         print(f"lock-step, broker (processes), 10 s simulated: {10.0 / wall:.1f}x real time "

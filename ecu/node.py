@@ -134,6 +134,20 @@ class EcuNode:
             self.step(self._sim_now())
             self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
 
+    def poll_lockstep(self) -> bool:
+        """Handle every frame already queued (no waiting); True once the run has ended. The
+        single-threaded form of :meth:`run_lockstep`, for in-process rigs."""
+        while True:
+            msg = self.bus.recv(timeout=0.0)
+            if msg is None:
+                return False
+            sync = self.handle(msg, self._sim_now())
+            if sync == END_OF_RUN:
+                return True
+            if sync is not None:
+                self.step(self._sim_now())
+                self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
+
     def _sim_now(self) -> float:
         raw = self.rx.raw("HARNESS_SYNC")
         return raw.get("SimTime", 0) * 1e-6

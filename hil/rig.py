@@ -128,6 +128,9 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
     plant_bus = can.Bus(interface="virtual", channel=channel)
     ecu_bus = can.Bus(interface="virtual", channel=channel)
     log_bus = can.Bus(interface="virtual", channel=channel)
+    if mode == "lockstep":
+        return _run_one_thread(scenario, cal, net, logs, model_options,
+                               (plant_bus, ecu_bus, log_bus))
     notifier, counter, _ = _listen(log_bus, net, logs)
     runner = PlantRunner(scenario, network=net, **model_options)
     period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
@@ -162,6 +165,55 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
                                            "completed": runner.done}
     return RigResult(_trace(scenario, runner.arrays()), mode, "virtual", wall, counter.frames,
                      plant_stats, ecu_stats, list(logs))
+
+
+def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Sequence[str],
+                    model_options: dict[str, Any], buses: tuple[can.BusABC, ...]) -> RigResult:
+    """Lock-step on ``virtual`` without threads: lock-step is sequential by definition, so the
+    plant hands the turn to the ECU (and the logger) while it waits, and no frame costs a
+    thread switch. Same frames, same bus, same results as the threaded form."""
+    plant_bus, ecu_bus, log_bus = buses
+    counter = _Counter(net)
+    listeners: list[Any] = [counter]
+    try:
+        listeners += [can.Logger(p) for p in logs]
+    except Exception as exc:  # noqa: BLE001 - python-can raises several kinds
+        for b in buses:
+            b.shutdown()
+        raise RigError(f"--log: cannot write it ({exc})") from None
+    runner = PlantRunner(scenario, network=net, **model_options)
+    period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
+    ecu = EcuNode(cal, ecu_bus, net)
+
+    def drain_log() -> None:
+        while (msg := log_bus.recv(timeout=0.0)) is not None:
+            for listener in listeners:
+                listener.on_message_received(msg)
+
+    def service() -> None:
+        ecu.poll_lockstep()
+        drain_log()
+
+    plant = PlantNode(runner, plant_bus, net, period, service=service)
+    t0 = time.perf_counter()
+    try:
+        plant.run_lockstep(PREROLL_STEPS)
+        service()
+    except NodeError as exc:
+        raise RigError(f"plant: {exc}") from None
+    finally:
+        wall = time.perf_counter() - t0
+        drain_log()
+        for listener in listeners[1:]:
+            listener.stop()
+        for b in buses:
+            b.shutdown()
+    ecu_stats = ecu.stats.as_dict(ecu.e2e_counts(), ecu.rx.unknown_frames)
+    ecu_stats["requests_raw"] = ecu.stats.requests_raw
+    plant_stats = plant.stats.as_dict() | {"clamp_requests_raw": plant.stats.clamp_requests_raw,
+                                           "completed": runner.done}
+    return RigResult(_trace(scenario, runner.arrays()), "lockstep", "virtual", wall,
+                     counter.frames, plant_stats, ecu_stats, list(logs))
 
 
 def _stop(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:

@@ -18,6 +18,7 @@ frame is counted, never raised.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,7 +57,10 @@ class PlantStats:
 
 class PlantNode:
     def __init__(self, runner: PlantRunner, bus: can.BusABC, network: Network,
-                 period_steps: int = 10) -> None:
+                 period_steps: int = 10, service: Callable[[], None] | None = None) -> None:
+        """``service``: in single-threaded lock-step, called while waiting for the ECU's
+        answer so the peer (and the logger) can drain their buses without a thread switch."""
+        self.service = service
         self.runner = runner
         self.bus = bus
         self.net = network
@@ -117,7 +121,9 @@ class PlantNode:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise NodeError(f"ECU did not answer sync {index} within {ack_timeout_s} s")
-            msg = self.bus.recv(timeout=left)
+            if self.service is not None:
+                self.service()
+            msg = self.bus.recv(timeout=0.0 if self.service is not None else left)
             if msg is not None:  # None: a timeout, or a transport's own event
                 self.handle(msg, sim_s)
 
