@@ -27,82 +27,18 @@ import numpy as np
 
 from dbc.busload import bus_load
 from dbc.network import load_network
-from ecu.calibration import Calibration, CalibrationError, calibrate
 from hil.decode import decode_log, write_csv
 from hil.errors import HilError, UsageError
 from hil.kpi import trace_kpis
 from hil.mil import run
+from hil.params import ECU_PARAMS, build_calibration, parse_params
 from hil.plot import plot_log, plot_run_dir
 from hil.rig import run_rig
-from hil.vehicle import vehicle_data
 from plant.design_model import design_model
 from plant.params import default_params
 from plant.scenario import ScenarioError, load_scenario, scenario_names
 
 __all__ = ["main"]
-
-#: --param names that change the scenario, with their types
-_SCENARIO_PARAMS: dict[str, type] = {
-    "gear": int, "backlash": bool, "engine_speed_rpm": float, "torque_from_nm": float,
-    "torque_to_nm": float, "ramp_s": float, "event_s": float, "duration_s": float,
-    "grade_rad": float,
-}
-#: --param names that change the plant model
-_MODEL_PARAMS: dict[str, type] = {"actuator_tau_s": float, "mu_scale": float}
-#: --param names that change the ECU calibration
-_ECU_PARAMS: dict[str, type] = {"gain": float, "schedule": str, "gain_form": str,
-                                "task_period_ms": float}
-
-
-def _parse_value(name: str, text: str, typ: type) -> Any:
-    try:
-        if typ is bool:
-            low = text.strip().lower()
-            if low in ("1", "true", "on", "yes"):
-                return True
-            if low in ("0", "false", "off", "no"):
-                return False
-            raise ValueError
-        return typ(text)
-    except ValueError:
-        raise UsageError(f"--param {name}={text!r}: expected a {typ.__name__}") from None
-
-
-def _parse_params(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any],
-                                                 dict[str, Any]]:
-    scen: dict[str, Any] = {}
-    model: dict[str, Any] = {}
-    ecu: dict[str, Any] = {}
-    known = {**_SCENARIO_PARAMS, **_MODEL_PARAMS, **_ECU_PARAMS}
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or name not in known:
-            raise UsageError(f"--param {item!r}: expected NAME=VALUE with NAME one of "
-                             f"{', '.join(sorted(known))}")
-        value = _parse_value(name, text, known[name])
-        target = scen if name in _SCENARIO_PARAMS else model if name in _MODEL_PARAMS else ecu
-        target[name] = value
-    return scen, model, ecu
-
-
-def build_calibration(ecu: dict[str, Any], calibration_file: str | None = None) -> Calibration:
-    """The ECU calibration for a run: a file, or computed from the plant's parameters with
-    the --param overrides (``gain`` sets all three constant gains)."""
-    if calibration_file:
-        try:
-            return Calibration.load(calibration_file)
-        except OSError as exc:
-            raise UsageError(f"--calibration {calibration_file}: {exc.strerror}") from None
-        except CalibrationError as exc:
-            raise UsageError(f"--calibration {calibration_file}: {exc}") from None
-    period_ms = ecu.get("task_period_ms", 10.0)
-    try:
-        return calibrate(vehicle_data(default_params()), period_ms / 1000.0,
-                         schedule=ecu.get("schedule", "paper"),
-                         gain_form=ecu.get("gain_form", "after"), gain=ecu.get("gain"))
-    except CalibrationError as exc:
-        raise UsageError(f"--param: {exc}") from None
-
 
 def _print_table(title: str, rows: dict[str, Any]) -> None:
     print(title)
@@ -142,7 +78,7 @@ def _fmt_tf(tf: Any) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    scen_over, model_over, ecu_over = _parse_params(args.param or [])
+    scen_over, model_over, ecu_over = parse_params(args.param or [])
     if args.gear is not None:
         scen_over["gear"] = args.gear
     try:
@@ -172,7 +108,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         logs = list(args.log or [])
         if out_dir is not None:
             logs += [str(out_dir / f"run.{ext}") for ext in ("blf", "asc", "log")]
-        params = [p for p in (args.param or []) if p.partition("=")[0] not in _ECU_PARAMS]
+        params = [p for p in (args.param or []) if p.partition("=")[0] not in ECU_PARAMS]
         if args.gear is not None:
             params.append(f"gear={args.gear}")
         if not args.json:
@@ -290,7 +226,7 @@ def _cmd_node(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    _, _, ecu_over = _parse_params(args.param or [])
+    _, _, ecu_over = parse_params(args.param or [])
     cal = build_calibration(ecu_over)
     if args.out:
         try:

@@ -8,6 +8,9 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   a_initial is the mean over the 0.1 s before the event, a_final the mean over the run's last
   0.5 s. Below 0.5 % it is reported as 0.0 and ``t_peak_s`` as null (the paper's "-").
 * ``t_peak_s``: time of a_peak.
+* ``shunt_pct`` and ``t_shunt_s``: the same for the first peak only, within 0.5 s of the event
+  (the paper's Table 3 "overshoot"; §4.1: the shunt is over in < 0.3 s). A maximum at the end
+  of that window is a rise, not a peak: 0.0 and null.
 * ``oscillation_hz``: shuffle frequency, from the mean spacing of upward crossings of the
   straight line fitted to the second half of the run after the event (the drift of a with
   speed), while the swing exceeds 1 % of the step;
@@ -36,8 +39,9 @@ import numpy as np
 
 __all__ = ["KPI_KEYS", "compute_kpis", "trace_kpis"]
 
-KPI_KEYS = ("overshoot_pct", "t_peak_s", "oscillation_hz", "settling_s", "slip_area_rad",
-            "slip_energy_j", "peak_jerk_m_s3", "relock_s", "lockup_jerk_m_s3")
+KPI_KEYS = ("overshoot_pct", "t_peak_s", "shunt_pct", "t_shunt_s", "oscillation_hz",
+            "settling_s", "slip_area_rad", "slip_energy_j", "peak_jerk_m_s3", "relock_s",
+            "lockup_jerk_m_s3")
 
 _NO_OVERSHOOT_PCT = 0.5
 _JERK_WINDOW_S = 0.010
@@ -72,6 +76,8 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     t_peak: float | None = float(ta[k] - event_s)
     if overshoot < _NO_OVERSHOOT_PCT:
         overshoot, t_peak = 0.0, None
+
+    shunt, t_shunt = _first_peak(ta - event_s, aa, af, step, sign)
 
     band = 0.05 * abs(step)
     outside = np.nonzero(np.abs(aa - af) > band)[0]
@@ -121,6 +127,8 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     return {
         "overshoot_pct": float(overshoot),
         "t_peak_s": _opt(t_peak),
+        "shunt_pct": shunt,
+        "t_shunt_s": t_shunt,
         "oscillation_hz": _opt(freq),
         "settling_s": settling,
         "slip_area_rad": slip_area,
@@ -131,6 +139,23 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
         "a_initial_m_s2": a0,
         "a_final_m_s2": af,
     }
+
+
+_SHUNT_WINDOW_S = 0.5
+
+
+def _first_peak(tau: np.ndarray, a: np.ndarray, a_final: float, step: float,
+                sign: float) -> tuple[float, float | None]:
+    w = tau <= _SHUNT_WINDOW_S
+    if step == 0.0 or w.sum() < 3:
+        return 0.0, None
+    k = int(np.argmax(sign * a[w]))
+    if k >= int(w.sum()) - 2:  # still rising at the window's end
+        return 0.0, None
+    pct = 100.0 * (a[w][k] - a_final) / step
+    if pct < _NO_OVERSHOOT_PCT:
+        return 0.0, None
+    return float(pct), float(tau[w][k])
 
 
 def trace_kpis(trace: Any) -> dict[str, Any]:

@@ -1,0 +1,79 @@
+"""The ``--param NAME=VALUE`` names every command shares (``hil run``, ``hil sweep``), with
+their types and which part of the rig each one changes."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from ecu.calibration import Calibration, CalibrationError, calibrate
+from hil.errors import UsageError
+from hil.vehicle import vehicle_data
+from plant.params import default_params
+
+__all__ = ["ECU_PARAMS", "MODEL_PARAMS", "SCENARIO_PARAMS", "build_calibration", "parse_params",
+           "parse_value"]
+
+#: --param names that change the scenario
+SCENARIO_PARAMS: dict[str, type] = {
+    "gear": int, "backlash": bool, "engine_speed_rpm": float, "torque_from_nm": float,
+    "torque_to_nm": float, "ramp_s": float, "event_s": float, "duration_s": float,
+    "grade_rad": float,
+}
+#: --param names that change the plant model
+MODEL_PARAMS: dict[str, type] = {"actuator_tau_s": float, "mu_scale": float}
+#: --param names that change the ECU calibration
+ECU_PARAMS: dict[str, type] = {"gain": float, "schedule": str, "gain_form": str,
+                               "task_period_ms": float}
+KNOWN = {**SCENARIO_PARAMS, **MODEL_PARAMS, **ECU_PARAMS}
+
+
+def parse_value(name: str, text: str) -> Any:
+    typ = KNOWN[name]
+    try:
+        if typ is bool:
+            low = text.strip().lower()
+            if low in ("1", "true", "on", "yes"):
+                return True
+            if low in ("0", "false", "off", "no"):
+                return False
+            raise ValueError
+        return typ(text)
+    except ValueError:
+        raise UsageError(f"--param {name}={text!r}: expected a {typ.__name__}") from None
+
+
+def parse_params(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any],
+                                                dict[str, Any]]:
+    """(scenario, model, ECU) overrides from NAME=VALUE items."""
+    scen: dict[str, Any] = {}
+    model: dict[str, Any] = {}
+    ecu: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in KNOWN:
+            raise UsageError(f"--param {item!r}: expected NAME=VALUE with NAME one of "
+                             f"{', '.join(sorted(KNOWN))}")
+        value = parse_value(name, text)
+        target = scen if name in SCENARIO_PARAMS else model if name in MODEL_PARAMS else ecu
+        target[name] = value
+    return scen, model, ecu
+
+
+def build_calibration(ecu: dict[str, Any], calibration_file: str | None = None) -> Calibration:
+    """The ECU calibration for a run: a file, or computed from the plant's parameters with
+    the --param overrides (``gain`` sets all three constant gains)."""
+    if calibration_file:
+        try:
+            return Calibration.load(calibration_file)
+        except OSError as exc:
+            raise UsageError(f"--calibration {calibration_file}: {exc.strerror}") from None
+        except CalibrationError as exc:
+            raise UsageError(f"--calibration {calibration_file}: {exc}") from None
+    period_ms = ecu.get("task_period_ms", 10.0)
+    try:
+        return calibrate(vehicle_data(default_params()), period_ms / 1000.0,
+                         schedule=ecu.get("schedule", "paper"),
+                         gain_form=ecu.get("gain_form", "after"), gain=ecu.get("gain"))
+    except CalibrationError as exc:
+        raise UsageError(f"--param: {exc}") from None
