@@ -36,6 +36,7 @@ bench: $(BIN)/python
 	$(BIN)/python bench/bench_codec.py
 	$(BIN)/python bench/bench_ecu.py
 	$(BIN)/python bench/bench_rig.py
+	$(BIN)/python bench/bench_paper.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -4,6 +4,8 @@
     hil busload [--json]                            worst-case CAN bus load of the DBC
     hil run SCENARIO [--no-control] [--mil|--lockstep|--realtime] [-i I -c C] [--gear N]
             [--param NAME=VALUE ...] [--log FILE] [--out DIR] [--json]
+    hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--jobs N] [--json]
+    hil paper --out DIR [--bus] [--jobs N]
     hil decode LOG [--csv OUT] [--json]
     hil plot LOG|RUN_DIR [--out PNG]
     hil bus [--host H] [--port P]
@@ -31,9 +33,11 @@ from hil.decode import decode_log, write_csv
 from hil.errors import HilError, UsageError
 from hil.kpi import trace_kpis
 from hil.mil import run
+from hil.paper import write_paper
 from hil.params import ECU_PARAMS, build_calibration, parse_params
 from hil.plot import plot_log, plot_run_dir
 from hil.rig import run_rig
+from hil.sweep import Case, expand_sweep, run_cases
 from plant.design_model import design_model
 from plant.params import default_params
 from plant.scenario import ScenarioError, load_scenario, scenario_names
@@ -225,6 +229,30 @@ def _cmd_node(args: argparse.Namespace) -> int:
     return int(node_main(args.rest))
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    name, values, fixed = expand_sweep(args.param or [])
+    cases = [Case(args.scenario, (f"{name}={v}", *fixed), not args.no_control,
+                  label=f"{name}={v}") for v in values]
+    results = run_cases(cases, args.jobs)
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    cols = ("overshoot_pct", "shunt_pct", "t_shunt_s", "settling_s", "slip_area_rad",
+            "slip_energy_j", "relock_s")
+    print(f"{args.scenario}: {name} swept" + (f" ({', '.join(fixed)})" if fixed else ""))
+    print("  " + f"{name:>12} " + " ".join(f"{c:>14}" for c in cols))
+    for v, res in zip(values, results, strict=True):
+        print("  " + f"{v:>12} " + " ".join(
+            f"{'-' if res[c] is None else f'{res[c]:.4g}':>14}" for c in cols))
+    return 0
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    summary = write_paper(args.out, bus=args.bus, jobs=args.jobs)
+    print(f"wrote {args.out}/README.md and figures ({summary['wall_s']:.1f} s)")
+    return 0
+
+
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     _, _, ecu_over = parse_params(args.param or [])
     cal = build_calibration(ecu_over)
@@ -289,6 +317,21 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--calibration", metavar="FILE", help="ECU calibration JSON file")
     p_run.add_argument("--json", action="store_true", help="print JSON")
     p_run.set_defaults(func=_cmd_run, mode=None)
+
+    p_sw = sub.add_parser("sweep", help="KPIs of a scenario over values of one parameter")
+    p_sw.add_argument("scenario")
+    p_sw.add_argument("--param", action="append", metavar="NAME=V1,V2,...",
+                      help="the swept parameter (one), and fixed NAME=VALUE ones")
+    p_sw.add_argument("--no-control", action="store_true")
+    p_sw.add_argument("--jobs", type=int, help="worker processes (default: every core)")
+    p_sw.add_argument("--json", action="store_true")
+    p_sw.set_defaults(func=_cmd_sweep)
+
+    p_pa = sub.add_parser("paper", help="reproduce the paper: report and figures")
+    p_pa.add_argument("--out", required=True, metavar="DIR")
+    p_pa.add_argument("--bus", action="store_true", help="controlled runs over the lock-step rig")
+    p_pa.add_argument("--jobs", type=int)
+    p_pa.set_defaults(func=_cmd_paper)
 
     p_dec = sub.add_parser("decode", help="decode a CAN log with the DBC, with statistics")
     p_dec.add_argument("log")
