@@ -1,9 +1,9 @@
 """Reading a CAN log back with the DBC: physical signals per frame, and per-message statistics.
 
 Any log python-can reads (``.blf``, ``.asc``, ``.log``, ``.csv``, ``.mf4`` ...). Simulation
-time comes from the latest ``HARNESS_SYNC`` frame (``SimTime``), so a lock-step log, recorded
-faster than real time, is analysed on the simulation's clock: cycle times are measured in
-simulation time when the log has sync frames, in log time otherwise.
+time comes from the latest ``HARNESS_SYNC`` frame (``SimTime``) plus the log time since it, so
+a lock-step log, recorded faster than real time, is analysed on the simulation's clock: cycle
+times are measured in simulation time when the log has sync frames, in log time otherwise.
 
 Statistics per message: count, mean cycle time and its jitter (standard deviation), cycle-time
 violations (a gap longer than 1.5x the DBC cycle), E2E errors (the receive checker run over the
@@ -80,6 +80,7 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
     checkers = {s.frame_id: E2EChecker(s.e2e) for s in net.messages.values() if s.e2e}
     times: dict[str, list[float]] = {}
     sim: float | None = None
+    sim_at = 0.0
     t_first = msgs[0].timestamp
     bits = 0
     for m in msgs:
@@ -96,10 +97,14 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
             continue
         if spec.name == "HARNESS_SYNC" and values["SyncStep"] != 0xFFFFFFFF:
             sim = float(values["SimTime"])
+            sim_at = m.timestamp
         st = out.stats.setdefault(spec.name, MessageStats(spec.name,
                                                           dbc_cycle_ms=spec.cycle_s * 1e3))
         st.count += 1
-        clock = sim if has_sync else m.timestamp - t_first
+        # simulation time of this frame: the last sync's, plus the log time since that sync
+        # (frames between syncs are not all at the sync's instant in a real-time run)
+        clock = (sim + (m.timestamp - sim_at)) if (has_sync and sim is not None) else (
+            None if has_sync else m.timestamp - t_first)
         if clock is not None:
             times.setdefault(spec.name, []).append(clock)
         chk = checkers.get(spec.frame_id)
@@ -107,7 +112,8 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
             status = chk.check(bytes(m.data), clock if clock is not None else 0.0)
             if status not in (E2EStatus.OK, E2EStatus.OK_SOME_LOST):
                 st.e2e_errors += 1
-        row = {"time_s": m.timestamp - t_first, "sim_time_s": sim, "message": spec.name}
+        row = {"time_s": m.timestamp - t_first, "sim_time_s": clock if has_sync else None,
+               "message": spec.name}
         row.update({k: float(v) for k, v in values.items()})
         out.rows.append(row)
     out.duration_s = msgs[-1].timestamp - t_first

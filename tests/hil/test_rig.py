@@ -50,9 +50,13 @@ def test_lockstep_is_bit_identical_to_the_in_process_loop(tmp_path, name, interf
 
 #: real time: every message's mean cycle within this of its DBC cycle time
 CYCLE_TOLERANCE = 0.10
-#: real time vs lock-step: overshoot within this many percentage points (the asynchronous ECU
-#: samples up to one period late; measured ~10 points on S1's gain programme)
-REALTIME_OVERSHOOT_POINTS = 15.0
+#: real time vs lock-step: overshoot within this many percentage points. The asynchronous ECU
+#: samples up to one period late, and S1's K sits at the edge of overshoot (Table 3), so the
+#: real-time overshoot spreads: 14-25 % over repeated 2.5 s runs against 6.2 % in lock-step,
+#: slip area 12.5-17.4 rad against 18.2
+REALTIME_OVERSHOOT_POINTS = 30.0
+#: ... and the slip area within this fraction
+REALTIME_SLIP_AREA_REL = 0.45
 
 
 def test_short_realtime_run_keeps_cycle_times_and_kpis(tmp_path):
@@ -70,7 +74,12 @@ def test_short_realtime_run_keeps_cycle_times_and_kpis(tmp_path):
                                             rel=CYCLE_TOLERANCE), name
     lock = trace_kpis(run(scen, CAL))
     rt = trace_kpis(res.trace)
+    print(f"real time: overshoot {rt['overshoot_pct']:.1f} % (lock-step "
+          f"{lock['overshoot_pct']:.1f} %), slip area {rt['slip_area_rad']:.1f} rad "
+          f"({lock['slip_area_rad']:.1f})")
     assert abs(rt["overshoot_pct"] - lock["overshoot_pct"]) <= REALTIME_OVERSHOOT_POINTS
+    assert rt["slip_area_rad"] == pytest.approx(lock["slip_area_rad"],
+                                                rel=REALTIME_SLIP_AREA_REL)
     assert rt["relock_s"] is not None
 
 
