@@ -84,7 +84,7 @@ class Transmitter:
         if spec.e2e is not None:
             counter = (self.counters.get(name, -1) + 1) % COUNTER_MODULO
             self.counters[name] = counter
-            protect(data, spec.e2e.data_id, counter)
+            protect(data, spec.e2e.data_id, counter, spec.e2e.covered or None)
         return bytes(data)
 
     def message(self, name: str, values: Mapping[str, float], *, raw: bool = False

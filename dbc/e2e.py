@@ -47,10 +47,11 @@ def crc8_p01(data_id: int, body: bytes) -> int:
 COUNTER_MODULO = 15  # Profile 1: 0..14, then 0 again
 
 
-def protect(data: bytearray, data_id: int, counter: int) -> None:
-    """Write ``counter`` (mod 15) into byte 1's low nibble and the CRC into byte 0, in place."""
+def protect(data: bytearray, data_id: int, counter: int, covered: int | None = None) -> None:
+    """Write ``counter`` (mod 15) into byte 1's low nibble and the CRC over bytes
+    1..``covered``-1 (default: the whole frame) into byte 0, in place."""
     data[1] = (data[1] & 0xF0) | (counter % COUNTER_MODULO)
-    data[0] = crc8_p01(data_id, bytes(data[1:]))
+    data[0] = crc8_p01(data_id, bytes(data[1:covered or len(data)]))
 
 
 class E2EStatus(Enum):
@@ -81,6 +82,7 @@ class E2EConfig:
     ok_to_valid: int = 2  # good frames in a row before valid again after an error
     bucket_step: int = 2  # added per counter/CRC error; one drained per good frame
     bucket_max: int = 8  # at or above: invalid until it drains
+    covered: int = 0  # bytes the CRC covers (0: the whole frame); SecOC frames cover less
 
 
 class E2EChecker:
@@ -120,7 +122,7 @@ class E2EChecker:
         cfg = self.config
         if len(data) != cfg.length:
             return self._error(E2EStatus.WRONG_LENGTH)
-        if data[0] != crc8_p01(cfg.data_id, bytes(data[1:])):
+        if data[0] != crc8_p01(cfg.data_id, bytes(data[1:cfg.covered or len(data)])):
             return self._error(E2EStatus.WRONG_CRC)
         counter = data[1] & 0x0F
         if counter >= COUNTER_MODULO:

@@ -107,6 +107,7 @@ def _message_spec(db: Database, msg: Message) -> MessageSpec:
                                      defaults["E2ETimeoutCycles"])),
             max_delta_counter=int(_attr(msg, "E2EMaxDeltaCounter",  # type: ignore[call-overload]
                                         defaults["E2EMaxDeltaCounter"])),
+            covered=int(_attr(msg, "E2EDataLength", 0)),  # type: ignore[call-overload]
         )
     return MessageSpec(
         name=msg.name, frame_id=msg.frame_id, length=msg.length, cycle_s=cycle_s,

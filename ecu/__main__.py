@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 from dbc.bus import BusOpenError, open_bus
 from dbc.network import load_network
+from dbc.secoc import SecOCError, SecOCKey, SecOCSender
 from ecu.calibration import Calibration, CalibrationError
 from ecu.node import EcuNode
 
@@ -40,18 +41,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("-c", "--channel")
     ap.add_argument("--max-s", type=float)
     ap.add_argument("--stats", help="write the node's counters here (.json)")
+    ap.add_argument("--key", help="SecOC key file: authenticate CLUTCH_REQ")
     ap.set_defaults(mode="realtime")
     args = ap.parse_args(argv)
     try:
         cal = Calibration.load(args.calibration)
+        net = load_network()
+        secoc = SecOCSender(SecOCKey.load(args.key), net) if args.key else None
         bus = open_bus(args.interface, args.channel)
     except OSError as exc:
         print(f"ecu: error: --calibration {args.calibration}: {exc.strerror}", file=sys.stderr)
         return 2
-    except (CalibrationError, BusOpenError) as exc:
+    except (CalibrationError, BusOpenError, SecOCError) as exc:
         print(f"ecu: error: {exc}", file=sys.stderr)
         return 2
-    node = EcuNode(cal, bus, load_network())
+    if secoc is None:
+        print("ecu: warning: no --key: CLUTCH_REQ goes out unauthenticated", file=sys.stderr)
+    node = EcuNode(cal, bus, net, secoc)
     signal.signal(signal.SIGTERM, _on_term)
     try:
         if args.mode == "lockstep":

@@ -22,6 +22,7 @@ import can
 
 from dbc.codec import Receiver, Transmitter
 from dbc.network import Network
+from dbc.secoc import SecOCSender
 from ecu.calibration import Calibration
 from ecu.core import EcuOutputs, initial_state, step
 from ecu.io import ECU_RX, inputs_from_raw, outputs_to_raw
@@ -54,7 +55,10 @@ class EcuStats:
 
 
 class EcuNode:
-    def __init__(self, cal: Calibration, bus: can.BusABC, network: Network) -> None:
+    def __init__(self, cal: Calibration, bus: can.BusABC, network: Network,
+                 secoc: SecOCSender | None = None) -> None:
+        """``secoc``: authenticate CLUTCH_REQ (and publish CLUTCH_FRESHNESS)."""
+        self.secoc = secoc
         self.cal = cal
         self.bus = bus
         self.net = network
@@ -66,7 +70,10 @@ class EcuNode:
         self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
 
     def _send(self, name: str, raw: dict[str, int]) -> None:
-        self.bus.send(self.tx.message(name, raw, raw=True))
+        msg = self.tx.message(name, raw, raw=True)
+        if name == "CLUTCH_REQ" and self.secoc is not None:
+            msg.data = bytearray(self.secoc.secure(bytes(msg.data)))
+        self.bus.send(msg)
         self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
 
     def handle(self, msg: can.Message, now_s: float) -> int | None:
@@ -100,6 +107,10 @@ class EcuNode:
             for sig in self.net.spec(name).signals:
                 raw[name][sig], valid[name][sig] = self.rx.signal(name, sig)
         self.state, out = step(self.state, inputs_from_raw(raw, valid), self.cal)
+        if self.secoc is not None and self.stats.steps % self._diag_every == 0:
+            # the freshness hint goes first, so even the first request can be verified
+            self._send("CLUTCH_FRESHNESS",
+                       {"FreshnessHigh": self.secoc.sync_value() & ((1 << 48) - 1)})
         for name, values in outputs_to_raw(out).items():
             self._send(name, values)
         self.stats.steps += 1

@@ -17,6 +17,7 @@ Ctrl-C).
 from __future__ import annotations
 
 import json
+import secrets
 import subprocess
 import sys
 import threading
@@ -32,6 +33,7 @@ import numpy as np
 
 from dbc.bus import BusOpenError, open_bus
 from dbc.network import Network, load_network
+from dbc.secoc import SecOCKey, SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration
 from ecu.node import EcuNode
 from hil.broker import Broker
@@ -134,8 +136,9 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
     notifier, counter, _ = _listen(log_bus, net, logs)
     runner = PlantRunner(scenario, network=net, **model_options)
     period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
-    plant = PlantNode(runner, plant_bus, net, period)
-    ecu = EcuNode(cal, ecu_bus, net)
+    key = SecOCKey(secrets.token_bytes(16))
+    plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key, net))
+    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key, net))
     errors: list[BaseException] = []
 
     def ecu_main() -> None:
@@ -183,7 +186,8 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         raise RigError(f"--log: cannot write it ({exc})") from None
     runner = PlantRunner(scenario, network=net, **model_options)
     period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
-    ecu = EcuNode(cal, ecu_bus, net)
+    key = SecOCKey(secrets.token_bytes(16))
+    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key, net))
 
     def drain_log() -> None:
         while (msg := log_bus.recv(timeout=0.0)) is not None:
@@ -194,7 +198,8 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         ecu.poll_lockstep()
         drain_log()
 
-    plant = PlantNode(runner, plant_bus, net, period, service=service)
+    plant = PlantNode(runner, plant_bus, net, period, service=service,
+                      secoc=SecOCReceiver(key, net))
     t0 = time.perf_counter()
     try:
         plant.run_lockstep(PREROLL_STEPS)
@@ -240,6 +245,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     notifier = None
     cal_path = work_dir / "calibration.json"
     cal.save(cal_path)
+    key_path = work_dir / "secoc.key"  # per run, owner-only, never printed
+    SecOCKey.generate(key_path)
     files = {k: work_dir / f"{k}" for k in ("trace.npz", "plant.json", "ecu.json")}
     try:
         if interface is None and channel is None:
@@ -258,10 +265,12 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         flag = f"--{mode}"
         period_ms = cal.task_period_us / 1000.0
         ecu_cmd = [sys.executable, "-m", "ecu", "--calibration", str(cal_path), flag,
+                   "--key", str(key_path),
                    "--stats", str(files["ecu.json"]), *bus_args]
         plant_cmd = [sys.executable, "-m", "plant", scenario_ref, flag, "--period-ms",
                      str(period_ms), "--preroll", str(PREROLL_STEPS),
                      "--trace", str(files["trace.npz"]), "--stats", str(files["plant.json"]),
+                     "--key", str(key_path),
                      *bus_args]
         for p in params:
             plant_cmd += ["--param", p]

@@ -21,6 +21,7 @@ import numpy as np
 
 from dbc.bus import BusOpenError, open_bus
 from dbc.network import load_network
+from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
 from plant.node import NodeError, PlantNode
 from plant.runner import PlantRunner
 from plant.scenario import ScenarioError, load_scenario
@@ -74,6 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--preroll", type=int, default=64, help="lock-step pre-roll syncs")
     ap.add_argument("--trace", help="write the per-step truth here (.npz)")
     ap.add_argument("--stats", help="write the node's counters here (.json)")
+    ap.add_argument("--key", help="SecOC key file: accept only authenticated CLUTCH_REQ")
     ap.set_defaults(mode="realtime")
     args = ap.parse_args(argv)
     try:
@@ -85,12 +87,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             scenario = scenario.with_overrides(**scen_over)
         net = load_network()
         runner = PlantRunner(scenario, network=net, **model_over)
+        secoc = SecOCReceiver(SecOCKey.load(args.key), net) if args.key else None
         bus = open_bus(args.interface, args.channel)
-    except (ScenarioError, BusOpenError, ValueError) as exc:
+    except (ScenarioError, BusOpenError, ValueError, SecOCError) as exc:
         print(f"plant: error: {exc}", file=sys.stderr)
         return 2
     period_steps = max(1, int(round(args.period_ms * 1e-3 / runner.model.step_s)))
-    node = PlantNode(runner, bus, net, period_steps)
+    if secoc is None:
+        print("plant: warning: no --key: CLUTCH_REQ is not authenticated", file=sys.stderr)
+    node = PlantNode(runner, bus, net, period_steps, secoc=secoc)
     signal.signal(signal.SIGTERM, _on_term)
     status = 0
     try:

@@ -26,6 +26,7 @@ import can
 
 from dbc.codec import Receiver, Transmitter
 from dbc.network import Network
+from dbc.secoc import SecOCReceiver
 from plant.runner import PlantRunner
 
 __all__ = ["END_OF_RUN", "NodeError", "PlantNode", "PlantStats"]
@@ -43,6 +44,7 @@ class PlantStats:
     sent: dict[str, int] = field(default_factory=dict)
     received: dict[str, int] = field(default_factory=dict)
     request_e2e_errors: int = 0
+    requests_rejected: int = 0  # valid E2E, failed SecOC
     safe_default_periods: int = 0
     overruns: int = 0
     unknown_frames: int = 0
@@ -51,22 +53,26 @@ class PlantStats:
     def as_dict(self) -> dict[str, Any]:
         return {"sent": self.sent, "received": self.received,
                 "request_e2e_errors": self.request_e2e_errors,
+                "requests_rejected": self.requests_rejected,
                 "safe_default_periods": self.safe_default_periods, "overruns": self.overruns,
                 "unknown_frames": self.unknown_frames}
 
 
 class PlantNode:
     def __init__(self, runner: PlantRunner, bus: can.BusABC, network: Network,
-                 period_steps: int = 10, service: Callable[[], None] | None = None) -> None:
+                 period_steps: int = 10, service: Callable[[], None] | None = None,
+                 secoc: SecOCReceiver | None = None) -> None:
         """``service``: in single-threaded lock-step, called while waiting for the ECU's
         answer so the peer (and the logger) can drain their buses without a thread switch."""
         self.service = service
+        self.secoc = secoc  # verify CLUTCH_REQ's MAC and freshness
+        self._authentic = secoc is None
         self.runner = runner
         self.bus = bus
         self.net = network
         self.period_steps = period_steps
         self.tx = Transmitter(network)
-        self.rx = Receiver(network, ["CLUTCH_REQ", "HARNESS_SYNC_ACK"])
+        self.rx = Receiver(network, ["CLUTCH_REQ", "CLUTCH_FRESHNESS", "HARNESS_SYNC_ACK"])
         self.full_n = runner.params.clamp_force_max_n
         self.cmd_n = self.full_n
         self.safe_default = True
@@ -98,6 +104,14 @@ class PlantNode:
         self.stats.received[res.name] = self.stats.received.get(res.name, 0) + 1
         if res.name == "CLUTCH_REQ" and not res.accepted:
             self.stats.request_e2e_errors += 1
+        if res.name == "CLUTCH_REQ" and res.accepted and self.secoc is not None:
+            # the latest request counts only if it is authentic; a forged one (valid E2E,
+            # bad MAC or stale freshness) makes the request invalid: safe default
+            self._authentic = self.secoc.verify(bytes(msg.data), now_s)
+            if not self._authentic:
+                self.stats.requests_rejected += 1
+        if res.name == "CLUTCH_FRESHNESS" and res.accepted and self.secoc is not None:
+            self.secoc.sync(self.rx.raw("CLUTCH_FRESHNESS")["FreshnessHigh"])
         if res.name == "HARNESS_SYNC_ACK" and res.accepted:
             self._last_ack = self.rx.raw("HARNESS_SYNC_ACK")["SyncStepAck"]
 
@@ -105,6 +119,7 @@ class PlantNode:
         """Latest valid request, or the safe default."""
         self.rx.poll(now_s)
         raw, ok = self.rx.signal("CLUTCH_REQ", "ClampForceReq")
+        ok = ok and self._authentic
         self.safe_default = not ok
         if ok:
             self.cmd_n = raw * self._req_sig.scale + self._req_sig.offset

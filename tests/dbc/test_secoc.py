@@ -1,0 +1,102 @@
+"""SecOC on CLUTCH_REQ: genuine frames verify, forged, tampered and replayed ones do not,
+freshness resynchronises after a sender restart, failures are rate-limited, the key hides."""
+
+import os
+
+import pytest
+
+from dbc.codec import Transmitter
+from dbc.network import load_network
+from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender
+
+NET = load_network()
+KEY = SecOCKey(bytes(range(16)))
+
+
+def request(tx, force_raw=40000):
+    return tx.encode("CLUTCH_REQ", {"ClampForceReq": force_raw}, raw=True)
+
+
+def pair(start=1_000_000):
+    s = SecOCSender(KEY, NET, start=start)
+    r = SecOCReceiver(KEY, NET)
+    r.sync(s.sync_value())
+    return Transmitter(NET), s, r
+
+
+def test_genuine_stream_verifies_across_freshness_wraps():
+    tx, s, r = pair(start=250)  # the 8 transmitted bits wrap after 6 frames
+    for k in range(600):
+        assert r.verify(s.secure(request(tx)), k * 0.01), k
+    assert r.stats.accepted == 600 and r.stats.mac_failures == 0
+
+
+def test_layout_keeps_the_authentic_pdu_and_fills_bytes_4_to_7():
+    tx, s, _ = pair()
+    plain = request(tx)
+    sec = s.secure(plain)
+    assert sec[:4] == plain[:4] and len(sec) == 8
+    assert sec[4] == s.freshness & 0xFF
+
+
+def test_every_single_bit_flip_fails():
+    tx, s, r = pair()
+    good = s.secure(request(tx))
+    for bit in range(64):
+        bad = bytearray(good)
+        bad[bit // 8] ^= 1 << (bit % 8)
+        fresh = SecOCReceiver(KEY, NET)
+        fresh.sync(s.sync_value())
+        assert not fresh.verify(bytes(bad), 0.0), bit
+    assert r.verify(good, 0.0)
+
+
+def test_wrong_key_fails():
+    tx, s, _ = pair()
+    other = SecOCReceiver(SecOCKey(bytes(16)), NET)
+    other.sync(s.sync_value())
+    assert not other.verify(s.secure(request(tx)), 0.0)
+
+
+def test_replay_fails():
+    tx, s, r = pair()
+    frames = [s.secure(request(tx, 0)) for _ in range(3)]
+    for k, f in enumerate(frames):
+        assert r.verify(f, k * 0.01)
+    for f in frames:
+        assert not r.verify(f, 0.1)
+    assert r.stats.replays + r.stats.mac_failures >= 3
+
+
+def test_freshness_resynchronises_after_a_sender_restart():
+    tx, s, r = pair(start=5_000_000)
+    for k in range(5):
+        assert r.verify(s.secure(request(tx)), k * 0.01)
+    restarted = SecOCSender(KEY, NET, start=9_000_000)  # later clock, far ahead
+    frame = restarted.secure(request(tx))
+    assert not r.verify(frame, 0.1)  # no hint yet: cannot rebuild the upper bits
+    r.sync(restarted.sync_value())
+    assert r.verify(restarted.secure(request(tx)), 0.2)
+    assert r.stats.resyncs == 1
+
+
+def test_failures_are_rate_limited():
+    tx, s, r = pair()
+    junk = bytes(8)
+    for k in range(10):
+        r.verify(junk, 0.01 * k)
+    assert not r.verify(s.secure(request(tx)), 0.2)  # locked out, even a genuine frame
+    assert r.stats.locked_out == 1
+    assert r.verify(s.secure(request(tx)), 1.5)  # lockout over
+
+
+def test_key_file_is_private_and_never_shown(tmp_path):
+    path = tmp_path / "k"
+    key = SecOCKey.generate(path)
+    assert os.stat(path).st_mode & 0o077 == 0
+    assert path.read_text().strip() not in repr(key) + str(key)
+    assert "hidden" in repr(key)
+    assert SecOCKey.load(path).cmac(b"x") == key.cmac(b"x")
+    path.write_text("nothex")
+    with pytest.raises(SecOCError, match="32 hex digits"):
+        SecOCKey.load(path)
