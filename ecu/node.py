@@ -41,6 +41,7 @@ class EcuStats:
     sent: dict[str, int] = field(default_factory=dict)
     received: dict[str, int] = field(default_factory=dict)
     requests_raw: list[int] = field(default_factory=list)
+    modes: list[int] = field(default_factory=list)
 
     def as_dict(self, e2e: dict[str, dict[str, int]], unknown: int) -> dict[str, Any]:
         lat = sorted(self.lateness_s)
@@ -122,6 +123,7 @@ class EcuNode:
                 "ErrorsESC2": counts[3], "Timeouts": min(255, timeouts),
                 "UnknownFrames": min(255, self.rx.unknown_frames)})
         self.stats.requests_raw.append(out.clamp_force_req_raw)
+        self.stats.modes.append(out.mode)
         self.last = out
         return out
 

@@ -31,6 +31,8 @@ from dbc.busload import bus_load
 from dbc.network import load_network
 from hil.decode import decode_log, write_csv
 from hil.errors import HilError, UsageError
+from hil.fault_report import run_catalogue
+from hil.faults import parse_fault
 from hil.kpi import trace_kpis
 from hil.mil import run
 from hil.paper import write_paper
@@ -122,6 +124,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             rig = run_rig(scenario, args.scenario, cal, mode=mode, interface=args.interface,
                           channel=args.channel, work_dir=Path(tmp), params=params,
                           model_options=model_over, logs=logs,
+                          faults=[parse_fault(f) for f in args.fault or []],
                           on_started=lambda pids: print(
                               "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
                                                           pids.items()),
@@ -253,6 +256,22 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_faults(args: argparse.Namespace) -> int:
+    rows = run_catalogue(args.out)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'fault':<26} {'unsafe':>6} {'max dev m/s2':>12} {'lost':>5} {'rejected':>8} "
+          f"{'recovered':>9}")
+    for r in rows:
+        print(f"{r['fault']:<26} {r['unsafe_commands']:>6} "
+              f"{r['max_accel_deviation_m_s2']:>12.3f} {r['frames_lost']:>5} "
+              f"{r['frames_rejected']:>8} {str(r['recovered']):>9}")
+    if args.out:
+        print(f"wrote {args.out}/README.md, faults.json and a log per fault")
+    return 0
+
+
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     _, _, ecu_over = parse_params(args.param or [])
     cal = build_calibration(ecu_over)
@@ -315,6 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="also log the bus here (.blf, .asc, .log, .csv, .mf4; repeatable)")
     p_run.add_argument("--out", metavar="DIR", help="write logs, CSV, KPI JSON and a plot")
     p_run.add_argument("--calibration", metavar="FILE", help="ECU calibration JSON file")
+    p_run.add_argument("--fault", action="append", metavar="SPEC",
+                       help="inject MESSAGE:KIND[:SIGNAL=RAW][@T1-T2][~P] (lock-step, virtual)")
     p_run.add_argument("--json", action="store_true", help="print JSON")
     p_run.set_defaults(func=_cmd_run, mode=None)
 
@@ -332,6 +353,11 @@ def build_parser() -> argparse.ArgumentParser:
     p_pa.add_argument("--bus", action="store_true", help="controlled runs over the lock-step rig")
     p_pa.add_argument("--jobs", type=int)
     p_pa.set_defaults(func=_cmd_paper)
+
+    p_f = sub.add_parser("faults", help="run the fault catalogue on S1")
+    p_f.add_argument("--out", metavar="DIR")
+    p_f.add_argument("--json", action="store_true")
+    p_f.set_defaults(func=_cmd_faults)
 
     p_dec = sub.add_parser("decode", help="decode a CAN log with the DBC, with statistics")
     p_dec.add_argument("log")

@@ -38,6 +38,7 @@ from ecu.calibration import Calibration
 from ecu.node import EcuNode
 from hil.broker import Broker
 from hil.errors import HilError
+from hil.faults import Fault, FaultyBus
 from hil.mil import PREROLL_STEPS, Trace
 from plant.node import NodeError, PlantNode
 from plant.runner import PlantRunner
@@ -104,8 +105,8 @@ def _listen(bus: can.BusABC, net: Network, logs: Sequence[str]) -> tuple[can.Not
 def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, mode: str,
             interface: str | None, channel: str | None, work_dir: Path,
             params: Sequence[str] = (), model_options: dict[str, Any] | None = None,
-            logs: Sequence[str] = (), on_started: Callable[[dict[str, int]], None] | None = None
-            ) -> RigResult:
+            logs: Sequence[str] = (), on_started: Callable[[dict[str, int]], None] | None = None,
+            faults: Sequence[Fault] = ()) -> RigResult:
     """Run ``scenario`` on the rig; ``scenario_ref`` and ``params`` are what the child
     processes are given to rebuild the same scenario."""
     if cal is None:
@@ -114,9 +115,13 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
         raise RigError(f"mode {mode!r}: expected lockstep or realtime")
     work_dir.mkdir(parents=True, exist_ok=True)
     net = load_network()
+    if faults and not (interface == "virtual" and mode == "lockstep"):
+        raise RigError("--fault: expected --lockstep -i virtual (the injector sits in the "
+                       "single-threaded rig)")
     if interface == "virtual":
-        return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}",
-                            net, logs, model_options or {})
+        # no trailing digits: BLF writers turn them into a 16-bit channel number
+        return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}-bus",
+                            net, logs, model_options or {}, faults)
     return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, work_dir,
                           params, net, logs, on_started)
 
@@ -126,13 +131,14 @@ def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
 
 
 def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, net: Network,
-                 logs: Sequence[str], model_options: dict[str, Any]) -> RigResult:
+                 logs: Sequence[str], model_options: dict[str, Any],
+                 faults: Sequence[Fault] = ()) -> RigResult:
     plant_bus = can.Bus(interface="virtual", channel=channel)
     ecu_bus = can.Bus(interface="virtual", channel=channel)
     log_bus = can.Bus(interface="virtual", channel=channel)
     if mode == "lockstep":
         return _run_one_thread(scenario, cal, net, logs, model_options,
-                               (plant_bus, ecu_bus, log_bus))
+                               (plant_bus, ecu_bus, log_bus), faults)
     notifier, counter, _ = _listen(log_bus, net, logs)
     runner = PlantRunner(scenario, network=net, **model_options)
     period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
@@ -171,7 +177,8 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
 
 
 def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Sequence[str],
-                    model_options: dict[str, Any], buses: tuple[can.BusABC, ...]) -> RigResult:
+                    model_options: dict[str, Any], buses: tuple[can.BusABC, ...],
+                    faults: Sequence[Fault] = ()) -> RigResult:
     """Lock-step on ``virtual`` without threads: lock-step is sequential by definition, so the
     plant hands the turn to the ECU (and the logger) while it waits, and no frame costs a
     thread switch. Same frames, same bus, same results as the threaded form."""
@@ -187,6 +194,13 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
     runner = PlantRunner(scenario, network=net, **model_options)
     period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
     key = SecOCKey(secrets.token_bytes(16))
+    injectors: list[FaultyBus] = []
+    if faults:
+        def clock() -> float:
+            return runner.t_s
+        injectors = [FaultyBus(plant_bus, faults, clock, net, seed=1),
+                     FaultyBus(ecu_bus, faults, clock, net, seed=2)]
+        plant_bus, ecu_bus = injectors[0], injectors[1]
     ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key, net))
 
     def drain_log() -> None:
@@ -217,6 +231,14 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
     ecu_stats["requests_raw"] = ecu.stats.requests_raw
     plant_stats = plant.stats.as_dict() | {"clamp_requests_raw": plant.stats.clamp_requests_raw,
                                            "completed": runner.done}
+    if plant.secoc is not None:
+        plant_stats["secoc"] = vars(plant.secoc.stats)
+    if injectors:
+        plant_stats["injected"] = {
+            "dropped": sum(i.stats.dropped for i in injectors),
+            "altered": sum(i.stats.altered for i in injectors),
+            "extra": sum(i.stats.extra for i in injectors)}
+    ecu_stats["modes"] = ecu.stats.modes
     return RigResult(_trace(scenario, runner.arrays()), "lockstep", "virtual", wall,
                      counter.frames, plant_stats, ecu_stats, list(logs))
 

@@ -1,0 +1,137 @@
+"""``hil faults``: the fault catalogue on S1 over the lock-step rig, against the clean run.
+
+Per fault: where and when, what the ECU did (its mode sequence), the largest deviation of the
+vehicle acceleration from the clean run, unsafe commands (must be none), frames lost and
+rejected, whether the ECU recovered (IDLE at full clamp by the end), and whether the log is
+complete (every frame the bus carried is in it and decodes).
+
+Unsafe command (on the command the plant actually applied, once per ECU period): outside the
+actuator range; lower than the period before while the ECU reports no event (INIT, IDLE,
+FAULT: a fault may only ramp the clamp back up); or below full clamp in INIT or IDLE - the
+clutch opened without a genuine tip-in or tip-out detected from valid inputs.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ecu.calibration import calibrate
+from hil.decode import decode_log
+from hil.errors import HilError
+from hil.faults import parse_fault
+from hil.rig import run_rig
+from hil.vehicle import vehicle_data
+from plant.params import default_params
+from plant.scenario import load_scenario
+
+__all__ = ["CATALOGUE", "run_catalogue"]
+
+#: (name, fault specs, what it exercises). The event is at 0.5 s; control runs 0.5-0.9 s.
+CATALOGUE: list[tuple[str, list[str], str]] = [
+    ("loss-5pct-all", [f"{m}:drop~5" for m in ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2",
+                                                "CLUTCH_REQ", "CLUTCH_STATUS", "CLUTCH_DIAG")],
+     "5 % random loss on every message"),
+    ("ems-lost-transient", ["EMS_1:drop@0.55-0.75"], "engine frame lost during the transient"),
+    ("wheels-crc-transient", ["ESC_WHEEL:corrupt@0.55-0.65"], "wheel speeds with bad CRC"),
+    ("tcu-counter-frozen", ["TCU_1:freeze@0.6-0.7"], "transmission counter frozen"),
+    ("pedal-invalid", ["EMS_1:invalid:AccelPedalPos=0@0.6-0.8"], "pedal at its invalid value"),
+    ("wheels-out-of-range", ["ESC_WHEEL:range:WheelSpeedFL=0@0.6-0.65"],
+     "wheel speed beyond its range"),
+    ("gradient-missing", ["ESC_2:drop"], "gradient never received"),
+    ("request-lost", ["CLUTCH_REQ:drop@0.7-0.8"], "clamp request lost at the plant"),
+    ("request-bitflip-valid-crc", ["CLUTCH_REQ:corrupt_crc@0.6-0.7"],
+     "request bit-flipped, CRC fixed: SecOC must catch it"),
+    ("ems-delayed", ["EMS_1:delay@0.55-0.65"], "engine frames one cycle late"),
+    ("wheels-repeated", ["ESC_WHEEL:repeat@0.55-0.65"], "wheel frames sent twice"),
+    ("ems-reordered", ["EMS_1:reorder@0.55-0.65"], "engine frames swapped"),
+    ("pedal-stuck-high", ["EMS_1:stick:AccelPedalPos=250@1.0-1.5"],
+     "pedal stuck at 100 % (valid CRC) after the event"),
+    ("babbling-0x000", ["0x000:babble@0.5-1.0"], "a node flooding ID 0x000"),
+]
+
+_EVENT_MODES = (2, 3, 4, 5)  # TipIn, TipInBacklash, TipOut, ReEngage
+
+
+def _run(faults: list[str], log: Path | None) -> Any:
+    cal = calibrate(vehicle_data(default_params()), 0.010)
+    with tempfile.TemporaryDirectory() as tmp:
+        return run_rig(load_scenario("tip-in"), "tip-in", cal, mode="lockstep",
+                       interface="virtual", channel=None, work_dir=Path(tmp),
+                       faults=[parse_fault(f) for f in faults],
+                       logs=[str(log)] if log else [])
+
+
+def _unsafe(res: Any, full_n: float) -> int:
+    """Periods where the command the plant applied was unsafe (see the module docstring)."""
+    applied = np.asarray(res.trace["clamp_cmd_n"])[::10]
+    modes = res.ecu["modes"][-len(applied):]
+    n = 0
+    prev = full_n
+    for cmd, mode in zip(applied, modes, strict=False):
+        if cmd < 0.0 or cmd > full_n:
+            n += 1
+        elif mode not in _EVENT_MODES and cmd < prev - 1e-9:
+            n += 1  # lowered without an event (FAULT may only ramp back up)
+        elif mode in (0, 1) and cmd < full_n:
+            n += 1  # open while idle
+        prev = cmd
+    return n
+
+
+def run_catalogue(out_dir: str | Path | None = None) -> list[dict[str, Any]]:
+    out = Path(out_dir) if out_dir else None
+    if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise HilError(f"--out {out}: {exc.strerror}") from None
+    clean = _run([], None)
+    a_clean = clean.trace["accel_m_s2"]
+    full_raw = 40000
+    rows = []
+    for name, specs, what in CATALOGUE:
+        log = out / f"{name}.blf" if out else None
+        res = _run(specs, log)
+        a = res.trace["accel_m_s2"]
+        e2e = res.ecu.get("e2e", {})
+        rejected = sum(n for c in e2e.values() for s, n in c.items()
+                       if s not in ("ok", "ok_some_lost", "timeout")) + \
+            res.plant.get("request_e2e_errors", 0) + res.plant.get("requests_rejected", 0)
+        modes = res.ecu["modes"]
+        seq = [m for i, m in enumerate(modes) if i == 0 or modes[i - 1] != m]
+        log_ok = None
+        if log is not None:
+            dec = decode_log(log)
+            log_ok = len(dec.rows) + dec.unknown_frames == sum(res.frames.values())
+        rows.append({
+            "fault": name, "spec": specs, "what": what,
+            "unsafe_commands": _unsafe(res, full_raw / 10.0),
+            "max_accel_deviation_m_s2": float(np.max(np.abs(a - a_clean))),
+            "frames_lost": res.plant.get("injected", {}).get("dropped", 0),
+            "frames_rejected": rejected,
+            "timeouts": sum(c.get("timeout", 0) for c in e2e.values()),
+            "recovered": bool(modes and modes[-1] == 1 and
+                              res.plant["clamp_requests_raw"][-1] == full_raw),
+            "ecu_modes": seq,
+            "log_complete": log_ok,
+        })
+    if out is not None:
+        (out / "faults.json").write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
+        names = {0: "Init", 1: "Idle", 2: "TipIn", 3: "Backlash", 4: "TipOut", 5: "ReEngage",
+                 6: "Fault"}
+        lines = ["# Fault catalogue (S1, lock-step rig on virtual)", "",
+                 "| fault | what | ECU modes | max accel dev m/s² | unsafe | lost | rejected "
+                 "| recovered | log complete |", "|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            lines.append(f"| {r['fault']} | {r['what']} | "
+                         f"{' > '.join(names[m] for m in r['ecu_modes'])} | "
+                         f"{r['max_accel_deviation_m_s2']:.3f} | {r['unsafe_commands']} | "
+                         f"{r['frames_lost']} | {r['frames_rejected']} | {r['recovered']} | "
+                         f"{r['log_complete']} |")
+        (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return rows
