@@ -44,7 +44,7 @@ from plant.node import NodeError, PlantNode
 from plant.runner import PlantRunner
 from plant.scenario import Scenario
 
-__all__ = ["RigError", "RigResult", "run_rig"]
+__all__ = ["RigError", "RigResult", "close_bus", "run_rig"]
 
 _RECORD_AFTER_DEATH_S = 0.5  # the plant runs on this long after the ECU dies (its fallback)
 
@@ -81,6 +81,12 @@ class _Counter(can.Listener):
     def __init__(self, net: Network) -> None:
         self.net = net
         self.frames: dict[str, int] = {}
+        self.error: Exception | None = None
+
+    def on_error(self, exc: Exception) -> None:
+        """The listening bus failed (its broker died): stop listening, the supervisor
+        reports the dead process."""
+        self.error = exc
 
     def on_message_received(self, msg: can.Message) -> None:
         spec = self.net.by_id.get(msg.arbitration_id)
@@ -253,6 +259,24 @@ def _stop(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:
             proc.wait()
 
 
+def close_bus(bus: can.BusABC) -> None:
+    """Shut a bus down even if its transport is gone (python-can-remote raises then); mark it
+    shut so its destructor does not try again during garbage collection."""
+    try:
+        bus.shutdown()
+    except Exception:  # noqa: BLE001
+        bus._is_shutdown = True  # python-can's own flag: this bus is finished
+
+
+def _quietly(close: Callable[[], object]) -> None:
+    """Clean-up after a failure must not raise over the failure (a bus whose broker died
+    raises on shutdown)."""
+    try:
+        close()
+    except Exception:  # noqa: BLE001
+        pass
+
+
 def _describe(code: int) -> str:
     return f"signal {-code}" if code < 0 else f"status {code}"
 
@@ -309,9 +333,9 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         for p in procs.values():
             _stop(p)
         if notifier is not None:
-            notifier.stop()  # stops (and closes) the log writers too
+            _quietly(notifier.stop)  # stops (and closes) the log writers too
         if log_bus is not None:
-            log_bus.shutdown()
+            close_bus(log_bus)
         if broker is not None:
             broker.close()
     result = None

@@ -17,7 +17,7 @@ from hil.broker import Broker
 from hil.decode import decode_log
 from hil.kpi import trace_kpis
 from hil.mil import run
-from hil.rig import RigError, run_rig
+from hil.rig import RigError, close_bus, run_rig
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
@@ -159,3 +159,38 @@ def test_bad_rig_input_is_one_line(args, needle):
     assert r.returncode == 2
     err = [ln for ln in r.stderr.strip().splitlines() if ln.startswith("hil: error")]
     assert len(err) == 1 and needle in err[0]
+
+
+def test_stopping_the_broker_mid_run_stops_the_rig_cleanly(tmp_path):
+    broker = Broker()
+    watcher = can.Bus(interface="remote", channel=broker.url)
+    sync_id = load_network().spec("HARNESS_SYNC").frame_id
+    pids = {}
+    reached = threading.Event()
+
+    def watch() -> None:
+        while not reached.is_set():
+            try:
+                msg = watcher.recv(timeout=1.0)
+            except Exception:  # noqa: BLE001 - the broker is gone
+                return
+            if msg is not None and msg.arbitration_id == sync_id and \
+                    1_000_000 <= int.from_bytes(msg.data[4:8], "little") < 0xFFFFFFFF:
+                reached.set()
+                broker.close()
+
+    thread = threading.Thread(target=watch, daemon=True)
+    try:
+        with pytest.raises(RigError, match="process"):
+            run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
+                    interface="remote", channel=broker.url, work_dir=tmp_path,
+                    on_started=lambda p: (pids.update(p), thread.start()))
+    finally:
+        reached.set()
+        broker.close()
+        thread.join(5)
+        close_bus(watcher)
+    assert pids
+    for pid in pids.values():
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
