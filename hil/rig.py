@@ -112,9 +112,10 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
             interface: str | None, channel: str | None, work_dir: Path,
             params: Sequence[str] = (), model_options: dict[str, Any] | None = None,
             logs: Sequence[str] = (), on_started: Callable[[dict[str, int]], None] | None = None,
-            faults: Sequence[Fault] = ()) -> RigResult:
+            faults: Sequence[Fault] = (), restart_ecu: bool = False) -> RigResult:
     """Run ``scenario`` on the rig; ``scenario_ref`` and ``params`` are what the child
-    processes are given to rebuild the same scenario."""
+    processes are given to rebuild the same scenario. ``restart_ecu``: if the ECU process
+    dies, start it again once (real time over processes) instead of stopping the run."""
     if cal is None:
         raise RigError("the rig needs the ECU: use --mil for --no-control runs")
     if mode not in ("lockstep", "realtime"):
@@ -129,7 +130,7 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
         return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}-bus",
                             net, logs, model_options or {}, faults)
     return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, work_dir,
-                          params, net, logs, on_started)
+                          params, net, logs, on_started, restart_ecu)
 
 
 def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
@@ -284,7 +285,8 @@ def _describe(code: int) -> str:
 def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode: str,
                    interface: str | None, channel: str | None, work_dir: Path,
                    params: Sequence[str], net: Network, logs: Sequence[str],
-                   on_started: Callable[[dict[str, int]], None] | None) -> RigResult:
+                   on_started: Callable[[dict[str, int]], None] | None,
+                   restart_ecu: bool = False) -> RigResult:
     broker: Broker | None = None
     procs: dict[str, subprocess.Popen[bytes]] = {}
     log_bus: can.BusABC | None = None
@@ -325,7 +327,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         procs["plant"] = subprocess.Popen(plant_cmd)
         if on_started is not None:
             on_started({name: p.pid for name, p in procs.items()})
-        failure = _supervise(procs, broker)
+        restart = (lambda: subprocess.Popen(ecu_cmd)) if restart_ecu else None
+        failure = _supervise(procs, broker, restart)
         wall = time.perf_counter() - t0
     except KeyboardInterrupt:
         raise RigError("interrupted: every node stopped") from None
@@ -351,8 +354,10 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     return result
 
 
-def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None) -> str | None:
-    """Wait for the plant to finish; a dead ECU or broker stops the run. Returns the failure."""
+def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None,
+               restart: Callable[[], subprocess.Popen[bytes]] | None = None) -> str | None:
+    """Wait for the plant to finish; a dead ECU (unless it may be restarted once) or broker
+    stops the run. Returns the failure."""
     plant, ecu = procs["plant"], procs["ecu"]
     while True:
         code = plant.poll()
@@ -366,6 +371,11 @@ def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None)
             return None if ecu.returncode == 0 else \
                 f"ECU process exited with {_describe(ecu.returncode)}"
         code = ecu.poll()
+        if code is not None and code != 0 and restart is not None:
+            ecu = procs["ecu"] = restart()
+            procs["ecu_restarts"] = ecu  # the record says it happened
+            restart = None
+            continue
         if code is not None and code != 0:  # 0: it saw the end-of-run sync first
             try:  # let the plant record its safe-default reaction before stopping it
                 plant.wait(_RECORD_AFTER_DEATH_S)

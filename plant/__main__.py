@@ -115,6 +115,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             stats = node.stats.as_dict()
             stats["clamp_requests_raw"] = node.stats.clamp_requests_raw
             stats["completed"] = runner.done
+            if node.secoc is not None:
+                stats["secoc"] = vars(node.secoc.stats)
             with open(args.stats, "w", encoding="utf-8") as fh:
                 json.dump(stats, fh)
         bus.shutdown()

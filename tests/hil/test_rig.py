@@ -194,3 +194,46 @@ def test_stopping_the_broker_mid_run_stops_the_rig_cleanly(tmp_path):
     for pid in pids.values():
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def _processes_mentioning(text: str) -> list[int]:
+    found = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                cmd = open(f"/proc/{d}/cmdline", "rb").read().decode(errors="replace")
+            except OSError:
+                continue
+            if text in cmd:
+                found.append(int(d))
+    return found
+
+
+def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over(tmp_path):
+    with Broker() as broker:
+        watcher = can.Bus(interface="remote", channel=broker.url)
+        sync_id = load_network().spec("HARNESS_SYNC").frame_id
+        reached = threading.Event()
+        pids = {}
+
+        def watch() -> None:
+            while not reached.is_set():
+                msg = watcher.recv(timeout=1.0)
+                if msg is not None and msg.arbitration_id == sync_id and \
+                        1_000_000 <= int.from_bytes(msg.data[4:8], "little") < 0xFFFFFFFF:
+                    os.kill(pids["ecu"], signal.SIGKILL)
+                    reached.set()
+
+        thread = threading.Thread(target=watch, daemon=True)
+        res = run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
+                      interface="remote", channel=broker.url, work_dir=tmp_path,
+                      restart_ecu=True, on_started=lambda p: (pids.update(p), thread.start()))
+        reached.set()
+        thread.join(5)
+        close_bus(watcher)
+    assert res.plant["completed"]
+    assert res.plant["safe_default_periods"] > 30  # the pre-roll and the restart gap
+    assert res.plant["secoc"]["resyncs"] >= 1  # the new ECU's freshness was adopted
+    assert res.trace["clamp_cmd_n"][-1] == 4000.0
+    assert res.ecu["steps"] > 100  # the second ECU ran the rest of the scenario
+    assert _processes_mentioning(str(tmp_path)) == []
