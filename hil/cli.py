@@ -125,10 +125,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           channel=args.channel, work_dir=Path(tmp), params=params,
                           model_options=model_over, logs=logs,
                           faults=[parse_fault(f) for f in args.fault or []],
+                          progress=None if args.json else _progress_line,
                           on_started=lambda pids: print(
                               "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
                                                           pids.items()),
                               file=sys.stderr, flush=True))
+        if not args.json:
+            print(file=sys.stderr)  # end the progress line
         trace = rig.trace
     kpis = trace_kpis(trace)
     result: dict[str, Any] = {"scenario": scenario.name, "gear": scenario.gear,
@@ -149,6 +152,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if out_dir is not None:
             print(f"  wrote {out_dir}/ (logs, decoded.csv, kpis.json, plot.png)")
     return 0
+
+
+_last_progress = [-1.0]
+
+
+def _progress_line(sim_s: float, total_s: float) -> None:
+    """``sim 2.3 / 5.0 s`` on stderr, at most every 0.5 simulated seconds."""
+    if sim_s - _last_progress[0] >= 0.5 or sim_s >= total_s:
+        _last_progress[0] = sim_s
+        print(f"\r  sim {sim_s:4.1f} / {total_s:g} s", end="", file=sys.stderr, flush=True)
 
 
 def _write_run_dir(out_dir: Path, trace: Any, result: dict[str, Any], scenario: Any,

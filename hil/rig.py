@@ -82,6 +82,8 @@ class _Counter(can.Listener):
         self.net = net
         self.frames: dict[str, int] = {}
         self.error: Exception | None = None
+        self.sim_s = 0.0  # simulation time of the latest harness sync: progress
+        self._sync_id = net.spec("HARNESS_SYNC").frame_id
 
     def on_error(self, exc: Exception) -> None:
         """The listening bus failed (its broker died): stop listening, the supervisor
@@ -92,6 +94,10 @@ class _Counter(can.Listener):
         spec = self.net.by_id.get(msg.arbitration_id)
         name = spec.name if spec else f"0x{msg.arbitration_id:X}"
         self.frames[name] = self.frames.get(name, 0) + 1
+        if msg.arbitration_id == self._sync_id and len(msg.data) == 8:
+            sim_us = int.from_bytes(msg.data[4:8], "little")
+            if int.from_bytes(msg.data[:4], "little") != 0xFFFFFFFF:
+                self.sim_s = sim_us * 1e-6
 
 
 def _listen(bus: can.BusABC, net: Network, logs: Sequence[str]) -> tuple[can.Notifier, _Counter,
@@ -112,7 +118,8 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
             interface: str | None, channel: str | None, work_dir: Path,
             params: Sequence[str] = (), model_options: dict[str, Any] | None = None,
             logs: Sequence[str] = (), on_started: Callable[[dict[str, int]], None] | None = None,
-            faults: Sequence[Fault] = (), restart_ecu: bool = False) -> RigResult:
+            faults: Sequence[Fault] = (), restart_ecu: bool = False,
+            progress: Callable[[float, float], None] | None = None) -> RigResult:
     """Run ``scenario`` on the rig; ``scenario_ref`` and ``params`` are what the child
     processes are given to rebuild the same scenario. ``restart_ecu``: if the ECU process
     dies, start it again once (real time over processes) instead of stopping the run."""
@@ -130,7 +137,7 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
         return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}-bus",
                             net, logs, model_options or {}, faults)
     return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, work_dir,
-                          params, net, logs, on_started, restart_ecu)
+                          params, net, logs, on_started, restart_ecu, progress)
 
 
 def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
@@ -286,7 +293,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                    interface: str | None, channel: str | None, work_dir: Path,
                    params: Sequence[str], net: Network, logs: Sequence[str],
                    on_started: Callable[[dict[str, int]], None] | None,
-                   restart_ecu: bool = False) -> RigResult:
+                   restart_ecu: bool = False,
+                   progress: Callable[[float, float], None] | None = None) -> RigResult:
     broker: Broker | None = None
     procs: dict[str, subprocess.Popen[bytes]] = {}
     log_bus: can.BusABC | None = None
@@ -328,7 +336,11 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         if on_started is not None:
             on_started({name: p.pid for name, p in procs.items()})
         restart = (lambda: subprocess.Popen(ecu_cmd)) if restart_ecu else None
-        failure = _supervise(procs, broker, restart)
+        def tick() -> None:
+            if progress is not None:
+                progress(counter.sim_s, scenario.duration_s)
+
+        failure = _supervise(procs, broker, restart, tick)
         wall = time.perf_counter() - t0
     except KeyboardInterrupt:
         raise RigError("interrupted: every node stopped") from None
@@ -355,7 +367,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
 
 
 def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None,
-               restart: Callable[[], subprocess.Popen[bytes]] | None = None) -> str | None:
+               restart: Callable[[], subprocess.Popen[bytes]] | None = None,
+               tick: Callable[[], None] | None = None) -> str | None:
     """Wait for the plant to finish; a dead ECU (unless it may be restarted once) or broker
     stops the run. Returns the failure."""
     plant, ecu = procs["plant"], procs["ecu"]
@@ -389,3 +402,5 @@ def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None,
             plant.wait(0.05)  # wakes at once when the plant exits
         except subprocess.TimeoutExpired:
             pass
+        if tick is not None:
+            tick()
