@@ -36,13 +36,13 @@ from hil.faults import parse_fault
 from hil.kpi import trace_kpis
 from hil.mil import run
 from hil.paper import write_paper
-from hil.params import ECU_PARAMS, build_calibration, parse_params
+from hil.params import ECU_PARAMS, build_calibration, parse_params, scenario_with
 from hil.plot import plot_log, plot_run_dir
 from hil.rig import run_rig
 from hil.sweep import Case, expand_sweep, run_cases
 from plant.design_model import design_model
 from plant.params import default_params
-from plant.scenario import ScenarioError, load_scenario, scenario_names
+from plant.scenario import scenario_names
 
 __all__ = ["main"]
 
@@ -87,12 +87,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scen_over, model_over, ecu_over = parse_params(args.param or [])
     if args.gear is not None:
         scen_over["gear"] = args.gear
-    try:
-        scenario = load_scenario(args.scenario)
-        if scen_over:
-            scenario = scenario.with_overrides(**scen_over)
-    except ScenarioError as exc:
-        raise UsageError(str(exc)) from None
+    scenario = scenario_with(args.scenario, scen_over)
     mode = args.mode or ("mil" if args.no_control else "realtime")
     cal = None if args.no_control else build_calibration(ecu_over, args.calibration)
     out_dir = Path(args.out) if args.out else None

@@ -10,9 +10,10 @@ from ecu.calibration import Calibration, CalibrationError, calibrate
 from hil.errors import UsageError
 from hil.vehicle import vehicle_data
 from plant.params import default_params
+from plant.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["ECU_PARAMS", "MODEL_PARAMS", "SCENARIO_PARAMS", "build_calibration", "parse_params",
-           "parse_value"]
+           "parse_value", "scenario_with"]
 
 #: --param names that change the scenario
 SCENARIO_PARAMS: dict[str, type] = {
@@ -58,6 +59,15 @@ def parse_params(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any],
         target = scen if name in SCENARIO_PARAMS else model if name in MODEL_PARAMS else ecu
         target[name] = value
     return scen, model, ecu
+
+
+def scenario_with(ref: str, overrides: dict[str, Any]) -> Scenario:
+    """A scenario by name or path, with --param overrides; one clear error otherwise."""
+    try:
+        scenario = load_scenario(ref)
+        return scenario.with_overrides(**overrides) if overrides else scenario
+    except ScenarioError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def build_calibration(ecu: dict[str, Any], calibration_file: str | None = None) -> Calibration:

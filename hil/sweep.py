@@ -22,9 +22,8 @@ import numpy as np
 from hil.errors import UsageError
 from hil.kpi import trace_kpis
 from hil.mil import run
-from hil.params import build_calibration, parse_params
+from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig import run_rig
-from plant.scenario import ScenarioError, load_scenario
 
 __all__ = ["Case", "expand_sweep", "run_case", "run_cases"]
 
@@ -44,12 +43,7 @@ class Case:
 def run_case(case: Case) -> dict[str, Any]:
     """KPIs (and the ``keep`` series) of one case."""
     scen_over, model_over, ecu_over = parse_params(case.params)
-    try:
-        scenario = load_scenario(case.scenario)
-        if scen_over:
-            scenario = scenario.with_overrides(**scen_over)
-    except ScenarioError as exc:
-        raise UsageError(str(exc)) from None
+    scenario = scenario_with(case.scenario, scen_over)
     cal = build_calibration(ecu_over) if case.control else None
     if case.bus and cal is not None:
         with tempfile.TemporaryDirectory(prefix="hil-sweep-") as tmp:

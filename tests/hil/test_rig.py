@@ -29,6 +29,35 @@ KPI_KEYS = ("overshoot_pct", "t_peak_s", "settling_s", "slip_area_rad", "slip_en
             "relock_s")
 
 
+class AtSimTime:
+    """A watcher on the broker that runs ``action`` once, when the plant's harness sync says
+    the simulation has reached ``seconds`` (event-driven: no sleeping)."""
+
+    def __init__(self, url: str, seconds: float, action) -> None:
+        self.bus = can.Bus(interface="remote", channel=url)
+        self.sync_id = load_network().spec("HARNESS_SYNC").frame_id
+        self.at_us = int(seconds * 1e6)
+        self.action = action
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._watch, daemon=True)
+
+    def _watch(self) -> None:
+        while not self.done.is_set():
+            try:
+                msg = self.bus.recv(timeout=1.0)
+            except Exception:  # noqa: BLE001 - the broker is gone
+                return
+            if msg is not None and msg.arbitration_id == self.sync_id and \
+                    self.at_us <= int.from_bytes(msg.data[4:8], "little") < 0xFFFFFFFF:
+                self.done.set()
+                self.action()
+
+    def close(self) -> None:
+        self.done.set()
+        self.thread.join(5)
+        close_bus(self.bus)
+
+
 def mil_requests(name):
     log = []
     trace = run(load_scenario(name), CAL, ecu_log=log)
@@ -84,29 +113,16 @@ def test_short_realtime_run_keeps_cycle_times_and_kpis(tmp_path):
 
 
 def test_killing_the_ecu_mid_run_gives_safe_default_and_no_orphans(tmp_path):
+    pids = {}
     with Broker() as broker:
-        watcher = can.Bus(interface="remote", channel=broker.url)
-        sync_id = load_network().spec("HARNESS_SYNC").frame_id
-        reached = threading.Event()
-        pids = {}
-
-        def watch() -> None:
-            while not reached.is_set():
-                msg = watcher.recv(timeout=1.0)
-                if msg is not None and msg.arbitration_id == sync_id:
-                    sim_us = int.from_bytes(msg.data[4:8], "little")
-                    if 1_000_000 <= sim_us < 0xFFFFFFFF:  # 1 s into the scenario: slipping
-                        os.kill(pids["ecu"], signal.SIGKILL)
-                        reached.set()
-
-        thread = threading.Thread(target=watch, daemon=True)
-        with pytest.raises(RigError, match=r"ECU process died \(signal 9\)") as err:
-            run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                    interface="remote", channel=broker.url, work_dir=tmp_path,
-                    on_started=lambda p: (pids.update(p), thread.start()))
-        reached.set()
-        thread.join(5)
-        watcher.shutdown()
+        watcher = AtSimTime(broker.url, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
+        try:
+            with pytest.raises(RigError, match=r"ECU process died \(signal 9\)") as err:
+                run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
+                        interface="remote", channel=broker.url, work_dir=tmp_path,
+                        on_started=lambda p: (pids.update(p), watcher.thread.start()))
+        finally:
+            watcher.close()
     res = err.value.result
     assert res is not None and res.plant["safe_default_periods"] > 0
     t, cmd = res.trace["t_s"], res.trace["clamp_cmd_n"]
@@ -163,33 +179,16 @@ def test_bad_rig_input_is_one_line(args, needle):
 
 def test_stopping_the_broker_mid_run_stops_the_rig_cleanly(tmp_path):
     broker = Broker()
-    watcher = can.Bus(interface="remote", channel=broker.url)
-    sync_id = load_network().spec("HARNESS_SYNC").frame_id
+    watcher = AtSimTime(broker.url, 1.0, broker.close)
     pids = {}
-    reached = threading.Event()
-
-    def watch() -> None:
-        while not reached.is_set():
-            try:
-                msg = watcher.recv(timeout=1.0)
-            except Exception:  # noqa: BLE001 - the broker is gone
-                return
-            if msg is not None and msg.arbitration_id == sync_id and \
-                    1_000_000 <= int.from_bytes(msg.data[4:8], "little") < 0xFFFFFFFF:
-                reached.set()
-                broker.close()
-
-    thread = threading.Thread(target=watch, daemon=True)
     try:
         with pytest.raises(RigError, match="process"):
             run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
                     interface="remote", channel=broker.url, work_dir=tmp_path,
-                    on_started=lambda p: (pids.update(p), thread.start()))
+                    on_started=lambda p: (pids.update(p), watcher.thread.start()))
     finally:
-        reached.set()
         broker.close()
-        thread.join(5)
-        close_bus(watcher)
+        watcher.close()
     assert pids
     for pid in pids.values():
         with pytest.raises(ProcessLookupError):
@@ -210,27 +209,16 @@ def _processes_mentioning(text: str) -> list[int]:
 
 
 def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over(tmp_path):
+    pids = {}
     with Broker() as broker:
-        watcher = can.Bus(interface="remote", channel=broker.url)
-        sync_id = load_network().spec("HARNESS_SYNC").frame_id
-        reached = threading.Event()
-        pids = {}
-
-        def watch() -> None:
-            while not reached.is_set():
-                msg = watcher.recv(timeout=1.0)
-                if msg is not None and msg.arbitration_id == sync_id and \
-                        1_000_000 <= int.from_bytes(msg.data[4:8], "little") < 0xFFFFFFFF:
-                    os.kill(pids["ecu"], signal.SIGKILL)
-                    reached.set()
-
-        thread = threading.Thread(target=watch, daemon=True)
-        res = run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                      interface="remote", channel=broker.url, work_dir=tmp_path,
-                      restart_ecu=True, on_started=lambda p: (pids.update(p), thread.start()))
-        reached.set()
-        thread.join(5)
-        close_bus(watcher)
+        watcher = AtSimTime(broker.url, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
+        try:
+            res = run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
+                          interface="remote", channel=broker.url, work_dir=tmp_path,
+                          restart_ecu=True,
+                          on_started=lambda p: (pids.update(p), watcher.thread.start()))
+        finally:
+            watcher.close()
     assert res.plant["completed"]
     assert res.plant["safe_default_periods"] > 30  # the pre-roll and the restart gap
     assert res.plant["secoc"]["resyncs"] >= 1  # the new ECU's freshness was adopted
