@@ -16,17 +16,19 @@ import time
 from pathlib import Path
 
 from ecu.calibration import calibrate
+from hil.broker import Broker
 from hil.rig import run_rig
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
 
 
-def _run(mode: str, interface: str | None, duration: float, tmp: Path):
+def _run(mode: str, interface: str | None, duration: float, tmp: Path,
+         channel: str | None = None):
     scen = load_scenario("tip-in").with_overrides(duration_s=duration)
     cal = calibrate(vehicle_data(default_params()), 0.010)
     t0 = time.perf_counter()
-    res = run_rig(scen, "tip-in", cal, mode=mode, interface=interface, channel=None,
+    res = run_rig(scen, "tip-in", cal, mode=mode, interface=interface, channel=channel,
                   work_dir=tmp, params=[f"duration_s={duration}"])
     return time.perf_counter() - t0, res
 
@@ -34,24 +36,35 @@ def _run(mode: str, interface: str | None, duration: float, tmp: Path):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--realtime-s", type=float, default=60.0)
+    ap.add_argument("--only-realtime", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        wall, _ = _run("lockstep", "virtual", 10.0, tmp)
-        print(f"lock-step, virtual (one thread), 10 s simulated: {10.0 / wall:.1f}x real time")
-        short, _ = _run("lockstep", None, 1.0, tmp)
-        wall, _ = _run("lockstep", None, 10.0, tmp)
-        print(f"lock-step, broker (processes), 10 s simulated: {10.0 / wall:.1f}x real time "
-              f"whole; {9.0 / (wall - short):.1f}x without start-up")
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        wall, res = _run("realtime", None, args.realtime_s, tmp)
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
-        jit = res.ecu["jitter_ms"]
-        print(f"real time, broker, {args.realtime_s:g} s: ECU jitter p50 {jit['p50']:.3f} ms, "
-              f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; ECU overruns "
-              f"{res.ecu['overruns']}, plant overruns {res.plant['overruns']}; CPU of the "
-              f"child processes (plant + ECU + broker) {100 * cpu / wall:.0f} % of one core")
+        kinds = () if args.only_realtime else ("relay", "remote")
+        if not args.only_realtime:
+            wall, _ = _run("lockstep", "virtual", 10.0, tmp)
+            print(f"lock-step, virtual (one thread), 10 s simulated: {10.0 / wall:.1f}x "
+                  "real time")
+        for kind in kinds:
+            with Broker(kind=kind) as b:
+                short, _ = _run("lockstep", b.interface, 1.0, tmp, b.channel)
+                wall, _ = _run("lockstep", b.interface, 10.0, tmp, b.channel)
+            print(f"lock-step, {kind} broker (processes), 10 s simulated: "
+                  f"{10.0 / wall:.1f}x real time whole; {9.0 / (wall - short):.1f}x without "
+                  f"start-up")
+        for kind in ("relay", "remote"):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            with Broker(kind=kind) as b:
+                wall, res = _run("realtime", b.interface, args.realtime_s, tmp, b.channel)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+            jit = res.ecu["jitter_ms"]
+            print(f"real time, {kind} broker, {args.realtime_s:g} s: ECU lateness p50 "
+                  f"{jit['p50']:.3f} ms, "
+                  f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; ECU overruns "
+                  f"{res.ecu['overruns']}, plant overruns {res.plant['overruns']}; CPU of "
+                  f"the child processes (plant + ECU + broker) {100 * cpu / wall:.0f} % of "
+                  "one core")
 
 
 if __name__ == "__main__":

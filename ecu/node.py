@@ -22,6 +22,7 @@ import can
 
 from dbc.codec import Receiver, Transmitter
 from dbc.network import Network
+from dbc.realtime import realtime_section
 from dbc.secoc import SecOCSender
 from ecu.calibration import Calibration
 from ecu.core import EcuOutputs, initial_state, step
@@ -42,6 +43,7 @@ class EcuStats:
     received: dict[str, int] = field(default_factory=dict)
     requests_raw: list[int] = field(default_factory=list)
     modes: list[int] = field(default_factory=list)
+    rt_priority: bool = False  # ran with SCHED_FIFO
 
     def as_dict(self, e2e: dict[str, dict[str, int]], unknown: int) -> dict[str, Any]:
         lat = sorted(self.lateness_s)
@@ -50,6 +52,7 @@ class EcuStats:
             return lat[min(len(lat) - 1, int(q * len(lat)))] * 1e3 if lat else None
 
         return {"steps": self.steps, "overruns": self.overruns, "sent": self.sent,
+                "rt_priority": self.rt_priority,
                 "received": self.received, "e2e": e2e, "unknown_frames": unknown,
                 "jitter_ms": {"p50": pct(0.50), "p99": pct(0.99),
                               "max": lat[-1] * 1e3 if lat else None}}
@@ -168,6 +171,10 @@ class EcuNode:
     def run_realtime(self, max_s: float | None = None) -> None:
         """Step at absolute deadlines until the end-of-run sync (or ``max_s``)."""
         period = self.cal.task_period_us * 1e-6
+        with realtime_section() as self.stats.rt_priority:
+            self._realtime_loop(period, max_s)
+
+    def _realtime_loop(self, period: float, max_s: float | None) -> None:
         t0 = time.monotonic()
         k = 0
         while max_s is None or k * period < max_s:

@@ -1,4 +1,5 @@
-"""The loopback CAN broker: python-can-remote's websocket server hosting one ``virtual`` channel.
+"""The loopback CAN brokers: our frame relay (``hil.tcpbus``, the rig's default) and
+python-can-remote's websocket server hosting one ``virtual`` channel (``kind="remote"``).
 
 Every client (``can.Bus(interface="remote", channel="ws://127.0.0.1:PORT/")``) gets its own
 virtual bus in the broker process, all on one channel, so a frame one client sends reaches all
@@ -6,12 +7,12 @@ the others, in order. It binds 127.0.0.1 (a free port unless one is given): noth
 this machine can reach it. The broker also serves python-can-remote's live trace page at
 ``http://127.0.0.1:PORT/``.
 
-Why python-can-remote (measured in ``bench/bench_broker.py``): it is the maintained python-can
-transport that crosses processes without SocketCAN, keeps per-sender order, and any python-can
-tool attaches to it (``-i remote -c ws://127.0.0.1:PORT/``). Its cost is latency: a JSON/
-binary websocket hop through a threaded server, ~0.36 ms per round trip (p50). A client that
-loses the connection must reconnect itself (the library does not); the rig treats a lost broker
-as a dead child and stops.
+python-can-remote is the maintained python-can transport that crosses processes without
+SocketCAN, keeps per-sender order, and any python-can tool attaches to it (``-i remote -c
+ws://127.0.0.1:PORT/``). Its cost is latency: a websocket hop through a threaded server,
+~0.36 ms per round trip (p50), which caps lock-step at ~8x real time; the relay's round trip
+is ~0.13 ms. Neither reconnects a client that lost the connection; the rig treats a lost
+broker as a dead child and stops.
 
     python -m hil.broker [--host 127.0.0.1] [--port 0]     prints the port, serves until killed
 """
@@ -46,12 +47,18 @@ def serve(host: str = "127.0.0.1", port: int = 0, ready: bool = True) -> None:
 
 
 class Broker:
-    """A broker in a child process (``with Broker() as b: b.url``)."""
+    """A broker in a child process: ``kind="relay"`` (default, ``hil.tcpbus``: fastest) or
+    ``"remote"`` (python-can-remote). Nodes open ``interface``/``channel``."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0, timeout_s: float = 15.0) -> None:
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, timeout_s: float = 15.0,
+                 kind: str = "relay") -> None:
+        if kind not in ("relay", "remote"):
+            raise ValueError(f"broker kind {kind!r}: expected relay or remote")
         self.host = host
+        self.kind = kind
+        module = "hil.tcpbus" if kind == "relay" else "hil.broker"
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "hil.broker", "--host", host, "--port", str(port)],
+            [sys.executable, "-m", module, "--host", host, "--port", str(port)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + timeout_s
         line = ""
@@ -70,6 +77,14 @@ class Broker:
     @property
     def url(self) -> str:
         return f"ws://{self.host}:{self.port}/"
+
+    @property
+    def interface(self) -> str:
+        return "hil" if self.kind == "relay" else "remote"
+
+    @property
+    def channel(self) -> str:
+        return f"{self.host}:{self.port}" if self.kind == "relay" else self.url
 
     def alive(self) -> bool:
         return self.proc.poll() is None

@@ -219,11 +219,13 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_bus(args: argparse.Namespace) -> int:
-    from hil.broker import serve
-
-    print(f"hil bus: serving on ws://{args.host}:{args.port or '<free port>'}/ "
-          f"(attach with -i remote -c ws://{args.host}:PORT/); Ctrl-C stops",
-          file=sys.stderr, flush=True)
+    if args.remote:
+        from hil.broker import serve
+        how = f"-i remote -c ws://{args.host}:PORT/ (trace page http://{args.host}:PORT/)"
+    else:
+        from hil.tcpbus import serve  # type: ignore[assignment]
+        how = f"-i hil -c {args.host}:PORT"
+    print(f"hil bus: attach with {how}; Ctrl-C stops", file=sys.stderr, flush=True)
     try:
         serve(args.host, args.port)
     except OSError as exc:
@@ -381,6 +383,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_b = sub.add_parser("bus", help="start the loopback CAN broker standalone")
     p_b.add_argument("--host", default="127.0.0.1")
     p_b.add_argument("--port", type=int, default=0)
+    p_b.add_argument("--remote", action="store_true",
+                     help="python-can-remote's websocket broker instead of the frame relay")
     p_b.set_defaults(func=_cmd_bus)
 
     for node in ("plant", "ecu"):

@@ -2,8 +2,9 @@
 
 * ``virtual``: both nodes as threads of this process on one virtual channel (python-can's
   virtual bus does not cross processes).
-* no interface given: a loopback broker (``hil.broker``) is started and both nodes run as
-  separate processes (``python -m plant``, ``python -m ecu``) over it.
+* no interface given: a loopback broker (``hil.broker.Broker``: our frame relay,
+  ``interface="hil"``) is started and both nodes run as separate processes
+  (``python -m plant``, ``python -m ecu``) over it.
 * any other python-can interface (``socketcan``/``vcan0``, a real adapter): separate processes
   on that bus, no broker.
 
@@ -310,7 +311,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                 broker = Broker()
             except OSError as exc:
                 raise RigError(str(exc)) from None
-            interface, channel = "remote", broker.url
+            interface, channel = broker.interface, broker.channel
         try:
             log_bus = open_bus(interface, channel)
         except BusOpenError as exc:

@@ -26,6 +26,7 @@ import can
 
 from dbc.codec import Receiver, Transmitter
 from dbc.network import Network
+from dbc.realtime import realtime_section
 from dbc.secoc import SecOCReceiver
 from plant.runner import PlantRunner
 
@@ -162,6 +163,10 @@ class PlantNode:
     def run_realtime(self, preroll_s: float = 0.3) -> None:
         """Wall-clock run: ``preroll_s`` of trimmed steady state first (the ECU's E2E checks
         and histories fill), then the scenario, each plant step at its absolute deadline."""
+        with realtime_section(priority=11):  # the simulator outranks the ECU it feeds
+            self._realtime_loop(preroll_s)
+
+    def _realtime_loop(self, preroll_s: float) -> None:
         r = self.runner
         h = r.model.step_s
         cycles = {n: max(1, int(round(self.net.spec(n).cycle_s / h))) for n in _SENSORS}

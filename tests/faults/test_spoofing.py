@@ -140,8 +140,9 @@ def _listening_addresses(port: int) -> set[str]:
     return found
 
 
-def test_broker_listens_on_loopback_only():
-    with Broker() as broker:
+@pytest.mark.parametrize("kind", ["relay", "remote"])
+def test_broker_listens_on_loopback_only(kind):
+    with Broker(kind=kind) as broker:
         assert broker.host == "127.0.0.1"
         addrs = _listening_addresses(broker.port)
     assert addrs == {"0100007F"}  # 127.0.0.1, little-endian hex; not 0.0.0.0

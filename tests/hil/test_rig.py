@@ -33,8 +33,8 @@ class AtSimTime:
     """A watcher on the broker that runs ``action`` once, when the plant's harness sync says
     the simulation has reached ``seconds`` (event-driven: no sleeping)."""
 
-    def __init__(self, url: str, seconds: float, action) -> None:
-        self.bus = can.Bus(interface="remote", channel=url)
+    def __init__(self, broker: Broker, seconds: float, action) -> None:
+        self.bus = can.Bus(interface=broker.interface, channel=broker.channel)
         self.sync_id = load_network().spec("HARNESS_SYNC").frame_id
         self.at_us = int(seconds * 1e6)
         self.action = action
@@ -115,11 +115,11 @@ def test_short_realtime_run_keeps_cycle_times_and_kpis(tmp_path):
 def test_killing_the_ecu_mid_run_gives_safe_default_and_no_orphans(tmp_path):
     pids = {}
     with Broker() as broker:
-        watcher = AtSimTime(broker.url, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
+        watcher = AtSimTime(broker, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
         try:
             with pytest.raises(RigError, match=r"ECU process died \(signal 9\)") as err:
                 run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                        interface="remote", channel=broker.url, work_dir=tmp_path,
+                        interface=broker.interface, channel=broker.channel, work_dir=tmp_path,
                         on_started=lambda p: (pids.update(p), watcher.thread.start()))
         finally:
             watcher.close()
@@ -179,12 +179,12 @@ def test_bad_rig_input_is_one_line(args, needle):
 
 def test_stopping_the_broker_mid_run_stops_the_rig_cleanly(tmp_path):
     broker = Broker()
-    watcher = AtSimTime(broker.url, 1.0, broker.close)
+    watcher = AtSimTime(broker, 1.0, broker.close)
     pids = {}
     try:
         with pytest.raises(RigError, match="process"):
             run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                    interface="remote", channel=broker.url, work_dir=tmp_path,
+                    interface=broker.interface, channel=broker.channel, work_dir=tmp_path,
                     on_started=lambda p: (pids.update(p), watcher.thread.start()))
     finally:
         broker.close()
@@ -211,10 +211,10 @@ def _processes_mentioning(text: str) -> list[int]:
 def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over(tmp_path):
     pids = {}
     with Broker() as broker:
-        watcher = AtSimTime(broker.url, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
+        watcher = AtSimTime(broker, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
         try:
             res = run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                          interface="remote", channel=broker.url, work_dir=tmp_path,
+                          interface=broker.interface, channel=broker.channel, work_dir=tmp_path,
                           restart_ecu=True,
                           on_started=lambda p: (pids.update(p), watcher.thread.start()))
         finally:

@@ -1,0 +1,37 @@
+"""Real-time sections for the bus nodes (shared here because ``dbc`` is the one package both
+nodes import; it has nothing to do with the DBC itself)."""
+
+from __future__ import annotations
+
+import gc
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+__all__ = ["realtime_section"]
+
+
+@contextmanager
+def realtime_section(priority: int = 10) -> Iterator[bool]:
+    """What a real-time loop needs from the OS and the interpreter: a real-time scheduling
+    class (SCHED_FIFO at ``priority``, where the process may ask for it: root or
+    CAP_SYS_NICE; yields whether it got it) and no pause for a full garbage collection (collect
+    and freeze what exists, then run without the cyclic collector: the loops make no cycles).
+    Both loops sleep between deadlines, so the priority cannot starve the machine."""
+    policy = None
+    try:
+        policy = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        got = True
+    except (AttributeError, OSError):
+        got = False
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield got
+    finally:
+        gc.enable()
+        gc.unfreeze()
+        if got and policy is not None:
+            os.sched_setscheduler(0, policy[0], policy[1])

@@ -1,0 +1,155 @@
+"""A minimal loopback CAN transport: a broker relaying fixed-size frame records over TCP, and a
+python-can bus (``interface="hil"``, ``channel="127.0.0.1:PORT"``) for its clients.
+
+Why it exists next to python-can-remote (``hil.broker``): lock-step needs a round trip per
+ECU period, and python-can-remote's websocket hop through a threaded server costs ~0.36 ms
+per round trip; this relay is one select loop in its own process moving 16-byte records, and
+its client reads whole batches per system call. It relays every frame to every other client
+in order; it has no bit timing, no arbitration and no error frames.
+
+Record: u32 arbitration id (bit 31: extended), u8 dlc, u8 flags (bit 0 remote), 2 pad bytes,
+8 data bytes, little-endian.
+
+    python -m hil.tcpbus [--host 127.0.0.1] [--port 0]      prints PORT n, relays until killed
+"""
+
+from __future__ import annotations
+
+import argparse
+import select
+import selectors
+import socket
+import struct
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import can
+
+__all__ = ["TcpBus", "serve"]
+
+_REC = struct.Struct("<IBB2x8s")
+_SIZE = _REC.size
+
+
+def _pack(msg: can.Message) -> bytes:
+    aid = msg.arbitration_id | (0x80000000 if msg.is_extended_id else 0)
+    return _REC.pack(aid, msg.dlc, 1 if msg.is_remote_frame else 0, bytes(msg.data))
+
+
+class TcpBus(can.BusABC):
+    """python-can bus on a :func:`serve` relay. ``channel`` is ``HOST:PORT``."""
+
+    def __init__(self, channel: str, **kwargs: Any) -> None:
+        host, _, port = str(channel).rpartition(":")
+        try:
+            self.sock = socket.create_connection((host or "127.0.0.1", int(port)), timeout=5)
+        except (OSError, ValueError) as exc:
+            raise can.CanInitializationError(f"hil relay {channel}: {exc}") from None
+        self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self.sock.settimeout(None)
+        self._buf = bytearray()
+        self.channel_info = f"hil relay {channel}"
+        super().__init__(channel=channel, **kwargs)
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        try:
+            self.sock.sendall(_pack(msg))
+        except OSError as exc:
+            raise can.CanOperationError(f"{self.channel_info}: {exc}") from None
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if len(self._buf) < _SIZE:
+            # select() waits with microsecond resolution; a socket timeout polls in whole ms,
+            # which would make a real-time node up to 1 ms late
+            try:
+                ready, _, _ = select.select([self.sock], [], [], timeout)
+                if not ready:
+                    return None, False
+                chunk = self.sock.recv(65536)
+            except OSError as exc:
+                raise can.CanOperationError(f"{self.channel_info}: {exc}") from None
+            if not chunk:
+                raise can.CanOperationError(f"{self.channel_info}: relay closed")
+            self._buf += chunk
+            if len(self._buf) < _SIZE:
+                return None, False
+        aid, dlc, flags, data = _REC.unpack_from(self._buf)
+        del self._buf[:_SIZE]
+        return can.Message(timestamp=time.time(), arbitration_id=aid & 0x1FFFFFFF,
+                           is_extended_id=bool(aid & 0x80000000),
+                           is_remote_frame=bool(flags & 1), dlc=dlc, data=data[:dlc]), False
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        self.sock.close()
+
+
+def serve(host: str = "127.0.0.1", port: int = 0) -> None:
+    """Relay until interrupted; prints ``PORT <n>`` when listening."""
+    lsock = socket.create_server((host, port))
+    print(f"PORT {lsock.getsockname()[1]}", flush=True)
+    sel = selectors.DefaultSelector()
+    sel.register(lsock, selectors.EVENT_READ)
+    clients: dict[socket.socket, bytearray] = {}
+    try:
+        while True:
+            for key, _ in sel.select():
+                s = key.fileobj
+                if s is lsock:
+                    c, _ = lsock.accept()
+                    c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                    clients[c] = bytearray()
+                    sel.register(c, selectors.EVENT_READ)
+                    continue
+                assert isinstance(s, socket.socket)
+                try:
+                    chunk = s.recv(65536)
+                except OSError:
+                    chunk = b""
+                if not chunk:
+                    sel.unregister(s)
+                    clients.pop(s, None)
+                    s.close()
+                    continue
+                buf = clients[s]
+                buf += chunk
+                whole = len(buf) - len(buf) % _SIZE
+                if not whole:
+                    continue
+                out = bytes(buf[:whole])
+                del buf[:whole]
+                for other in list(clients):
+                    if other is not s:
+                        try:
+                            other.sendall(out)
+                        except OSError:
+                            sel.unregister(other)
+                            clients.pop(other, None)
+                            other.close()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        lsock.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hil.tcpbus")
+    ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--port", type=int, default=0)
+    args = ap.parse_args(argv)
+    try:
+        serve(args.host, args.port)
+    except OSError as exc:
+        print(f"hil relay: error: cannot bind {args.host}:{args.port}: {exc.strerror}",
+              file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

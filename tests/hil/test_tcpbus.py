@@ -1,0 +1,57 @@
+"""The frame relay: every frame to every other client, in order, flags intact; a clear error
+for a relay that is not there."""
+
+import can
+import pytest
+
+from hil.broker import Broker
+
+pytestmark = pytest.mark.slow  # a relay process
+
+
+@pytest.fixture
+def relay():
+    with Broker(kind="relay") as b:
+        yield b
+
+
+def test_frames_reach_every_other_client_in_order(relay):
+    buses = [can.Bus(interface="hil", channel=relay.channel) for _ in range(3)]
+    try:
+        for i in range(300):
+            buses[0].send(can.Message(arbitration_id=0x120, data=i.to_bytes(2, "little"),
+                                      is_extended_id=False))
+        for b in buses[1:]:
+            got = [int.from_bytes(b.recv(2.0).data, "little") for _ in range(300)]
+            assert got == list(range(300))
+        assert buses[0].recv(0.2) is None  # not echoed to the sender
+    finally:
+        for b in buses:
+            b.shutdown()
+
+
+def test_ids_lengths_and_flags_survive(relay):
+    a = can.Bus(interface="hil", channel=relay.channel)
+    b = can.Bus(interface="hil", channel=relay.channel)
+    try:
+        sent = [can.Message(arbitration_id=0x1ABCDEF0 & 0x1FFFFFFF, data=b"\x01\x02",
+                            is_extended_id=True),
+                can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False),
+                can.Message(arbitration_id=0x100, is_remote_frame=True, dlc=8,
+                            is_extended_id=False)]
+        for m in sent:
+            a.send(m)
+        for m in sent:
+            r = b.recv(2.0)
+            assert (r.arbitration_id, r.is_extended_id, r.is_remote_frame, r.dlc) == \
+                (m.arbitration_id, m.is_extended_id, m.is_remote_frame, m.dlc)
+            if not m.is_remote_frame:
+                assert bytes(r.data) == bytes(m.data)
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def test_no_relay_is_a_clear_error():
+    with pytest.raises(can.CanInitializationError, match="hil relay 127.0.0.1:1"):
+        can.Bus(interface="hil", channel="127.0.0.1:1")
