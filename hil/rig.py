@@ -8,11 +8,11 @@
 * any other python-can interface (``socketcan``/``vcan0``, a real adapter): separate processes
   on that bus, no broker.
 
-A listener on the same bus counts every frame and writes the logs through python-can's writers
-(the extension picks the format: ``.blf``, ``.asc``, ``.log``, ``.csv``, ``.mf4`` ...), harness
-frames included. If a child dies the others are stopped, the plant still writes what it
-recorded, and :class:`RigError` says which child and how; nothing is left running (also on
-Ctrl-C).
+When logs are asked for, a listener on the same bus counts every frame and writes them through
+python-can's writers (the extension picks the format: ``.blf``, ``.asc``, ``.log``, ``.csv``,
+``.mf4`` ...), harness frames included; without logs the frame counts are the nodes' own.
+If a child dies the others are stopped, the plant still writes what it recorded, and
+:class:`RigError` says which child and how; nothing is left running (also on Ctrl-C).
 """
 
 from __future__ import annotations
@@ -312,11 +312,16 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
             except OSError as exc:
                 raise RigError(str(exc)) from None
             interface, channel = broker.interface, broker.channel
-        try:
-            log_bus = open_bus(interface, channel)
-        except BusOpenError as exc:
-            raise RigError(str(exc)) from None
-        notifier, counter, _ = _listen(log_bus, net, logs)
+        if interface is not None and interface not in can.VALID_INTERFACES:
+            raise RigError(f"interface {interface!r}: expected one of "
+                           f"{', '.join(sorted(can.VALID_INTERFACES))}")
+        counter = _Counter(net)
+        if logs:  # a listener costs every frame a hop to one more process: only when logging
+            try:
+                log_bus = open_bus(interface, channel)
+            except BusOpenError as exc:
+                raise RigError(str(exc)) from None
+            notifier, counter, _ = _listen(log_bus, net, logs)
         bus_args = [a for a in (["-i", interface] if interface else []) +
                     (["-c", channel] if channel else [])]
         flag = f"--{mode}"
@@ -360,8 +365,11 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         plant_stats = json.loads(files["plant.json"].read_text())
         ecu_stats = json.loads(files["ecu.json"].read_text()) if files["ecu.json"].exists() \
             else {}
+        frames = counter.frames if logs else {  # without a listener: what the nodes sent
+            name: n for stats in (plant_stats, ecu_stats)
+            for name, n in stats.get("sent", {}).items()}
         result = RigResult(_trace(scenario, arrays), mode, interface or "config", wall,
-                           counter.frames, plant_stats, ecu_stats, list(logs))
+                           frames, plant_stats, ecu_stats, list(logs))
     if failure or result is None:
         raise RigError(failure or "plant wrote no record", result)
     return result
