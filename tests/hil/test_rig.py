@@ -81,18 +81,18 @@ def test_lockstep_is_bit_identical_to_the_in_process_loop(tmp_path, name, interf
 CYCLE_TOLERANCE = 0.10
 #: real time vs lock-step: overshoot within this many percentage points. The asynchronous ECU
 #: samples up to one period late, and S1's K sits at the edge of overshoot (Table 3), so the
-#: real-time overshoot spreads: 14-25 % over repeated 2.5 s runs against 6.2 % in lock-step,
-#: slip area 12.5-17.4 rad against 18.2
+#: real-time overshoot spreads: 8.5-13.3 % over four 3.5 s runs against 8.4 % in lock-step
+#: (14-25 % before the nodes ran under SCHED_FIFO), slip area 17.0-18.2 rad against 18.2
 REALTIME_OVERSHOOT_POINTS = 30.0
 #: ... and the slip area within this fraction
 REALTIME_SLIP_AREA_REL = 0.45
 
 
 def test_short_realtime_run_keeps_cycle_times_and_kpis(tmp_path):
-    scen = load_scenario("tip-in").with_overrides(duration_s=2.5)
+    scen = load_scenario("tip-in").with_overrides(duration_s=3.5)  # relock ~2.5 s
     log = tmp_path / "rt.blf"
     res = run_rig(scen, "tip-in", CAL, mode="realtime", interface=None, channel=None,
-                  work_dir=tmp_path / "w", params=["duration_s=2.5"], logs=[str(log)])
+                  work_dir=tmp_path / "w", params=["duration_s=3.5"], logs=[str(log)])
     dec = decode_log(log)
     net = load_network()
     for name in ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2", "CLUTCH_REQ", "CLUTCH_STATUS",
