@@ -120,6 +120,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           channel=args.channel, work_dir=Path(tmp), params=params,
                           model_options=model_over, logs=logs,
                           faults=[parse_fault(f) for f in args.fault or []],
+                          restart_ecu=args.restart_ecu,
                           progress=None if args.json else _progress_line,
                           on_started=lambda pids: print(
                               "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
@@ -344,6 +345,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="also log the bus here (.blf, .asc, .log, .csv, .mf4; repeatable)")
     p_run.add_argument("--out", metavar="DIR", help="write logs, CSV, KPI JSON and a plot")
     p_run.add_argument("--calibration", metavar="FILE", help="ECU calibration JSON file")
+    p_run.add_argument("--restart-ecu", action="store_true",
+                       help="restart the ECU process once if it dies (real time, processes)")
     p_run.add_argument("--fault", action="append", metavar="SPEC",
                        help="inject MESSAGE:KIND[:SIGNAL=RAW][@T1-T2][~P] (lock-step, virtual)")
     p_run.add_argument("--json", action="store_true", help="print JSON")
