@@ -109,9 +109,6 @@ class E2EChecker:
         return (c[E2EStatus.WRONG_CRC] + c[E2EStatus.WRONG_LENGTH] + c[E2EStatus.REPEATED]
                 + c[E2EStatus.WRONG_SEQUENCE])
 
-    def counts_timeout(self) -> int:
-        return self.counts[E2EStatus.TIMEOUT]
-
     @property
     def valid(self) -> bool:
         return (self.last_counter is not None and not self.timed_out

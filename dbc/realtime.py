@@ -1,14 +1,29 @@
-"""Real-time sections for the bus nodes (shared here because ``dbc`` is the one package both
-nodes import; it has nothing to do with the DBC itself)."""
+"""Process plumbing for the bus nodes: real-time sections and a clean stop on SIGTERM (shared
+here because ``dbc`` is the one package both nodes import; it has nothing to do with the DBC
+itself)."""
 
 from __future__ import annotations
 
 import gc
 import os
+import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["realtime_section"]
+__all__ = ["StopRequestedError", "realtime_section", "stop_on_sigterm"]
+
+
+class StopRequestedError(Exception):
+    """SIGTERM arrived: the node ends its run and still writes what it recorded."""
+
+
+def _raise_stop(signum: int, frame: object) -> None:
+    raise StopRequestedError
+
+
+def stop_on_sigterm() -> None:
+    """Turn SIGTERM (how the harness stops a child) into :class:`StopRequestedError`."""
+    signal.signal(signal.SIGTERM, _raise_stop)
 
 
 @contextmanager

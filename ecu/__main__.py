@@ -12,23 +12,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 from collections.abc import Sequence
 
 from dbc.bus import BusOpenError, open_bus
 from dbc.network import load_network
+from dbc.realtime import StopRequestedError, stop_on_sigterm
 from dbc.secoc import SecOCError, SecOCKey, SecOCSender
 from ecu.calibration import Calibration, CalibrationError
 from ecu.node import EcuNode
-
-
-class _StopError(Exception):
-    pass
-
-
-def _on_term(signum: int, frame: object) -> None:
-    raise _StopError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -58,19 +50,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if secoc is None:
         print("ecu: warning: no --key: CLUTCH_REQ goes out unauthenticated", file=sys.stderr)
     node = EcuNode(cal, bus, net, secoc)
-    signal.signal(signal.SIGTERM, _on_term)
+    stop_on_sigterm()
     try:
         if args.mode == "lockstep":
             node.run_lockstep()
         else:
             node.run_realtime(args.max_s)
-    except (_StopError, KeyboardInterrupt):
+    except (StopRequestedError, KeyboardInterrupt):
         pass
     finally:
         if args.stats:
             with open(args.stats, "w", encoding="utf-8") as fh:
-                json.dump(node.stats.as_dict(node.e2e_counts(), node.rx.unknown_frames)
-                          | {"requests_raw": node.stats.requests_raw}, fh)
+                json.dump(node.report(), fh)
         bus.shutdown()
     return 0
 

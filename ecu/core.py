@@ -109,8 +109,7 @@ class EcuState:
     gain: int
     integ: int  # integrator (uNm, or 1e-5 rad/s for the "after" form)
     tc_unm: int  # torque capacity commanded
-    tc_base_unm: int  # what the I-law left when re-engagement began
-    dtc_unm: int  # re-engagement: extra desired acceleration, mrad/s^2
+    reengage_du: int  # re-engagement: extra desired acceleration, mrad/s^2
     clamp_raw: int  # clamp-force request
     lock_count: int
     ramping: bool  # re-engagement: clutch locked, clamp ramping to full
@@ -131,7 +130,7 @@ def initial_state(cal: Calibration) -> EcuState:
     """Power-up: INIT at full clamp until the histories are filled with valid inputs."""
     nw, np_ = _history_lengths(cal)
     return EcuState(mode=INIT, steps=0, wheel_hist=(0,) * nw, pedal_hist=(0,) * np_,
-                    debounce=0, gain=0, integ=0, tc_unm=0, tc_base_unm=0, dtc_unm=0,
+                    debounce=0, gain=0, integ=0, tc_unm=0, reengage_du=0,
                     clamp_raw=cal.clamp_max_raw, lock_count=0, ramping=False, good_count=0,
                     filled=0)
 
@@ -166,7 +165,7 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
 
     mode, steps_, k, integ = st.mode, st.steps + 1, st.gain, st.integ
     event_mode, event_steps = st.event_mode, clamp(st.event_steps + 1, 0, 1 << 20)
-    tc, tc_base, dtc = st.tc_unm, st.tc_base_unm, st.dtc_unm
+    tc, du = st.tc_unm, st.reengage_du
     clamp_raw, ramping, feedforward = st.clamp_raw, st.ramping, st.feedforward
     good = clamp(st.good_count + 1, 0, 1 << 16) if inputs_ok else 0
     full = cal.clamp_max_raw
@@ -175,7 +174,7 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
     if not inputs_ok and mode != INIT:
         if mode != FAULT:
             mode, steps_ = FAULT, 0
-        k, integ, tc, dtc, ramping, feedforward = 0, 0, 0, 0, False, False
+        k, integ, tc, du, ramping, feedforward = 0, 0, 0, 0, False, False
         clamp_raw = clamp(clamp_raw + cal.clamp_ramp_raw, 0, full)
     elif mode == INIT:
         clamp_raw = full
@@ -200,7 +199,7 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
             integ = _integrator_for(tc, k, cal)
             tc = torque_from_integrator(integ, k, cal)
             clamp_raw = clamp_command(tc, cal)
-            ramping, dtc = False, 0
+            ramping, du = False, 0
     elif mode in _CONTROL_MODES:
         k = gain(mode, steps_, cal)
         if feedforward and (tf_cnm - st.tf_prev_cnm < -cal.torque_settled_cnm
@@ -215,13 +214,13 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
         tc = torque_from_integrator(integ, k, cal)
         clamp_raw = clamp_command(tc, cal)
         if steps_ >= cal.control_steps:
-            mode, steps_, tc_base, dtc = REENGAGE, 0, tc, 0
+            mode, steps_, du = REENGAGE, 0, 0
             ramping = lock_count >= cal.lock_confirm_steps
     elif mode == REENGAGE:
         k = gain(st.event_mode, event_steps, cal)
         if not ramping:
-            dtc = reengage_accel_offset(dtc, slip, steps_ >= cal.reengage_escalate_steps, cal)
-            integ = integrate(integ, u + dtc - y, k, clamp_raw >= full, tc <= 0, cal)
+            du = reengage_accel_offset(du, slip, steps_ >= cal.reengage_escalate_steps, cal)
+            integ = integrate(integ, u + du - y, k, clamp_raw >= full, tc <= 0, cal)
             tc = torque_from_integrator(integ, k, cal)
             clamp_raw = clamp_command(tc, cal)
             if lock_count >= cal.lock_confirm_steps or clamp_raw >= full:
@@ -229,13 +228,13 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
         else:
             clamp_raw = clamp(clamp_raw + cal.clamp_ramp_raw, 0, full)
             if clamp_raw == full:
-                mode, steps_, k, integ, tc, dtc, ramping = IDLE, 0, 0, 0, 0, 0, False
+                mode, steps_, k, integ, tc, du, ramping = IDLE, 0, 0, 0, 0, 0, False
 
     if mode in (IDLE, INIT):
         k, tc = 0, 0
     new = replace(st, mode=mode, steps=clamp(steps_, 0, 1 << 20), wheel_hist=wheel_hist,
                   pedal_hist=pedal_hist, debounce=clamp(debounce, -255, 255), gain=k,
-                  integ=integ, tc_unm=tc, tc_base_unm=tc_base, dtc_unm=dtc,
+                  integ=integ, tc_unm=tc, reengage_du=du,
                   clamp_raw=clamp_raw, lock_count=lock_count, ramping=ramping,
                   good_count=good, filled=filled, tf_prev_cnm=tf_cnm,
                   feedforward=feedforward, event_mode=event_mode, event_steps=event_steps)

@@ -21,6 +21,7 @@ from typing import Any
 import can
 
 from dbc.codec import Receiver, Transmitter
+from dbc.e2e import E2EStatus
 from dbc.network import Network
 from dbc.realtime import realtime_section
 from dbc.secoc import SecOCSender
@@ -93,6 +94,11 @@ class EcuNode:
             return self.rx.raw("HARNESS_SYNC")["SyncStep"]
         return None
 
+    def report(self) -> dict[str, Any]:
+        """Everything the node counted, for the harness (JSON-ready)."""
+        return self.stats.as_dict(self.e2e_counts(), self.rx.unknown_frames) | {
+            "requests_raw": self.stats.requests_raw, "modes": self.stats.modes}
+
     def e2e_counts(self) -> dict[str, dict[str, int]]:
         out = {}
         for name in ECU_RX:
@@ -120,7 +126,8 @@ class EcuNode:
         self.stats.steps += 1
         if self.stats.steps % self._diag_every == 0:
             counts = [min(255, c.errors) if (c := self.rx.checker(n)) else 0 for n in ECU_RX]
-            timeouts = sum(c.counts_timeout() for n in ECU_RX if (c := self.rx.checker(n)))
+            timeouts = sum(c.counts[E2EStatus.TIMEOUT] for n in ECU_RX
+                           if (c := self.rx.checker(n)))
             self._send("CLUTCH_E2E_DIAG", {
                 "ErrorsEMS1": counts[0], "ErrorsESC1": counts[1], "ErrorsTCU1": counts[2],
                 "ErrorsESC2": counts[3], "Timeouts": min(255, timeouts),

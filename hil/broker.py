@@ -14,7 +14,8 @@ ws://127.0.0.1:PORT/``). Its cost is latency: a websocket hop through a threaded
 is ~0.13 ms. Neither reconnects a client that lost the connection; the rig treats a lost
 broker as a dead child and stops.
 
-    python -m hil.broker [--host 127.0.0.1] [--port 0]     prints the port, serves until killed
+    python -m hil.broker [--kind relay|remote] [--host 127.0.0.1] [--port 0]
+                                                        prints the port, serves until killed
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
+
+from hil.tcpbus import serve as relay_serve
 
 __all__ = ["Broker", "main", "serve"]
 
@@ -56,9 +59,9 @@ class Broker:
             raise ValueError(f"broker kind {kind!r}: expected relay or remote")
         self.host = host
         self.kind = kind
-        module = "hil.tcpbus" if kind == "relay" else "hil.broker"
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", module, "--host", host, "--port", str(port)],
+            [sys.executable, "-m", "hil.broker", "--kind", kind, "--host", host, "--port",
+             str(port)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + timeout_s
         line = ""
@@ -107,12 +110,14 @@ class Broker:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m hil.broker",
-                                     description="loopback CAN broker (python-can-remote)")
+                                     description="loopback CAN broker")
+    parser.add_argument("--kind", choices=("relay", "remote"), default="relay",
+                        help="our frame relay (default) or python-can-remote")
     parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=0, help="TCP port (default: a free one)")
     args = parser.parse_args(argv)
     try:
-        serve(args.host, args.port)
+        (relay_serve if args.kind == "relay" else serve)(args.host, args.port)
     except OSError as exc:
         print(f"hil bus: error: cannot bind {args.host}:{args.port}: {exc.strerror}",
               file=sys.stderr)

@@ -21,7 +21,7 @@ import argparse
 import json
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -121,7 +121,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           model_options=model_over, logs=logs,
                           faults=[parse_fault(f) for f in args.fault or []],
                           restart_ecu=args.restart_ecu,
-                          progress=None if args.json else _progress_line,
+                          progress=None if args.json else _progress_line(),
                           on_started=lambda pids: print(
                               "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
                                                           pids.items()),
@@ -150,14 +150,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-_last_progress = [-1.0]
+def _progress_line() -> Callable[[float, float], None]:
+    """A printer of ``sim 2.3 / 5 s`` on stderr, at most every 0.5 simulated seconds."""
+    last = -1.0
 
+    def show(sim_s: float, total_s: float) -> None:
+        nonlocal last
+        if sim_s - last >= 0.5:
+            last = sim_s
+            print(f"\r  sim {sim_s:4.1f} / {total_s:g} s", end="", file=sys.stderr, flush=True)
 
-def _progress_line(sim_s: float, total_s: float) -> None:
-    """``sim 2.3 / 5.0 s`` on stderr, at most every 0.5 simulated seconds."""
-    if sim_s - _last_progress[0] >= 0.5 or sim_s >= total_s:
-        _last_progress[0] = sim_s
-        print(f"\r  sim {sim_s:4.1f} / {total_s:g} s", end="", file=sys.stderr, flush=True)
+    return show
 
 
 def _write_run_dir(out_dir: Path, trace: Any, result: dict[str, Any], scenario: Any,

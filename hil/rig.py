@@ -75,7 +75,8 @@ class RigResult:
                 "realtime_factor": self.trace.scenario.duration_s / self.wall_s,
                 "frames": self.frames, "plant": {k: v for k, v in self.plant.items()
                                                  if k != "clamp_requests_raw"},
-                "ecu": {k: v for k, v in self.ecu.items() if k != "requests_raw"}}
+                "ecu": {k: v for k, v in self.ecu.items()
+                        if k not in ("requests_raw", "modes")}}
 
 
 class _Counter(can.Listener):
@@ -183,12 +184,8 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
             b.shutdown()
     if errors:
         raise RigError(f"ECU thread failed: {errors[0]!r}")
-    ecu_stats = ecu.stats.as_dict(ecu.e2e_counts(), ecu.rx.unknown_frames)
-    ecu_stats["requests_raw"] = ecu.stats.requests_raw
-    plant_stats = plant.stats.as_dict() | {"clamp_requests_raw": plant.stats.clamp_requests_raw,
-                                           "completed": runner.done}
     return RigResult(_trace(scenario, runner.arrays()), mode, "virtual", wall, counter.frames,
-                     plant_stats, ecu_stats, list(logs))
+                     plant.report(), ecu.report(), list(logs))
 
 
 def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Sequence[str],
@@ -242,20 +239,14 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
             listener.stop()
         for b in buses:
             b.shutdown()
-    ecu_stats = ecu.stats.as_dict(ecu.e2e_counts(), ecu.rx.unknown_frames)
-    ecu_stats["requests_raw"] = ecu.stats.requests_raw
-    plant_stats = plant.stats.as_dict() | {"clamp_requests_raw": plant.stats.clamp_requests_raw,
-                                           "completed": runner.done}
-    if plant.secoc is not None:
-        plant_stats["secoc"] = vars(plant.secoc.stats)
+    plant_stats = plant.report()
     if injectors:
         plant_stats["injected"] = {
             "dropped": sum(i.stats.dropped for i in injectors),
             "altered": sum(i.stats.altered for i in injectors),
             "extra": sum(i.stats.extra for i in injectors)}
-    ecu_stats["modes"] = ecu.stats.modes
     return RigResult(_trace(scenario, runner.arrays()), "lockstep", "virtual", wall,
-                     counter.frames, plant_stats, ecu_stats, list(logs))
+                     counter.frames, plant_stats, ecu.report(), list(logs))
 
 
 def _stop(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:

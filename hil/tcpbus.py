@@ -10,19 +10,16 @@ in order; it has no bit timing, no arbitration and no error frames.
 Record: u32 arbitration id (bit 31: extended), u8 dlc, u8 flags (bit 0 remote), 2 pad bytes,
 8 data bytes, little-endian.
 
-    python -m hil.tcpbus [--host 127.0.0.1] [--port 0]      prints PORT n, relays until killed
+    python -m hil.broker --kind relay [--host 127.0.0.1] [--port 0]   (or ``hil bus``)
 """
 
 from __future__ import annotations
 
-import argparse
 import select
 import selectors
 import socket
 import struct
-import sys
 import time
-from collections.abc import Sequence
 from typing import Any
 
 import can
@@ -135,21 +132,3 @@ def serve(host: str = "127.0.0.1", port: int = 0) -> None:
         pass
     finally:
         lsock.close()
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hil.tcpbus")
-    ap.add_argument("--host", default="127.0.0.1")
-    ap.add_argument("--port", type=int, default=0)
-    args = ap.parse_args(argv)
-    try:
-        serve(args.host, args.port)
-    except OSError as exc:
-        print(f"hil relay: error: cannot bind {args.host}:{args.port}: {exc.strerror}",
-              file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

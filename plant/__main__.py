@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -21,6 +20,7 @@ import numpy as np
 
 from dbc.bus import BusOpenError, open_bus
 from dbc.network import load_network
+from dbc.realtime import StopRequestedError, stop_on_sigterm
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
 from plant.node import NodeError, PlantNode
 from plant.runner import PlantRunner
@@ -51,14 +51,6 @@ def _overrides(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
             raise ScenarioError(f"--param {item!r}: expected NAME=VALUE with NAME one of "
                                 f"gear, backlash, {', '.join(_FLOAT + _MODEL)}") from None
     return scen, model
-
-
-class _StopError(Exception):
-    pass
-
-
-def _on_term(signum: int, frame: object) -> None:
-    raise _StopError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -96,7 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if secoc is None:
         print("plant: warning: no --key: CLUTCH_REQ is not authenticated", file=sys.stderr)
     node = PlantNode(runner, bus, net, period_steps, secoc=secoc)
-    signal.signal(signal.SIGTERM, _on_term)
+    stop_on_sigterm()
     status = 0
     try:
         if args.mode == "lockstep":
@@ -106,17 +98,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except NodeError as exc:
         print(f"plant: error: {exc}", file=sys.stderr)
         status = 3
-    except (_StopError, KeyboardInterrupt):
+    except (StopRequestedError, KeyboardInterrupt):
         status = 0 if runner.done else 1
     finally:
         if args.trace:
             np.savez(args.trace, **runner.arrays())  # type: ignore[arg-type]
         if args.stats:
-            stats = node.stats.as_dict()
-            stats["clamp_requests_raw"] = node.stats.clamp_requests_raw
-            stats["completed"] = runner.done
-            if node.secoc is not None:
-                stats["secoc"] = vars(node.secoc.stats)
+            stats = node.report()
             with open(args.stats, "w", encoding="utf-8") as fh:
                 json.dump(stats, fh)
         bus.shutdown()

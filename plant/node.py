@@ -81,6 +81,14 @@ class PlantNode:
         self._req_sig = network.spec("CLUTCH_REQ").signals["ClampForceReq"]
         self._last_ack: int | None = None
 
+    def report(self) -> dict[str, Any]:
+        """Everything the node counted, for the harness (JSON-ready)."""
+        out = self.stats.as_dict() | {"clamp_requests_raw": self.stats.clamp_requests_raw,
+                                      "completed": self.runner.done}
+        if self.secoc is not None:
+            out["secoc"] = vars(self.secoc.stats)
+        return out
+
     # -- frames ---------------------------------------------------------------------------
     def _send(self, name: str, raw: dict[str, int]) -> None:
         self.bus.send(self.tx.message(name, raw, raw=True))

@@ -56,7 +56,7 @@ def test_outputs_in_range_and_intermediates_fit(trace):
             assert -32767 <= out.accel_measured_raw <= 32767
             assert -32767 <= out.slip_raw <= 32767
             assert out.mode in range(7)
-            for name in ("integ", "tc_unm", "tc_base_unm", "dtc_unm", "clamp_raw", "steps"):
+            for name in ("integ", "tc_unm", "reengage_du", "clamp_raw", "steps"):
                 assert INT32_MIN <= getattr(s, name) <= INT32_MAX
     assert len(products) > len(trace)  # the recorder saw the core's products
     assert max(products) < 2**62
