@@ -16,14 +16,16 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import can
+import cantools
 
 from dbc.e2e import COUNTER_MODULO, E2EChecker, E2EStatus, protect
 from dbc.network import MessageSpec, Network, SignalSpec
 
-__all__ = ["CodecError", "EncodeError", "Receiver", "RxResult", "Transmitter", "phys_to_raw",
-           "raw_to_phys"]
+__all__ = ["CodecError", "EncodeError", "FrameData", "Receiver", "RxResult", "Transmitter",
+           "phys_to_raw", "raw_to_phys"]
 
 
 _HALF_TOLERANCE_LSB = 1e-9
@@ -57,29 +59,37 @@ class Transmitter:
     def __init__(self, network: Network) -> None:
         self.network = network
         self.counters: dict[str, int] = {}
+        self._tables: dict[str, _TxTable] = {}
+
+    def _table(self, name: str) -> _TxTable:
+        table = self._tables.get(name)
+        if table is None:
+            spec = self.network.spec(name)
+            table = self._tables[name] = _TxTable(
+                spec, dict.fromkeys(spec.signals, 0),
+                {n: (sig.raw_min, sig.raw_max) for n, sig in spec.signals.items()},
+                self.network.cantools_by_id[spec.frame_id])
+        return table
 
     def encode(self, name: str, values: Mapping[str, float], *, raw: bool = False) -> bytes:
         """The bytes of message ``name``. ``values`` are physical (or raw with ``raw=True``);
         missing signals are 0 raw; the E2E counter and CRC are the transmitter's."""
-        spec = self.network.spec(name)
-        raw_values: dict[str, int] = {}
-        for sig_name, sig in spec.signals.items():
-            if sig_name in values:
-                v = values[sig_name]
-                if raw:
-                    iv = int(v)
-                    if iv != v or not sig.raw_min <= iv <= sig.raw_max:
-                        raise EncodeError(f"signal {sig_name} raw = {v}: expected an integer "
-                                          f"{sig.raw_min} to {sig.raw_max}")
-                    raw_values[sig_name] = iv
-                else:
-                    raw_values[sig_name] = phys_to_raw(sig, float(v))
+        spec, zeros, raw_bounds, msg = self._table(name)
+        raw_values = dict(zeros)
+        for sig_name, v in values.items():
+            bounds = raw_bounds.get(sig_name)
+            if bounds is None:
+                unknown = set(values) - set(spec.signals)
+                raise EncodeError(f"message {name}: unknown signal(s) "
+                                  f"{', '.join(sorted(unknown))}")
+            if raw:
+                iv = int(v)
+                if iv != v or not bounds[0] <= iv <= bounds[1]:
+                    raise EncodeError(f"signal {sig_name} raw = {v}: expected an integer "
+                                      f"{bounds[0]} to {bounds[1]}")
             else:
-                raw_values[sig_name] = 0
-        unknown = set(values) - set(spec.signals)
-        if unknown:
-            raise EncodeError(f"message {name}: unknown signal(s) {', '.join(sorted(unknown))}")
-        msg = self.network.cantools_by_id[spec.frame_id]
+                iv = phys_to_raw(spec.signals[sig_name], float(v))
+            raw_values[sig_name] = iv
         data = bytearray(msg.encode(raw_values, scaling=False, strict=False))
         if spec.e2e is not None:
             counter = (self.counters.get(name, -1) + 1) % COUNTER_MODULO
@@ -91,7 +101,29 @@ class Transmitter:
                 ) -> can.Message:
         """:meth:`encode` as a python-can message with the message's standard ID."""
         return can.Message(arbitration_id=self.network.spec(name).frame_id,
-                           data=self.encode(name, values, raw=raw), is_extended_id=False)
+                           data=FrameData(self.encode(name, values, raw=raw)),
+                           is_extended_id=False)
+
+
+class FrameData(bytearray):
+    """A frame's payload that deep-copies as fast as a plain copy. python-can's ``virtual``
+    bus deep-copies every frame once per receiver, and ``copy.deepcopy`` of a plain
+    ``bytearray`` takes the generic reduce/reconstruct path: half of the copy's cost.
+    ``can.Message`` keeps a ``bytearray`` (subclass) as given, so the copy finds this."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict[int, object]) -> bytearray:
+        return bytearray(self)
+
+
+class _TxTable(NamedTuple):
+    """What encoding one message needs, looked up once per transmitter."""
+
+    spec: MessageSpec
+    zeros: dict[str, int]  # every signal at raw 0: what a missing value sends
+    raw_bounds: dict[str, tuple[int, int]]  # the bit field's raw range per signal
+    cantools_message: cantools.database.can.Message
 
 
 @dataclass
@@ -166,6 +198,26 @@ class Receiver:
     def raw(self, name: str) -> dict[str, int]:
         """Latest accepted raw values of ``name`` (empty before the first)."""
         return self.states[self.network.spec(name).frame_id].raw
+
+    def signals(self, name: str) -> tuple[dict[str, int], dict[str, bool]]:
+        """Every signal of ``name`` at once: (raw values, validity), as :meth:`signal` gives
+        them one by one (raw 0 and invalid before the first frame)."""
+        st = self.states[self.network.spec(name).frame_id]
+        if not st.raw or not self.message_valid(name):
+            return ({sig: st.raw.get(sig, 0) for sig in st.spec.signals},
+                    dict.fromkeys(st.spec.signals, False))
+        valid: dict[str, bool] = {}
+        for sig_name, sig in st.spec.signals.items():
+            raw = st.raw[sig_name]
+            if sig.invalid_raw is not None and raw == sig.invalid_raw:
+                valid[sig_name] = False
+                continue
+            phys = raw * sig.scale + sig.offset
+            ok = sig.minimum - 1e-9 <= phys <= sig.maximum + 1e-9
+            if not ok:
+                self.out_of_range[sig_name] = self.out_of_range.get(sig_name, 0) + 1
+            valid[sig_name] = ok
+        return dict(st.raw), valid
 
     def signal(self, name: str, signal: str) -> tuple[int, bool]:
         """(raw value, valid): valid when the message is valid and the value is neither the

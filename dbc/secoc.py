@@ -2,9 +2,11 @@
 
 Layout (DBC attributes ``SecOC*``): the authentic PDU is bytes 0-3 (E2E CRC, counter, force);
 byte 4 carries the 8 low bits of a 64-bit freshness value, bytes 5-7 the first 24 bits of
-AES-128-CMAC over (data ID, authentic PDU, full freshness). The MAC input is built by
-cantools' SecOC helper (``cantools.autosar.secoc.compute_authenticator``) and the CMAC is the
-``cryptography`` package's; MACs are compared with :func:`hmac.compare_digest`.
+AES-128-CMAC over (data ID, authentic PDU, full freshness). The MAC input has the layout of
+cantools' SecOC helper (``cantools.autosar.secoc.compute_authenticator``: the same bitstruct
+format, compiled once per node instead of parsed per frame, which was two thirds of a MAC's
+cost; the tests check both give the same bytes) and the CMAC is the ``cryptography``
+package's; MACs are compared with :func:`hmac.compare_digest`.
 
 Freshness: the sender's counter starts at the microseconds since 1970 and counts frames, so
 it only grows, across restarts too. The receiver rebuilds the full value from the 8 bits sent
@@ -28,8 +30,8 @@ import secrets
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from cantools.autosar.secoc import compute_authenticator
 from cantools.database.can import Message
 from cantools.database.can.formats.arxml.message_specifics import AutosarMessageSpecifics
 from cantools.database.can.formats.arxml.secoc_properties import AutosarSecOCProperties
@@ -37,6 +39,11 @@ from cryptography.hazmat.primitives.ciphers import algorithms
 from cryptography.hazmat.primitives.cmac import CMAC
 
 from dbc.network import Network
+
+try:  # the C build that ships in bitstruct's wheels; the pure-Python one packs the same
+    import bitstruct.c as bitstruct
+except ImportError:  # pragma: no cover
+    import bitstruct  # type: ignore[no-redef]
 
 __all__ = ["SecOCError", "SecOCKey", "SecOCReceiver", "SecOCSender", "secoc_message"]
 
@@ -114,20 +121,29 @@ class _Layout:
     payload_len: int  # bytes of the authentic PDU
     tx_bits: int  # freshness bits sent
     mac_bits: int  # MAC bits sent
+    data_id: int
+    auth_input: Any  # compiled bitstruct: data ID u16, authentic PDU, full freshness
 
 
 def _layout(msg: Message) -> _Layout:
     props = msg.autosar.secoc if msg.autosar else None
-    if props is None or props.payload_length is None or \
+    if props is None or props.payload_length is None or props.data_id is None or \
             props.freshness_tx_bit_length is None or props.auth_tx_bit_length is None:
         raise SecOCError(f"{msg.name}: no SecOC layout")
+    # compute_authenticator's format, verbatim
+    fmt = f"u16r{props.payload_length * 8}u{props.freshness_bit_length}"
     return _Layout(props.payload_length, props.freshness_tx_bit_length,
-                   props.auth_tx_bit_length)
+                   props.auth_tx_bit_length, props.data_id, bitstruct.compile(fmt))
 
 
-def _mac_bits(key: SecOCKey, msg: Message, layout: _Layout, payload: bytes,
-              freshness: int) -> int:
-    full = compute_authenticator(payload, msg, lambda _m, data, _f: key.cmac(data), freshness)
+def auth_input(layout: _Layout, payload: bytes, freshness: int) -> bytes:
+    """The bytes the MAC is computed over (what ``compute_authenticator`` hands its MAC
+    function)."""
+    return layout.auth_input.pack(layout.data_id, payload[:layout.payload_len], freshness)
+
+
+def _mac_bits(key: SecOCKey, layout: _Layout, payload: bytes, freshness: int) -> int:
+    full = key.cmac(auth_input(layout, payload, freshness))
     return int.from_bytes(full, "big") >> (len(full) * 8 - layout.mac_bits)
 
 
@@ -144,7 +160,7 @@ class SecOCSender:
         lay = self.layout
         self.freshness += 1
         n = lay.payload_len
-        mac = _mac_bits(self.key, self.msg, lay, frame[:n], self.freshness)
+        mac = _mac_bits(self.key, lay, frame[:n], self.freshness)
         tail = ((self.freshness & ((1 << lay.tx_bits) - 1)) << lay.mac_bits) | mac
         return frame[:n] + tail.to_bytes(len(frame) - n, "big")
 
@@ -207,7 +223,7 @@ class SecOCReceiver:
             if c not in candidates:
                 candidates.append(c)
         for fresh in candidates:
-            expected = _mac_bits(self.key, self.msg, lay, frame[:n], fresh).to_bytes(
+            expected = _mac_bits(self.key, lay, frame[:n], fresh).to_bytes(
                 (mac_bits + 7) // 8, "big")
             if hmac.compare_digest(expected, mac):
                 if self.last is not None and fresh <= self.last:

@@ -23,7 +23,8 @@ gears without calibration (neutral, 4th+) never intervene.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import NamedTuple
 
 from ecu.calibration import FORM_GAIN_AFTER, Calibration, GearCal
 from ecu.controller import (
@@ -77,8 +78,7 @@ class EcuInputs:
     actuator_ok: bool = True
 
 
-@dataclass(frozen=True, slots=True)
-class EcuOutputs:
+class EcuOutputs(NamedTuple):
     """Raw values for CLUTCH_REQ, CLUTCH_STATUS and CLUTCH_DIAG."""
 
     clamp_force_req_raw: int
@@ -97,9 +97,10 @@ class EcuOutputs:
     slip_raw: int  # 0.25 rpm
 
 
-@dataclass(frozen=True, slots=True)
-class EcuState:
-    """Everything the ECU remembers between steps."""
+class EcuState(NamedTuple):
+    """Everything the ECU remembers between steps. State and outputs are named tuples (as
+    immutable as a frozen dataclass, and built several times faster: the core runs once per
+    period on every rig); the inputs stay a dataclass, for ``dataclasses.replace`` in tests."""
 
     mode: int
     steps: int  # since the event (control) or since entering the mode
@@ -232,12 +233,12 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
 
     if mode in (IDLE, INIT):
         k, tc = 0, 0
-    new = replace(st, mode=mode, steps=clamp(steps_, 0, 1 << 20), wheel_hist=wheel_hist,
-                  pedal_hist=pedal_hist, debounce=clamp(debounce, -255, 255), gain=k,
-                  integ=integ, tc_unm=tc, reengage_du=du,
-                  clamp_raw=clamp_raw, lock_count=lock_count, ramping=ramping,
-                  good_count=good, filled=filled, tf_prev_cnm=tf_cnm,
-                  feedforward=feedforward, event_mode=event_mode, event_steps=event_steps)
+    new = EcuState(mode=mode, steps=clamp(steps_, 0, 1 << 20), wheel_hist=wheel_hist,
+                   pedal_hist=pedal_hist, debounce=clamp(debounce, -255, 255), gain=k,
+                   integ=integ, tc_unm=tc, reengage_du=du,
+                   clamp_raw=clamp_raw, lock_count=lock_count, ramping=ramping,
+                   good_count=good, filled=filled, tf_prev_cnm=tf_cnm,
+                   feedforward=feedforward, event_mode=event_mode, event_steps=event_steps)
     out = EcuOutputs(
         clamp_force_req_raw=clamp_raw,
         intervention=1 if clamp_raw < full else 0,

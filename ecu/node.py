@@ -113,9 +113,7 @@ class EcuNode:
         raw: dict[str, dict[str, int]] = {}
         valid: dict[str, dict[str, bool]] = {}
         for name in ECU_RX:
-            raw[name], valid[name] = {}, {}
-            for sig in self.net.spec(name).signals:
-                raw[name][sig], valid[name][sig] = self.rx.signal(name, sig)
+            raw[name], valid[name] = self.rx.signals(name)
         self.state, out = step(self.state, inputs_from_raw(raw, valid), self.cal)
         if self.secoc is not None and self.stats.steps % self._diag_every == 0:
             # the freshness hint goes first, so even the first request can be verified

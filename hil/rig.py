@@ -151,10 +151,13 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
                  faults: Sequence[Fault] = ()) -> RigResult:
     plant_bus = can.Bus(interface="virtual", channel=channel)
     ecu_bus = can.Bus(interface="virtual", channel=channel)
-    log_bus = can.Bus(interface="virtual", channel=channel)
     if mode == "lockstep":
+        # a listener doubles the virtual bus's work (it copies every frame per receiver):
+        # only when logs are written or faults make the nodes' own counts untrue
+        log_bus = can.Bus(interface="virtual", channel=channel) if logs or faults else None
         return _run_one_thread(scenario, cal, net, logs, model_options,
                                (plant_bus, ecu_bus, log_bus), faults)
+    log_bus = can.Bus(interface="virtual", channel=channel)
     notifier, counter, _ = _listen(log_bus, net, logs)
     runner = PlantRunner(scenario, network=net, **model_options)
     period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
@@ -189,18 +192,21 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
 
 
 def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Sequence[str],
-                    model_options: dict[str, Any], buses: tuple[can.BusABC, ...],
+                    model_options: dict[str, Any],
+                    buses: tuple[can.BusABC, can.BusABC, can.BusABC | None],
                     faults: Sequence[Fault] = ()) -> RigResult:
     """Lock-step on ``virtual`` without threads: lock-step is sequential by definition, so the
     plant hands the turn to the ECU (and the logger) while it waits, and no frame costs a
-    thread switch. Same frames, same bus, same results as the threaded form."""
+    thread switch. Same frames, same bus, same results as the threaded form. Without a
+    ``log_bus`` the frame counts are what the nodes sent."""
     plant_bus, ecu_bus, log_bus = buses
+    open_buses = [b for b in buses if b is not None]
     counter = _Counter(net)
     listeners: list[Any] = [counter]
     try:
         listeners += [can.Logger(p) for p in logs]
     except Exception as exc:  # noqa: BLE001 - python-can raises several kinds
-        for b in buses:
+        for b in open_buses:
             b.shutdown()
         raise RigError(f"--log: cannot write it ({exc})") from None
     runner = PlantRunner(scenario, network=net, **model_options)
@@ -216,7 +222,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
     ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key, net))
 
     def drain_log() -> None:
-        while (msg := log_bus.recv(timeout=0.0)) is not None:
+        while log_bus is not None and (msg := log_bus.recv(timeout=0.0)) is not None:
             for listener in listeners:
                 listener.on_message_received(msg)
 
@@ -237,7 +243,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         drain_log()
         for listener in listeners[1:]:
             listener.stop()
-        for b in buses:
+        for b in open_buses:
             b.shutdown()
     plant_stats = plant.report()
     if injectors:
@@ -245,8 +251,15 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
             "dropped": sum(i.stats.dropped for i in injectors),
             "altered": sum(i.stats.altered for i in injectors),
             "extra": sum(i.stats.extra for i in injectors)}
+    ecu_stats = ecu.report()
+    frames = counter.frames if log_bus is not None else _sent_frames(plant_stats, ecu_stats)
     return RigResult(_trace(scenario, runner.arrays()), "lockstep", "virtual", wall,
-                     counter.frames, plant_stats, ecu.report(), list(logs))
+                     frames, plant_stats, ecu_stats, list(logs))
+
+
+def _sent_frames(*node_stats: dict[str, Any]) -> dict[str, int]:
+    """Frame counts per message from what the nodes say they sent (no listener on the bus)."""
+    return {name: n for stats in node_stats for name, n in stats.get("sent", {}).items()}
 
 
 def _stop(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:
@@ -356,9 +369,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         plant_stats = json.loads(files["plant.json"].read_text())
         ecu_stats = json.loads(files["ecu.json"].read_text()) if files["ecu.json"].exists() \
             else {}
-        frames = counter.frames if logs else {  # without a listener: what the nodes sent
-            name: n for stats in (plant_stats, ecu_stats)
-            for name, n in stats.get("sent", {}).items()}
+        frames = counter.frames if logs else _sent_frames(plant_stats, ecu_stats)
         result = RigResult(_trace(scenario, arrays), mode, interface or "config", wall,
                            frames, plant_stats, ecu_stats, list(logs))
     if failure or result is None:

@@ -148,8 +148,9 @@ class PlantNode:
             if self.service is not None:
                 self.service()
             msg = self.bus.recv(timeout=0.0 if self.service is not None else left)
-            if msg is not None:  # None: a timeout, or a transport's own event
+            while msg is not None:  # None: nothing queued, a timeout or a transport's event
                 self.handle(msg, sim_s)
+                msg = self.bus.recv(timeout=0.0)  # the rest of the ECU's burst, no waiting
 
     def run_lockstep(self, preroll: int, ack_timeout_s: float = 5.0) -> None:
         """Pre-roll ``preroll`` syncs on the trimmed state, then the scenario."""

@@ -5,7 +5,8 @@ instants (lock-step over CAN reproduces MIL bit for bit because of this module).
 Per period: :meth:`PlantRunner.sensor_raw` gives every sensor signal as its raw DBC value
 (quantised with the codec's round-half-up rule, saturated at the signal's range), then
 :meth:`PlantRunner.advance` integrates ``steps`` plant steps under a clamp-force command and
-records every step into :attr:`PlantRunner.record`.
+records every step (:meth:`PlantRunner.arrays` gives the run so far, one array per
+:data:`SERIES` name).
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ class PlantRunner:
         self.total_steps = int(round(scenario.duration_s / self.model.step_s))
         self.engine_torque_nm = torque_from_pedal_nm(scenario.pedal_pct(0.0, self.params),
                                                      self.params)
-        self.record: dict[str, list[float]] = {key: [] for key in SERIES}
+        self._rows: list[tuple[float, ...]] = []
 
     @property
     def t_s(self) -> float:
@@ -90,8 +91,8 @@ class PlantRunner:
 
     def advance(self, clamp_cmd_n: float, steps: int) -> None:
         """Integrate up to ``steps`` plant steps under ``clamp_cmd_n`` (stops at the end)."""
-        p, rec = self.params, self.record
-        full = p.clamp_force_max_n
+        p, rows = self.params, self._rows
+        lock_force_n = 0.99 * p.clamp_force_max_n
         grade = self.scenario.grade_rad
         for _ in range(steps):
             if self.done:
@@ -102,18 +103,15 @@ class PlantRunner:
             st, tr = step(self.state, PlantInputs(tf, clamp_cmd_n, grade), self.model)
             self.state = st
             self.k += 1
-            for key, val in (("t_s", st.t_s), ("accel_m_s2", tr.accel_m_s2),
-                             ("v_m_s", st.v_m_s), ("omega_e_rad_s", st.omega_e_rad_s),
-                             ("omega_t_rad_s", st.omega_t_rad_s),
-                             ("omega_w_rad_s", st.omega_w_rad_s),
-                             ("engine_torque_nm", tr.engine_torque_nm), ("pedal_pct", pedal),
-                             ("clutch_torque_nm", tr.clutch_torque_nm),
-                             ("shaft_torque_nm", tr.shaft_torque_nm),
-                             ("clamp_force_n", st.clamp_force_n), ("clamp_cmd_n", clamp_cmd_n),
-                             ("slip_rad_s", tr.slip_rad_s), ("clutch_loss_w", tr.clutch_loss_w),
-                             ("locked", float(st.locked and st.clamp_force_n >= 0.99 * full)),
-                             ("backlash_contact", float(tr.backlash_contact))):
-                rec[key].append(val)
+            # one tuple per step, in SERIES order (16 list appends per step cost more than
+            # the step's physics)
+            rows.append((st.t_s, tr.accel_m_s2, st.v_m_s, st.omega_e_rad_s, st.omega_t_rad_s,
+                         st.omega_w_rad_s, tr.engine_torque_nm, pedal, tr.clutch_torque_nm,
+                         tr.shaft_torque_nm, st.clamp_force_n, clamp_cmd_n, tr.slip_rad_s,
+                         tr.clutch_loss_w, float(st.locked and st.clamp_force_n >= lock_force_n),
+                         float(tr.backlash_contact)))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in self.record.items()}
+        """Every step so far, one array per :data:`SERIES` name."""
+        table = np.asarray(self._rows, dtype=float).reshape(-1, len(SERIES))
+        return {key: table[:, i].copy() for i, key in enumerate(SERIES)}

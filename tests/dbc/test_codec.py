@@ -98,6 +98,15 @@ class TestSendSideErrors:
             Transmitter(NET).encode("EMS_1", {"AccelPedalPos": 256}, raw=True)
 
 
+def test_a_sent_message_deep_copies_to_an_independent_equal_frame():
+    import copy
+    msg = Transmitter(NET).message("EMS_1", {"EngineSpeed": 1000.0})
+    twin = copy.deepcopy(msg)
+    assert twin.equals(msg) and twin.data == msg.data
+    twin.data[2] ^= 0xFF
+    assert twin.data != msg.data
+
+
 class TestReceiveSide:
     def test_counter_and_crc_are_filled_per_message(self):
         tx = Transmitter(NET)
@@ -131,6 +140,31 @@ class TestReceiveSide:
         r = rx.receive(0x110, bytes(bad), 0.01)
         assert r.status is E2EStatus.WRONG_CRC and not r.accepted
         assert rx.raw("EMS_1")["EngineSpeed"] == 4000
+
+
+@seed(20261215)
+@settings(max_examples=300, deadline=None)
+@given(frames=st.lists(st.tuples(st.sampled_from(["EMS_1", "ESC_2"]), st.integers(0, 65535),
+                                 st.booleans()), max_size=6),
+       poll_s=st.floats(0.0, 0.2))
+def test_all_signals_at_once_agree_with_one_by_one(frames, poll_s):
+    """``signals(name)`` is ``signal(name, s)`` for every s: before the first frame, with
+    invalid and out-of-range values, after a CRC error and after a timeout."""
+    tx, rx = Transmitter(NET), Receiver(NET, ["EMS_1", "ESC_2"])
+    for k, (name, value, corrupt) in enumerate(frames):
+        sig = "AccelPedalPos" if name == "EMS_1" else "RoadGradient"
+        bits = NET.spec(name).signals[sig].length
+        data = bytearray(tx.encode(name, {sig: value % (1 << bits) -
+                                          (1 << (bits - 1) if sig == "RoadGradient" else 0)},
+                                   raw=True))
+        if corrupt:
+            data[3] ^= 0x10
+        rx.receive(NET.spec(name).frame_id, bytes(data), k * 0.01)
+    rx.poll(len(frames) * 0.01 + poll_s)
+    for name in ("EMS_1", "ESC_2"):
+        raw, valid = rx.signals(name)
+        one_by_one = {s: rx.signal(name, s) for s in NET.spec(name).signals}
+        assert {s: (raw[s], valid[s]) for s in raw} == one_by_one
 
 
 ECU_RX = ["EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2", "HARNESS_SYNC"]

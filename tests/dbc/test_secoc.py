@@ -4,10 +4,13 @@ freshness resynchronises after a sender restart, failures are rate-limited, the 
 import os
 
 import pytest
+from cantools.autosar.secoc import compute_authenticator
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dbc.codec import Transmitter
 from dbc.network import load_network
-from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender
+from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender, auth_input
 
 NET = load_network()
 KEY = SecOCKey(bytes(range(16)))
@@ -29,6 +32,16 @@ def test_genuine_stream_verifies_across_freshness_wraps():
     for k in range(600):
         assert r.verify(s.secure(request(tx)), k * 0.01), k
     assert r.stats.accepted == 600 and r.stats.mac_failures == 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(payload=st.binary(min_size=8, max_size=8), freshness=st.integers(0, (1 << 64) - 1))
+def test_mac_input_is_the_one_cantools_builds(payload, freshness):
+    s = SecOCSender(KEY, NET)
+    seen = []
+    compute_authenticator(payload, s.msg, lambda _m, data, _f: seen.append(data) or b"",
+                          freshness)
+    assert auth_input(s.layout, payload, freshness) == bytes(seen[0])
 
 
 def test_layout_keeps_the_authentic_pdu_and_fills_bytes_4_to_7():
