@@ -46,9 +46,13 @@ def main() -> None:
             print(f"lock-step, virtual (one thread), 10 s simulated: {10.0 / wall:.1f}x "
                   "real time")
         for kind in kinds:
-            with Broker(kind=kind) as b:
-                short, _ = _run("lockstep", b.interface, 1.0, tmp, b.channel)
-                wall, _ = _run("lockstep", b.interface, 10.0, tmp, b.channel)
+            if kind == "relay":  # as `hil run --lockstep` does it: the rig starts the relay
+                short, _ = _run("lockstep", None, 1.0, tmp)
+                wall, _ = _run("lockstep", None, 10.0, tmp)
+            else:
+                with Broker(kind=kind) as b:
+                    short, _ = _run("lockstep", b.interface, 1.0, tmp, b.channel)
+                    wall, _ = _run("lockstep", b.interface, 10.0, tmp, b.channel)
             print(f"lock-step, {kind} broker (processes), 10 s simulated: "
                   f"{10.0 / wall:.1f}x real time whole; {9.0 / (wall - short):.1f}x without "
                   f"start-up")

@@ -1,8 +1,10 @@
-"""Encoding and decoding through cantools, with E2E on the way out and in.
+"""Encoding and decoding with the DBC's layout, with E2E on the way out and in.
 
 One rounding rule from physical to raw on every node: **round half up**, ``floor(x + 0.5)``
 (opendbc's rule; cantools' Python encoder rounds half to even and its generated C truncates, so
-we convert ourselves and hand cantools raw integers). Physical values outside a signal's DBC
+we convert ourselves and pack raw integers). Payloads are packed with cantools' layout of each
+frame, precompiled (:mod:`dbc.packing`; bit-identical to cantools' own encode and decode).
+Physical values outside a signal's DBC
 range raise :class:`EncodeError` on the sending side; on the receiving side nothing raises:
 :class:`Receiver` counts unknown IDs, wrong lengths, E2E failures and out-of-range or "invalid"
 signal values, and exposes per-signal validity for the ECU core.
@@ -19,10 +21,10 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import can
-import cantools
 
 from dbc.e2e import COUNTER_MODULO, E2EChecker, E2EStatus, protect
 from dbc.network import MessageSpec, Network, SignalSpec
+from dbc.packing import Packer
 
 __all__ = ["CodecError", "EncodeError", "FrameData", "Receiver", "RxResult", "Transmitter",
            "phys_to_raw", "raw_to_phys"]
@@ -66,16 +68,15 @@ class Transmitter:
         if table is None:
             spec = self.network.spec(name)
             table = self._tables[name] = _TxTable(
-                spec, dict.fromkeys(spec.signals, 0),
-                {n: (sig.raw_min, sig.raw_max) for n, sig in spec.signals.items()},
-                self.network.cantools_by_id[spec.frame_id])
+                spec, {n: (sig.raw_min, sig.raw_max) for n, sig in spec.signals.items()},
+                self.network.packers[spec.frame_id])
         return table
 
     def encode(self, name: str, values: Mapping[str, float], *, raw: bool = False) -> bytes:
         """The bytes of message ``name``. ``values`` are physical (or raw with ``raw=True``);
         missing signals are 0 raw; the E2E counter and CRC are the transmitter's."""
-        spec, zeros, raw_bounds, msg = self._table(name)
-        raw_values = dict(zeros)
+        spec, raw_bounds, packer = self._table(name)
+        raw_values: dict[str, int] = {}
         for sig_name, v in values.items():
             bounds = raw_bounds.get(sig_name)
             if bounds is None:
@@ -90,7 +91,7 @@ class Transmitter:
             else:
                 iv = phys_to_raw(spec.signals[sig_name], float(v))
             raw_values[sig_name] = iv
-        data = bytearray(msg.encode(raw_values, scaling=False, strict=False))
+        data = bytearray(packer.pack(raw_values))  # missing signals are 0
         if spec.e2e is not None:
             counter = (self.counters.get(name, -1) + 1) % COUNTER_MODULO
             self.counters[name] = counter
@@ -121,9 +122,8 @@ class _TxTable(NamedTuple):
     """What encoding one message needs, looked up once per transmitter."""
 
     spec: MessageSpec
-    zeros: dict[str, int]  # every signal at raw 0: what a missing value sends
     raw_bounds: dict[str, tuple[int, int]]  # the bit field's raw range per signal
-    cantools_message: cantools.database.can.Message
+    packer: Packer
 
 
 @dataclass
@@ -171,13 +171,11 @@ class Receiver:
             return RxResult(spec.name, E2EStatus.WRONG_LENGTH, False)
         else:
             status = None
-        msg = self.network.cantools_by_id[frame_id]
         try:
-            decoded = msg.decode(bytes(data), scaling=False, decode_choices=False)
+            st.raw = self.network.packers[frame_id].unpack(bytes(data))
         except Exception:  # noqa: BLE001 - a frame must never crash a node
             self.unknown_frames += 1
             return RxResult(spec.name, status, False)
-        st.raw = {k: int(v) for k, v in decoded.items()}  # type: ignore[union-attr,arg-type]
         return RxResult(spec.name, status, True)
 
     def poll(self, now_s: float) -> None:

@@ -20,6 +20,7 @@ import cantools
 from cantools.database.can import Database, Message
 
 from dbc.e2e import E2EConfig
+from dbc.packing import Packer, packer_for
 
 __all__ = ["DBC_PATH", "MessageSpec", "Network", "SignalSpec", "load_network"]
 
@@ -130,6 +131,8 @@ class Network:
                                                  for m in self.db.messages}
         self.by_id: dict[int, MessageSpec] = {s.frame_id: s for s in self.messages.values()}
         self.cantools_by_id: dict[int, Message] = {m.frame_id: m for m in self.db.messages}
+        #: what the codec packs and unpacks payloads with (cantools' layout, precompiled)
+        self.packers: dict[int, Packer] = {m.frame_id: packer_for(m) for m in self.db.messages}
 
     def spec(self, name: str) -> MessageSpec:
         try:

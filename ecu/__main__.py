@@ -1,6 +1,7 @@
 """``python -m ecu``: the clutch ECU node on a python-can bus.
 
     python -m ecu --calibration FILE [--lockstep|--realtime] [-i INTERFACE] [-c CHANNEL]
+                  [--bus-option NAME=VALUE ...]
                   [--max-s S] [--stats FILE.json]
 
 ``hil calibrate --out FILE`` writes a calibration. Stops on the plant's end-of-run sync (or
@@ -15,7 +16,7 @@ import json
 import sys
 from collections.abc import Sequence
 
-from dbc.bus import BusOpenError, open_bus
+from dbc.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from dbc.network import load_network
 from dbc.realtime import StopRequestedError, stop_on_sigterm
 from dbc.secoc import SecOCError, SecOCKey, SecOCSender
@@ -29,8 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
     mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
-    ap.add_argument("-i", "--interface")
-    ap.add_argument("-c", "--channel")
+    add_bus_arguments(ap)
     ap.add_argument("--max-s", type=float)
     ap.add_argument("--stats", help="write the node's counters here (.json)")
     ap.add_argument("--key", help="SecOC key file: authenticate CLUTCH_REQ")
@@ -40,7 +40,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         cal = Calibration.load(args.calibration)
         net = load_network()
         secoc = SecOCSender(SecOCKey.load(args.key), net) if args.key else None
-        bus = open_bus(args.interface, args.channel)
+        bus = open_bus(args.interface, args.channel,
+                       **parse_bus_options(args.bus_option))
     except OSError as exc:
         print(f"ecu: error: --calibration {args.calibration}: {exc.strerror}", file=sys.stderr)
         return 2

@@ -5,7 +5,8 @@ the core); each task period the core steps once and ``CLUTCH_REQ``, ``CLUTCH_STA
 ``CLUTCH_DIAG`` go out (``CLUTCH_E2E_DIAG`` every 100 ms). Two ways to keep time:
 
 * **lock-step**: step on each ``HARNESS_SYNC`` (E2E time = its simulation time), answer
-  ``HARNESS_SYNC_ACK`` after the frames; stop on the end-of-run sync.
+  ``HARNESS_SYNC_ACK`` after the frames; answer a probe sync without stepping; stop on the
+  end-of-run sync.
 * **real time**: step at absolute deadlines ``t0 + k*T`` (no drift); the lateness of every
   step is recorded (jitter) and a step later than one period is an overrun.
 
@@ -29,9 +30,10 @@ from ecu.calibration import Calibration
 from ecu.core import EcuOutputs, initial_state, step
 from ecu.io import ECU_RX, inputs_from_raw, outputs_to_raw
 
-__all__ = ["END_OF_RUN", "EcuNode", "EcuStats"]
+__all__ = ["END_OF_RUN", "PROBE", "EcuNode", "EcuStats"]
 
-END_OF_RUN = 0xFFFFFFFF
+END_OF_RUN = 0xFFFFFFFF  # HARNESS_SYNC.SyncStep: the run is over
+PROBE = 0xFFFFFFFE  # HARNESS_SYNC.SyncStep: the plant asks if an ECU is there
 _E2E_DIAG_EVERY_S = 0.1
 
 
@@ -152,8 +154,7 @@ class EcuNode:
                 continue
             if sync == END_OF_RUN:
                 return
-            self.step(self._sim_now())
-            self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
+            self._answer(sync)
 
     def poll_lockstep(self) -> bool:
         """Handle every frame already queued (no waiting); True once the run has ended. The
@@ -166,8 +167,13 @@ class EcuNode:
             if sync == END_OF_RUN:
                 return True
             if sync is not None:
-                self.step(self._sim_now())
-                self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
+                self._answer(sync)
+
+    def _answer(self, sync: int) -> None:
+        """Step for a sync and acknowledge it; a probe is acknowledged without a step."""
+        if sync != PROBE:
+            self.step(self._sim_now())
+        self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
 
     def _sim_now(self) -> float:
         raw = self.rx.raw("HARNESS_SYNC")

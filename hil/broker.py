@@ -51,17 +51,19 @@ def serve(host: str = "127.0.0.1", port: int = 0, ready: bool = True) -> None:
 
 class Broker:
     """A broker in a child process: ``kind="relay"`` (default, ``hil.tcpbus``: fastest) or
-    ``"remote"`` (python-can-remote). Nodes open ``interface``/``channel``."""
+    ``"remote"`` (python-can-remote). Nodes open ``interface``/``channel``. ``poll_s``
+    (relay only): busy-poll this long before sleeping, for lock-step runs."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, timeout_s: float = 15.0,
-                 kind: str = "relay") -> None:
+                 kind: str = "relay", poll_s: float = 0.0) -> None:
         if kind not in ("relay", "remote"):
             raise ValueError(f"broker kind {kind!r}: expected relay or remote")
+        extra = ["--poll-s", str(poll_s)] if poll_s > 0.0 and kind == "relay" else []
         self.host = host
         self.kind = kind
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hil.broker", "--kind", kind, "--host", host, "--port",
-             str(port)],
+             str(port), *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + timeout_s
         line = ""
@@ -115,9 +117,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="our frame relay (default) or python-can-remote")
     parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=0, help="TCP port (default: a free one)")
+    parser.add_argument("--poll-s", type=float, default=0.0,
+                        help="relay: busy-poll this long before sleeping (lock-step speed)")
     args = parser.parse_args(argv)
     try:
-        (relay_serve if args.kind == "relay" else serve)(args.host, args.port)
+        if args.kind == "relay":
+            relay_serve(args.host, args.port, args.poll_s)
+        else:
+            serve(args.host, args.port)
     except OSError as exc:
         print(f"hil bus: error: cannot bind {args.host}:{args.port}: {exc.strerror}",
               file=sys.stderr)

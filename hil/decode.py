@@ -95,7 +95,7 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
         except Exception:  # noqa: BLE001 - a bad frame is counted, not fatal
             out.unknown_frames += 1
             continue
-        if spec.name == "HARNESS_SYNC" and values["SyncStep"] != 0xFFFFFFFF:
+        if spec.name == "HARNESS_SYNC" and values["SyncStep"] < 0xFFFFFFFE:  # not end/probe
             sim = float(values["SimTime"])
             sim_at = m.timestamp
         st = out.stats.setdefault(spec.name, MessageStats(spec.name,

@@ -48,6 +48,12 @@ from plant.scenario import Scenario
 __all__ = ["RigError", "RigResult", "close_bus", "run_rig"]
 
 _RECORD_AFTER_DEATH_S = 0.5  # the plant runs on this long after the ECU dies (its fallback)
+# Lock-step over our relay: the relay and the plant busy-poll this long before sleeping. A
+# lock-step round trip is ~0.5 ms, so neither sleeps mid-run: a sleeping process costs a
+# wake-up per hop (~35 us here) and comes back with cold caches (its Python runs ~1.6x
+# slower); polling took 10 s of S1 from 15x to ~22x real time (bench/bench_rig.py). Two
+# pollers leave the ECU the second core; polling all three was 3x slower on 2 cores.
+_LOCKSTEP_POLL_S = 0.002
 
 
 class RigError(HilError):
@@ -312,7 +318,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     try:
         if interface is None and channel is None:
             try:
-                broker = Broker()
+                broker = Broker(poll_s=_LOCKSTEP_POLL_S if mode == "lockstep" else 0.0)
             except OSError as exc:
                 raise RigError(str(exc)) from None
             interface, channel = broker.interface, broker.channel
@@ -328,6 +334,10 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
             notifier, counter, _ = _listen(log_bus, net, logs)
         bus_args = [a for a in (["-i", interface] if interface else []) +
                     (["-c", channel] if channel else [])]
+        if interface == "hil":  # both nodes read between bursts: one write per burst
+            bus_args += ["--bus-option", "batch_tx=true"]
+        plant_poll = ["--bus-option", f"poll_s={_LOCKSTEP_POLL_S}"] if \
+            interface == "hil" and mode == "lockstep" else []
         flag = f"--{mode}"
         period_ms = cal.task_period_us / 1000.0
         ecu_cmd = [sys.executable, "-m", "ecu", "--calibration", str(cal_path), flag,
@@ -337,7 +347,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                      str(period_ms), "--preroll", str(PREROLL_STEPS),
                      "--trace", str(files["trace.npz"]), "--stats", str(files["plant.json"]),
                      "--key", str(key_path),
-                     *bus_args]
+                     *bus_args, *plant_poll]
         for p in params:
             plant_cmd += ["--param", p]
         t0 = time.perf_counter()

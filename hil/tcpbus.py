@@ -7,6 +7,12 @@ per round trip; this relay is one select loop in its own process moving 16-byte 
 its client reads whole batches per system call. It relays every frame to every other client
 in order; it has no bit timing, no arbitration and no error frames.
 
+``batch_tx=True`` (a bus option: ``--bus-option batch_tx=true``, or python-can's config) holds
+sent frames until the bus is next read (``recv``), shut down, or 64 frames are waiting, and
+writes them in one system call: a node's burst then costs every process on the relay one
+wake-up instead of one per frame. Only for clients that read between bursts, as both rig
+nodes do; a send-only client (``can.player``) must leave it off, or its frames wait.
+
 Record: u32 arbitration id (bit 31: extended), u8 dlc, u8 flags (bit 0 remote), 2 pad bytes,
 8 data bytes, little-endian.
 
@@ -28,6 +34,7 @@ __all__ = ["TcpBus", "serve"]
 
 _REC = struct.Struct("<IBB2x8s")
 _SIZE = _REC.size
+_BATCH_MAX = 64  # frames held at most by batch_tx (1 KiB)
 
 
 def _pack(msg: can.Message) -> bytes:
@@ -38,7 +45,8 @@ def _pack(msg: can.Message) -> bytes:
 class TcpBus(can.BusABC):
     """python-can bus on a :func:`serve` relay. ``channel`` is ``HOST:PORT``."""
 
-    def __init__(self, channel: str, **kwargs: Any) -> None:
+    def __init__(self, channel: str, batch_tx: bool = False, poll_s: float = 0.0,
+                 **kwargs: Any) -> None:
         host, _, port = str(channel).rpartition(":")
         try:
             self.sock = socket.create_connection((host or "127.0.0.1", int(port)), timeout=5)
@@ -47,6 +55,8 @@ class TcpBus(can.BusABC):
         self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.sock.settimeout(None)
         self._buf = bytearray()
+        self._tx: list[bytes] | None = [] if batch_tx else None
+        self._poll_s = float(poll_s)
         self.channel_info = f"hil relay {channel}"
         super().__init__(channel=channel, **kwargs)
 
@@ -54,17 +64,33 @@ class TcpBus(can.BusABC):
         return self.sock.fileno()
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self._tx is None:
+            self._write(_pack(msg))
+            return
+        self._tx.append(_pack(msg))
+        if len(self._tx) >= _BATCH_MAX:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the frames ``batch_tx`` is holding (no-op without it)."""
+        if self._tx:
+            records, self._tx = b"".join(self._tx), []
+            self._write(records)
+
+    def _write(self, records: bytes) -> None:
         try:
-            self.sock.sendall(_pack(msg))
+            self.sock.sendall(records)
         except OSError as exc:
             raise can.CanOperationError(f"{self.channel_info}: {exc}") from None
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if self._tx:
+            self.flush()  # a node reads when its burst is done: the burst goes out now
         if len(self._buf) < _SIZE:
             # select() waits with microsecond resolution; a socket timeout polls in whole ms,
             # which would make a real-time node up to 1 ms late
             try:
-                ready, _, _ = select.select([self.sock], [], [], timeout)
+                ready = self._poll(timeout) or select.select([self.sock], [], [], timeout)[0]
                 if not ready:
                     return None, False
                 chunk = self.sock.recv(65536)
@@ -81,13 +107,29 @@ class TcpBus(can.BusABC):
                            is_extended_id=bool(aid & 0x80000000),
                            is_remote_frame=bool(flags & 1), dlc=dlc, data=data[:dlc]), False
 
+    def _poll(self, timeout: float | None) -> bool:
+        """Busy-poll for data for up to ``poll_s`` (and ``timeout``); True if it came."""
+        if self._poll_s <= 0.0 or timeout == 0.0:
+            return False
+        end = time.perf_counter() + min(self._poll_s, self._poll_s if timeout is None
+                                        else timeout)
+        while time.perf_counter() < end:
+            if select.select([self.sock], [], [], 0.0)[0]:
+                return True
+        return False
+
     def shutdown(self) -> None:
+        try:
+            self.flush()
+        except can.CanOperationError:
+            pass  # the relay is gone: nothing to deliver to
         super().shutdown()
         self.sock.close()
 
 
-def serve(host: str = "127.0.0.1", port: int = 0) -> None:
-    """Relay until interrupted; prints ``PORT <n>`` when listening."""
+def serve(host: str = "127.0.0.1", port: int = 0, poll_s: float = 0.0) -> None:
+    """Relay until interrupted; prints ``PORT <n>`` when listening. ``poll_s``: after each
+    batch, busy-poll this long for the next before sleeping (a wake-up less per hop)."""
     lsock = socket.create_server((host, port))
     print(f"PORT {lsock.getsockname()[1]}", flush=True)
     sel = selectors.DefaultSelector()
@@ -95,7 +137,12 @@ def serve(host: str = "127.0.0.1", port: int = 0) -> None:
     clients: dict[socket.socket, bytearray] = {}
     try:
         while True:
-            for key, _ in sel.select():
+            events = sel.select(0.0) if poll_s > 0.0 else []
+            if poll_s > 0.0 and not events:
+                end = time.perf_counter() + poll_s
+                while not events and time.perf_counter() < end:
+                    events = sel.select(0.0)
+            for key, _ in events or sel.select():
                 s = key.fileobj
                 if s is lsock:
                     c, _ = lsock.accept()

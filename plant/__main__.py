@@ -1,8 +1,8 @@
 """``python -m plant``: the plant node (real-time simulator) on a python-can bus.
 
     python -m plant SCENARIO [--lockstep|--realtime] [-i INTERFACE] [-c CHANNEL]
-                    [--gear N] [--param NAME=VALUE ...] [--period-ms 10] [--preroll N]
-                    [--trace FILE.npz] [--stats FILE.json]
+                    [--bus-option NAME=VALUE ...] [--gear N] [--param NAME=VALUE ...]
+                    [--period-ms 10] [--preroll N] [--trace FILE.npz] [--stats FILE.json]
 
 Writes the per-step truth (``--trace``) and the node's counters (``--stats``) when the run
 ends, also on SIGTERM or Ctrl-C. Exit status: 0 done, 2 bad input, 3 the ECU stopped answering.
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from dbc.bus import BusOpenError, open_bus
+from dbc.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from dbc.network import load_network
 from dbc.realtime import StopRequestedError, stop_on_sigterm
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
@@ -59,8 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
     mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
-    ap.add_argument("-i", "--interface")
-    ap.add_argument("-c", "--channel")
+    add_bus_arguments(ap)
     ap.add_argument("--gear", type=int)
     ap.add_argument("--param", action="append", default=[])
     ap.add_argument("--period-ms", type=float, default=10.0, help="ECU period (lock-step)")
@@ -80,7 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         net = load_network()
         runner = PlantRunner(scenario, network=net, **model_over)
         secoc = SecOCReceiver(SecOCKey.load(args.key), net) if args.key else None
-        bus = open_bus(args.interface, args.channel)
+        bus = open_bus(args.interface, args.channel,
+                       **parse_bus_options(args.bus_option))
     except (ScenarioError, BusOpenError, ValueError, SecOCError) as exc:
         print(f"plant: error: {exc}", file=sys.stderr)
         return 2

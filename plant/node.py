@@ -3,7 +3,8 @@
 It owns the :class:`~plant.runner.PlantRunner`, sends the sensor frames (E2E counter and CRC
 filled by the codec's transmitter), applies the latest valid ``CLUTCH_REQ``, and paces the run:
 
-* **lock-step**: per ECU period, publish the sensors, send ``HARNESS_SYNC`` (step index and
+* **lock-step**: first probe syncs until the ECU answers one (it may start after the plant);
+  then per ECU period, publish the sensors, send ``HARNESS_SYNC`` (step index and
   simulation time), wait for the ECU's ``HARNESS_SYNC_ACK``, then integrate one period with
   the request the ECU just sent. E2E time is simulation time, so the run is deterministic and
   reproduces the in-process loop bit for bit (sensor frames go out every ECU period).
@@ -30,9 +31,10 @@ from dbc.realtime import realtime_section
 from dbc.secoc import SecOCReceiver
 from plant.runner import PlantRunner
 
-__all__ = ["END_OF_RUN", "NodeError", "PlantNode", "PlantStats"]
+__all__ = ["END_OF_RUN", "PROBE", "NodeError", "PlantNode", "PlantStats"]
 
-END_OF_RUN = 0xFFFFFFFF
+END_OF_RUN = 0xFFFFFFFF  # HARNESS_SYNC.SyncStep: the run is over
+PROBE = 0xFFFFFFFE  # HARNESS_SYNC.SyncStep: is an ECU there? (answered, no step)
 _SENSORS = ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2")
 
 
@@ -137,23 +139,43 @@ class PlantNode:
             self.stats.safe_default_periods += 1
 
     # -- lock-step ------------------------------------------------------------------------
-    def _sync_round(self, index: int, sim_s: float, ack_timeout_s: float) -> None:
-        self.publish()
-        self.send_sync(index, sim_s)
-        deadline = time.monotonic() + ack_timeout_s
+    def _await_ack(self, index: int, deadline: float, sim_s: float) -> bool:
+        """Handle frames until the ECU acknowledges sync ``index`` (True) or ``deadline``
+        (monotonic) passes (False)."""
         while self._last_ack != index:
             left = deadline - time.monotonic()
             if left <= 0:
-                raise NodeError(f"ECU did not answer sync {index} within {ack_timeout_s} s")
+                return False
             if self.service is not None:
                 self.service()
             msg = self.bus.recv(timeout=0.0 if self.service is not None else left)
             while msg is not None:  # None: nothing queued, a timeout or a transport's event
                 self.handle(msg, sim_s)
                 msg = self.bus.recv(timeout=0.0)  # the rest of the ECU's burst, no waiting
+        return True
 
-    def run_lockstep(self, preroll: int, ack_timeout_s: float = 5.0) -> None:
-        """Pre-roll ``preroll`` syncs on the trimmed state, then the scenario."""
+    def _sync_round(self, index: int, sim_s: float, ack_timeout_s: float) -> None:
+        self.publish()
+        self.send_sync(index, sim_s)
+        if not self._await_ack(index, time.monotonic() + ack_timeout_s, sim_s):
+            raise NodeError(f"ECU did not answer sync {index} within {ack_timeout_s} s")
+
+    def wait_for_ecu(self, timeout_s: float, every_s: float = 0.05) -> None:
+        """Probe syncs until the ECU answers one: a lock-step run must not start before the
+        ECU is on the bus, or its first sync is lost and the run stalls."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            self.send_sync(PROBE, 0.0)
+            if self._await_ack(PROBE, min(time.monotonic() + every_s, deadline), 0.0):
+                return
+            if time.monotonic() >= deadline:
+                raise NodeError(f"no ECU answered on the bus within {timeout_s} s")
+
+    def run_lockstep(self, preroll: int, ack_timeout_s: float = 5.0,
+                     ready_timeout_s: float = 30.0) -> None:
+        """Wait for the ECU, pre-roll ``preroll`` syncs on the trimmed state, then the
+        scenario."""
+        self.wait_for_ecu(ready_timeout_s)
         for i in range(preroll):
             self._sync_round(i, 0.0, ack_timeout_s)
         index = preroll

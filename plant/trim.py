@@ -10,12 +10,31 @@ start at t = 6 s for that reason).
 from __future__ import annotations
 
 import math
-
-from scipy.optimize import brentq
+from collections.abc import Callable
 
 from plant.physics import PlantModel, PlantState, magic_formula_force_n
 
 __all__ = ["trimmed_state"]
+
+
+def _root(f: Callable[[float], float], lo: float, hi: float) -> float:
+    """A root of ``f`` in [lo, hi] (a sign change) by bisection to the last bit. Not scipy's
+    brentq: importing scipy.optimize was 270 ms of a plant node's 450 ms start-up."""
+    f_lo = f(lo)
+    if f_lo * f(hi) > 0.0:
+        raise ValueError(f"no sign change of the tyre force balance in [{lo}, {hi}]")
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        f_mid = f(mid)
+        if f_mid == 0.0:
+            return mid
+        if (f_mid < 0.0) == (f_lo < 0.0):
+            lo, f_lo = mid, f_mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def trimmed_state(model: PlantModel, engine_speed_rpm: float, engine_torque_nm: float,
@@ -38,7 +57,7 @@ def trimmed_state(model: PlantModel, engine_speed_rpm: float, engine_torque_nm: 
         alpha_w = (n * engine_torque_nm - p.transmission_damping_nms_rad * omega_w
                    - rw * fres) / j_total
         ft = p.mass_kg * rw * alpha_w + fres
-        slip = brentq(lambda s, f=ft: magic_formula_force_n(s, model.fz_n, p) - f, -0.15, 0.15)
+        slip = _root(lambda s, f=ft: magic_formula_force_n(s, model.fz_n, p) - f, -0.15, 0.15)
         v = rw * omega_w * (1.0 - slip) if slip >= 0 else rw * omega_w / (1.0 + slip)
     td = model.wheel_inertia * alpha_w + rw * ft
     contact = 1.0 if td >= 0.0 else -1.0

@@ -2,6 +2,7 @@
 bit for bit, real time keeps its cycle times, a dead ECU is caught. Separate processes over the
 loopback broker where the product uses processes; no mocks of our own parts."""
 
+import json
 import os
 import signal
 import subprocess
@@ -19,6 +20,7 @@ from hil.kpi import trace_kpis
 from hil.mil import run
 from hil.rig import RigError, close_bus, run_rig
 from hil.vehicle import vehicle_data
+from plant.node import PROBE
 from plant.params import default_params
 from plant.scenario import load_scenario
 
@@ -59,9 +61,7 @@ class AtSimTime:
 
 
 def mil_requests(name):
-    log = []
-    trace = run(load_scenario(name), CAL, ecu_log=log)
-    return [out.clamp_force_req_raw for _, out in log], trace_kpis(trace)
+    return mil_requests_for(load_scenario(name))
 
 
 @pytest.mark.parametrize("name", ["tip-in", "tip-in-backlash"])
@@ -75,6 +75,48 @@ def test_lockstep_is_bit_identical_to_the_in_process_loop(tmp_path, name, interf
     for key in KPI_KEYS:
         assert rig_kpis[key] == kpis[key], key
     assert res.plant["safe_default_periods"] == 0
+
+
+def test_lockstep_waits_for_an_ecu_that_joins_after_the_plant(tmp_path):
+    """The plant probes until an ECU answers: an ECU started only once the plant is already
+    on the bus still gets every sync, and the run is still bit-identical to the loop."""
+    scen = load_scenario("tip-in").with_overrides(duration_s=1.0)
+    requests, _ = mil_requests_for(scen)
+    cal_path = tmp_path / "cal.json"
+    CAL.save(cal_path)
+    with Broker() as broker:
+        bus_args = ["-i", broker.interface, "-c", broker.channel]
+        watch = can.Bus(interface=broker.interface, channel=broker.channel)
+        plant = subprocess.Popen([sys.executable, "-m", "plant", "tip-in", "--lockstep",
+                                  "--param", "duration_s=1.0", "--stats",
+                                  str(tmp_path / "plant.json"), *bus_args],
+                                 stderr=subprocess.DEVNULL)
+        sync_id = load_network().spec("HARNESS_SYNC").frame_id
+        ecu = None
+        try:
+            while True:  # the plant is up and probing: only now does the ECU start
+                msg = watch.recv(timeout=30.0)
+                assert msg is not None, "the plant never probed"
+                if msg.arbitration_id == sync_id and \
+                        int.from_bytes(msg.data[:4], "little") == PROBE:
+                    break
+            ecu = subprocess.Popen([sys.executable, "-m", "ecu", "--calibration",
+                                    str(cal_path), "--lockstep", *bus_args],
+                                   stderr=subprocess.DEVNULL)
+            assert plant.wait(60) == 0 and ecu.wait(60) == 0
+        finally:
+            for proc in (plant, ecu):
+                if proc is not None and proc.poll() is None:
+                    proc.kill()
+            close_bus(watch)
+    stats = json.loads((tmp_path / "plant.json").read_text())
+    assert stats["clamp_requests_raw"] == requests
+
+
+def mil_requests_for(scenario):
+    log = []
+    trace = run(scenario, CAL, ecu_log=log)
+    return [out.clamp_force_req_raw for _, out in log], trace_kpis(trace)
 
 
 #: real time: every message's mean cycle within this of its DBC cycle time
