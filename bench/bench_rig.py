@@ -1,7 +1,7 @@
 """Benchmark: the rig. Lock-step speed over ``virtual`` (threads) and over the loopback broker
 (processes); a 60 s real-time run's ECU cycle jitter, overruns and CPU use.
 
-    python bench/bench_rig.py [--realtime-s 60]
+    python bench/bench_rig.py [--realtime-s 60] [--only-realtime]
 
 Lock-step over the broker is timed both as a whole (process start-up included) and per
 simulated second of the run proper (start-up subtracted via a 1 s run).
@@ -24,13 +24,22 @@ from plant.scenario import load_scenario
 
 
 def _run(mode: str, interface: str | None, duration: float, tmp: Path,
-         channel: str | None = None):
+         channel: str | None = None, keep_awake: bool = True):
     scen = load_scenario("tip-in").with_overrides(duration_s=duration)
     cal = calibrate(vehicle_data(default_params()), 0.010)
     t0 = time.perf_counter()
     res = run_rig(scen, "tip-in", cal, mode=mode, interface=interface, channel=channel,
-                  work_dir=tmp, params=[f"duration_s={duration}"])
+                  work_dir=tmp, params=[f"duration_s={duration}"], keep_awake=keep_awake)
     return time.perf_counter() - t0, res
+
+
+def _steal_ticks() -> int:
+    """CPU time the hypervisor gave to others while this VM wanted it (/proc/stat)."""
+    try:
+        with open("/proc/stat") as fh:
+            return int(fh.readline().split()[8])
+    except (OSError, IndexError, ValueError):
+        return 0
 
 
 def main() -> None:
@@ -56,20 +65,25 @@ def main() -> None:
             print(f"lock-step, {kind} broker (processes), 10 s simulated: "
                   f"{10.0 / wall:.1f}x real time whole; {9.0 / (wall - short):.1f}x without "
                   f"start-up")
-        for kind in ("relay", "remote"):
+        configs = [("relay", True), ("relay", False), ("remote", True)]
+        for kind, awake in configs:
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
-            with Broker(kind=kind) as b:
-                wall, res = _run("realtime", b.interface, args.realtime_s, tmp, b.channel)
+            steal = _steal_ticks()
+            if kind == "relay":  # the rig starts its own relay, as `hil run` does
+                wall, res = _run("realtime", None, args.realtime_s, tmp, keep_awake=awake)
+            else:
+                with Broker(kind=kind) as b:
+                    wall, res = _run("realtime", b.interface, args.realtime_s, tmp, b.channel,
+                                     keep_awake=awake)
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
             jit = res.ecu["jitter_ms"]
-            print(f"real time, {kind} broker, {args.realtime_s:g} s: ECU lateness p50 "
-                  f"{jit['p50']:.3f} ms, "
-                  f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; ECU overruns "
-                  f"{res.ecu['overruns']}, plant overruns {res.plant['overruns']}; CPU of "
-                  f"the child processes (plant + ECU + broker) {100 * cpu / wall:.0f} % of "
-                  "one core")
-
+            print(f"real time, {kind} broker, keep-awake {'on' if awake else 'off'}, "
+                  f"{args.realtime_s:g} s: ECU lateness p50 {jit['p50']:.3f} ms, "
+                  f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; missed ECU periods "
+                  f"{res.ecu['overruns']}; plant steps > 2 ms late {res.plant['overruns']}; "
+                  f"CPU of the child processes {100 * cpu / wall:.0f} % of one core "
+                  f"(keep-awake loops included); steal {_steal_ticks() - steal} ticks")
 
 if __name__ == "__main__":
     main()

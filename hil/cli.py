@@ -120,7 +120,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           channel=args.channel, work_dir=Path(tmp), params=params,
                           model_options=model_over, logs=logs,
                           faults=[parse_fault(f) for f in args.fault or []],
-                          restart_ecu=args.restart_ecu,
+                          restart_ecu=args.restart_ecu, keep_awake=not args.no_keep_awake,
                           progress=None if args.json else _progress_line(),
                           on_started=lambda pids: print(
                               "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
@@ -350,6 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--calibration", metavar="FILE", help="ECU calibration JSON file")
     p_run.add_argument("--restart-ecu", action="store_true",
                        help="restart the ECU process once if it dies (real time, processes)")
+    p_run.add_argument("--no-keep-awake", action="store_true",
+                       help="real time: let idle CPUs halt (by default a lowest-priority loop "
+                            "per CPU keeps them awake: fewer missed periods on VMs)")
     p_run.add_argument("--fault", action="append", metavar="SPEC",
                        help="inject MESSAGE:KIND[:SIGNAL=RAW][@T1-T2][~P] (lock-step, virtual)")
     p_run.add_argument("--json", action="store_true", help="print JSON")

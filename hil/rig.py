@@ -17,6 +17,7 @@ If a child dies the others are stopped, the plant still writes what it recorded,
 
 from __future__ import annotations
 
+import contextlib
 import json
 import secrets
 import subprocess
@@ -40,6 +41,7 @@ from ecu.node import EcuNode
 from hil.broker import Broker
 from hil.errors import HilError
 from hil.faults import Fault, FaultyBus
+from hil.keepawake import KeepAwake
 from hil.mil import PREROLL_STEPS, Trace
 from plant.node import NodeError, PlantNode
 from plant.runner import PlantRunner
@@ -127,10 +129,13 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
             params: Sequence[str] = (), model_options: dict[str, Any] | None = None,
             logs: Sequence[str] = (), on_started: Callable[[dict[str, int]], None] | None = None,
             faults: Sequence[Fault] = (), restart_ecu: bool = False,
-            progress: Callable[[float, float], None] | None = None) -> RigResult:
+            progress: Callable[[float, float], None] | None = None,
+            keep_awake: bool = True) -> RigResult:
     """Run ``scenario`` on the rig; ``scenario_ref`` and ``params`` are what the child
     processes are given to rebuild the same scenario. ``restart_ecu``: if the ECU process
-    dies, start it again once (real time over processes) instead of stopping the run."""
+    dies, start it again once (real time over processes) instead of stopping the run.
+    ``keep_awake``: real time over processes keeps every CPU from halting for the run
+    (:mod:`hil.keepawake`: fewer missed periods on virtual machines)."""
     if cal is None:
         raise RigError("the rig needs the ECU: use --mil for --no-control runs")
     if mode not in ("lockstep", "realtime"):
@@ -145,7 +150,8 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
         return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}-bus",
                             net, logs, model_options or {}, faults)
     return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, work_dir,
-                          params, net, logs, on_started, restart_ecu, progress)
+                          params, net, logs, on_started, restart_ecu, progress,
+                          keep_awake and mode == "realtime")
 
 
 def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
@@ -305,8 +311,10 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                    params: Sequence[str], net: Network, logs: Sequence[str],
                    on_started: Callable[[dict[str, int]], None] | None,
                    restart_ecu: bool = False,
-                   progress: Callable[[float, float], None] | None = None) -> RigResult:
+                   progress: Callable[[float, float], None] | None = None,
+                   keep_awake: bool = False) -> RigResult:
     broker: Broker | None = None
+    awake = contextlib.ExitStack()  # the keep-awake loops, when asked for
     procs: dict[str, subprocess.Popen[bytes]] = {}
     log_bus: can.BusABC | None = None
     notifier = None
@@ -350,6 +358,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                      *bus_args, *plant_poll]
         for p in params:
             plant_cmd += ["--param", p]
+        if keep_awake:  # CPUs awake before the nodes start
+            awake.enter_context(KeepAwake())
         t0 = time.perf_counter()
         procs["ecu"] = subprocess.Popen(ecu_cmd)
         procs["plant"] = subprocess.Popen(plant_cmd)
@@ -367,6 +377,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     finally:
         for p in procs.values():
             _stop(p)
+        awake.close()
         if notifier is not None:
             _quietly(notifier.stop)  # stops (and closes) the log writers too
         if log_bus is not None:

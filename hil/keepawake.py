@@ -1,0 +1,83 @@
+"""Keep every CPU awake during a real-time run: one busy loop per CPU at ``SCHED_IDLE``.
+
+Why: on a virtual machine an idle CPU halts, and waking a halted virtual CPU is up to the
+host, which may first finish another guest's time slice. Measured on our 2-CPU VMs (commands
+in bench/bench_rig.py and the issue notes): a SCHED_FIFO task alone, sleeping to 1-ms
+deadlines, saw 20 stalls above 5 ms in 60 s (the worst 9.3 ms), none with a loop per CPU; 60 s
+rig runs went from 1-3 ECU periods missed to 0-1 and from ~190 plant steps more than 2 ms late
+to 30-70, and the ECU's p99 lateness from 0.25 to 0.12 ms. This is the user-space form of the
+kernel's ``idle=poll``, which real-time tuning guides recommend against idle-exit latency.
+
+``SCHED_IDLE``: every other task preempts the loops at once (the nodes, the broker, the rest
+of the machine); each loop is pinned to its CPU and stops when its parent exits. The cost is
+that the CPUs look 100 % busy while the run lasts.
+
+    python -m hil.keepawake --cpu N --parent PID    (started by :class:`KeepAwake`)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+
+__all__ = ["KeepAwake", "main"]
+
+_CHECK_PARENT_S = 0.05
+
+
+class KeepAwake:
+    """A context manager: one ``SCHED_IDLE`` loop per CPU this process may use."""
+
+    def __init__(self) -> None:
+        self.procs: list[subprocess.Popen[bytes]] = []
+
+    def __enter__(self) -> KeepAwake:
+        cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        for cpu in cpus:
+            self.procs.append(subprocess.Popen(
+                [sys.executable, "-m", "hil.keepawake", "--cpu", str(cpu), "--parent",
+                 str(os.getpid())], stdin=subprocess.DEVNULL))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for p in self.procs:
+            p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def spin(cpu: int, parent: int) -> None:
+    """Busy-loop on ``cpu`` at the lowest priority until ``parent`` is gone."""
+    try:
+        os.sched_setaffinity(0, {cpu})
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        return  # cannot stay out of the way: do not spin at all
+    while os.getppid() == parent:
+        end = time.monotonic() + _CHECK_PARENT_S
+        while time.monotonic() < end:
+            pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hil.keepawake")
+    ap.add_argument("--cpu", type=int, required=True)
+    ap.add_argument("--parent", type=int, required=True)
+    args = ap.parse_args(argv)
+    try:
+        spin(args.cpu, args.parent)
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
