@@ -42,6 +42,50 @@ def _steal_ticks() -> int:
         return 0
 
 
+def _per_period_budget() -> None:
+    """Where a lock-step period goes in one process (the floor of ``virtual``): python-can's
+    virtual bus per frame, our codec per frame, the plant's 10 steps, the ECU's step."""
+    import timeit
+
+    import can
+
+    from dbc.codec import Receiver, Transmitter
+    from dbc.network import load_network
+    from ecu.core import initial_state, step
+    from ecu.io import inputs_from_raw
+    from plant.runner import PlantRunner
+
+    net = load_network()
+    tx, rx = Transmitter(net), Receiver(net, ["TCU_1"])
+    raw = {"TransInputSpeed": 8000, "GearEngaged": 1, "ClampForceActual": 40000}
+    fid = net.spec("TCU_1").frame_id
+    a = can.Bus(interface="virtual", channel="budget")
+    b = can.Bus(interface="virtual", channel="budget")
+    msg = tx.message("TCU_1", raw, raw=True)
+
+    def us(fn, n: int = 20000) -> float:
+        return min(timeit.repeat(fn, number=n, repeat=5)) / n * 1e6
+
+    bus_us = us(lambda: (a.send(msg), b.recv(0.0)))
+    codec_us = us(lambda: rx.receive(fid, tx.encode("TCU_1", raw, raw=True), 0.0))
+    runner = PlantRunner(load_scenario("tip-in").with_overrides(duration_s=200.0))
+    plant_us = us(lambda: runner.advance(4000.0, 10), n=2000)
+    cal = calibrate(vehicle_data(default_params()), 0.010)
+    x = inputs_from_raw(runner.sensor_raw())  # the plant's own readings, all valid
+    state = initial_state(cal)
+    for _ in range(200):  # past INIT: histories full
+        state, _ = step(state, x, cal)
+    ecu_us = us(lambda: step(state, x, cal))
+    a.shutdown()
+    b.shutdown()
+    frames = 9.2  # per period: 4 sensors, sync, request, status, diag, ack (+ 1/10 period)
+    total = frames * (bus_us + codec_us) + plant_us + ecu_us
+    print(f"lock-step period, one process: python-can virtual send+recv {bus_us:.1f} us and "
+          f"codec encode+decode {codec_us:.1f} us per frame x {frames} frames, plant 10 steps "
+          f"{plant_us:.0f} us, ECU core {ecu_us:.0f} us: {total:.0f} us before any node "
+          f"logic = at most {10_000 / total:.0f}x real time")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--realtime-s", type=float, default=60.0)
@@ -51,6 +95,7 @@ def main() -> None:
         tmp = Path(d)
         kinds = () if args.only_realtime else ("relay", "remote")
         if not args.only_realtime:
+            _per_period_budget()
             wall, _ = _run("lockstep", "virtual", 10.0, tmp)
             print(f"lock-step, virtual (one thread), 10 s simulated: {10.0 / wall:.1f}x "
                   "real time")
@@ -81,7 +126,8 @@ def main() -> None:
             print(f"real time, {kind} broker, keep-awake {'on' if awake else 'off'}, "
                   f"{args.realtime_s:g} s: ECU lateness p50 {jit['p50']:.3f} ms, "
                   f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; missed ECU periods "
-                  f"{res.ecu['overruns']}; plant steps > 2 ms late {res.plant['overruns']}; "
+                  f"{res.ecu['overruns']}; plant steps > 2 ms late {res.plant['overruns']} "
+                  f"(latest {res.plant.get('max_lateness_ms', 0.0):.1f} ms); "
                   f"CPU of the child processes {100 * cpu / wall:.0f} % of one core "
                   f"(keep-awake loops included); steal {_steal_ticks() - steal} ticks")
 

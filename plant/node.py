@@ -50,6 +50,7 @@ class PlantStats:
     requests_rejected: int = 0  # valid E2E, failed SecOC
     safe_default_periods: int = 0
     overruns: int = 0
+    max_lateness_s: float = 0.0  # real time: the latest any step started after its deadline
     unknown_frames: int = 0
     clamp_requests_raw: list[int] = field(default_factory=list)
 
@@ -58,6 +59,7 @@ class PlantStats:
                 "request_e2e_errors": self.request_e2e_errors,
                 "requests_rejected": self.requests_rejected,
                 "safe_default_periods": self.safe_default_periods, "overruns": self.overruns,
+                "max_lateness_ms": self.max_lateness_s * 1e3,
                 "unknown_frames": self.unknown_frames}
 
 
@@ -212,8 +214,11 @@ class PlantNode:
             if now < deadline:
                 self._drain(deadline, t0)
                 continue
-            if now - deadline > 2 * h:
+            late = now - deadline
+            if late > 2 * h:
                 self.stats.overruns += 1
+            if late > self.stats.max_lateness_s:
+                self.stats.max_lateness_s = late
             sim = r.t_s
             due = tuple(n for n in _SENSORS if k % cycles[n] == 0)
             if due:
