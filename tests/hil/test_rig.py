@@ -219,6 +219,18 @@ def test_bad_rig_input_is_one_line(args, needle):
     assert len(err) == 1 and needle in err[0]
 
 
+@pytest.mark.parametrize("node", ["plant", "ecu"])
+def test_a_node_refuses_a_malformed_bus_option_in_one_line(node, tmp_path):
+    first = ["tip-in"] if node == "plant" else ["--calibration", str(tmp_path / "cal.json")]
+    CAL.save(tmp_path / "cal.json")
+    r = subprocess.run([sys.executable, "-m", node, *first, "-i", "virtual", "-c", "x",
+                        "--bus-option", "batch_tx"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2
+    err = [ln for ln in r.stderr.strip().splitlines() if "error" in ln]
+    assert len(err) == 1 and "--bus-option 'batch_tx': expected NAME=VALUE" in err[0]
+
+
 def test_stopping_the_broker_mid_run_stops_the_rig_cleanly(tmp_path):
     broker = Broker()
     watcher = AtSimTime(broker, 1.0, broker.close)

@@ -55,3 +55,45 @@ def test_ids_lengths_and_flags_survive(relay):
 def test_no_relay_is_a_clear_error():
     with pytest.raises(can.CanInitializationError, match="hil relay 127.0.0.1:1"):
         can.Bus(interface="hil", channel="127.0.0.1:1")
+
+
+def frame(i: int) -> can.Message:
+    return can.Message(arbitration_id=0x120, data=i.to_bytes(2, "little"), is_extended_id=False)
+
+
+def test_batch_tx_holds_a_burst_until_the_sender_reads_then_sends_it_in_order(relay):
+    a = can.Bus(interface="hil", channel=relay.channel, batch_tx=True)
+    b = can.Bus(interface="hil", channel=relay.channel)
+    try:
+        for i in range(5):
+            a.send(frame(i))
+        assert b.recv(0.2) is None  # held by the sender
+        assert a.recv(0.0) is None  # reading flushes the burst
+        assert [int.from_bytes(b.recv(2.0).data, "little") for _ in range(5)] == list(range(5))
+        for i in range(100):  # a long burst goes out every 64 frames without a read
+            a.send(frame(i))
+        assert [int.from_bytes(b.recv(2.0).data, "little") for _ in range(64)] == \
+            list(range(64))
+        assert b.recv(0.2) is None
+        a.shutdown()  # shutting down sends what is held
+        assert [int.from_bytes(b.recv(2.0).data, "little") for _ in range(36)] == \
+            list(range(64, 100))
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def test_polling_client_and_relay_deliver_the_same_frames():
+    with Broker(kind="relay", poll_s=0.002) as polling:
+        a = can.Bus(interface="hil", channel=polling.channel, poll_s=0.002)
+        b = can.Bus(interface="hil", channel=polling.channel, poll_s=0.002)
+        try:
+            for i in range(50):
+                a.send(frame(i))
+                assert int.from_bytes(b.recv(2.0).data, "little") == i
+                b.send(frame(1000 + i))
+                assert int.from_bytes(a.recv(2.0).data, "little") == 1000 + i
+            assert a.recv(0.05) is None  # polling never invents a frame
+        finally:
+            a.shutdown()
+            b.shutdown()
