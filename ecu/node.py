@@ -195,8 +195,11 @@ class EcuNode:
                 if left <= 0:
                     break
                 msg = self.bus.recv(timeout=left)
-                if msg is not None and self.handle(msg, time.monotonic() - t0) == END_OF_RUN:
+                sync = None if msg is None else self.handle(msg, time.monotonic() - t0)
+                if sync == END_OF_RUN:
                     return
+                if sync == PROBE:  # the plant asks before it starts its clock
+                    self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
             late = time.monotonic() - deadline
             self.stats.lateness_s.append(late)
             if late > period:

@@ -56,6 +56,9 @@ _RECORD_AFTER_DEATH_S = 0.5  # the plant runs on this long after the ECU dies (i
 # slower); polling took 10 s of S1 from 15x to ~22x real time (bench/bench_rig.py). Two
 # pollers leave the ECU the second core; polling all three was 3x slower on 2 cores.
 _LOCKSTEP_POLL_S = 0.002
+# Real time: the plant starts its clock only once our ECU answers its probe (at most this
+# long: a slow machine starting two Python processes), so the pre-roll is the ECU's too.
+_WAIT_ECU_S = 30.0
 
 
 class RigError(HilError):
@@ -188,7 +191,8 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
     t0 = time.perf_counter()
     thread.start()
     try:
-        plant.run_lockstep(PREROLL_STEPS) if mode == "lockstep" else plant.run_realtime()
+        plant.run_lockstep(PREROLL_STEPS) if mode == "lockstep" else \
+            plant.run_realtime(wait_ecu_s=_WAIT_ECU_S)
     except NodeError as exc:
         raise RigError(f"plant: {exc}") from None
     finally:
@@ -353,6 +357,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                    "--stats", str(files["ecu.json"]), *bus_args]
         plant_cmd = [sys.executable, "-m", "plant", scenario_ref, flag, "--period-ms",
                      str(period_ms), "--preroll", str(PREROLL_STEPS),
+                     "--wait-ecu", str(_WAIT_ECU_S),
                      "--trace", str(files["trace.npz"]), "--stats", str(files["plant.json"]),
                      "--key", str(key_path),
                      *bus_args, *plant_poll]

@@ -2,7 +2,8 @@
 
     python -m plant SCENARIO [--lockstep|--realtime] [-i INTERFACE] [-c CHANNEL]
                     [--bus-option NAME=VALUE ...] [--gear N] [--param NAME=VALUE ...]
-                    [--period-ms 10] [--preroll N] [--trace FILE.npz] [--stats FILE.json]
+                    [--period-ms 10] [--preroll N] [--wait-ecu S] [--trace FILE.npz]
+                    [--stats FILE.json]
 
 Writes the per-step truth (``--trace``) and the node's counters (``--stats``) when the run
 ends, also on SIGTERM or Ctrl-C. Exit status: 0 done, 2 bad input, 3 the ECU stopped answering.
@@ -64,6 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--param", action="append", default=[])
     ap.add_argument("--period-ms", type=float, default=10.0, help="ECU period (lock-step)")
     ap.add_argument("--preroll", type=int, default=64, help="lock-step pre-roll syncs")
+    ap.add_argument("--wait-ecu", type=float, default=0.0, metavar="S",
+                    help="real time: first wait up to S s for an ECU that answers the harness "
+                         "probe (our ECU does; default 0: start at once)")
     ap.add_argument("--trace", help="write the per-step truth here (.npz)")
     ap.add_argument("--stats", help="write the node's counters here (.json)")
     ap.add_argument("--key", help="SecOC key file: accept only authenticated CLUTCH_REQ")
@@ -94,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.mode == "lockstep":
             node.run_lockstep(args.preroll)
         else:
-            node.run_realtime()
+            node.run_realtime(wait_ecu_s=args.wait_ecu)
     except NodeError as exc:
         print(f"plant: error: {exc}", file=sys.stderr)
         status = 3

@@ -164,7 +164,8 @@ class PlantNode:
 
     def wait_for_ecu(self, timeout_s: float, every_s: float = 0.05) -> None:
         """Probe syncs until the ECU answers one: a lock-step run must not start before the
-        ECU is on the bus, or its first sync is lost and the run stalls."""
+        ECU is on the bus (its first sync would be lost and the run stall), nor a real-time
+        run (the ECU would miss the pre-roll, or the event itself)."""
         deadline = time.monotonic() + timeout_s
         while True:
             self.send_sync(PROBE, 0.0)
@@ -193,9 +194,13 @@ class PlantNode:
         self.send_sync(END_OF_RUN, r.t_s)
 
     # -- real time ------------------------------------------------------------------------
-    def run_realtime(self, preroll_s: float = 0.3) -> None:
+    def run_realtime(self, preroll_s: float = 0.3, wait_ecu_s: float = 0.0) -> None:
         """Wall-clock run: ``preroll_s`` of trimmed steady state first (the ECU's E2E checks
-        and histories fill), then the scenario, each plant step at its absolute deadline."""
+        and histories fill), then the scenario, each plant step at its absolute deadline.
+        ``wait_ecu_s`` > 0: first wait (that long at most) for an ECU that answers the
+        harness probe, as ours does; 0 for an ECU that knows no harness frames."""
+        if wait_ecu_s > 0.0:
+            self.wait_for_ecu(wait_ecu_s)
         with realtime_section(priority=11):  # the simulator outranks the ECU it feeds
             self._realtime_loop(preroll_s)
 
