@@ -10,7 +10,6 @@ simulated second of the run proper (start-up subtracted via a 1 s run).
 from __future__ import annotations
 
 import argparse
-import resource
 import tempfile
 import time
 from pathlib import Path
@@ -112,24 +111,24 @@ def main() -> None:
                   f"start-up")
         configs = [("relay", True), ("relay", False), ("remote", True)]
         for kind, awake in configs:
-            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             steal = _steal_ticks()
             if kind == "relay":  # the rig starts its own relay, as `hil run` does
                 wall, res = _run("realtime", None, args.realtime_s, tmp, keep_awake=awake)
+                broker_pct = res.broker.get("cpu_pct")
             else:
                 with Broker(kind=kind) as b:
+                    cpu0 = b.cpu_s() or 0.0
                     wall, res = _run("realtime", b.interface, args.realtime_s, tmp, b.channel,
                                      keep_awake=awake)
-            after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+                    broker_pct = 100.0 * ((b.cpu_s() or 0.0) - cpu0) / wall
             jit = res.ecu["jitter_ms"]
             print(f"real time, {kind} broker, keep-awake {'on' if awake else 'off'}, "
                   f"{args.realtime_s:g} s: ECU lateness p50 {jit['p50']:.3f} ms, "
                   f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; missed ECU periods "
                   f"{res.ecu['overruns']}; plant steps > 2 ms late {res.plant['overruns']} "
-                  f"(latest {res.plant.get('max_lateness_ms', 0.0):.1f} ms); "
-                  f"CPU of the child processes {100 * cpu / wall:.0f} % of one core "
-                  f"(keep-awake loops included); steal {_steal_ticks() - steal} ticks")
+                  f"(latest {res.plant.get('max_lateness_ms', 0.0):.1f} ms); CPU of one core: "
+                  f"plant {res.plant['cpu_pct']:.0f} %, ECU {res.ecu['cpu_pct']:.0f} %, "
+                  f"broker {broker_pct or 0.0:.0f} %; steal {_steal_ticks() - steal} ticks")
 
 if __name__ == "__main__":
     main()

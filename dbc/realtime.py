@@ -7,10 +7,11 @@ from __future__ import annotations
 import gc
 import os
 import signal
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["StopRequestedError", "realtime_section", "stop_on_sigterm"]
+__all__ = ["CpuMeter", "StopRequestedError", "realtime_section", "stop_on_sigterm"]
 
 
 class StopRequestedError(Exception):
@@ -50,3 +51,15 @@ def realtime_section(priority: int = 10) -> Iterator[bool]:
         gc.unfreeze()
         if got and policy is not None:
             os.sched_setscheduler(0, policy[0], policy[1])
+
+
+class CpuMeter:
+    """CPU time and wall time of this process since it was made: a node's share of a core
+    over its run (start-up excluded)."""
+
+    def __init__(self) -> None:
+        self._cpu0, self._wall0 = time.process_time(), time.monotonic()
+
+    def as_dict(self) -> dict[str, float]:
+        cpu, wall = time.process_time() - self._cpu0, time.monotonic() - self._wall0
+        return {"cpu_s": cpu, "run_s": wall, "cpu_pct": 100.0 * cpu / wall if wall else 0.0}

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 from dbc.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from dbc.network import load_network
-from dbc.realtime import StopRequestedError, stop_on_sigterm
+from dbc.realtime import CpuMeter, StopRequestedError, stop_on_sigterm
 from dbc.secoc import SecOCError, SecOCKey, SecOCSender
 from ecu.calibration import Calibration, CalibrationError
 from ecu.node import EcuNode
@@ -52,6 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("ecu: warning: no --key: CLUTCH_REQ goes out unauthenticated", file=sys.stderr)
     node = EcuNode(cal, bus, net, secoc)
     stop_on_sigterm()
+    cpu = CpuMeter()
     try:
         if args.mode == "lockstep":
             node.run_lockstep()
@@ -62,7 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if args.stats:
             with open(args.stats, "w", encoding="utf-8") as fh:
-                json.dump(node.report(), fh)
+                json.dump(node.report() | cpu.as_dict(), fh)
         bus.shutdown()
     return 0
 

@@ -41,6 +41,7 @@ _E2E_DIAG_EVERY_S = 0.1
 class EcuStats:
     steps: int = 0
     overruns: int = 0
+    overrun_at: list[tuple[float, float]] = field(default_factory=list)  # (run s, late ms)
     lateness_s: list[float] = field(default_factory=list)
     sent: dict[str, int] = field(default_factory=dict)
     received: dict[str, int] = field(default_factory=dict)
@@ -54,7 +55,8 @@ class EcuStats:
         def pct(q: float) -> float | None:
             return lat[min(len(lat) - 1, int(q * len(lat)))] * 1e3 if lat else None
 
-        return {"steps": self.steps, "overruns": self.overruns, "sent": self.sent,
+        return {"steps": self.steps, "overruns": self.overruns, "overrun_at": self.overrun_at,
+                "sent": self.sent,
                 "rt_priority": self.rt_priority,
                 "received": self.received, "e2e": e2e, "unknown_frames": unknown,
                 "jitter_ms": {"p50": pct(0.50), "p99": pct(0.99),
@@ -204,6 +206,7 @@ class EcuNode:
             self.stats.lateness_s.append(late)
             if late > period:
                 self.stats.overruns += 1
+                self.stats.overrun_at.append((round(deadline - t0, 3), round(late * 1e3, 1)))
                 k += int(late // period)  # skip the missed periods: deadlines stay absolute
             self.step(time.monotonic() - t0)
             k += 1

@@ -189,6 +189,11 @@ def _print_bus(rig: Any) -> None:
     if jit.get("p50") is not None:
         print(f"  ECU jitter p50 {jit['p50']:.3f} ms, p99 {jit['p99']:.3f} ms, "
               f"max {jit['max']:.3f} ms")
+    cpu = {name: fig[name]["cpu_pct"] for name in ("plant", "ecu", "broker")
+           if "cpu_pct" in fig.get(name, {})}
+    if cpu:
+        print("  CPU " + ", ".join(f"{name} {pct:.0f} %" for name, pct in cpu.items()) +
+              " of one core")
 
 
 def _cmd_decode(args: argparse.Namespace) -> int:

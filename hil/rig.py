@@ -80,6 +80,7 @@ class RigResult:
     plant: dict[str, Any]
     ecu: dict[str, Any]
     logs: list[str] = field(default_factory=list)
+    broker: dict[str, Any] = field(default_factory=dict)  # cpu_s, cpu_pct (a rig-run broker)
 
     def bus_figures(self) -> dict[str, Any]:
         return {"interface": self.interface, "mode": self.mode, "wall_s": self.wall_s,
@@ -87,7 +88,7 @@ class RigResult:
                 "frames": self.frames, "plant": {k: v for k, v in self.plant.items()
                                                  if k != "clamp_requests_raw"},
                 "ecu": {k: v for k, v in self.ecu.items()
-                        if k not in ("requests_raw", "modes")}}
+                        if k not in ("requests_raw", "modes")}, "broker": self.broker}
 
 
 class _Counter(can.Listener):
@@ -318,6 +319,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                    progress: Callable[[float, float], None] | None = None,
                    keep_awake: bool = False) -> RigResult:
     broker: Broker | None = None
+    broker_cpu_s: float | None = None
+    wall = 0.0
     awake = contextlib.ExitStack()  # the keep-awake loops, when asked for
     procs: dict[str, subprocess.Popen[bytes]] = {}
     log_bus: can.BusABC | None = None
@@ -388,6 +391,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         if log_bus is not None:
             close_bus(log_bus)
         if broker is not None:
+            broker_cpu_s = broker.cpu_s()
             broker.close()
     result = None
     if files["trace.npz"].exists() and files["plant.json"].exists():
@@ -398,6 +402,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         frames = counter.frames if logs else _sent_frames(plant_stats, ecu_stats)
         result = RigResult(_trace(scenario, arrays), mode, interface or "config", wall,
                            frames, plant_stats, ecu_stats, list(logs))
+        if broker_cpu_s is not None and wall > 0.0:  # start-up included (it is small)
+            result.broker = {"cpu_s": broker_cpu_s, "cpu_pct": 100.0 * broker_cpu_s / wall}
     if failure or result is None:
         raise RigError(failure or "plant wrote no record", result)
     return result

@@ -21,7 +21,7 @@ import numpy as np
 
 from dbc.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from dbc.network import load_network
-from dbc.realtime import StopRequestedError, stop_on_sigterm
+from dbc.realtime import CpuMeter, StopRequestedError, stop_on_sigterm
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
 from plant.node import NodeError, PlantNode
 from plant.runner import PlantRunner
@@ -94,6 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     node = PlantNode(runner, bus, net, period_steps, secoc=secoc)
     stop_on_sigterm()
     status = 0
+    cpu = CpuMeter()
     try:
         if args.mode == "lockstep":
             node.run_lockstep(args.preroll)
@@ -108,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.trace:
             np.savez(args.trace, **runner.arrays())  # type: ignore[arg-type]
         if args.stats:
-            stats = node.report()
+            stats = node.report() | cpu.as_dict()
             with open(args.stats, "w", encoding="utf-8") as fh:
                 json.dump(stats, fh)
         bus.shutdown()
