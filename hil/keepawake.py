@@ -3,10 +3,11 @@
 Why: on a virtual machine an idle CPU halts, and waking a halted virtual CPU is up to the
 host, which may first finish another guest's time slice. Measured on our 2-CPU VMs (commands
 in bench/bench_rig.py and the issue notes): a SCHED_FIFO task alone, sleeping to 1-ms
-deadlines, saw 20 stalls above 5 ms in 60 s (the worst 9.3 ms), none with a loop per CPU; 60 s
-rig runs went from 1-3 ECU periods missed to 0-1 and from ~190 plant steps more than 2 ms late
-to 30-70, and the ECU's p99 lateness from 0.25 to 0.12 ms. This is the user-space form of the
-kernel's ``idle=poll``, which real-time tuning guides recommend against idle-exit latency.
+deadlines, saw 20 stalls above 5 ms in 60 s (the worst 9.3 ms), none with a loop per CPU; in
+60 s rig runs the ECU missed 0.4 periods a minute with the loops (8 runs) against 1.3 without
+(3 runs), and its p99 lateness fell from 0.21-0.33 to 0.11-0.12 ms. It does not make zero
+certain: the host can still stop the VM. This is the user-space form of the kernel's
+``idle=poll``, which real-time tuning guides recommend against idle-exit latency.
 
 ``SCHED_IDLE``: every other task preempts the loops at once (the nodes, the broker, the rest
 of the machine); each loop is pinned to its CPU and stops when its parent exits. The cost is
