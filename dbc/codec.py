@@ -84,7 +84,7 @@ class Transmitter:
                 raise EncodeError(f"message {name}: unknown signal(s) "
                                   f"{', '.join(sorted(unknown))}")
             if raw:
-                iv = int(v)
+                iv = v if type(v) is int else int(v)
                 if iv != v or not bounds[0] <= iv <= bounds[1]:
                     raise EncodeError(f"signal {sig_name} raw = {v}: expected an integer "
                                       f"{bounds[0]} to {bounds[1]}")
@@ -162,8 +162,9 @@ class Receiver:
             self.unknown_frames += 1
             return RxResult(None, None, False)
         spec = st.spec
+        data = bytes(data)  # one copy, whatever the caller holds
         if st.checker is not None:
-            status = st.checker.check(bytes(data), now_s)
+            status = st.checker.check(data, now_s)
             if status not in (E2EStatus.OK, E2EStatus.OK_SOME_LOST):
                 return RxResult(spec.name, status, False)
         elif len(data) != spec.length:
@@ -172,7 +173,7 @@ class Receiver:
         else:
             status = None
         try:
-            st.raw = self.network.packers[frame_id].unpack(bytes(data))
+            st.raw = self.network.packers[frame_id].unpack(data)
         except Exception:  # noqa: BLE001 - a frame must never crash a node
             self.unknown_frames += 1
             return RxResult(spec.name, status, False)
@@ -199,7 +200,8 @@ class Receiver:
 
     def signals(self, name: str) -> tuple[dict[str, int], dict[str, bool]]:
         """Every signal of ``name`` at once: (raw values, validity), as :meth:`signal` gives
-        them one by one (raw 0 and invalid before the first frame)."""
+        them one by one (raw 0 and invalid before the first frame). Read-only: the raw dict
+        is the receiver's own."""
         st = self.states[self.network.spec(name).frame_id]
         if not st.raw or not self.message_valid(name):
             return ({sig: st.raw.get(sig, 0) for sig in st.spec.signals},
@@ -215,7 +217,7 @@ class Receiver:
             if not ok:
                 self.out_of_range[sig_name] = self.out_of_range.get(sig_name, 0) + 1
             valid[sig_name] = ok
-        return dict(st.raw), valid
+        return st.raw, valid  # a new frame replaces st.raw, never changes it
 
     def signal(self, name: str, signal: str) -> tuple[int, bool]:
         """(raw value, valid): valid when the message is valid and the value is neither the

@@ -24,7 +24,10 @@ def _ok(valid: Valid | None, msg: str, *signals: str) -> bool:
     if valid is None:
         return True
     v = valid.get(msg, {})
-    return all(v.get(s, False) for s in signals)
+    for s in signals:
+        if not v.get(s, False):
+            return False
+    return True
 
 
 def inputs_from_raw(raw: Raw, valid: Valid | None = None) -> EcuInputs:

@@ -21,7 +21,7 @@ from typing import Any
 
 import can
 
-from dbc.codec import Receiver, Transmitter
+from dbc.codec import FrameData, Receiver, Transmitter
 from dbc.e2e import E2EStatus
 from dbc.network import Network
 from dbc.realtime import realtime_section
@@ -81,7 +81,7 @@ class EcuNode:
     def _send(self, name: str, raw: dict[str, int]) -> None:
         msg = self.tx.message(name, raw, raw=True)
         if name == "CLUTCH_REQ" and self.secoc is not None:
-            msg.data = bytearray(self.secoc.secure(bytes(msg.data)))
+            msg.data = FrameData(self.secoc.secure(bytes(msg.data)))
         self.bus.send(msg)
         self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
 
