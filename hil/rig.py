@@ -53,8 +53,9 @@ _RECORD_AFTER_DEATH_S = 0.5  # the plant runs on this long after the ECU dies (i
 # Lock-step over our relay: the relay and the plant busy-poll this long before sleeping. A
 # lock-step round trip is ~0.5 ms, so neither sleeps mid-run: a sleeping process costs a
 # wake-up per hop (~35 us here) and comes back with cold caches (its Python runs ~1.6x
-# slower); polling took 10 s of S1 from 15x to ~22x real time (bench/bench_rig.py). Two
-# pollers leave the ECU the second core; polling all three was 3x slower on 2 cores.
+# slower). Best of five runs of 10 s of S1 with the nodes started by hand: 1.31 s wall
+# without polling, 1.17 s with the relay polling, 1.09 s with the relay and the plant (0.6 s
+# of it start-up). Two pollers leave the ECU the second core; three were 3x slower.
 _LOCKSTEP_POLL_S = 0.002
 # Real time: the plant starts its clock only once our ECU answers its probe (at most this
 # long: a slow machine starting two Python processes), so the pre-roll is the ECU's too.

@@ -12,6 +12,9 @@ sent frames until the bus is next read (``recv``), shut down, or 64 frames are w
 writes them in one system call: a node's burst then costs every process on the relay one
 wake-up instead of one per frame. Only for clients that read between bursts, as both rig
 nodes do; a send-only client (``can.player``) must leave it off, or its frames wait.
+``poll_s=S`` busy-polls the socket up to S before blocking in ``recv`` (the rig's lock-step
+plant), as ``serve(poll_s=...)`` does in the relay: a process that sleeps costs a wake-up per
+hop and comes back with cold caches.
 
 Record: u32 arbitration id (bit 31: extended), u8 dlc, u8 flags (bit 0 remote), 2 pad bytes,
 8 data bytes, little-endian.
@@ -111,8 +114,8 @@ class TcpBus(can.BusABC):
         """Busy-poll for data for up to ``poll_s`` (and ``timeout``); True if it came."""
         if self._poll_s <= 0.0 or timeout == 0.0:
             return False
-        end = time.perf_counter() + min(self._poll_s, self._poll_s if timeout is None
-                                        else timeout)
+        budget = self._poll_s if timeout is None else min(self._poll_s, timeout)
+        end = time.perf_counter() + budget
         while time.perf_counter() < end:
             if select.select([self.sock], [], [], 0.0)[0]:
                 return True
@@ -127,6 +130,16 @@ class TcpBus(can.BusABC):
         self.sock.close()
 
 
+def _polled(sel: selectors.BaseSelector, poll_s: float) -> list[Any]:
+    """Events that come within ``poll_s`` of busy-polling (none if ``poll_s`` is 0)."""
+    end = time.perf_counter() + poll_s
+    while poll_s > 0.0 and time.perf_counter() < end:
+        events = sel.select(0.0)
+        if events:
+            return events
+    return []
+
+
 def serve(host: str = "127.0.0.1", port: int = 0, poll_s: float = 0.0) -> None:
     """Relay until interrupted; prints ``PORT <n>`` when listening. ``poll_s``: after each
     batch, busy-poll this long for the next before sleeping (a wake-up less per hop)."""
@@ -137,12 +150,7 @@ def serve(host: str = "127.0.0.1", port: int = 0, poll_s: float = 0.0) -> None:
     clients: dict[socket.socket, bytearray] = {}
     try:
         while True:
-            events = sel.select(0.0) if poll_s > 0.0 else []
-            if poll_s > 0.0 and not events:
-                end = time.perf_counter() + poll_s
-                while not events and time.perf_counter() < end:
-                    events = sel.select(0.0)
-            for key, _ in events or sel.select():
+            for key, _ in _polled(sel, poll_s) or sel.select():
                 s = key.fileobj
                 if s is lsock:
                     c, _ = lsock.accept()

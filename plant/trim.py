@@ -11,10 +11,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import partial
 
 from plant.physics import PlantModel, PlantState, magic_formula_force_n
 
 __all__ = ["trimmed_state"]
+
+
+def _force_balance_n(slip: float, *, model: PlantModel, target_n: float) -> float:
+    """Tyre force at ``slip`` minus the force the steady state needs (N)."""
+    return magic_formula_force_n(slip, model.fz_n, model.params) - target_n
 
 
 def _root(f: Callable[[float], float], lo: float, hi: float) -> float:
@@ -57,7 +63,7 @@ def trimmed_state(model: PlantModel, engine_speed_rpm: float, engine_torque_nm: 
         alpha_w = (n * engine_torque_nm - p.transmission_damping_nms_rad * omega_w
                    - rw * fres) / j_total
         ft = p.mass_kg * rw * alpha_w + fres
-        slip = _root(lambda s, f=ft: magic_formula_force_n(s, model.fz_n, p) - f, -0.15, 0.15)
+        slip = _root(partial(_force_balance_n, model=model, target_n=ft), -0.15, 0.15)
         v = rw * omega_w * (1.0 - slip) if slip >= 0 else rw * omega_w / (1.0 + slip)
     td = model.wheel_inertia * alpha_w + rw * ft
     contact = 1.0 if td >= 0.0 else -1.0
