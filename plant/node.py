@@ -128,8 +128,9 @@ class PlantNode:
         if res.name == "HARNESS_SYNC_ACK" and res.accepted:
             self._last_ack = self.rx.raw("HARNESS_SYNC_ACK")["SyncStepAck"]
 
-    def update_command(self, now_s: float) -> None:
-        """Latest valid request, or the safe default."""
+    def update_command(self, now_s: float, period_start: bool = True) -> None:
+        """Latest valid request, or the safe default. ``period_start``: this step begins an
+        ECU period (the safe-default count is in ECU periods in both modes)."""
         self.rx.poll(now_s)
         raw, ok = self.rx.signal("CLUTCH_REQ", "ClampForceReq")
         ok = ok and self._authentic
@@ -138,7 +139,8 @@ class PlantNode:
             self.cmd_n = raw * self._req_sig.scale + self._req_sig.offset
         else:
             self.cmd_n = self.full_n
-            self.stats.safe_default_periods += 1
+            if period_start:
+                self.stats.safe_default_periods += 1
 
     # -- lock-step ------------------------------------------------------------------------
     def _await_ack(self, index: int, deadline: float, sim_s: float) -> bool:
@@ -231,7 +233,7 @@ class PlantNode:
             if k % sync_every == 0:
                 self.send_sync(index, sim)
                 index += 1
-            self.update_command(now - t0)
+            self.update_command(now - t0, period_start=k % sync_every == 0)
             if k >= pre_steps:
                 if k % sync_every == 0:
                     self.stats.clamp_requests_raw.append(
