@@ -274,7 +274,8 @@ def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over(tmp_path):
         finally:
             watcher.close()
     assert res.plant["completed"]
-    assert res.plant["safe_default_periods"] > 30  # the pre-roll and the restart gap
+    # the restart gap, in ECU periods: a new ECU process needs > 0.1 s to start and be valid
+    assert res.plant["safe_default_periods"] > 10
     assert res.plant["secoc"]["resyncs"] >= 1  # the new ECU's freshness was adopted
     assert res.trace["clamp_cmd_n"][-1] == 4000.0
     assert res.ecu["steps"] > 100  # the second ECU ran the rest of the scenario
