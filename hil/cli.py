@@ -165,8 +165,9 @@ def _progress_line() -> Callable[[float, float], None]:
 
 def _write_run_dir(out_dir: Path, trace: Any, result: dict[str, Any], scenario: Any,
                    model_over: dict[str, Any], rig: Any) -> None:
-    np.savez(out_dir / "trace.npz", **trace.series)
-    np.savez(out_dir / "open_loop.npz", **run(scenario, None, **model_over).series)
+    np.savez(out_dir / "trace.npz", **trace.series)  # type: ignore[arg-type]
+    np.savez(out_dir / "open_loop.npz",
+             **run(scenario, None, **model_over).series)  # type: ignore[arg-type]
     (out_dir / "kpis.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     if rig is not None:
         write_csv(decode_log(out_dir / "run.blf"), out_dir / "decoded.csv")

@@ -16,7 +16,7 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 
@@ -90,8 +90,8 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
             out.unknown_frames += 1
             continue
         try:
-            values = net.cantools_by_id[spec.frame_id].decode(bytes(m.data),
-                                                              decode_choices=False)
+            values = cast(dict[str, float], net.cantools_by_id[spec.frame_id].decode(
+                bytes(m.data), decode_choices=False))  # choices off: numbers only
         except Exception:  # noqa: BLE001 - a bad frame is counted, not fatal
             out.unknown_frames += 1
             continue

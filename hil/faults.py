@@ -102,7 +102,7 @@ class FaultyBus(can.BusABC):
         self._held: dict[str, can.Message] = {}
         self._last_counter: dict[str, int] = {}
         self.channel_info = f"faults on {inner.channel_info}"
-        super().__init__(channel=None)
+        super().__init__(channel="faults")
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self.inner.recv(timeout), False
@@ -167,7 +167,7 @@ class FaultyBus(can.BusABC):
                 else sig.raw_max)
             msg = self.net.cantools_by_id[spec.frame_id]
             values = msg.decode(bytes(data), scaling=False, decode_choices=False)
-            values[f.signal] = raw  # type: ignore[index]
+            values[f.signal] = raw  # type: ignore[index,assignment]
             data = bytearray(msg.encode(values, scaling=False, strict=False))
         if spec.e2e is not None and f.kind != "corrupt":
             # keep the frame E2E-valid so only the value is wrong

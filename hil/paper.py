@@ -148,9 +148,9 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
         lines.append(f"| {g} | {_fmt(k['overshoot_pct'])} | {_fmt(k['oscillation_hz'])} | "
                      f"{design_model(default_params(), g).damped_frequency_hz:.3g} |")
     if len(gears) == 3:
-        f = [r[f"ol-g{g}"]["oscillation_hz"] for g in gears]
-        o = [r[f"ol-g{g}"]["overshoot_pct"] for g in gears]
-        ok = f[0] < f[1] < f[2] and o[0] > o[1] > o[2]
+        freqs = [r[f"ol-g{g}"]["oscillation_hz"] for g in gears]
+        overs = [r[f"ol-g{g}"]["overshoot_pct"] for g in gears]
+        ok = freqs[0] < freqs[1] < freqs[2] and overs[0] > overs[1] > overs[2]
         lines += ["", f"Verdict: {'reproduced' if ok else 'NOT reproduced'}: higher gear, higher "
                   "frequency, smaller amplitude (Fig. 11). Fig. 9 has no data to compare.", ""]
     _fig(out / "fig09_11_open_loop.png",
@@ -187,13 +187,13 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
     lines += ["## Table 3: S1 with constant gains (Figs. 28-29)", "",
               "| K | paper overshoot % | ours (first peak) % | paper t s | ours t s |",
               "|---|---|---|---|---|"]
-    ks = [k for k in PAPER_TABLE3 if f"t3-k{k}" in r]
+    gains = [gain for gain in PAPER_TABLE3 if f"t3-k{gain}" in r]
     shunts = []
-    for k in ks:
-        po, pt = PAPER_TABLE3[k]
-        res = r[f"t3-k{k}"]
+    for gain in gains:
+        po, pt = PAPER_TABLE3[gain]
+        res = r[f"t3-k{gain}"]
         shunts.append(res["shunt_pct"])
-        lines.append(f"| {k} | {_fmt(po)} | {_fmt(res['shunt_pct'])} | {_fmt(pt)} | "
+        lines.append(f"| {gain} | {_fmt(po)} | {_fmt(res['shunt_pct'])} | {_fmt(pt)} | "
                      f"{_fmt(res['t_shunt_s'])} |")
     rising = all(a >= b for a, b in zip(shunts, shunts[1:], strict=False))
     none_low = shunts[-1] == 0.0
@@ -203,8 +203,8 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
               "radius, clamp range) differs, and our ECU measures acceleration through a 40 ms "
               "wheel-speed difference at 10 ms.", ""]
     _fig(out / "fig28_29_gains.png", [
-        ("accel [m/s²]", [(r[f"t3-k{k}"], "accel_m_s2", f"K = {k}") for k in ks]),
-        ("slip [rad/s]", [(r[f"t3-k{k}"], "slip_rad_s", f"K = {k}") for k in ks])],
+        ("accel [m/s²]", [(r[f"t3-k{k}"], "accel_m_s2", f"K = {k}") for k in gains]),
+        ("slip [rad/s]", [(r[f"t3-k{k}"], "slip_rad_s", f"K = {k}") for k in gains])],
         "Figs. 28-29: constant gains on S1")
 
     # -- gain programmes ----------------------------------------------------------------------

@@ -365,8 +365,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                      "--trace", str(files["trace.npz"]), "--stats", str(files["plant.json"]),
                      "--key", str(key_path),
                      *bus_args, *plant_poll]
-        for p in params:
-            plant_cmd += ["--param", p]
+        for param in params:
+            plant_cmd += ["--param", param]
         if keep_awake:  # CPUs awake before the nodes start
             awake.enter_context(KeepAwake())
         t0 = time.perf_counter()
