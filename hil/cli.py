@@ -13,6 +13,8 @@
     hil calibrate [--param NAME=VALUE ...] [--out FILE]
 
 Every error is one line on stderr naming the input and what was expected, exit status 2.
+scipy.signal (the design model), matplotlib (plots) and the paper and fault reports are
+imported by the commands that use them: at the top they cost every command 1.2 s to start.
 """
 
 from __future__ import annotations
@@ -31,16 +33,12 @@ from dbc.busload import bus_load
 from dbc.network import load_network
 from hil.decode import decode_log, write_csv
 from hil.errors import HilError, UsageError
-from hil.fault_report import run_catalogue
 from hil.faults import parse_fault
 from hil.kpi import trace_kpis
 from hil.mil import run
-from hil.paper import write_paper
 from hil.params import ECU_PARAMS, build_calibration, parse_params, scenario_with
-from hil.plot import plot_log, plot_run_dir
 from hil.rig import run_rig
 from hil.sweep import Case, expand_sweep, run_cases
-from plant.design_model import design_model
 from plant.params import default_params
 from plant.scenario import scenario_names
 
@@ -61,6 +59,8 @@ def _print_table(title: str, rows: dict[str, Any]) -> None:
 
 def _cmd_model(args: argparse.Namespace) -> int:
     try:
+        from plant.design_model import design_model  # scipy.signal: 0.75 s to import
+
         dm = design_model(default_params(), args.gear)
     except ValueError as exc:
         raise UsageError(f"--gear: {exc}") from None
@@ -171,6 +171,8 @@ def _write_run_dir(out_dir: Path, trace: Any, result: dict[str, Any], scenario: 
     (out_dir / "kpis.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     if rig is not None:
         write_csv(decode_log(out_dir / "run.blf"), out_dir / "decoded.csv")
+    from hil.plot import plot_run_dir  # matplotlib: only when a plot is asked for
+
     plot_run_dir(out_dir)
 
 
@@ -223,6 +225,8 @@ def _cmd_decode(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     path = Path(args.source)
+    from hil.plot import plot_log, plot_run_dir
+
     target = plot_run_dir(path, args.out) if path.is_dir() else plot_log(path, args.out)
     print(f"wrote {target}")
     return 0
@@ -271,12 +275,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
+    from hil.paper import write_paper
+
     summary = write_paper(args.out, bus=args.bus, jobs=args.jobs)
     print(f"wrote {args.out}/README.md and figures ({summary['wall_s']:.1f} s)")
     return 0
 
 
 def _cmd_faults(args: argparse.Namespace) -> int:
+    from hil.fault_report import run_catalogue
+
     rows = run_catalogue(args.out)
     if args.json:
         print(json.dumps(rows, indent=2))
