@@ -206,17 +206,8 @@ class Receiver:
         if not st.raw or not self.message_valid(name):
             return ({sig: st.raw.get(sig, 0) for sig in st.spec.signals},
                     dict.fromkeys(st.spec.signals, False))
-        valid: dict[str, bool] = {}
-        for sig_name, sig in st.spec.signals.items():
-            raw = st.raw[sig_name]
-            if sig.invalid_raw is not None and raw == sig.invalid_raw:
-                valid[sig_name] = False
-                continue
-            phys = raw * sig.scale + sig.offset
-            ok = sig.minimum - 1e-9 <= phys <= sig.maximum + 1e-9
-            if not ok:
-                self.out_of_range[sig_name] = self.out_of_range.get(sig_name, 0) + 1
-            valid[sig_name] = ok
+        valid = {sig_name: self._value_valid(sig, st.raw[sig_name])
+                 for sig_name, sig in st.spec.signals.items()}
         return st.raw, valid  # a new frame replaces st.raw, never changes it
 
     def signal(self, name: str, signal: str) -> tuple[int, bool]:
@@ -226,11 +217,14 @@ class Receiver:
         raw = st.raw.get(signal)
         if raw is None or not self.message_valid(name):
             return (0 if raw is None else raw), False
-        sig = st.spec.signals[signal]
+        return raw, self._value_valid(st.spec.signals[signal], raw)
+
+    def _value_valid(self, sig: SignalSpec, raw: int) -> bool:
+        """Neither the signal's "invalid" value nor outside its DBC range (counted)."""
         if sig.invalid_raw is not None and raw == sig.invalid_raw:
-            return raw, False
+            return False
         phys = raw * sig.scale + sig.offset
         if not sig.minimum - 1e-9 <= phys <= sig.maximum + 1e-9:
-            self.out_of_range[signal] = self.out_of_range.get(signal, 0) + 1
-            return raw, False
-        return raw, True
+            self.out_of_range[sig.name] = self.out_of_range.get(sig.name, 0) + 1
+            return False
+        return True

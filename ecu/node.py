@@ -201,7 +201,7 @@ class EcuNode:
                 if sync == END_OF_RUN:
                     return
                 if sync == PROBE:  # the plant asks before it starts its clock
-                    self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
+                    self._answer(sync)
             late = time.monotonic() - deadline
             self.stats.lateness_s.append(late)
             if late > period:

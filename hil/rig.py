@@ -159,6 +159,11 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
                           keep_awake and mode == "realtime")
 
 
+def _period_steps(cal: Calibration, runner: PlantRunner) -> int:
+    """Plant steps per ECU task period."""
+    return max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
+
+
 def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
     return Trace(scenario=scenario, gear=scenario.gear, series=dict(arrays))
 
@@ -174,10 +179,11 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
         log_bus = can.Bus(interface="virtual", channel=channel) if logs or faults else None
         return _run_one_thread(scenario, cal, net, logs, model_options,
                                (plant_bus, ecu_bus, log_bus), faults)
+    # real time: the ECU in a thread of its own, a listener counts (and logs) the frames
     log_bus = can.Bus(interface="virtual", channel=channel)
     notifier, counter, _ = _listen(log_bus, net, logs)
     runner = PlantRunner(scenario, network=net, **model_options)
-    period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
+    period = _period_steps(cal, runner)
     key = SecOCKey(secrets.token_bytes(16))
     plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key, net))
     ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key, net))
@@ -185,7 +191,7 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
 
     def ecu_main() -> None:
         try:
-            ecu.run_lockstep() if mode == "lockstep" else ecu.run_realtime()
+            ecu.run_realtime()
         except BaseException as exc:  # noqa: BLE001 - reported by the harness
             errors.append(exc)
 
@@ -193,8 +199,7 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
     t0 = time.perf_counter()
     thread.start()
     try:
-        plant.run_lockstep(PREROLL_STEPS) if mode == "lockstep" else \
-            plant.run_realtime(wait_ecu_s=_WAIT_ECU_S)
+        plant.run_realtime(wait_ecu_s=_WAIT_ECU_S)
     except NodeError as exc:
         raise RigError(f"plant: {exc}") from None
     finally:
@@ -228,7 +233,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
             b.shutdown()
         raise RigError(f"--log: cannot write it ({exc})") from None
     runner = PlantRunner(scenario, network=net, **model_options)
-    period = max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
+    period = _period_steps(cal, runner)
     key = SecOCKey(secrets.token_bytes(16))
     injectors: list[FaultyBus] = []
     if faults:

@@ -29,6 +29,7 @@ import selectors
 import socket
 import struct
 import time
+from collections.abc import Callable
 from typing import Any
 
 import can
@@ -115,11 +116,7 @@ class TcpBus(can.BusABC):
         if self._poll_s <= 0.0 or timeout == 0.0:
             return False
         budget = self._poll_s if timeout is None else min(self._poll_s, timeout)
-        end = time.perf_counter() + budget
-        while time.perf_counter() < end:
-            if select.select([self.sock], [], [], 0.0)[0]:
-                return True
-        return False
+        return bool(_spin(lambda: select.select([self.sock], [], [], 0.0)[0], budget))
 
     def shutdown(self) -> None:
         try:
@@ -130,13 +127,13 @@ class TcpBus(can.BusABC):
         self.sock.close()
 
 
-def _polled(sel: selectors.BaseSelector, poll_s: float) -> list[Any]:
-    """Events that come within ``poll_s`` of busy-polling (none if ``poll_s`` is 0)."""
-    end = time.perf_counter() + poll_s
-    while poll_s > 0.0 and time.perf_counter() < end:
-        events = sel.select(0.0)
-        if events:
-            return events
+def _spin(check: Callable[[], list[Any]], seconds: float) -> list[Any]:
+    """Call ``check`` until it returns something or ``seconds`` have passed (busy-polling)."""
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        found = check()
+        if found:
+            return found
     return []
 
 
@@ -150,7 +147,7 @@ def serve(host: str = "127.0.0.1", port: int = 0, poll_s: float = 0.0) -> None:
     clients: dict[socket.socket, bytearray] = {}
     try:
         while True:
-            for key, _ in _polled(sel, poll_s) or sel.select():
+            for key, _ in _spin(lambda: sel.select(0.0), poll_s) or sel.select():
                 s = key.fileobj
                 if s is lsock:
                     c, _ = lsock.accept()
