@@ -10,10 +10,11 @@ import gc
 import os
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
-__all__ = ["CpuMeter", "StopRequestedError", "realtime_section", "stop_on_sigterm"]
+__all__ = ["CpuMeter", "ParentWatch", "StopRequestedError", "realtime_section", "run_node",
+           "stop_on_sigterm"]
 
 
 class StopRequestedError(Exception):
@@ -25,8 +26,44 @@ def _raise_stop(signum: int, frame: object) -> None:
 
 
 def stop_on_sigterm() -> None:
-    """Turn SIGTERM (how the harness stops a child) into :class:`StopRequestedError`."""
+    """Turn SIGTERM (how the harness stops a child) and SIGHUP (its terminal went away) into
+    :class:`StopRequestedError`."""
     signal.signal(signal.SIGTERM, _raise_stop)
+    signal.signal(signal.SIGHUP, _raise_stop)
+
+
+class ParentWatch:
+    """Exit with the process that started this one, even if it was SIGKILLed: Linux sends us
+    SIGTERM when it dies (``prctl(PR_SET_PDEATHSIG)``). A parent that died before the call
+    is caught by comparing the parent's pid. :attr:`orphaned` tells a node its results have
+    no reader left (it then writes none: nothing left behind in a dead harness's folder)."""
+
+    _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+    def __init__(self) -> None:
+        self.parent = os.getppid()
+        try:
+            _libc().prctl(self._PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        except (OSError, AttributeError):  # not Linux: the harness's own stop still works
+            pass
+        if self.orphaned:
+            raise StopRequestedError
+
+    @property
+    def orphaned(self) -> bool:
+        return os.getppid() != self.parent
+
+
+def run_node(main: Callable[[Sequence[str] | None, ParentWatch], int],
+             argv: Sequence[str] | None) -> int:
+    """A node's process: SIGTERM or SIGHUP (also sent when the process that started it dies)
+    stop it and it still writes its outputs, unless that process is gone (no one is left to
+    read them); a stop before the run began exits 1 with nothing written."""
+    stop_on_sigterm()
+    try:
+        return main(argv, ParentWatch())
+    except StopRequestedError:
+        return 1
 
 
 @contextmanager

@@ -18,6 +18,12 @@ itself is only a hint: a forged one can at worst make genuine frames fail (clutc
 A 24-bit MAC is forged once in 2^24 tries, so failures are counted and rate-limited: after
 ``max_failures`` in ``window_s`` the receiver rejects everything for ``lockout_s``.
 
+Before the receiver knows any freshness (no frame accepted, no ``CLUTCH_FRESHNESS`` heard yet:
+a receiver that starts after its sender) a frame cannot be verified at all. It is rejected and
+counted as ``unsynchronised`` (AUTOSAR's freshness failure), not as a MAC failure: it says
+nothing about an attacker, and counting it would lock a late-starting receiver out of the
+genuine stream (a clean rig run used to report 6-7 MAC failures this way).
+
 Key handling: one random 128-bit key per rig in a file (hex, mode 0600) given to both nodes;
 it is never printed or logged (:class:`SecOCKey` has no useful repr).
 """
@@ -74,9 +80,13 @@ class SecOCKey:
 
     @classmethod
     def generate(cls, path: str | Path) -> SecOCKey:
-        """A new random key, written to ``path`` readable by its owner only."""
+        """A new random key, written to a new file ``path`` readable by its owner only (an
+        existing file is refused: its mode could let others read the key)."""
         key = secrets.token_bytes(16)
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            raise SecOCError(f"SecOC key file {path}: exists; expected a new file") from None
         with os.fdopen(fd, "w") as fh:
             fh.write(key.hex() + "\n")
         return cls(key)
@@ -177,6 +187,7 @@ class SecOCStats:
     replays: int = 0
     locked_out: int = 0
     resyncs: int = 0
+    unsynchronised: int = 0  # rejected before any freshness was known (not a MAC failure)
 
 
 class SecOCReceiver:
@@ -196,6 +207,11 @@ class SecOCReceiver:
         self._failures: list[float] = []
         self._locked_until = -1.0
 
+    @property
+    def synchronised(self) -> bool:
+        """A freshness is known (a frame accepted or a hint heard): frames can be verified."""
+        return self.last is not None or self.hint is not None
+
     def sync(self, high: int) -> None:
         """A CLUTCH_FRESHNESS hint: the sender's freshness bits above the transmitted ones."""
         self.hint = high
@@ -212,6 +228,9 @@ class SecOCReceiver:
         low = tail >> mac_bits
         mac = (tail & ((1 << mac_bits) - 1)).to_bytes((mac_bits + 7) // 8, "big")
         mask = (1 << tx_bits) - 1
+        if not self.synchronised:
+            self.stats.unsynchronised += 1
+            return False
         candidates = []
         if self.last is not None:
             c = (self.last & ~mask) | low

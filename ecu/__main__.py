@@ -18,20 +18,28 @@ from collections.abc import Sequence
 
 from dbc.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from dbc.network import load_network
-from dbc.realtime import CpuMeter, StopRequestedError, stop_on_sigterm
+from dbc.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.secoc import SecOCError, SecOCKey, SecOCSender
 from ecu.calibration import Calibration, CalibrationError
 from ecu.node import EcuNode
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    return run_node(_main, argv)
+
+
+def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     ap = argparse.ArgumentParser(prog="python -m ecu", description="clutch ECU node")
     ap.add_argument("--calibration", required=True, metavar="FILE")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
     mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
     add_bus_arguments(ap)
-    ap.add_argument("--max-s", type=float)
+    ap.add_argument("--max-s", type=float, help="real time: stop after this many seconds")
+    ap.add_argument("--free-running", action="store_true",
+                    help="real time: step on our own clock only, ignoring the harness's "
+                         "period marker (default: step on the marker, right after the "
+                         "period's sensor frames)")
     ap.add_argument("--stats", help="write the node's counters here (.json)")
     ap.add_argument("--key", help="SecOC key file: authenticate CLUTCH_REQ")
     ap.set_defaults(mode="realtime")
@@ -51,17 +59,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if secoc is None:
         print("ecu: warning: no --key: CLUTCH_REQ goes out unauthenticated", file=sys.stderr)
     node = EcuNode(cal, bus, net, secoc)
-    stop_on_sigterm()
     cpu = CpuMeter()
     try:
         if args.mode == "lockstep":
             node.run_lockstep()
         else:
-            node.run_realtime(args.max_s)
+            node.run_realtime(args.max_s, follow_sync=not args.free_running)
     except (StopRequestedError, KeyboardInterrupt):
         pass
     finally:
-        if args.stats:
+        if args.stats and not watch.orphaned:
             with open(args.stats, "w", encoding="utf-8") as fh:
                 json.dump(node.report() | cpu.as_dict(), fh)
         bus.shutdown()

@@ -7,8 +7,11 @@ the core); each task period the core steps once and ``CLUTCH_REQ``, ``CLUTCH_STA
 * **lock-step**: step on each ``HARNESS_SYNC`` (E2E time = its simulation time), answer
   ``HARNESS_SYNC_ACK`` after the frames; answer a probe sync without stepping; stop on the
   end-of-run sync.
-* **real time**: step at absolute deadlines ``t0 + k*T`` (no drift); the lateness of every
-  step is recorded (jitter) and a step later than one period is an overrun.
+* **real time**: step on the harness's period marker (``HARNESS_SYNC``, right after the
+  period's sensor frames), with absolute deadlines ``t0 + k*T`` as the watchdog and the whole
+  schedule when there is no marker; the lateness of every step is recorded (jitter), a step
+  later than one period or a lost marker is an overrun, and the age of the engine frame at
+  each step is the sampling delay.
 
 A bad frame is counted, never raised. Limits: one bus, one calibration per run.
 """
@@ -35,6 +38,11 @@ __all__ = ["END_OF_RUN", "PROBE", "EcuNode", "EcuStats"]
 END_OF_RUN = 0xFFFFFFFF  # HARNESS_SYNC.SyncStep: the run is over
 PROBE = 0xFFFFFFFE  # HARNESS_SYNC.SyncStep: the plant asks if an ECU is there
 _E2E_DIAG_EVERY_S = 0.1
+# Real time: the ECU steps on the harness's period marker; with none for this many periods it
+# steps on its own clock. 3: the E2E timeout of the sensor frames (3 cycles). A plant that
+# stalls pauses its simulation, and a step on stale frames during the pause would integrate
+# an error the physics never had; past the timeout the inputs are invalid anyway (FAULT).
+_SYNC_GRACE = 3.0
 
 
 @dataclass
@@ -48,6 +56,7 @@ class EcuStats:
     requests_raw: list[int] = field(default_factory=list)
     modes: list[int] = field(default_factory=list)
     rt_priority: bool = False  # ran with SCHED_FIFO
+    sample_age_ms: list[float] = field(default_factory=list)  # real time: EMS_1 age at a step
 
     def as_dict(self, e2e: dict[str, dict[str, int]], unknown: int) -> dict[str, Any]:
         lat = sorted(self.lateness_s)
@@ -55,7 +64,14 @@ class EcuStats:
         def pct(q: float) -> float | None:
             return lat[min(len(lat) - 1, int(q * len(lat)))] * 1e3 if lat else None
 
+        ages = sorted(self.sample_age_ms)
+
+        def age(q: float) -> float | None:
+            return ages[min(len(ages) - 1, int(q * len(ages)))] if ages else None
+
         return {"steps": self.steps, "overruns": self.overruns, "overrun_at": self.overrun_at,
+                "sample_age_ms": {"p50": age(0.5), "p99": age(0.99),
+                                  "max": ages[-1] if ages else None},
                 "sent": self.sent,
                 "rt_priority": self.rt_priority,
                 "received": self.received, "e2e": e2e, "unknown_frames": unknown,
@@ -76,6 +92,8 @@ class EcuNode:
         self.state = initial_state(cal)
         self.stats = EcuStats()
         self.last: EcuOutputs | None = None
+        self._rx_s: dict[str, float] = {}  # E2E time of each message's latest frame
+        self._marker = (-1, 0.0)  # real time: (index, monotonic arrival) of the latest sync
         self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
 
     def _send(self, name: str, raw: dict[str, int]) -> None:
@@ -94,6 +112,8 @@ class EcuNode:
         if res.name is None:
             return None
         self.stats.received[res.name] = self.stats.received.get(res.name, 0) + 1
+        if res.accepted:
+            self._rx_s[res.name] = now_s
         if res.name == "HARNESS_SYNC" and res.accepted:
             return self.rx.raw("HARNESS_SYNC")["SyncStep"]
         return None
@@ -111,6 +131,11 @@ class EcuNode:
                 out[name] = {s.value: n for s, n in chk.counts.items() if n}
         return out
 
+    def _send_freshness(self) -> None:
+        assert self.secoc is not None
+        self._send("CLUTCH_FRESHNESS",
+                   {"FreshnessHigh": self.secoc.sync_value() & ((1 << 48) - 1)})
+
     def step(self, now_s: float) -> EcuOutputs:
         """One task period at E2E time ``now_s``: read, step the core, send."""
         self.rx.poll(now_s)
@@ -120,9 +145,7 @@ class EcuNode:
             raw[name], valid[name] = self.rx.signals(name)
         self.state, out = step(self.state, inputs_from_raw(raw, valid), self.cal)
         if self.secoc is not None and self.stats.steps % self._diag_every == 0:
-            # the freshness hint goes first, so even the first request can be verified
-            self._send("CLUTCH_FRESHNESS",
-                       {"FreshnessHigh": self.secoc.sync_value() & ((1 << 48) - 1)})
+            self._send_freshness()  # first, so even the first request can be verified
         for name, values in outputs_to_raw(out).items():
             self._send(name, values)
         self.stats.steps += 1
@@ -172,41 +195,100 @@ class EcuNode:
                 self._answer(sync)
 
     def _answer(self, sync: int) -> None:
-        """Step for a sync and acknowledge it; a probe is acknowledged without a step."""
+        """Step for a sync and acknowledge it; a probe is acknowledged without a step but
+        with the SecOC freshness hint first, so a receiver that has just started verifies our
+        very next request instead of failing until the next periodic hint."""
         if sync != PROBE:
             self.step(self._sim_now())
+        elif self.secoc is not None:
+            self._send_freshness()
         self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
 
     def _sim_now(self) -> float:
         raw = self.rx.raw("HARNESS_SYNC")
         return raw.get("SimTime", 0) * 1e-6
 
-    def run_realtime(self, max_s: float | None = None) -> None:
-        """Step at absolute deadlines until the end-of-run sync (or ``max_s``)."""
+    def run_realtime(self, max_s: float | None = None, follow_sync: bool = True) -> None:
+        """Step once per task period until the end-of-run sync (or ``max_s``).
+        ``follow_sync``: see :meth:`_realtime_loop`."""
         period = self.cal.task_period_us * 1e-6
         with realtime_section() as self.stats.rt_priority:
-            self._realtime_loop(period, max_s)
+            self._realtime_loop(period, max_s, follow_sync)
 
-    def _realtime_loop(self, period: float, max_s: float | None) -> None:
+    def _realtime_loop(self, period: float, max_s: float | None, follow_sync: bool) -> None:
+        """Time-triggered, with the schedule synchronised to the harness's period marker when
+        there is one (as AUTOSAR's schedule tables synchronise to a global time base).
+
+        The plant sends a period's sensor frames and then its ``HARNESS_SYNC`` in one burst,
+        so when the marker arrives every frame of that period is already here: the ECU steps
+        on it at once instead of at a free-running deadline that samples frames 0-10 ms old.
+        Its own clock stays the watchdog: with no marker for ``_SYNC_GRACE`` periods (or none
+        at all: a plant that knows no harness frames, or ``follow_sync=False``) it steps at
+        absolute deadlines one period apart. A marker that arrives less than half a period
+        after an own-clock step belongs to that step (no double step); markers skipped while
+        the ECU was stalled are periods it did not step (overruns)."""
         t0 = time.monotonic()
-        k = 0
-        while max_s is None or k * period < max_s:
-            deadline = t0 + k * period
+        deadline = t0  # the next own-clock step
+        last_step = -period
+        stepped = -1  # index of the latest marker a step answered
+        self._marker = (-1, 0.0)  # (index, monotonic arrival) of the latest marker
+        steps_max = None if max_s is None else int(round(max_s / period))
+        while steps_max is None or self.stats.steps < steps_max:
             while True:
+                if self._drain(t0, follow_sync):  # a late wake-up reads what is queued first
+                    return
+                index, arrival = self._marker
+                if index > stepped and arrival - last_step < 0.5 * period:
+                    stepped = index  # the marker of the own-clock step just taken
+                    deadline = arrival + _SYNC_GRACE * period
+                on_sync = index > stepped
                 left = deadline - time.monotonic()
-                if left <= 0:
+                if on_sync or left <= 0:
                     break
                 msg = self.bus.recv(timeout=left)
-                sync = None if msg is None else self.handle(msg, time.monotonic() - t0)
-                if sync == END_OF_RUN:
+                if msg is not None and self._take(msg, t0, follow_sync):
                     return
-                if sync == PROBE:  # the plant asks before it starts its clock
-                    self._answer(sync)
-            late = time.monotonic() - deadline
+            now = time.monotonic()
+            if on_sync:
+                if stepped >= 0 and index - stepped > 1:  # periods not stepped (a stall)
+                    self.stats.overruns += 1
+                    self.stats.overrun_at.append(
+                        (round(arrival - t0, 3), round((index - stepped - 1) * period * 1e3, 1)))
+                stepped, late = index, now - arrival
+                deadline = arrival + _SYNC_GRACE * period
+            else:
+                late = now - deadline
+                if late > period:  # own clock: skip the missed periods
+                    self.stats.overruns += 1
+                    self.stats.overrun_at.append((round(deadline - t0, 3), round(late * 1e3, 1)))
+                deadline += (int(late // period) + 1) * period
             self.stats.lateness_s.append(late)
-            if late > period:
-                self.stats.overruns += 1
-                self.stats.overrun_at.append((round(deadline - t0, 3), round(late * 1e3, 1)))
-                k += int(late // period)  # skip the missed periods: deadlines stay absolute
-            self.step(time.monotonic() - t0)
-            k += 1
+            self._record_age(now - t0)
+            self.step(now - t0)
+            last_step = now
+
+    def _take(self, msg: can.Message, t0: float, follow_sync: bool) -> bool:
+        """Handle one frame in real time; True on the end-of-run sync. A probe is answered; a
+        period marker is noted (``self._marker``)."""
+        now = time.monotonic()
+        sync = self.handle(msg, now - t0)
+        if sync == END_OF_RUN:
+            return True
+        if sync == PROBE:  # the plant asks before it starts its clock
+            self._answer(sync)
+        elif sync is not None and follow_sync:
+            self._marker = (sync, now)
+        return False
+
+    def _drain(self, t0: float, follow_sync: bool) -> bool:
+        """:meth:`_take` every frame already queued, without waiting."""
+        while (msg := self.bus.recv(timeout=0.0)) is not None:
+            if self._take(msg, t0, follow_sync):
+                return True
+        return False
+
+    def _record_age(self, now_s: float) -> None:
+        """Age of the engine frame the coming step uses (ms): the sampling delay."""
+        rx = self._rx_s.get("EMS_1")
+        if rx is not None:
+            self.stats.sample_age_ms.append(round((now_s - rx) * 1e3, 3))

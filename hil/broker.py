@@ -25,23 +25,30 @@ import logging
 import os
 import subprocess
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
+from dbc.realtime import ParentWatch, StopRequestedError, stop_on_sigterm
 from hil.tcpbus import serve as relay_serve
 
 __all__ = ["Broker", "main", "serve"]
 
 
-def serve(host: str = "127.0.0.1", port: int = 0, ready: bool = True) -> None:
-    """Run the broker in this process until interrupted; prints ``PORT <n>`` when ready."""
+def serve(host: str = "127.0.0.1", port: int = 0,
+          ready: Callable[[int], None] | None = None) -> None:
+    """Run the broker in this process until interrupted; ``ready(port)`` once it listens
+    (default: print ``PORT <n>``)."""
     from can_remote.server import RemoteServer
 
     logging.getLogger("can_remote").setLevel(logging.WARNING)
     server = RemoteServer(host=host, port=port, bustype="virtual", channel="hil-broker",
                           receive_own_messages=False)
-    if ready:
+    if ready is None:
         print(f"PORT {server.server_port}", flush=True)
+    else:
+        ready(server.server_port)
     try:
         server.serve_forever()
     except KeyboardInterrupt:
@@ -79,6 +86,9 @@ class Broker:
             last = err.strip().splitlines()[-1] if err.strip() else "no output"
             raise OSError(f"broker on {host}:{port} could not start: {last}")
         self.port = int(line.split()[1])
+        # what the broker reports later (a client it refused or disconnected) reaches our
+        # stderr; an unread pipe would fill and stop the broker
+        threading.Thread(target=_forward, args=(self.proc.stderr,), daemon=True).start()
 
     @property
     def url(self) -> str:
@@ -120,6 +130,11 @@ class Broker:
         self.close()
 
 
+def _forward(stream: Any) -> None:
+    for line in stream:
+        sys.stderr.write(line)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m hil.broker",
                                      description="loopback CAN broker")
@@ -130,11 +145,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--poll-s", type=float, default=0.0,
                         help="relay: busy-poll this long before sleeping (lock-step speed)")
     args = parser.parse_args(argv)
+    stop_on_sigterm()
     try:
+        ParentWatch()  # a broker started by a harness ends with it, even a SIGKILLed one
         if args.kind == "relay":
             relay_serve(args.host, args.port, args.poll_s)
         else:
             serve(args.host, args.port)
+    except StopRequestedError:
+        return 0
     except OSError as exc:
         print(f"hil bus: error: cannot bind {args.host}:{args.port}: {exc.strerror}",
               file=sys.stderr)

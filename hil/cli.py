@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
@@ -182,12 +183,16 @@ def _print_bus(rig: Any) -> None:
           f"({fig['realtime_factor']:.1f}x real time)")
     for name, n in sorted(fig["frames"].items()):
         print(f"  {name:<17} {n:6d} frames")
-    e2e = fig["ecu"].get("e2e", {})
-    errors = sum(n for counts in e2e.values() for s, n in counts.items()
-                 if s not in ("ok", "ok_some_lost"))
-    print(f"  ECU E2E errors {errors}, ECU overruns {fig['ecu'].get('overruns', 0)}, "
-          f"plant overruns {fig['plant'].get('overruns', 0)}, plant safe-default periods "
-          f"{fig['plant'].get('safe_default_periods', 0)}")
+    errors = {k: n for k, n in rig.error_counts().items() if n}
+    print("  errors: " + (", ".join(f"{k} {n}" for k, n in errors.items()) if errors
+                          else "none (every E2E, SecOC, timeout and safe-default counter 0)"))
+    print(f"  ECU overruns {fig['ecu'].get('overruns', 0)}, plant steps > 2 ms late "
+          f"{fig['plant'].get('overruns', 0)} (latest "
+          f"{fig['plant'].get('max_lateness_ms', 0.0):.1f} ms)")
+    age = fig["ecu"].get("sample_age_ms") or {}
+    if age.get("p50") is not None:
+        print(f"  ECU sampling delay (engine frame age at a step) p50 {age['p50']:.3f} ms, "
+              f"p99 {age['p99']:.3f} ms, max {age['max']:.3f} ms")
     jit = fig["ecu"].get("jitter_ms") or {}
     if jit.get("p50") is not None:
         print(f"  ECU jitter p50 {jit['p50']:.3f} ms, p99 {jit['p99']:.3f} ms, "
@@ -233,19 +238,43 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_bus(args: argparse.Namespace) -> int:
-    if args.remote:
-        from hil.broker import serve
-        how = f"-i remote -c ws://{args.host}:PORT/ (trace page http://{args.host}:PORT/)"
-    else:
-        from hil.tcpbus import serve  # type: ignore[assignment]
-        how = f"-i hil -c {args.host}:PORT"
-    print(f"hil bus: attach with {how}; Ctrl-C stops", file=sys.stderr, flush=True)
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port {args.port}: expected 0 (a free port) to 65535")
+    if not _is_loopback(args.host):
+        if not args.allow_remote:
+            raise UsageError(f"--host {args.host}: expected a loopback address (127.0.0.1, "
+                             "::1); add --allow-remote to serve other machines")
+        print(f"hil bus: warning: listening on {args.host}: any machine that reaches it can "
+              "send frames on this bus", file=sys.stderr, flush=True)
+
+    def ready(port: int) -> None:
+        how = (f"-i remote -c ws://{args.host}:{port}/ (trace page "
+               f"http://{args.host}:{port}/)" if args.remote else f"-i hil -c {args.host}:{port}")
+        print(f"hil bus: listening; attach with  {how}  (Ctrl-C stops)", file=sys.stderr,
+              flush=True)
+
     try:
-        serve(args.host, args.port)
+        if args.remote:
+            from hil.broker import serve
+            serve(args.host, args.port, ready=ready)
+        else:
+            from hil.tcpbus import serve as relay_serve
+            relay_serve(args.host, args.port, ready=ready)
     except OSError as exc:
         raise UsageError(f"hil bus: cannot bind {args.host}:{args.port} "
                          f"({exc.strerror})") from None
     return 0
+
+
+def _is_loopback(host: str) -> bool:
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 def _cmd_node(args: argparse.Namespace) -> int:
@@ -404,8 +433,13 @@ def build_parser() -> argparse.ArgumentParser:
     p_plot.set_defaults(func=_cmd_plot)
 
     p_b = sub.add_parser("bus", help="start the loopback CAN broker standalone")
-    p_b.add_argument("--host", default="127.0.0.1")
-    p_b.add_argument("--port", type=int, default=0)
+    p_b.add_argument("--host", default="127.0.0.1",
+                     help="address to listen on (default 127.0.0.1; anything but loopback "
+                          "needs --allow-remote)")
+    p_b.add_argument("--port", type=int, default=0,
+                     help="TCP port 0-65535 (default 0: a free one, printed)")
+    p_b.add_argument("--allow-remote", action="store_true",
+                     help="allow a non-loopback --host (prints a warning)")
     p_b.add_argument("--remote", action="store_true",
                      help="python-can-remote's websocket broker instead of the frame relay")
     p_b.set_defaults(func=_cmd_bus)
@@ -430,11 +464,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _cmd_node(argparse.Namespace(command=args_list[0], rest=args_list[1:]))
     parser = build_parser()
     args = parser.parse_args(args_list)
+    for sig in (signal.SIGTERM, signal.SIGHUP):  # stop as Ctrl-C does: every child, every file
+        signal.signal(sig, _interrupt)
     try:
         return int(args.func(args))
     except HilError as exc:
         print(f"hil: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("hil: interrupted", file=sys.stderr)
+        return 130
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import secrets
 import subprocess
 import sys
@@ -82,6 +83,25 @@ class RigResult:
     ecu: dict[str, Any]
     logs: list[str] = field(default_factory=list)
     broker: dict[str, Any] = field(default_factory=dict)  # cpu_s, cpu_pct (a rig-run broker)
+
+    def error_counts(self) -> dict[str, int]:
+        """Every error counter of the run, by name; all 0 on a clean run (no ``--fault``):
+        the ECU's E2E results other than OK per message (lost frames, repeats, sequence,
+        CRC, length, timeouts), unknown frames on either node, and the plant's rejected,
+        unauthenticated or missing requests (safe-default periods)."""
+        out: dict[str, int] = {}
+        for msg, counts in self.ecu.get("e2e", {}).items():
+            for status, n in counts.items():
+                if status != "ok":
+                    out[f"ecu.{msg}.{status}"] = n
+        p = self.plant
+        for key in ("request_e2e_errors", "requests_rejected", "safe_default_periods",
+                    "unknown_frames"):
+            out[f"plant.{key}"] = int(p.get(key, 0))
+        for key in ("mac_failures", "replays", "locked_out", "unsynchronised"):
+            out[f"plant.secoc.{key}"] = int(p.get("secoc", {}).get(key, 0))
+        out["ecu.unknown_frames"] = int(self.ecu.get("unknown_frames", 0))
+        return out
 
     def bus_figures(self) -> dict[str, Any]:
         return {"interface": self.interface, "mode": self.mode, "wall_s": self.wall_s,
@@ -331,10 +351,11 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     procs: dict[str, subprocess.Popen[bytes]] = {}
     log_bus: can.BusABC | None = None
     notifier = None
-    cal_path = work_dir / "calibration.json"
-    cal.save(cal_path)
-    key_path = work_dir / "secoc.key"  # per run, owner-only, never printed
-    SecOCKey.generate(key_path)
+    # the calibration and the per-run SecOC key reach the children through pipes they
+    # inherit (read as /dev/fd/N): no key on disk, nothing to remove on any exit path
+    key_hex = secrets.token_bytes(16).hex() + "\n"
+    cal_json = cal.to_json()
+    pipes: list[int] = []
     files = {k: work_dir / f"{k}" for k in ("trace.npz", "plant.json", "ecu.json")}
     try:
         if interface is None and channel is None:
@@ -361,25 +382,27 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
             interface == "hil" and mode == "lockstep" else []
         flag = f"--{mode}"
         period_ms = cal.task_period_us / 1000.0
-        ecu_cmd = [sys.executable, "-m", "ecu", "--calibration", str(cal_path), flag,
-                   "--key", str(key_path),
-                   "--stats", str(files["ecu.json"]), *bus_args]
+
+        def ecu_cmd() -> list[str]:  # fresh pipes for every start (a restart reads them too)
+            return [sys.executable, "-m", "ecu", "--calibration", _pipe(cal_json, pipes),
+                    flag, "--key", _pipe(key_hex, pipes), "--stats", str(files["ecu.json"]),
+                    *bus_args]
         plant_cmd = [sys.executable, "-m", "plant", scenario_ref, flag, "--period-ms",
                      str(period_ms), "--preroll", str(PREROLL_STEPS),
                      "--wait-ecu", str(_WAIT_ECU_S),
                      "--trace", str(files["trace.npz"]), "--stats", str(files["plant.json"]),
-                     "--key", str(key_path),
+                     "--key", _pipe(key_hex, pipes),
                      *bus_args, *plant_poll]
         for param in params:
             plant_cmd += ["--param", param]
         if keep_awake:  # CPUs awake before the nodes start
             awake.enter_context(KeepAwake())
         t0 = time.perf_counter()
-        procs["ecu"] = subprocess.Popen(ecu_cmd)
-        procs["plant"] = subprocess.Popen(plant_cmd)
+        procs["plant"] = _start(plant_cmd, pipes)
+        procs["ecu"] = _start(ecu_cmd(), pipes)
         if on_started is not None:
             on_started({name: p.pid for name, p in procs.items()})
-        restart = (lambda: subprocess.Popen(ecu_cmd)) if restart_ecu else None
+        restart = (lambda: _start(ecu_cmd(), pipes)) if restart_ecu else None
         def tick() -> None:
             if progress is not None:
                 progress(counter.sim_s, scenario.duration_s)
@@ -391,6 +414,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     finally:
         for p in procs.values():
             _stop(p)
+        for fd in pipes:
+            os.close(fd)
         awake.close()
         if notifier is not None:
             _quietly(notifier.stop)  # stops (and closes) the log writers too
@@ -413,6 +438,33 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     if failure or result is None:
         raise RigError(failure or "plant wrote no record", result)
     return result
+
+
+def _pipe(text: str, pipes: list[int]) -> str:
+    """A pipe holding ``text`` for a child to read as a file (``/dev/fd/N``); its read end is
+    kept in ``pipes`` until the child has started."""
+    data = text.encode()
+    if len(data) > 60_000:  # the pipe's buffer (64 KiB on Linux): one write, no reader yet
+        raise RigError(f"{len(data)} bytes for a child's pipe: expected at most 60000")
+    read_fd, write_fd = os.pipe()
+    try:
+        os.write(write_fd, data)
+    finally:
+        os.close(write_fd)
+    pipes.append(read_fd)
+    return f"/dev/fd/{read_fd}"
+
+
+def _start(cmd: list[str], pipes: list[int]) -> subprocess.Popen[bytes]:
+    """Start a node with the pipes its command names; the parent's ends close once it has
+    them (a restart gets fresh ones)."""
+    wanted = [fd for fd in pipes if f"/dev/fd/{fd}" in cmd]
+    try:
+        return subprocess.Popen(cmd, pass_fds=wanted)
+    finally:
+        for fd in wanted:
+            os.close(fd)
+            pipes.remove(fd)
 
 
 def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None,

@@ -28,6 +28,7 @@ import select
 import selectors
 import socket
 import struct
+import sys
 import time
 from collections.abc import Callable
 from typing import Any
@@ -39,6 +40,9 @@ __all__ = ["TcpBus", "serve"]
 _REC = struct.Struct("<IBB2x8s")
 _SIZE = _REC.size
 _BATCH_MAX = 64  # frames held at most by batch_tx (1 KiB)
+# the relay's first record to a client it has registered: the client's constructor waits for
+# it, so a bus that is open is a bus that gets every frame sent after (no accept race)
+_HELLO = _REC.pack(0xFFFFFFFF, 0, 0, b"HILRELAY")
 
 
 def _pack(msg: can.Message) -> bytes:
@@ -57,7 +61,18 @@ class TcpBus(can.BusABC):
         except (OSError, ValueError) as exc:
             raise can.CanInitializationError(f"hil relay {channel}: {exc}") from None
         self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        try:
+            hello = self.sock.recv(_SIZE, socket.MSG_WAITALL)  # within the 5 s timeout
+        except OSError as exc:
+            self.sock.close()
+            raise can.CanInitializationError(f"hil relay {channel}: {exc}") from None
+        if hello != _HELLO:
+            self.sock.close()
+            raise can.CanInitializationError(
+                f"hil relay {channel}: " + ("the relay refused the connection (full)" if not
+                                            hello else "not a hil relay"))
         self.sock.settimeout(None)
+        self._sel = _Readable(self.sock)
         self._buf = bytearray()
         self._tx: list[bytes] | None = [] if batch_tx else None
         self._poll_s = float(poll_s)
@@ -94,7 +109,7 @@ class TcpBus(can.BusABC):
             # select() waits with microsecond resolution; a socket timeout polls in whole ms,
             # which would make a real-time node up to 1 ms late
             try:
-                ready = self._poll(timeout) or select.select([self.sock], [], [], timeout)[0]
+                ready = self._poll(timeout) or self._sel.wait(timeout)
                 if not ready:
                     return None, False
                 chunk = self.sock.recv(65536)
@@ -116,7 +131,7 @@ class TcpBus(can.BusABC):
         if self._poll_s <= 0.0 or timeout == 0.0:
             return False
         budget = self._poll_s if timeout is None else min(self._poll_s, timeout)
-        return bool(_spin(lambda: select.select([self.sock], [], [], 0.0)[0], budget))
+        return bool(_spin(lambda: [True] if self._sel.wait(0.0) else [], budget))
 
     def shutdown(self) -> None:
         try:
@@ -124,7 +139,32 @@ class TcpBus(can.BusABC):
         except can.CanOperationError:
             pass  # the relay is gone: nothing to deliver to
         super().shutdown()
+        self._sel.close()
         self.sock.close()
+
+
+class _Readable:
+    """Waits for a socket to be readable. select() has microsecond timeouts (poll and epoll
+    whole milliseconds, which would make a real-time node up to 1 ms late) but cannot watch
+    a descriptor numbered 1024 or more (a process that holds many files): poll then."""
+
+    _FD_SETSIZE = 1024
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.poll: selectors.BaseSelector | None = None
+        if sock.fileno() >= self._FD_SETSIZE:
+            self.poll = selectors.PollSelector()
+            self.poll.register(sock, selectors.EVENT_READ)
+
+    def wait(self, timeout: float | None) -> bool:
+        if self.poll is not None:
+            return bool(self.poll.select(timeout))
+        return bool(select.select([self.sock], [], [], timeout)[0])
+
+    def close(self) -> None:
+        if self.poll is not None:
+            self.poll.close()
 
 
 def _spin(check: Callable[[], list[Any]], seconds: float) -> list[Any]:
@@ -137,50 +177,147 @@ def _spin(check: Callable[[], list[Any]], seconds: float) -> list[Any]:
     return []
 
 
-def serve(host: str = "127.0.0.1", port: int = 0, poll_s: float = 0.0) -> None:
-    """Relay until interrupted; prints ``PORT <n>`` when listening. ``poll_s``: after each
-    batch, busy-poll this long for the next before sleeping (a wake-up less per hop)."""
+#: clients the relay serves at once; one more is refused (a rig uses 2-4)
+MAX_CLIENTS = 64
+#: bytes queued for one client that is not reading: 16384 frames, 16 s of a rig's traffic
+#: (~1000 frames/s); past it the client is disconnected, so it can never stop the others
+MAX_QUEUE_BYTES = 16384 * _SIZE
+_KERNEL_SNDBUF = 64 * 1024  # the kernel's own queue per client (Linux doubles the figure)
+
+
+class _Relay:
+    """The relay's state: one listening socket, its clients and what each has yet to get.
+    Every socket is non-blocking and nothing waits on one client: a frame for a client that
+    is not reading joins its bounded queue, written when the socket can take it."""
+
+    def __init__(self, lsock: socket.socket, log: Callable[[str], None]) -> None:
+        self.lsock = lsock
+        self.log = log
+        self.sel = selectors.DefaultSelector()
+        self.sel.register(lsock, selectors.EVENT_READ)
+        self.inbox: dict[socket.socket, bytearray] = {}  # partial records read
+        self.outbox: dict[socket.socket, bytearray] = {}  # bytes not yet written
+        self.accept_paused_until = 0.0
+
+    def accept(self) -> None:
+        try:
+            c, addr = self.lsock.accept()
+        except OSError as exc:  # out of file descriptors: refuse for a while, keep relaying
+            self.log(f"cannot accept a client ({exc.strerror}); pausing accepts for 0.1 s")
+            self.sel.unregister(self.lsock)
+            self.accept_paused_until = time.monotonic() + 0.1
+            return
+        if len(self.inbox) >= MAX_CLIENTS:
+            self.log(f"refused {addr[0]}:{addr[1]}: {MAX_CLIENTS} clients already")
+            c.close()
+            return
+        c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        # a fixed kernel buffer, so how far a client may fall behind is what we say it is
+        c.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, _KERNEL_SNDBUF)
+        c.setblocking(False)
+        self.inbox[c] = bytearray()
+        self.outbox[c] = bytearray()
+        self.sel.register(c, selectors.EVENT_READ)
+        self.queue(c, _HELLO)  # registered before it returns: no frame can miss it
+
+    def resume_accepting(self) -> None:
+        if self.accept_paused_until and time.monotonic() >= self.accept_paused_until:
+            self.accept_paused_until = 0.0
+            self.sel.register(self.lsock, selectors.EVENT_READ)
+
+    def drop(self, c: socket.socket, why: str | None = None) -> None:
+        """Forget a client (once; later events for it are ignored)."""
+        if c not in self.inbox:
+            return
+        if why:
+            self.log(f"disconnected a client: {why}")
+        self.sel.unregister(c)
+        del self.inbox[c], self.outbox[c]
+        c.close()
+
+    def queue(self, c: socket.socket, data: bytes) -> None:
+        out = self.outbox[c]
+        was_empty = not out
+        out += data
+        if len(out) > MAX_QUEUE_BYTES:
+            self.drop(c, f"it fell {len(out) // _SIZE} frames behind (limit "
+                         f"{MAX_QUEUE_BYTES // _SIZE})")
+            return
+        self.write(c)
+        if was_empty and c in self.outbox and self.outbox[c]:
+            self.sel.modify(c, selectors.EVENT_READ | selectors.EVENT_WRITE)
+
+    def write(self, c: socket.socket) -> None:
+        out = self.outbox[c]
+        try:
+            sent = c.send(out)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            self.drop(c)
+            return
+        del out[:sent]
+        if not out:
+            self.sel.modify(c, selectors.EVENT_READ)
+
+    def read(self, c: socket.socket) -> None:
+        try:
+            chunk = c.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            chunk = b""
+        if not chunk:
+            self.drop(c)
+            return
+        buf = self.inbox[c]
+        buf += chunk
+        whole = len(buf) - len(buf) % _SIZE
+        if not whole:
+            return
+        out = bytes(buf[:whole])
+        del buf[:whole]
+        for other in list(self.outbox):
+            if other is not c and other in self.outbox:
+                self.queue(other, out)
+
+    def handle(self, events: list[tuple[selectors.SelectorKey, int]]) -> None:
+        for key, mask in events:
+            s = key.fileobj
+            if s is self.lsock:
+                self.accept()
+                continue
+            assert isinstance(s, socket.socket)
+            if mask & selectors.EVENT_WRITE and s in self.outbox:
+                self.write(s)
+            if mask & selectors.EVENT_READ and s in self.inbox:
+                self.read(s)
+
+
+def serve(host: str = "127.0.0.1", port: int = 0, poll_s: float = 0.0,
+          log: Callable[[str], None] | None = None,
+          ready: Callable[[int], None] | None = None) -> None:
+    """Relay until interrupted. ``ready(port)`` is called once it listens (default: print
+    ``PORT <n>``, what :class:`hil.broker.Broker` reads). ``poll_s``: after each batch,
+    busy-poll this long for the next before sleeping (a wake-up less per hop). ``log``:
+    where a refused or disconnected client is reported (default stderr)."""
     lsock = socket.create_server((host, port))
-    print(f"PORT {lsock.getsockname()[1]}", flush=True)
-    sel = selectors.DefaultSelector()
-    sel.register(lsock, selectors.EVENT_READ)
-    clients: dict[socket.socket, bytearray] = {}
+    lsock.setblocking(False)
+    if ready is None:
+        print(f"PORT {lsock.getsockname()[1]}", flush=True)
+    else:
+        ready(lsock.getsockname()[1])
+    relay = _Relay(lsock, log or (lambda text: print(f"hil relay: {text}", file=sys.stderr,
+                                                     flush=True)))
     try:
         while True:
-            for key, _ in _spin(lambda: sel.select(0.0), poll_s) or sel.select():
-                s = key.fileobj
-                if s is lsock:
-                    c, _ = lsock.accept()
-                    c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                    clients[c] = bytearray()
-                    sel.register(c, selectors.EVENT_READ)
-                    continue
-                assert isinstance(s, socket.socket)
-                try:
-                    chunk = s.recv(65536)
-                except OSError:
-                    chunk = b""
-                if not chunk:
-                    sel.unregister(s)
-                    clients.pop(s, None)
-                    s.close()
-                    continue
-                buf = clients[s]
-                buf += chunk
-                whole = len(buf) - len(buf) % _SIZE
-                if not whole:
-                    continue
-                out = bytes(buf[:whole])
-                del buf[:whole]
-                for other in list(clients):
-                    if other is not s:
-                        try:
-                            other.sendall(out)
-                        except OSError:
-                            sel.unregister(other)
-                            clients.pop(other, None)
-                            other.close()
+            timeout = 0.1 if relay.accept_paused_until else None
+            relay.handle(_spin(lambda: relay.sel.select(0.0), poll_s) or
+                         relay.sel.select(timeout))
+            relay.resume_accepting()
     except KeyboardInterrupt:
         pass
     finally:
+        for c in list(relay.inbox):
+            relay.drop(c)
         lsock.close()

@@ -21,7 +21,7 @@ import numpy as np
 
 from dbc.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from dbc.network import load_network
-from dbc.realtime import CpuMeter, StopRequestedError, stop_on_sigterm
+from dbc.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
 from plant.node import NodeError, PlantNode
 from plant.runner import PlantRunner
@@ -55,6 +55,10 @@ def _overrides(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    return run_node(_main, argv)
+
+
+def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     ap = argparse.ArgumentParser(prog="python -m plant", description="plant node")
     ap.add_argument("scenario")
     mode = ap.add_mutually_exclusive_group()
@@ -92,7 +96,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if secoc is None:
         print("plant: warning: no --key: CLUTCH_REQ is not authenticated", file=sys.stderr)
     node = PlantNode(runner, bus, net, period_steps, secoc=secoc)
-    stop_on_sigterm()
     status = 0
     cpu = CpuMeter()
     try:
@@ -106,9 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (StopRequestedError, KeyboardInterrupt):
         status = 0 if runner.done else 1
     finally:
-        if args.trace:
+        if args.trace and not watch.orphaned:
             np.savez(args.trace, **runner.arrays())  # type: ignore[arg-type]
-        if args.stats:
+        if args.stats and not watch.orphaned:
             stats = node.report() | cpu.as_dict()
             with open(args.stats, "w", encoding="utf-8") as fh:
                 json.dump(stats, fh)

@@ -9,7 +9,8 @@ filled by the codec's transmitter), applies the latest valid ``CLUTCH_REQ``, and
   the request the ECU just sent. E2E time is simulation time, so the run is deterministic and
   reproduces the in-process loop bit for bit (sensor frames go out every ECU period).
 * **real time**: integrate against the wall clock with absolute deadlines (no drift); frames go
-  out at their DBC cycle times; a step more than 2 ms late counts as an overrun.
+  out at their DBC cycle times; a step more than 2 ms late counts as an overrun and the
+  simulation pauses for it (the stall is not caught up in a burst).
 
 If ``CLUTCH_REQ`` is missing, times out or fails E2E, the actuator gets its safe default (full
 clamp; the plant's actuator model rate-limits the return) and ``ActuatorStatus`` says so. A bad
@@ -36,6 +37,11 @@ __all__ = ["END_OF_RUN", "PROBE", "NodeError", "PlantNode", "PlantStats"]
 END_OF_RUN = 0xFFFFFFFF  # HARNESS_SYNC.SyncStep: the run is over
 PROBE = 0xFFFFFFFE  # HARNESS_SYNC.SyncStep: is an ECU there? (answered, no step)
 _SENSORS = ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2")
+# Real time: a step this many steps late is a stall, and the simulation pauses for it rather
+# than running the missed steps back to back: a burst of 10-40 ms of physics in a millisecond
+# with the old request (the ECU cannot answer inside a burst) gave S1 17-58 % overshoot
+# against 9.9 % in runs without a stall. 2: the normal wake-up jitter is < 0.2 ms.
+_MAX_CATCH_UP_STEPS = 2
 
 
 class NodeError(Exception):
@@ -51,6 +57,7 @@ class PlantStats:
     safe_default_periods: int = 0
     overruns: int = 0
     max_lateness_s: float = 0.0  # real time: the latest any step started after its deadline
+    paused_s: float = 0.0  # real time: simulation paused for stalls (overruns)
     unknown_frames: int = 0
     clamp_requests_raw: list[int] = field(default_factory=list)
 
@@ -59,7 +66,7 @@ class PlantStats:
                 "request_e2e_errors": self.request_e2e_errors,
                 "requests_rejected": self.requests_rejected,
                 "safe_default_periods": self.safe_default_periods, "overruns": self.overruns,
-                "max_lateness_ms": self.max_lateness_s * 1e3,
+                "max_lateness_ms": self.max_lateness_s * 1e3, "paused_ms": self.paused_s * 1e3,
                 "unknown_frames": self.unknown_frames}
 
 
@@ -120,8 +127,9 @@ class PlantNode:
         if res.name == "CLUTCH_REQ" and res.accepted and self.secoc is not None:
             # the latest request counts only if it is authentic; a forged one (valid E2E,
             # bad MAC or stale freshness) makes the request invalid: safe default
+            synchronised = self.secoc.synchronised  # else: before the first hint, at start
             self._authentic = self.secoc.verify(bytes(msg.data), now_s)
-            if not self._authentic:
+            if not self._authentic and synchronised:
                 self.stats.requests_rejected += 1
         if res.name == "CLUTCH_FRESHNESS" and res.accepted and self.secoc is not None:
             self.secoc.sync(self.rx.raw("CLUTCH_FRESHNESS")["FreshnessHigh"])
@@ -203,8 +211,25 @@ class PlantNode:
         harness probe, as ours does; 0 for an ECU that knows no harness frames."""
         if wait_ecu_s > 0.0:
             self.wait_for_ecu(wait_ecu_s)
+            self._await_request(time.monotonic() + wait_ecu_s)
         with realtime_section(priority=11):  # the simulator outranks the ECU it feeds
             self._realtime_loop(preroll_s)
+
+    def _await_request(self, deadline: float) -> None:
+        """Real time: start the clock only once the ECU's latest request is valid (E2E and,
+        with SecOC, authentic: the probe's answer carried the freshness hint), so no period
+        of the run starts on the safe default for want of a request that is on its way."""
+        while True:
+            self.update_command(0.0, period_start=False)
+            if not self.safe_default:
+                return
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise NodeError("the ECU answered the probe but sent no valid request within "
+                                "the wait")
+            msg = self.bus.recv(timeout=min(left, 0.05))
+            if msg is not None:
+                self.handle(msg, 0.0)
 
     def _realtime_loop(self, preroll_s: float) -> None:
         r = self.runner
@@ -222,10 +247,14 @@ class PlantNode:
                 self._drain(deadline, t0)
                 continue
             late = now - deadline
-            if late > 2 * h:
-                self.stats.overruns += 1
             if late > self.stats.max_lateness_s:
                 self.stats.max_lateness_s = late
+            if late > _MAX_CATCH_UP_STEPS * h:
+                # a stall (on these VMs, the host's): pause the simulated world for it
+                # instead of catching up in a burst that the ECU cannot follow
+                self.stats.overruns += 1
+                self.stats.paused_s += late
+                t0 += late
             sim = r.t_s
             due = tuple(n for n in _SENSORS if k % cycles[n] == 0)
             if due:
@@ -233,7 +262,8 @@ class PlantNode:
             if k % sync_every == 0:
                 self.send_sync(index, sim)
                 index += 1
-            self.update_command(now - t0, period_start=k % sync_every == 0)
+            self._drain_queued(t0)  # catching up: requests may be waiting unread
+            self.update_command(time.monotonic() - t0, period_start=k % sync_every == 0)
             if k >= pre_steps:
                 if k % sync_every == 0:
                     self.stats.clamp_requests_raw.append(
@@ -241,6 +271,18 @@ class PlantNode:
                 r.advance(self.cmd_n, 1)
             k += 1
         self.send_sync(END_OF_RUN, r.t_s)
+        self._push()
+
+    def _push(self) -> None:
+        """Get what was sent onto the wire now. python-can has no public "write now" for a
+        transport that batches writes; a read is our relay's flush point (``batch_tx``), so
+        the end-of-run sync is not held while the process writes its trace."""
+        self.bus.recv(timeout=0.0)
+
+    def _drain_queued(self, t0: float) -> None:
+        """Handle every frame already queued, without waiting."""
+        while (msg := self.bus.recv(timeout=0.0)) is not None:
+            self.handle(msg, time.monotonic() - t0)
 
     def _drain(self, until: float, t0: float) -> None:
         """Handle frames until the monotonic time ``until`` (E2E time: wall since ``t0``)."""

@@ -103,6 +103,20 @@ def test_failures_are_rate_limited():
     assert r.verify(s.secure(request(tx)), 1.5)  # lockout over
 
 
+def test_frames_before_any_freshness_are_unsynchronised_not_failures():
+    """A receiver that starts after its sender has no freshness to rebuild from: it rejects
+    the frames, but they are no evidence of an attack and must not lock out the genuine
+    stream once the first hint arrives."""
+    tx = Transmitter(NET)
+    s = SecOCSender(KEY, NET, start=7_000_000)
+    r = SecOCReceiver(KEY, NET)
+    for k in range(25):  # more than max_failures in one window
+        assert not r.verify(s.secure(request(tx)), 0.001 * k)
+    assert r.stats.unsynchronised == 25 and r.stats.mac_failures == 0
+    r.sync(s.sync_value())
+    assert r.verify(s.secure(request(tx)), 0.03)  # not locked out
+
+
 def test_key_file_is_private_and_never_shown(tmp_path):
     path = tmp_path / "k"
     key = SecOCKey.generate(path)

@@ -86,3 +86,39 @@ def test_calibration_file_round_trip_through_the_cli(tmp_path):
     bad.write_text("{}")
     r = hil("run", "tip-out", "--mil", "--calibration", str(bad))
     assert r.returncode == 2 and "--calibration" in r.stderr
+
+
+def one_error_line(r: subprocess.CompletedProcess) -> str:
+    """The run failed with exit 2 and said why in exactly one line."""
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (("bus", "--host", "0.0.0.0"), "--host 0.0.0.0: expected a loopback address"),
+    (("bus", "--port", "99999"), "--port 99999: expected 0 (a free port) to 65535"),
+])
+def test_bus_refuses_a_remote_host_or_a_bad_port(args, needle):
+    assert needle in one_error_line(hil(*args))
+
+
+def test_bus_prints_one_line_to_attach_with_and_serves_it():
+    import can
+
+    proc = subprocess.Popen([sys.executable, "-m", "hil", "bus"], stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = proc.stderr.readline()
+        assert "attach with  -i hil -c 127.0.0.1:" in line, line
+        channel = line.split("-c ", 1)[1].split()[0]
+        a = can.Bus(interface="hil", channel=channel)
+        b = can.Bus(interface="hil", channel=channel)
+        a.send(can.Message(arbitration_id=0x123, data=b"\x01", is_extended_id=False))
+        assert b.recv(5.0).arbitration_id == 0x123
+        a.shutdown()
+        b.shutdown()
+    finally:
+        proc.terminate()
+        assert proc.wait(10) == 0  # SIGTERM stops it as Ctrl-C does

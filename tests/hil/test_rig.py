@@ -121,33 +121,46 @@ def mil_requests_for(scenario):
 
 #: real time: every message's mean cycle within this of its DBC cycle time
 CYCLE_TOLERANCE = 0.10
-#: real time vs lock-step: overshoot within this many percentage points. The asynchronous ECU
-#: samples up to one period late, and S1's K sits at the edge of overshoot (Table 3), so the
-#: real-time overshoot spreads: 8.5-13.3 % over four 3.5 s runs against 8.4 % in lock-step
-#: (14-25 % before the nodes ran under SCHED_FIFO), slip area 17.0-18.2 rad against 18.2
-REALTIME_OVERSHOOT_POINTS = 30.0
-#: ... and the slip area within this fraction
-REALTIME_SLIP_AREA_REL = 0.45
+#: real time vs lock-step: overshoot within this many percentage points. How it was derived:
+#: the ECU steps on the plant's period marker (sampling delay p50 0.05 ms, p99 0.1 ms) and the
+#: request applies at the plant's next 1 ms step, so real time lags lock-step by ~1.05 ms.
+#: Measured, `hil run tip-in --json` on the 2-core VM, 13 real-time runs: overshoot 9.81-9.91 %
+#: in 12, 8.83 % in one (relock 0.44 s later), against 9.84 % in lock-step: the largest
+#: deviation is 1.0 point; the bound is twice that. (Before the marker, with an ECU phase
+#: anywhere in 0-10 ms: 9.9-36.2 % in six runs.)
+REALTIME_OVERSHOOT_POINTS = 2.0
+#: ... and the slip area within this fraction: 18.2 rad in 12 of the 13 runs (lock-step 18.2),
+#: 25.7 rad (+41 %) in the run that relocked late: re-engagement's lock test (slip under 5 rpm
+#: for 30 ms) is crossed one escalation later by a 1 ms shift, a sensitivity of the
+#: controller, not of the rig
+REALTIME_SLIP_AREA_REL = 0.5
 
 
-def test_short_realtime_run_keeps_cycle_times_and_kpis(tmp_path):
-    scen = load_scenario("tip-in").with_overrides(duration_s=3.5)  # relock ~2.5 s
+def test_a_clean_realtime_run_is_clean_and_keeps_cycle_times_and_kpis(tmp_path):
+    """5 s of S1 in real time over the broker, no fault: every error counter is 0 (E2E of
+    every kind, timeouts, SecOC, safe-default periods), every message keeps its DBC cycle,
+    and the KPIs are lock-step's within the bounds above."""
+    scen = load_scenario("tip-in").with_overrides(duration_s=5.0)
     log = tmp_path / "rt.blf"
     res = run_rig(scen, "tip-in", CAL, mode="realtime", interface=None, channel=None,
-                  work_dir=tmp_path / "w", params=["duration_s=3.5"], logs=[str(log)])
+                  work_dir=tmp_path / "w", params=["duration_s=5.0"], logs=[str(log)])
+    assert {k: n for k, n in res.error_counts().items() if n} == {}
+    assert res.plant["completed"] and res.ecu["steps"] > 500
     dec = decode_log(log)
     net = load_network()
     for name in ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2", "CLUTCH_REQ", "CLUTCH_STATUS",
                  "CLUTCH_DIAG"):
         st = dec.stats[name]
-        assert st.count > 100, name
+        assert st.count > 200, name
         assert st.cycle_ms == pytest.approx(net.spec(name).cycle_s * 1e3,
                                             rel=CYCLE_TOLERANCE), name
+    # the ECU steps on the period's own frames: the engine frame is fresh at every step
+    assert res.ecu["sample_age_ms"]["p50"] < 1.0
     lock = trace_kpis(run(scen, CAL))
     rt = trace_kpis(res.trace)
-    print(f"real time: overshoot {rt['overshoot_pct']:.1f} % (lock-step "
-          f"{lock['overshoot_pct']:.1f} %), slip area {rt['slip_area_rad']:.1f} rad "
-          f"({lock['slip_area_rad']:.1f})")
+    print(f"real time: overshoot {rt['overshoot_pct']:.2f} % (lock-step "
+          f"{lock['overshoot_pct']:.2f} %), slip area {rt['slip_area_rad']:.1f} rad "
+          f"({lock['slip_area_rad']:.1f}), sampling delay {res.ecu['sample_age_ms']}")
     assert abs(rt["overshoot_pct"] - lock["overshoot_pct"]) <= REALTIME_OVERSHOOT_POINTS
     assert rt["slip_area_rad"] == pytest.approx(lock["slip_area_rad"],
                                                 rel=REALTIME_SLIP_AREA_REL)

@@ -97,3 +97,94 @@ def test_polling_client_and_relay_deliver_the_same_frames():
         finally:
             a.shutdown()
             b.shutdown()
+
+
+def test_a_client_that_never_reads_cannot_stop_the_others(relay):
+    """It is disconnected once its queue is full; the others get every frame, in order, and
+    the relay stays up."""
+    import socket
+
+    from hil.tcpbus import MAX_QUEUE_BYTES
+
+    silent = socket.socket()  # connects, never reads
+    silent.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    silent.connect(("127.0.0.1", relay.port))
+    a = can.Bus(interface="hil", channel=relay.channel, batch_tx=True)
+    b = can.Bus(interface="hil", channel=relay.channel)
+    n = 3 * MAX_QUEUE_BYTES // 16  # more than the relay and the kernels queue for one client
+    try:
+        got = []
+        for i in range(n):
+            a.send(frame(i % 60000))
+            if i % 64 == 63:
+                a.flush()
+                while (m := b.recv(0.0)) is not None:
+                    got.append(int.from_bytes(m.data, "little"))
+        a.flush()
+        while len(got) < n and (m := b.recv(5.0)) is not None:
+            got.append(int.from_bytes(m.data, "little"))
+        assert got == [i % 60000 for i in range(n)]
+        assert relay.alive()
+        silent.settimeout(5.0)  # it was dropped: its stream ends (a timeout fails the test)
+        while silent.recv(65536):
+            pass
+        c = can.Bus(interface="hil", channel=relay.channel)  # and new clients still join
+        c.shutdown()
+    finally:
+        silent.close()
+        a.shutdown()
+        b.shutdown()
+
+
+def test_clients_that_vanish_mid_stream_never_crash_the_relay(relay):
+    import socket
+
+    a = can.Bus(interface="hil", channel=relay.channel)
+    b = can.Bus(interface="hil", channel=relay.channel)
+    try:
+        for i in range(200):
+            s = socket.create_connection(("127.0.0.1", relay.port))
+            s.sendall(b"\x00" * 7)  # half a record, then gone
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, b"\x01\x00\x00\x00\x00\x00\x00\x00")
+            s.close()  # a reset, not a clean close
+            a.send(frame(i))
+        assert [int.from_bytes(b.recv(5.0).data, "little") for _ in range(200)] == \
+            list(range(200))
+        assert relay.alive()
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def test_connections_past_the_limit_are_refused_in_one_clear_error(relay):
+    from hil.tcpbus import MAX_CLIENTS
+
+    buses = [can.Bus(interface="hil", channel=relay.channel) for _ in range(MAX_CLIENTS)]
+    try:
+        with pytest.raises(can.CanInitializationError, match="refused the connection"):
+            can.Bus(interface="hil", channel=relay.channel)
+        buses.pop().shutdown()  # a free place is taken again
+        buses.append(can.Bus(interface="hil", channel=relay.channel))
+        buses[0].send(frame(7))
+        assert int.from_bytes(buses[-1].recv(5.0).data, "little") == 7
+    finally:
+        for bus in buses:
+            bus.shutdown()
+
+
+def test_a_process_holding_more_than_1024_descriptors_can_use_the_relay(relay):
+    import os
+
+    held = [os.open(os.devnull, os.O_RDONLY) for _ in range(1100)]
+    try:
+        a = can.Bus(interface="hil", channel=relay.channel)
+        b = can.Bus(interface="hil", channel=relay.channel)
+        assert b.fileno() >= 1024
+        a.send(frame(5))
+        assert int.from_bytes(b.recv(5.0).data, "little") == 5
+        assert b.recv(0.01) is None
+        a.shutdown()
+        b.shutdown()
+    finally:
+        for fd in held:
+            os.close(fd)
