@@ -7,8 +7,8 @@ with start value 0 and no final XOR, computed over the Data ID's low byte, its h
 payload bytes 1..n-1. Why Profile 1: it is the profile made for 8-byte classic CAN frames with a
 4-bit counter and an 8-bit CRC; Profiles 2 and 5 (which cantools ships) use an 8-bit or 16-bit
 layout of their own. The CRC engine is the ``autosar-e2e`` package's C implementation of the
-AUTOSAR CRC library (0.1 us a frame; crccheck's pure-Python one, 6 us, is kept as the
-cross-check in the tests, with the AUTOSAR published vectors and the package's Profile 1).
+AUTOSAR CRC library (0.1 us a frame; crccheck's pure-Python one, 6 us, is the cross-check
+in the tests, with the AUTOSAR published vectors and the package's Profile 1).
 
 The checker follows opendbc's CAN parser: time is passed in by the caller (``now_s``), counter
 errors fill a leaky bucket, a message times out after ``timeout_cycles`` cycle times, and a
@@ -21,18 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-from crccheck.crc import Crc8SaeJ1850
 from e2e.crc import calculate_crc8
 
 __all__ = ["COUNTER_MODULO", "E2EChecker", "E2EConfig", "E2EStatus", "crc8_p01", "protect"]
-
-
-class Crc8P01Reference(Crc8SaeJ1850):
-    """CRC-8 SAE J1850 as E2E Profile 1 chains it (start 0x00, no final XOR), in crccheck:
-    the slow, independent reference the tests compare :func:`crc8_p01` with."""
-
-    _initvalue = 0x00
-    _xor_output = 0x00
 
 
 def crc8_p01(data_id: int, body: bytes) -> int:

@@ -194,6 +194,11 @@ def _q(x: float, bits: int) -> int:
     return int(round(x * (1 << bits)))
 
 
+#: task periods the ECU is calibrated and tested for (us): the paper's 10 ms, and 5 ms (the
+#: 40 ms acceleration window and every per-step constant are whole steps at both)
+SUPPORTED_PERIODS_US = (5000, 10000)
+
+
 def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.30,
               schedule: str = "paper", gain_form: str = "after",
               gain: float | None = None) -> Calibration:
@@ -205,9 +210,10 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
     README) or ``inside`` (Tc = integral K(t)*e).
     """
     steps_per_s = 1.0 / task_period_s
-    if abs(round(task_period_s * 1e6) - task_period_s * 1e6) > 1e-6 or not (
-            0.001 <= task_period_s <= 0.02):
-        raise CalibrationError(f"task period {task_period_s} s: expected 1 to 20 ms in whole us")
+    if round(task_period_s * 1e6) not in SUPPORTED_PERIODS_US or \
+            abs(round(task_period_s * 1e6) - task_period_s * 1e6) > 1e-6:
+        raise CalibrationError(f"task period {task_period_s * 1e3:g} ms: expected "
+                               f"{' or '.join(f'{us // 1000}' for us in SUPPORTED_PERIODS_US)} ms")
     if schedule not in ("paper", "constant"):
         raise CalibrationError(f"schedule {schedule!r}: expected paper or constant")
     if gain_form not in ("after", "inside"):

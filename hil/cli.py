@@ -20,7 +20,9 @@ imported by the commands that use them: at the top they cost every command 1.2 s
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
+import os
 import signal
 import sys
 import tempfile
@@ -37,7 +39,7 @@ from hil.errors import HilError, UsageError
 from hil.faults import parse_fault
 from hil.kpi import trace_kpis
 from hil.mil import run
-from hil.params import ECU_PARAMS, build_calibration, parse_params, scenario_with
+from hil.params import ECU_PARAMS, build_calibration, describe_params, parse_params, scenario_with
 from hil.rig import run_rig
 from hil.sweep import Case, expand_sweep, run_cases
 from plant.params import default_params
@@ -107,6 +109,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     else:
+        if args.interface == "hil" and not args.channel:
+            raise UsageError("-i hil: expected -c HOST:PORT, the relay's address (hil bus "
+                             "prints it); or leave -i out and the rig starts its own")
         logs = list(args.log or [])
         if out_dir is not None:
             logs += [str(out_dir / f"run.{ext}") for ext in ("blf", "asc", "log")]
@@ -127,8 +132,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                               "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
                                                           pids.items()),
                               file=sys.stderr, flush=True))
-        if not args.json:
-            print(file=sys.stderr)  # end the progress line
+        _end_progress()
         trace = rig.trace
     kpis = trace_kpis(trace)
     result: dict[str, Any] = {"scenario": scenario.name, "gear": scenario.gear,
@@ -136,7 +140,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if rig is not None:
         result["bus"] = rig.bus_figures()
     if out_dir is not None:
-        _write_run_dir(out_dir, trace, result, scenario, model_over, rig)
+        try:
+            _write_run_dir(out_dir, trace, result, scenario, model_over, rig)
+        except OSError as exc:
+            raise UsageError(f"--out {out_dir}: cannot write {exc.filename or 'it'} "
+                             f"({exc.strerror})") from None
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -151,6 +159,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+_PROGRESS_SHOWN = [False]  # a progress line is open on stderr: end it before anything else
+
+
 def _progress_line() -> Callable[[float, float], None]:
     """A printer of ``sim 2.3 / 5 s`` on stderr, at most every 0.5 simulated seconds."""
     last = -1.0
@@ -159,9 +170,16 @@ def _progress_line() -> Callable[[float, float], None]:
         nonlocal last
         if sim_s - last >= 0.5:
             last = sim_s
+            _PROGRESS_SHOWN[0] = True
             print(f"\r  sim {sim_s:4.1f} / {total_s:g} s", end="", file=sys.stderr, flush=True)
 
     return show
+
+
+def _end_progress() -> None:
+    if _PROGRESS_SHOWN[0]:
+        _PROGRESS_SHOWN[0] = False
+        print(file=sys.stderr, flush=True)
 
 
 def _write_run_dir(out_dir: Path, trace: Any, result: dict[str, Any], scenario: Any,
@@ -230,9 +248,14 @@ def _cmd_decode(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     path = Path(args.source)
+    if args.out and Path(args.out).suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise UsageError(f"--out {args.out}: expected a .png, .svg or .pdf file")
     from hil.plot import plot_log, plot_run_dir
 
-    target = plot_run_dir(path, args.out) if path.is_dir() else plot_log(path, args.out)
+    try:
+        target = plot_run_dir(path, args.out) if path.is_dir() else plot_log(path, args.out)
+    except OSError as exc:
+        raise UsageError(f"--out {exc.filename or args.out}: {exc.strerror}") from None
     print(f"wrote {target}")
     return 0
 
@@ -362,6 +385,8 @@ def _cmd_busload(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description="Anti-shuffle clutch ECU rig.")
+    parser.add_argument("--version", action="version",
+                        version=f"%(prog)s {importlib.metadata.version('antishuffle-hil')}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p_model = sub.add_parser("model", help="design-model transfer functions for a gear")
@@ -373,14 +398,21 @@ def build_parser() -> argparse.ArgumentParser:
     p_bus.add_argument("--json", action="store_true", help="print JSON")
     p_bus.set_defaults(func=_cmd_busload)
 
-    p_run = sub.add_parser("run", help="run a scenario and print its KPIs")
+    p_run = sub.add_parser(
+        "run", help="run a scenario and print its KPIs",
+        description="Run a scenario and print its KPIs. Default mode: --realtime on the "
+                    "loopback broker (plant and ECU as processes); --mil with --no-control.",
+        epilog="--param names, units and ranges: " + describe_params())
     p_run.add_argument("scenario", help=f"one of {', '.join(scenario_names())} or a .toml path")
     p_run.add_argument("--no-control", action="store_true", help="clutch fully clamped")
     mode = p_run.add_mutually_exclusive_group()
     mode.add_argument("--mil", dest="mode", action="store_const", const="mil",
-                      help="plant and ECU in one process, no bus")
-    mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
-    mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
+                      help="plant and ECU in one process, no bus (default with --no-control)")
+    mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep",
+                      help="plant and ECU on the bus, one ECU period per harness sync: "
+                           "deterministic, as fast as the machine allows")
+    mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime",
+                      help="plant and ECU on the bus against the wall clock (the default)")
     p_run.add_argument("--gear", type=int, help="override the scenario's gear (1-3)")
     p_run.add_argument("--param", action="append", metavar="NAME=VALUE",
                        help="override a scenario or model parameter (repeatable)")
@@ -469,11 +501,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except HilError as exc:
+        _end_progress()
         print(f"hil: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        _end_progress()
         print("hil: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `hil ... | head`: the reader has what it wanted
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no 2nd error at exit
+        return 0
 
 
 def _interrupt(signum: int, frame: object) -> None:

@@ -61,12 +61,25 @@ class DecodedLog:
 
 
 def _read(path: Path) -> list[can.Message]:
+    """Every frame of a log; an empty, unreadable or truncated log is an error, not 0 frames."""
     if not path.exists():
         raise HilError(f"log {path}: no such file")
     try:
-        return list(can.LogReader(str(path)))
+        reader = can.LogReader(str(path))
+        msgs = list(reader)
     except Exception as exc:  # noqa: BLE001 - each reader raises its own kind
         raise HilError(f"log {path}: cannot be read as a CAN log ({exc})") from None
+    if path.suffix.lower() == ".blf":
+        # a BLF header states the file's size when it was closed (python-can's BLFReader
+        # keeps it as ``file_size``); a shorter file lost its end
+        declared = getattr(reader, "file_size", 0)
+        if declared and path.stat().st_size < declared:
+            raise HilError(f"log {path}: truncated ({path.stat().st_size} of {declared} "
+                           f"bytes; {len(msgs)} frames readable)")
+    if not msgs:
+        raise HilError(f"log {path}: no CAN frames in it (expected a log python-can reads: "
+                       ".blf, .asc, .log, .csv, .mf4 ...)")
+    return msgs
 
 
 def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:

@@ -108,7 +108,9 @@ class FaultyBus(can.BusABC):
         return self.inner.recv(timeout), False
 
     def shutdown(self) -> None:
+        """Shut the wrapper and the bus it wraps (python-can's shutdown is idempotent)."""
         super().shutdown()
+        self.inner.shutdown()
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         spec = self.net.by_id.get(msg.arbitration_id)

@@ -286,7 +286,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         drain_log()
         for listener in listeners[1:]:
             listener.stop()
-        for b in open_buses:
+        for b in [*injectors, *open_buses]:
             b.shutdown()
     plant_stats = plant.report()
     if injectors:

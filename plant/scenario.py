@@ -40,6 +40,7 @@ class Scenario:
     grade_rad: float = 0.0
     backlash: bool = True
     control: dict[str, Any] = field(default_factory=dict)
+    source: str = ""  # the file it came from (empty for a shipped scenario): error messages
 
     def engine_torque_nm(self, t_s: float) -> float:
         """The prescribed engine torque at time ``t_s`` (linear ramp)."""
@@ -55,7 +56,7 @@ class Scenario:
         return pedal_for_torque_pct(self.engine_torque_nm(t_s), params)
 
     def with_overrides(self, **changes: Any) -> Scenario:
-        known = set(self.__dataclass_fields__) - {"name", "title", "control"}
+        known = set(self.__dataclass_fields__) - {"name", "title", "control", "source"}
         unknown = sorted(set(changes) - known)
         if unknown:
             raise ScenarioError(f"unknown scenario field(s) {', '.join(unknown)}; "
@@ -80,6 +81,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     if path.suffix == ".toml" and path.exists():
         text = path.read_text(encoding="utf-8")
         name = path.stem
+        source = str(path)
     else:
         res = resources.files("plant") / "scenarios" / f"{name_or_path}.toml"
         if not res.is_file():
@@ -87,14 +89,15 @@ def load_scenario(name_or_path: str) -> Scenario:
                                 f"{', '.join(scenario_names())} or a path to a .toml file")
         text = res.read_text(encoding="utf-8")
         name = name_or_path
+        source = ""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario {name_or_path!r}: not valid TOML ({exc})") from None
-    return _from_dict(name, data)
+    return _from_dict(name, data, source)
 
 
-def _from_dict(name: str, data: dict[str, Any]) -> Scenario:
+def _from_dict(name: str, data: dict[str, Any], source: str = "") -> Scenario:
     kwargs: dict[str, Any] = {}
     for key, typ in {**_REQUIRED, **_OPTIONAL}.items():
         if key not in data:
@@ -105,8 +108,8 @@ def _from_dict(name: str, data: dict[str, Any]) -> Scenario:
         if typ is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, typ) or (typ is int and isinstance(value, bool)):
-            raise ScenarioError(f"scenario {name!r}: field {key!r} = {value!r}, "
-                                f"expected {typ.__name__}")
+            raise ScenarioError(f"scenario {name!r}{f' ({source})' if source else ''}: field "
+                                f"{key!r} = {value!r}, expected {typ.__name__}")
         kwargs[key] = value
     extra = sorted(set(data) - set(_REQUIRED) - set(_OPTIONAL) - {"control", "name"})
     if extra:
@@ -115,18 +118,51 @@ def _from_dict(name: str, data: dict[str, Any]) -> Scenario:
     if not isinstance(control, dict):
         raise ScenarioError(f"scenario {name!r}: [control] must be a table")
     kwargs.setdefault("title", name)
-    return _validated(Scenario(name=str(data.get("name", name)), control=control, **kwargs))
+    return _validated(Scenario(name=str(data.get("name", name)), control=control,
+                               source=source, **kwargs))
+
+
+#: the physical range of every numeric field, stated once (inclusive; why in the comment)
+FIELD_RANGES: dict[str, tuple[float, float]] = {
+    "gear": (1, 3),  # the paper's three ratios
+    "engine_speed_rpm": (800.0, 6000.0),  # idle to the EA111's rev limit
+    "torque_from_nm": (-10.0, 150.0),  # the engine map: closed-throttle drag to peak torque
+    "torque_to_nm": (-10.0, 150.0),
+    "ramp_s": (0.0, 10.0),  # a step to a slow roll-in; longer is no longer a tip-in
+    "event_s": (0.0, 600.0),
+    # a run's record is held in memory (16 floats a 1 ms step: 600 s is 77 MB) and 600 s
+    # is 40x the longest manoeuvre here; longer runs are refused, not streamed
+    "duration_s": (0.01, 600.0),
+    "grade_rad": (-0.35, 0.35),  # +-35 % road grade, steeper than any public road
+}
+
+
+def _control_modes() -> tuple[str, ...]:
+    """``[control] expected_mode`` values: the DBC's EcuMode names a scenario can call for,
+    in snake case (TipInBacklash -> tip_in_backlash)."""
+    from dbc.network import load_network
+
+    net = load_network()
+    msg = net.cantools_by_id[net.spec("CLUTCH_STATUS").frame_id]
+    names = [str(n) for n in (msg.get_signal_by_name("EcuMode").choices or {}).values()]
+    snake = ["".join("_" + c.lower() if c.isupper() else c for c in n).lstrip("_")
+             for n in names]
+    return tuple(n for n in snake if n.startswith("tip_"))
 
 
 def _validated(s: Scenario) -> Scenario:
+    where = f"scenario {s.name!r}" + (f" ({s.source})" if s.source else "")
     if s.gear not in (1, 2, 3):
-        raise ScenarioError(f"scenario {s.name!r}: gear {s.gear}, expected 1, 2 or 3")
-    if not 0.0 <= s.event_s < s.duration_s:
-        raise ScenarioError(f"scenario {s.name!r}: event_s {s.event_s}, expected 0 <= event_s "
-                            f"< duration_s ({s.duration_s})")
-    if s.ramp_s < 0.0:
-        raise ScenarioError(f"scenario {s.name!r}: ramp_s {s.ramp_s}, expected >= 0")
-    if s.engine_speed_rpm <= 0.0:
-        raise ScenarioError(f"scenario {s.name!r}: engine_speed_rpm {s.engine_speed_rpm}, "
-                            f"expected > 0")
+        raise ScenarioError(f"{where}: field gear {s.gear}, expected 1, 2 or 3")
+    for key, (lo, hi) in FIELD_RANGES.items():
+        value = getattr(s, key)
+        if not lo <= value <= hi:  # NaN fails too
+            raise ScenarioError(f"{where}: field {key} = {value!r}, expected {lo:g} to {hi:g}")
+    if s.event_s >= s.duration_s:
+        raise ScenarioError(f"{where}: field event_s = {s.event_s!r}, expected less than "
+                            f"duration_s ({s.duration_s:g})")
+    mode = s.control.get("expected_mode")
+    if mode is not None and mode not in _control_modes():
+        raise ScenarioError(f"{where}: field control.expected_mode = {mode!r}, expected one "
+                            f"of {', '.join(_control_modes())}")
     return s

@@ -6,7 +6,16 @@ from crccheck.crc import Crc8SaeJ1850
 from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 
-from dbc.e2e import Crc8P01Reference, E2EChecker, E2EConfig, E2EStatus, crc8_p01, protect
+from dbc.e2e import E2EChecker, E2EConfig, E2EStatus, crc8_p01, protect
+
+
+class Crc8P01Reference(Crc8SaeJ1850):
+    """CRC-8 SAE J1850 as E2E Profile 1 chains it (start 0x00, no final XOR), in crccheck:
+    the slow, independent reference the tests compare :func:`crc8_p01` with."""
+
+    _initvalue = 0x00
+    _xor_output = 0x00
+
 
 # AUTOSAR SWS CRC Library, Crc_CalculateCRC8 (SAE J1850) check values.
 AUTOSAR_CRC8_VECTORS = [

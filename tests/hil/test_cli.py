@@ -122,3 +122,88 @@ def test_bus_prints_one_line_to_attach_with_and_serves_it():
     finally:
         proc.terminate()
         assert proc.wait(10) == 0  # SIGTERM stops it as Ctrl-C does
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (("--param", "task_period_ms=0"), "--param task_period_ms=0: expected one of 5, 10"),
+    (("--param", "task_period_ms=7"), "--param task_period_ms=7: expected one of 5, 10"),
+    (("--param", "gain=235"), "add --param schedule=constant"),
+    (("--param", "gain=0", "--param", "schedule=constant"), "gain=0: expected 20 to 2000"),
+    (("--param", "mu_scale=-1"), "mu_scale=-1: expected 0.5 to 1.5"),
+    (("--param", "mu_scale=0"), "mu_scale=0: expected 0.5 to 1.5"),
+    (("--param", "grade_rad=2"), "field grade_rad = 2.0, expected -0.35 to 0.35"),
+    (("--param", "torque_to_nm=9000"), "'tip-in': field torque_to_nm = 9000.0, expected"),
+    (("--param", "duration_s=1e9"), "field duration_s = 1000000000.0, expected 0.01 to 600"),
+    (("--param", "duration_s=-1"), "field duration_s = -1.0"),
+])
+def test_a_parameter_out_of_its_range_is_one_line_naming_it(args, needle):
+    assert needle in one_error_line(hil("run", "tip-in", "--mil", *args))
+    if "task_period" in args[1]:
+        assert needle in one_error_line(hil("calibrate", *args))
+
+
+def test_a_scenario_file_field_error_names_the_field_and_the_file(tmp_path):
+    from importlib import resources
+
+    text = (resources.files("plant") / "scenarios" / "tip-in.toml").read_text()
+    bad = tmp_path / "mine.toml"
+    bad.write_text(text.replace('expected_mode = "tip_in"', 'expected_mode = "tipin"'))
+    line = one_error_line(hil("run", str(bad), "--mil"))
+    assert "control.expected_mode = 'tipin'" in line and str(bad) in line
+    assert "tip_in, tip_in_backlash, tip_out" in line
+
+
+@pytest.mark.parametrize("gain", [20, 25, 50, 100, 500, 2000])
+@pytest.mark.parametrize("scenario", ["tip-in", "tip-in-backlash"])
+def test_reengagement_is_bounded_for_every_gain_the_calibration_accepts(scenario, gain):
+    r = hil("run", scenario, "--mil", "--json", "--param", "schedule=constant",
+            "--param", f"gain={gain}", "--param", "duration_s=8")
+    assert r.returncode == 0, r.stderr
+    relock = json.loads(r.stdout)["relock_s"]
+    assert relock is not None and relock < 6.0  # measured worst: 5.71 s at gain 20
+
+
+def test_an_unwritable_output_is_one_line_and_keeps_what_was_written(tmp_path):
+    out = tmp_path / "run"
+    (out / "trace.npz").mkdir(parents=True)  # the run cannot write its trace there
+    (out / "notes.txt").write_text("mine")
+    assert "--out" in one_error_line(hil("run", "tip-in", "--mil", "--out", str(out)))
+    assert (out / "notes.txt").read_text() == "mine"
+    assert "--out p.xyz: expected a .png" in one_error_line(
+        hil("plot", str(out), "--out", "p.xyz"))
+
+
+def test_relay_interface_without_a_channel_is_one_line():
+    assert "-i hil: expected -c HOST:PORT" in one_error_line(hil("run", "tip-in", "-i", "hil"))
+
+
+def test_version_and_help_say_the_default_mode_and_the_parameter_ranges():
+    assert hil("--version").stdout.startswith("hil ")
+    text = hil("run", "--help").stdout
+    assert "Default mode: --realtime" in " ".join(text.split())
+    assert "gain=20..2000 N m s/rad" in text and "task_period_ms=5|10 ms" in text
+
+
+def test_json_piped_into_a_reader_that_stops_early_is_not_an_error():
+    r = subprocess.run(f"{sys.executable} -m hil model --json | head -c 1", shell=True,
+                       capture_output=True, text=True, timeout=60)
+    assert r.stdout == "{" and "Error" not in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("content", [b"", b"not a log at all\n"])
+def test_decode_of_an_empty_or_unreadable_log_is_an_error(tmp_path, content):
+    log = tmp_path / "x.asc"
+    log.write_bytes(content)
+    assert f"log {log}:" in one_error_line(hil("decode", str(log)))
+
+
+def test_decode_of_a_truncated_blf_says_so(tmp_path):
+    out = tmp_path / "run"
+    assert hil("run", "tip-in", "--lockstep", "-i", "virtual", "--param", "duration_s=2",
+               "--log", str(tmp_path / "full.blf")).returncode == 0
+    data = (tmp_path / "full.blf").read_bytes()
+    cut = tmp_path / "cut.blf"
+    cut.write_bytes(data[:len(data) // 2])
+    assert "truncated" in one_error_line(hil("decode", str(cut)))
+    assert hil("decode", str(tmp_path / "full.blf")).returncode == 0
+    assert not out.exists()
