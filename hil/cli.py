@@ -105,9 +105,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise UsageError("--interface/--channel/--log: expected --lockstep or --realtime "
                              "(--mil has no bus)")
         try:
-            trace = run(scenario, cal, **model_over)
+            trace = run(scenario, cal, progress=_progress_for(args), **model_over)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
+        _end_progress()
     else:
         if args.interface == "hil" and not args.channel:
             raise UsageError("-i hil: expected -c HOST:PORT, the relay's address (hil bus "
@@ -127,7 +128,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           model_options=model_over, logs=logs,
                           faults=[parse_fault(f) for f in args.fault or []],
                           restart_ecu=args.restart_ecu, keep_awake=not args.no_keep_awake,
-                          progress=None if args.json else _progress_line(),
+                          progress=_progress_for(args),
                           on_started=lambda pids: print(
                               "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
                                                           pids.items()),
@@ -174,6 +175,12 @@ def _progress_line() -> Callable[[float, float], None]:
             print(f"\r  sim {sim_s:4.1f} / {total_s:g} s", end="", file=sys.stderr, flush=True)
 
     return show
+
+
+def _progress_for(args: argparse.Namespace) -> Callable[[float, float], None] | None:
+    """Progress on stderr in every mode; with --json only on a terminal (stdout stays JSON
+    in both cases, and a captured stderr stays free of progress lines)."""
+    return _progress_line() if not args.json or sys.stderr.isatty() else None
 
 
 def _end_progress() -> None:
@@ -235,12 +242,12 @@ def _cmd_decode(args: argparse.Namespace) -> int:
     print(f"{args.log}: {len(dec.rows)} frames, {dec.duration_s:.2f} s, measured bus load "
           f"{dec.bus_load_pct:.1f} %, cycle times in {dec.time_base} time")
     print(f"  {'message':<17} {'count':>6} {'cycle ms':>9} {'jitter ms':>9} {'DBC ms':>7} "
-          f"{'late':>5} {'E2E err':>7}")
+          f"{'late':>5} {'early':>5} {'E2E err':>7}")
     for name, st in stats.items():
         cyc = "-" if st["cycle_ms"] is None else f"{st['cycle_ms']:.2f}"
         jit = "-" if st["jitter_ms"] is None else f"{st['jitter_ms']:.3f}"
         print(f"  {name:<17} {st['count']:>6} {cyc:>9} {jit:>9} {st['dbc_cycle_ms']:>7.0f} "
-              f"{st['violations']:>5} {st['e2e_errors']:>7}")
+              f"{st['violations']:>5} {st['early']:>5} {st['e2e_errors']:>7}")
     if args.csv:
         print(f"  wrote {args.csv}")
     return 0

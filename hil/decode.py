@@ -1,13 +1,14 @@
 """Reading a CAN log back with the DBC: physical signals per frame, and per-message statistics.
 
-Any log python-can reads (``.blf``, ``.asc``, ``.log``, ``.csv``, ``.mf4`` ...). Simulation
-time comes from the latest ``HARNESS_SYNC`` frame (``SimTime``) plus the log time since it, so
-a lock-step log, recorded faster than real time, is analysed on the simulation's clock: cycle
-times are measured in simulation time when the log has sync frames, in log time otherwise.
+Any log python-can reads (``.blf``, ``.asc``, ``.log``, ``.csv``, ``.mf4`` ...). Cycle times
+are measured on the log's clock: wall time in real time, the bus's own clock in lock-step
+(:mod:`hil.bustime`). Each row also carries the simulation time, from the latest
+``HARNESS_SYNC`` (``SimTime``) plus the log time since it.
 
-Statistics per message: count, mean cycle time and its jitter (standard deviation), cycle-time
-violations (a gap longer than 1.5x the DBC cycle), E2E errors (the receive checker run over the
-log), and the measured bus load (worst-case stuffed frame lengths over the log's duration).
+Statistics per message: count, mean cycle time and its jitter (standard deviation), frames
+late (a gap longer than 1.5x the DBC cycle) and early (shorter than half of it: sent faster
+than its cycle), E2E errors (the receive checker run over the log), and the measured bus load
+(worst-case stuffed frame lengths over the log's duration, at the DBC's bit rate).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any, cast
 
 import can
 
-from dbc.busload import frame_bits_worst_case
+from dbc.busload import bus_load, frame_bits_worst_case
 from dbc.e2e import E2EChecker, E2EStatus
 from dbc.network import Network, load_network
 from hil.errors import HilError
@@ -28,6 +29,7 @@ from hil.errors import HilError
 __all__ = ["DecodedLog", "MessageStats", "decode_log", "write_csv"]
 
 _VIOLATION_FACTOR = 1.5
+_EARLY_FACTOR = 0.5
 
 
 @dataclass
@@ -36,7 +38,8 @@ class MessageStats:
     count: int = 0
     cycle_ms: float | None = None
     jitter_ms: float | None = None
-    violations: int = 0
+    violations: int = 0  # gaps longer than 1.5x the DBC cycle (late)
+    early: int = 0  # gaps shorter than half the DBC cycle (sent faster than its cycle)
     e2e_errors: int = 0
     dbc_cycle_ms: float | None = None
 
@@ -89,7 +92,7 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
     if not msgs:
         return out
     has_sync = any(m.arbitration_id == net.spec("HARNESS_SYNC").frame_id for m in msgs)
-    out.time_base = "sim" if has_sync else "log"
+    out.time_base = "log"
     checkers = {s.frame_id: E2EChecker(s.e2e) for s in net.messages.values() if s.e2e}
     times: dict[str, list[float]] = {}
     sim: float | None = None
@@ -118,8 +121,7 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
         # (frames between syncs are not all at the sync's instant in a real-time run)
         clock = (sim + (m.timestamp - sim_at)) if (has_sync and sim is not None) else (
             None if has_sync else m.timestamp - t_first)
-        if clock is not None:
-            times.setdefault(spec.name, []).append(clock)
+        times.setdefault(spec.name, []).append(m.timestamp - t_first)
         chk = checkers.get(spec.frame_id)
         if chk is not None:
             status = chk.check(bytes(m.data), clock if clock is not None else 0.0)
@@ -131,16 +133,17 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
         out.rows.append(row)
     out.duration_s = msgs[-1].timestamp - t_first
     if out.duration_s > 0:
-        out.bus_load_pct = 100.0 * bits / out.duration_s / 500_000
+        out.bus_load_pct = 100.0 * bits / out.duration_s / bus_load(net).bitrate_bit_s
     for name, ts in times.items():
         st = out.stats[name]
-        gaps = [b - a for a, b in zip(ts, ts[1:], strict=False) if b > a]
+        gaps = [b - a for a, b in zip(ts, ts[1:], strict=False)]
         if gaps:
             mean = sum(gaps) / len(gaps)
             st.cycle_ms = mean * 1e3
             st.jitter_ms = math.sqrt(sum((g - mean) ** 2 for g in gaps) / len(gaps)) * 1e3
             if st.dbc_cycle_ms:
                 st.violations = sum(g * 1e3 > _VIOLATION_FACTOR * st.dbc_cycle_ms for g in gaps)
+                st.early = sum(g * 1e3 < _EARLY_FACTOR * st.dbc_cycle_ms for g in gaps)
     return out
 
 

@@ -9,6 +9,7 @@ lock-step rig uses over CAN, so the two give identical numbers. Without an ECU
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,9 +59,11 @@ def run_open_loop(scenario: Scenario, params: DrivelineParams | None = None,
 
 def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | None = None,
         *, ecu_log: list[tuple[EcuInputs, EcuOutputs]] | None = None,
+        progress: Callable[[float, float], None] | None = None,
         **model_options: Any) -> Trace:
     """Run ``scenario`` with the ECU calibrated by ``cal`` (None: no control). ``ecu_log``,
-    if given, receives every ECU step's raw inputs and outputs (pre-roll excluded)."""
+    if given, receives every ECU step's raw inputs and outputs (pre-roll excluded);
+    ``progress(sim_s, duration_s)`` is called every simulated second."""
     net = load_network()
     runner = PlantRunner(scenario, params, net, **model_options)
     full = runner.params.clamp_force_max_n
@@ -69,7 +72,10 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
                                                       "accel_desired_raw",
                                                       "accel_measured_raw")}
     if cal is None:
-        runner.advance(full, runner.total_steps)
+        while not runner.done:  # a second at a time, for the progress line
+            runner.advance(full, int(round(1.0 / runner.model.step_s)))
+            if progress is not None:
+                progress(runner.t_s, scenario.duration_s)
         out = None
         every = runner.total_steps
     else:
@@ -83,6 +89,8 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
             if ecu_log is not None:
                 ecu_log.append((x, out))
             n0 = runner.k
+            if progress is not None and n0 % 1000 == 0:
+                progress(runner.t_s, scenario.duration_s)
             runner.advance(out.clamp_force_req_raw * clamp_sig.scale + clamp_sig.offset, every)
             for _ in range(runner.k - n0):
                 extra["ecu_mode"].append(out.mode)

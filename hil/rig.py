@@ -40,6 +40,7 @@ from dbc.secoc import SecOCKey, SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration
 from ecu.node import EcuNode
 from hil.broker import Broker
+from hil.bustime import BusTimeStamper
 from hil.errors import HilError
 from hil.faults import Fault, FaultyBus
 from hil.keepawake import KeepAwake
@@ -117,8 +118,6 @@ class _Counter(can.Listener):
         self.net = net
         self.frames: dict[str, int] = {}
         self.error: Exception | None = None
-        self.sim_s = 0.0  # simulation time of the latest harness sync: progress
-        self._sync_id = net.spec("HARNESS_SYNC").frame_id
 
     def on_error(self, exc: Exception) -> None:
         """The listening bus failed (its broker died): stop listening, the supervisor
@@ -129,15 +128,11 @@ class _Counter(can.Listener):
         spec = self.net.by_id.get(msg.arbitration_id)
         name = spec.name if spec else f"0x{msg.arbitration_id:X}"
         self.frames[name] = self.frames.get(name, 0) + 1
-        if msg.arbitration_id == self._sync_id and len(msg.data) == 8:
-            sim_us = int.from_bytes(msg.data[4:8], "little")
-            if int.from_bytes(msg.data[:4], "little") != 0xFFFFFFFF:
-                self.sim_s = sim_us * 1e-6
 
 
-def _listen(bus: can.BusABC, net: Network, logs: Sequence[str]) -> tuple[can.Notifier, _Counter,
-                                                                          list[Any]]:
-    counter = _Counter(net)
+def _writers(logs: Sequence[str], net: Network, bus_time_period_s: float | None) -> list[Any]:
+    """python-can's writers for ``logs``; in lock-step behind one :class:`BusTimeStamper`
+    (frames stamped on the bus's clock, not the compressed wall clock)."""
     writers: list[Any] = []
     for path in logs:
         try:
@@ -146,6 +141,15 @@ def _listen(bus: can.BusABC, net: Network, logs: Sequence[str]) -> tuple[can.Not
             for w in writers:
                 w.stop()
             raise RigError(f"--log {path}: cannot write it ({exc})") from None
+    if writers and bus_time_period_s is not None:
+        return [BusTimeStamper(writers, net, bus_time_period_s)]
+    return writers
+
+
+def _listen(bus: can.BusABC, net: Network, logs: Sequence[str],
+            bus_time_period_s: float | None = None) -> tuple[can.Notifier, _Counter, list[Any]]:
+    counter = _Counter(net)
+    writers = _writers(logs, net, bus_time_period_s)
     return can.Notifier(bus, [counter, *writers], timeout=0.05), counter, writers
 
 
@@ -172,8 +176,10 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
                        "single-threaded rig)")
     if interface == "virtual":
         # no trailing digits: BLF writers turn them into a 16-bit channel number
+        on_sim = None if progress is None else (
+            lambda sim_s: progress(sim_s, scenario.duration_s))
         return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}-bus",
-                            net, logs, model_options or {}, faults)
+                            net, logs, model_options or {}, faults, on_sim)
     return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, work_dir,
                           params, net, logs, on_started, restart_ecu, progress,
                           keep_awake and mode == "realtime")
@@ -190,7 +196,8 @@ def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
 
 def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, net: Network,
                  logs: Sequence[str], model_options: dict[str, Any],
-                 faults: Sequence[Fault] = ()) -> RigResult:
+                 faults: Sequence[Fault] = (),
+                 progress: Callable[[float], None] | None = None) -> RigResult:
     plant_bus = can.Bus(interface="virtual", channel=channel)
     ecu_bus = can.Bus(interface="virtual", channel=channel)
     if mode == "lockstep":
@@ -198,14 +205,15 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
         # only when logs are written or faults make the nodes' own counts untrue
         log_bus = can.Bus(interface="virtual", channel=channel) if logs or faults else None
         return _run_one_thread(scenario, cal, net, logs, model_options,
-                               (plant_bus, ecu_bus, log_bus), faults)
+                               (plant_bus, ecu_bus, log_bus), faults, progress)
     # real time: the ECU in a thread of its own, a listener counts (and logs) the frames
     log_bus = can.Bus(interface="virtual", channel=channel)
     notifier, counter, _ = _listen(log_bus, net, logs)
     runner = PlantRunner(scenario, network=net, **model_options)
     period = _period_steps(cal, runner)
     key = SecOCKey(secrets.token_bytes(16))
-    plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key, net))
+    plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key, net),
+                      progress=progress)
     ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key, net))
     errors: list[BaseException] = []
 
@@ -237,7 +245,8 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
 def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Sequence[str],
                     model_options: dict[str, Any],
                     buses: tuple[can.BusABC, can.BusABC, can.BusABC | None],
-                    faults: Sequence[Fault] = ()) -> RigResult:
+                    faults: Sequence[Fault] = (),
+                    progress: Callable[[float], None] | None = None) -> RigResult:
     """Lock-step on ``virtual`` without threads: lock-step is sequential by definition, so the
     plant hands the turn to the ECU (and the logger) while it waits, and no frame costs a
     thread switch. Same frames, same bus, same results as the threaded form. Without a
@@ -247,11 +256,11 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
     counter = _Counter(net)
     listeners: list[Any] = [counter]
     try:
-        listeners += [can.Logger(p) for p in logs]
-    except Exception as exc:  # noqa: BLE001 - python-can raises several kinds
+        listeners += _writers(logs, net, cal.task_period_us * 1e-6)
+    except RigError:
         for b in open_buses:
             b.shutdown()
-        raise RigError(f"--log: cannot write it ({exc})") from None
+        raise
     runner = PlantRunner(scenario, network=net, **model_options)
     period = _period_steps(cal, runner)
     key = SecOCKey(secrets.token_bytes(16))
@@ -274,7 +283,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         drain_log()
 
     plant = PlantNode(runner, plant_bus, net, period, service=service,
-                      secoc=SecOCReceiver(key, net))
+                      secoc=SecOCReceiver(key, net), progress=progress)
     t0 = time.perf_counter()
     try:
         plant.run_lockstep(PREROLL_STEPS)
@@ -356,6 +365,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     key_hex = secrets.token_bytes(16).hex() + "\n"
     cal_json = cal.to_json()
     pipes: list[int] = []
+    progress_fd: tuple[int, int] | None = None
     files = {k: work_dir / f"{k}" for k in ("trace.npz", "plant.json", "ecu.json")}
     try:
         if interface is None and channel is None:
@@ -373,7 +383,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                 log_bus = open_bus(interface, channel)
             except BusOpenError as exc:
                 raise RigError(str(exc)) from None
-            notifier, counter, _ = _listen(log_bus, net, logs)
+            notifier, counter, _ = _listen(
+                log_bus, net, logs, cal.task_period_us * 1e-6 if mode == "lockstep" else None)
         bus_args = [a for a in (["-i", interface] if interface else []) +
                     (["-c", channel] if channel else [])]
         if interface == "hil":  # both nodes read between bursts: one write per burst
@@ -387,12 +398,15 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
             return [sys.executable, "-m", "ecu", "--calibration", _pipe(cal_json, pipes),
                     flag, "--key", _pipe(key_hex, pipes), "--stats", str(files["ecu.json"]),
                     *bus_args]
+        progress_fd = _progress_pipe(pipes) if progress is not None else None
         plant_cmd = [sys.executable, "-m", "plant", scenario_ref, flag, "--period-ms",
                      str(period_ms), "--preroll", str(PREROLL_STEPS),
                      "--wait-ecu", str(_WAIT_ECU_S),
                      "--trace", str(files["trace.npz"]), "--stats", str(files["plant.json"]),
                      "--key", _pipe(key_hex, pipes),
                      *bus_args, *plant_poll]
+        if progress_fd is not None:
+            plant_cmd += ["--progress-fd", str(progress_fd[1])]
         for param in params:
             plant_cmd += ["--param", param]
         if keep_awake:  # CPUs awake before the nodes start
@@ -404,8 +418,10 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
             on_started({name: p.pid for name, p in procs.items()})
         restart = (lambda: _start(ecu_cmd(), pipes)) if restart_ecu else None
         def tick() -> None:
-            if progress is not None:
-                progress(counter.sim_s, scenario.duration_s)
+            if progress is not None and progress_fd is not None:
+                sim_s = _latest_progress(progress_fd[0])
+                if sim_s is not None:
+                    progress(sim_s, scenario.duration_s)
 
         failure = _supervise(procs, broker, restart, tick)
         wall = time.perf_counter() - t0
@@ -414,7 +430,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     finally:
         for p in procs.values():
             _stop(p)
-        for fd in pipes:
+        for fd in pipes + ([progress_fd[0]] if progress_fd is not None else []):
             os.close(fd)
         awake.close()
         if notifier is not None:
@@ -455,10 +471,39 @@ def _pipe(text: str, pipes: list[int]) -> str:
     return f"/dev/fd/{read_fd}"
 
 
+def _progress_pipe(pipes: list[int]) -> tuple[int, int]:
+    """(read end, write end) of the plant's progress pipe: the write end goes to the plant
+    (kept in ``pipes`` until it has started), the read end stays here, non-blocking."""
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(read_fd, False)
+    pipes.append(write_fd)
+    return read_fd, write_fd
+
+
+def _latest_progress(fd: int) -> float | None:
+    """The latest simulation time the plant wrote, if it wrote one since the last call."""
+    latest = None
+    while True:
+        try:
+            chunk = os.read(fd, 4096)
+        except BlockingIOError:
+            return latest
+        if not chunk:  # the plant closed it (it ended)
+            return latest
+        lines = chunk.decode(errors="replace").split()
+        if lines:
+            try:
+                latest = float(lines[-1])
+            except ValueError:
+                pass
+
+
 def _start(cmd: list[str], pipes: list[int]) -> subprocess.Popen[bytes]:
     """Start a node with the pipes its command names; the parent's ends close once it has
     them (a restart gets fresh ones)."""
-    wanted = [fd for fd in pipes if f"/dev/fd/{fd}" in cmd]
+    named = {a for a in cmd if a.startswith("/dev/fd/")} | {
+        f"/dev/fd/{v}" for k, v in zip(cmd, cmd[1:], strict=False) if k == "--progress-fd"}
+    wanted = [fd for fd in pipes if f"/dev/fd/{fd}" in named]
     try:
         return subprocess.Popen(cmd, pass_fds=wanted)
     finally:

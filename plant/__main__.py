@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -54,6 +55,23 @@ def _overrides(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
     return scen, model
 
 
+def _progress_writer(fd: int) -> Callable[[float], None]:
+    """A progress callback writing ``t\n`` to ``fd`` every 0.25 simulated seconds; never
+    blocks the run (a reader that falls behind loses lines, not time)."""
+    os.set_blocking(fd, False)
+    last = [-1.0]
+
+    def write(sim_s: float) -> None:
+        if sim_s - last[0] >= 0.25:
+            last[0] = sim_s
+            try:
+                os.write(fd, f"{sim_s:.3f}\n".encode())
+            except (BlockingIOError, BrokenPipeError):
+                pass
+
+    return write
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     return run_node(_main, argv)
 
@@ -75,6 +93,9 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     ap.add_argument("--trace", help="write the per-step truth here (.npz)")
     ap.add_argument("--stats", help="write the node's counters here (.json)")
     ap.add_argument("--key", help="SecOC key file: accept only authenticated CLUTCH_REQ")
+    ap.add_argument("--progress-fd", type=int, metavar="FD",
+                    help="write the simulation time (s, one line) to this inherited file "
+                         "descriptor every 0.25 simulated seconds (the harness's progress)")
     ap.set_defaults(mode="realtime")
     args = ap.parse_args(argv)
     try:
@@ -95,7 +116,8 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     period_steps = max(1, int(round(args.period_ms * 1e-3 / runner.model.step_s)))
     if secoc is None:
         print("plant: warning: no --key: CLUTCH_REQ is not authenticated", file=sys.stderr)
-    node = PlantNode(runner, bus, net, period_steps, secoc=secoc)
+    node = PlantNode(runner, bus, net, period_steps, secoc=secoc,
+                     progress=_progress_writer(args.progress_fd) if args.progress_fd else None)
     status = 0
     cpu = CpuMeter()
     try:

@@ -73,10 +73,14 @@ class PlantStats:
 class PlantNode:
     def __init__(self, runner: PlantRunner, bus: can.BusABC, network: Network,
                  period_steps: int = 10, service: Callable[[], None] | None = None,
-                 secoc: SecOCReceiver | None = None) -> None:
+                 secoc: SecOCReceiver | None = None,
+                 progress: Callable[[float], None] | None = None) -> None:
         """``service``: in single-threaded lock-step, called while waiting for the ECU's
-        answer so the peer (and the logger) can drain their buses without a thread switch."""
+        answer so the peer (and the logger) can drain their buses without a thread switch.
+        ``progress``: called with the simulation time (s) at the start of every ECU period
+        of the scenario."""
         self.service = service
+        self.progress = progress
         self.secoc = secoc  # verify CLUTCH_REQ's MAC and freshness
         self._authentic = secoc is None
         self.runner = runner
@@ -91,6 +95,7 @@ class PlantNode:
         self.stats = PlantStats()
         self._req_sig = network.spec("CLUTCH_REQ").signals["ClampForceReq"]
         self._last_ack: int | None = None
+        self._cycle_periods: dict[str, int] | None = None
 
     def report(self) -> dict[str, Any]:
         """Everything the node counted, for the harness (JSON-ready)."""
@@ -167,10 +172,19 @@ class PlantNode:
         return True
 
     def _sync_round(self, index: int, sim_s: float, ack_timeout_s: float) -> None:
-        self.publish()
+        self.publish(self._due(index))
         self.send_sync(index, sim_s)
         if not self._await_ack(index, time.monotonic() + ack_timeout_s, sim_s):
             raise NodeError(f"ECU did not answer sync {index} within {ack_timeout_s} s")
+
+    def _due(self, period_index: int) -> tuple[str, ...]:
+        """The sensor messages whose DBC cycle starts in ECU period ``period_index`` (ESC_2,
+        20 ms: every other 10 ms period), as on a real bus in every mode."""
+        if self._cycle_periods is None:
+            period_s = self.period_steps * self.runner.model.step_s
+            self._cycle_periods = {
+                n: max(1, int(round(self.net.spec(n).cycle_s / period_s))) for n in _SENSORS}
+        return tuple(n for n in _SENSORS if period_index % self._cycle_periods[n] == 0)
 
     def wait_for_ecu(self, timeout_s: float, every_s: float = 0.05) -> None:
         """Probe syncs until the ECU answers one: a lock-step run must not start before the
@@ -195,6 +209,8 @@ class PlantNode:
         r = self.runner
         while not r.done:
             t = r.t_s
+            if self.progress is not None:
+                self.progress(t)
             self._sync_round(index, t, ack_timeout_s)
             self.update_command(t)
             self.stats.clamp_requests_raw.append(self.rx.raw("CLUTCH_REQ").get("ClampForceReq",
@@ -266,6 +282,8 @@ class PlantNode:
             self.update_command(time.monotonic() - t0, period_start=k % sync_every == 0)
             if k >= pre_steps:
                 if k % sync_every == 0:
+                    if self.progress is not None:
+                        self.progress(sim)
                     self.stats.clamp_requests_raw.append(
                         self.rx.raw("CLUTCH_REQ").get("ClampForceReq", -1))
                 r.advance(self.cmd_n, 1)

@@ -91,7 +91,8 @@ def test_calibration_file_round_trip_through_the_cli(tmp_path):
 def one_error_line(r: subprocess.CompletedProcess) -> str:
     """The run failed with exit 2 and said why in exactly one line."""
     assert r.returncode == 2, (r.returncode, r.stderr)
-    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    lines = [ln for ln in r.stderr.strip().splitlines()  # the progress line is not a message
+             if ln.strip() and not ln.replace("\r", "").strip().startswith("sim ")]
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     return lines[0]
 
@@ -207,3 +208,14 @@ def test_decode_of_a_truncated_blf_says_so(tmp_path):
     assert "truncated" in one_error_line(hil("decode", str(cut)))
     assert hil("decode", str(tmp_path / "full.blf")).returncode == 0
     assert not out.exists()
+
+
+@pytest.mark.parametrize("mode", [["--mil"], ["--lockstep"], ["--lockstep", "-i", "virtual"],
+                                  ["--realtime", "-i", "virtual"]])
+def test_every_mode_shows_progress_on_stderr_and_ends_the_line(mode):
+    r = hil("run", "tip-in", *mode, "--param", "duration_s=3")
+    assert r.returncode == 0, r.stderr
+    shown = [p for p in r.stderr.replace("\r", "\n").splitlines() if p.strip().startswith("sim")]
+    assert shown and shown[-1].strip().endswith("/ 3 s")
+    assert "sim" not in r.stdout
+    assert r.stderr.endswith("\n")  # the progress line is ended
