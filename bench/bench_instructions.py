@@ -26,7 +26,7 @@ from plant.scenario import load_scenario
 d = float(sys.argv[1])
 run_rig(load_scenario("tip-in").with_overrides(duration_s=d), "tip-in",
         calibrate(vehicle_data(default_params()), 0.010), mode="lockstep",
-        interface="virtual", channel=None, work_dir=Path(tempfile.mkdtemp()))
+        interface="virtual", channel=None)
 """
 
 

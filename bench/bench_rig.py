@@ -10,9 +10,7 @@ simulated second of the run proper (start-up subtracted via a 1 s run).
 from __future__ import annotations
 
 import argparse
-import tempfile
 import time
-from pathlib import Path
 
 from ecu.calibration import calibrate
 from hil.broker import Broker
@@ -22,13 +20,13 @@ from plant.params import default_params
 from plant.scenario import load_scenario
 
 
-def _run(mode: str, interface: str | None, duration: float, tmp: Path,
+def _run(mode: str, interface: str | None, duration: float,
          channel: str | None = None, keep_awake: bool = True):
     scen = load_scenario("tip-in").with_overrides(duration_s=duration)
     cal = calibrate(vehicle_data(default_params()), 0.010)
     t0 = time.perf_counter()
     res = run_rig(scen, "tip-in", cal, mode=mode, interface=interface, channel=channel,
-                  work_dir=tmp, params=[f"duration_s={duration}"], keep_awake=keep_awake)
+                  params=[f"duration_s={duration}"], keep_awake=keep_awake)
     return time.perf_counter() - t0, res
 
 
@@ -90,45 +88,44 @@ def main() -> None:
     ap.add_argument("--realtime-s", type=float, default=60.0)
     ap.add_argument("--only-realtime", action="store_true")
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d)
-        kinds = () if args.only_realtime else ("relay", "remote")
-        if not args.only_realtime:
-            _per_period_budget()
-            wall, _ = _run("lockstep", "virtual", 10.0, tmp)
-            print(f"lock-step, virtual (one thread), 10 s simulated: {10.0 / wall:.1f}x "
-                  "real time")
-        for kind in kinds:
-            if kind == "relay":  # as `hil run --lockstep` does it: the rig starts the relay
-                short, _ = _run("lockstep", None, 1.0, tmp)
-                wall, _ = _run("lockstep", None, 10.0, tmp)
-            else:
-                with Broker(kind=kind) as b:
-                    short, _ = _run("lockstep", b.interface, 1.0, tmp, b.channel)
-                    wall, _ = _run("lockstep", b.interface, 10.0, tmp, b.channel)
-            print(f"lock-step, {kind} broker (processes), 10 s simulated: "
-                  f"{10.0 / wall:.1f}x real time whole; {9.0 / (wall - short):.1f}x without "
-                  f"start-up")
-        configs = [("relay", True), ("relay", False), ("remote", True)]
-        for kind, awake in configs:
-            steal = _steal_ticks()
-            if kind == "relay":  # the rig starts its own relay, as `hil run` does
-                wall, res = _run("realtime", None, args.realtime_s, tmp, keep_awake=awake)
-                broker_pct = res.broker.get("cpu_pct")
-            else:
-                with Broker(kind=kind) as b:
-                    cpu0 = b.cpu_s() or 0.0
-                    wall, res = _run("realtime", b.interface, args.realtime_s, tmp, b.channel,
-                                     keep_awake=awake)
-                    broker_pct = 100.0 * ((b.cpu_s() or 0.0) - cpu0) / wall
-            jit = res.ecu["jitter_ms"]
-            print(f"real time, {kind} broker, keep-awake {'on' if awake else 'off'}, "
-                  f"{args.realtime_s:g} s: ECU lateness p50 {jit['p50']:.3f} ms, "
-                  f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; missed ECU periods "
-                  f"{res.ecu['overruns']}; plant steps > 2 ms late {res.plant['overruns']} "
-                  f"(latest {res.plant.get('max_lateness_ms', 0.0):.1f} ms); CPU of one core: "
-                  f"plant {res.plant['cpu_pct']:.0f} %, ECU {res.ecu['cpu_pct']:.0f} %, "
-                  f"broker {broker_pct or 0.0:.0f} %; steal {_steal_ticks() - steal} ticks")
+    kinds = () if args.only_realtime else ("relay", "remote")
+    if not args.only_realtime:
+        _per_period_budget()
+        wall, _ = _run("lockstep", "virtual", 10.0)
+        print(f"lock-step, virtual (one thread), 10 s simulated: {10.0 / wall:.1f}x "
+              "real time")
+    for kind in kinds:
+        if kind == "relay":  # as `hil run --lockstep` does it: the rig starts the relay
+            short, _ = _run("lockstep", None, 1.0)
+            wall, _ = _run("lockstep", None, 10.0)
+        else:
+            with Broker(kind=kind) as b:
+                short, _ = _run("lockstep", b.interface, 1.0, b.channel)
+                wall, _ = _run("lockstep", b.interface, 10.0, b.channel)
+        print(f"lock-step, {kind} broker (processes), 10 s simulated: "
+              f"{10.0 / wall:.1f}x real time whole; {9.0 / (wall - short):.1f}x without "
+              f"start-up")
+    configs = [("relay", True), ("relay", False), ("remote", True)]
+    for kind, awake in configs:
+        steal = _steal_ticks()
+        if kind == "relay":  # the rig starts its own relay, as `hil run` does
+            wall, res = _run("realtime", None, args.realtime_s, keep_awake=awake)
+            broker_pct = res.broker.get("cpu_pct")
+        else:
+            with Broker(kind=kind) as b:
+                cpu0 = b.cpu_s() or 0.0
+                wall, res = _run("realtime", b.interface, args.realtime_s, b.channel,
+                                 keep_awake=awake)
+                broker_pct = 100.0 * ((b.cpu_s() or 0.0) - cpu0) / wall
+        jit = res.ecu["jitter_ms"]
+        print(f"real time, {kind} broker, keep-awake {'on' if awake else 'off'}, "
+              f"{args.realtime_s:g} s: ECU lateness p50 {jit['p50']:.3f} ms, "
+              f"p99 {jit['p99']:.3f} ms, max {jit['max']:.3f} ms; missed ECU periods "
+              f"{res.ecu['overruns']}; plant steps > 2 ms late {res.plant['overruns']} "
+              f"(latest {res.plant.get('max_lateness_ms', 0.0):.1f} ms); CPU of one core: "
+              f"plant {res.plant['cpu_pct']:.0f} %, ECU {res.ecu['cpu_pct']:.0f} %, "
+              f"broker {broker_pct or 0.0:.0f} %; steal {_steal_ticks() - steal} ticks")
+
 
 if __name__ == "__main__":
     main()

@@ -21,6 +21,7 @@ broker as a dead child and stops.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import subprocess
@@ -30,7 +31,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from dbc.realtime import ParentWatch, StopRequestedError, stop_on_sigterm
+from dbc.realtime import ParentWatch, StopRequestedError, realtime_section, stop_on_sigterm
 from hil.tcpbus import serve as relay_serve
 
 __all__ = ["Broker", "main", "serve"]
@@ -59,14 +60,17 @@ def serve(host: str = "127.0.0.1", port: int = 0,
 
 class Broker:
     """A broker in a child process: ``kind="relay"`` (default, ``hil.tcpbus``: fastest) or
-    ``"remote"`` (python-can-remote). Nodes open ``interface``/``channel``. ``poll_s``
+    ``"remote"`` (python-can-remote). Nodes open ``interface``/``channel``. ``realtime``:
+    the broker runs as a real-time task too (it is the bus every frame crosses). ``poll_s``
     (relay only): busy-poll this long before sleeping, for lock-step runs."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, timeout_s: float = 15.0,
-                 kind: str = "relay", poll_s: float = 0.0) -> None:
+                 kind: str = "relay", poll_s: float = 0.0, realtime: bool = False) -> None:
         if kind not in ("relay", "remote"):
             raise ValueError(f"broker kind {kind!r}: expected relay or remote")
         extra = ["--poll-s", str(poll_s)] if poll_s > 0.0 and kind == "relay" else []
+        if realtime:
+            extra.append("--realtime")
         self.host = host
         self.kind = kind
         self.proc = subprocess.Popen(
@@ -144,14 +148,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--port", type=int, default=0, help="TCP port (default: a free one)")
     parser.add_argument("--poll-s", type=float, default=0.0,
                         help="relay: busy-poll this long before sleeping (lock-step speed)")
+    parser.add_argument("--realtime", action="store_true",
+                        help="run under SCHED_FIFO where allowed, above the nodes (the bus "
+                             "outranks the nodes on it)")
     args = parser.parse_args(argv)
     stop_on_sigterm()
     try:
         ParentWatch()  # a broker started by a harness ends with it, even a SIGKILLed one
-        if args.kind == "relay":
-            relay_serve(args.host, args.port, args.poll_s)
-        else:
-            serve(args.host, args.port)
+        with realtime_section(priority=12) if args.realtime else contextlib.nullcontext():
+            if args.kind == "relay":
+                relay_serve(args.host, args.port, args.poll_s)
+            else:
+                serve(args.host, args.port)
     except StopRequestedError:
         return 0
     except OSError as exc:

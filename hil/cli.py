@@ -25,7 +25,6 @@ import json
 import os
 import signal
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -122,17 +121,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"hil: {mode} run of {scenario.name} ({scenario.duration_s:g} s simulated) on "
                   f"{args.interface or 'the loopback broker'} ...", file=sys.stderr, flush=True)
-        with tempfile.TemporaryDirectory(prefix="hil-") as tmp:
-            rig = run_rig(scenario, args.scenario, cal, mode=mode, interface=args.interface,
-                          channel=args.channel, work_dir=Path(tmp), params=params,
-                          model_options=model_over, logs=logs,
-                          faults=[parse_fault(f) for f in args.fault or []],
-                          restart_ecu=args.restart_ecu, keep_awake=not args.no_keep_awake,
-                          progress=_progress_for(args),
-                          on_started=lambda pids: print(
-                              "hil: started " + ", ".join(f"{k} pid {v}" for k, v in
-                                                          pids.items()),
-                              file=sys.stderr, flush=True))
+        rig = run_rig(scenario, args.scenario, cal, mode=mode, interface=args.interface,
+                      channel=args.channel, params=params, model_options=model_over,
+                      logs=logs, faults=[parse_fault(f) for f in args.fault or []],
+                      restart_ecu=args.restart_ecu, keep_awake=not args.no_keep_awake,
+                      progress=_progress_for(args),
+                      on_started=lambda pids: print(
+                          "hil: started " + ", ".join(f"{k} pid {v}" for k, v in pids.items()),
+                          file=sys.stderr, flush=True))
         _end_progress()
         trace = rig.trace
     kpis = trace_kpis(trace)

@@ -14,7 +14,6 @@ clutch opened without a genuine tip-in or tip-out detected from valid inputs.
 from __future__ import annotations
 
 import json
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -59,11 +58,9 @@ _EVENT_MODES = (2, 3, 4, 5)  # TipIn, TipInBacklash, TipOut, ReEngage
 
 def _run(faults: list[str], log: Path | None) -> Any:
     cal = calibrate(vehicle_data(default_params()), 0.010)
-    with tempfile.TemporaryDirectory() as tmp:
-        return run_rig(load_scenario("tip-in"), "tip-in", cal, mode="lockstep",
-                       interface="virtual", channel=None, work_dir=Path(tmp),
-                       faults=[parse_fault(f) for f in faults],
-                       logs=[str(log)] if log else [])
+    return run_rig(load_scenario("tip-in"), "tip-in", cal, mode="lockstep",
+                   interface="virtual", channel=None, faults=[parse_fault(f) for f in faults],
+                   logs=[str(log)] if log else [])
 
 
 def _unsafe(res: Any, full_n: float) -> int:

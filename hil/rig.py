@@ -18,6 +18,7 @@ If a child dies the others are stopped, the plant still writes what it recorded,
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import secrets
@@ -28,7 +29,6 @@ import time
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import can
@@ -99,10 +99,18 @@ class RigResult:
         for key in ("request_e2e_errors", "requests_rejected", "safe_default_periods",
                     "unknown_frames"):
             out[f"plant.{key}"] = int(p.get(key, 0))
-        for key in ("mac_failures", "replays", "locked_out", "unsynchronised"):
+        # not "unsynchronised": requests heard before the plant knew any freshness are its
+        # start-up state (as E2E's no-data), never an attack or a loss
+        for key in ("mac_failures", "replays", "locked_out"):
             out[f"plant.secoc.{key}"] = int(p.get("secoc", {}).get(key, 0))
         out["ecu.unknown_frames"] = int(self.ecu.get("unknown_frames", 0))
         return out
+
+    def host_stall_ms(self) -> float:
+        """The longest either node was late (ms): a stall of the machine, not of the rig,
+        when it nears the E2E timeout (3 cycles: 30 ms)."""
+        ecu_late = (self.ecu.get("jitter_ms") or {}).get("max") or 0.0
+        return max(float(self.plant.get("max_lateness_ms", 0.0)), float(ecu_late))
 
     def bus_figures(self) -> dict[str, Any]:
         return {"interface": self.interface, "mode": self.mode, "wall_s": self.wall_s,
@@ -154,7 +162,7 @@ def _listen(bus: can.BusABC, net: Network, logs: Sequence[str],
 
 
 def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, mode: str,
-            interface: str | None, channel: str | None, work_dir: Path,
+            interface: str | None, channel: str | None,
             params: Sequence[str] = (), model_options: dict[str, Any] | None = None,
             logs: Sequence[str] = (), on_started: Callable[[dict[str, int]], None] | None = None,
             faults: Sequence[Fault] = (), restart_ecu: bool = False,
@@ -169,7 +177,6 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
         raise RigError("the rig needs the ECU: use --mil for --no-control runs")
     if mode not in ("lockstep", "realtime"):
         raise RigError(f"mode {mode!r}: expected lockstep or realtime")
-    work_dir.mkdir(parents=True, exist_ok=True)
     net = load_network()
     if faults and not (interface == "virtual" and mode == "lockstep"):
         raise RigError("--fault: expected --lockstep -i virtual (the injector sits in the "
@@ -180,8 +187,8 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
             lambda sim_s: progress(sim_s, scenario.duration_s))
         return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}-bus",
                             net, logs, model_options or {}, faults, on_sim)
-    return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, work_dir,
-                          params, net, logs, on_started, restart_ecu, progress,
+    return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, params, net,
+                          logs, on_started, restart_ecu, progress,
                           keep_awake and mode == "realtime")
 
 
@@ -347,8 +354,8 @@ def _describe(code: int) -> str:
 
 
 def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode: str,
-                   interface: str | None, channel: str | None, work_dir: Path,
-                   params: Sequence[str], net: Network, logs: Sequence[str],
+                   interface: str | None, channel: str | None, params: Sequence[str],
+                   net: Network, logs: Sequence[str],
                    on_started: Callable[[dict[str, int]], None] | None,
                    restart_ecu: bool = False,
                    progress: Callable[[float, float], None] | None = None,
@@ -360,17 +367,20 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
     procs: dict[str, subprocess.Popen[bytes]] = {}
     log_bus: can.BusABC | None = None
     notifier = None
-    # the calibration and the per-run SecOC key reach the children through pipes they
-    # inherit (read as /dev/fd/N): no key on disk, nothing to remove on any exit path
+    # Everything the children read or write goes through pipes they inherit (/dev/fd/N): the
+    # calibration, the per-run SecOC key, the plant's trace and both nodes' counters. No
+    # file is ever on disk, so no exit path (a SIGKILL of this process included) leaves one.
     key_hex = secrets.token_bytes(16).hex() + "\n"
     cal_json = cal.to_json()
     pipes: list[int] = []
     progress_fd: tuple[int, int] | None = None
-    files = {k: work_dir / f"{k}" for k in ("trace.npz", "plant.json", "ecu.json")}
+    trace_out, plant_out = _Sink(pipes), _Sink(pipes)
+    ecu_outs: list[_Sink] = []
     try:
         if interface is None and channel is None:
             try:
-                broker = Broker(poll_s=_LOCKSTEP_POLL_S if mode == "lockstep" else 0.0)
+                broker = Broker(poll_s=_LOCKSTEP_POLL_S if mode == "lockstep" else 0.0,
+                                realtime=mode == "realtime")
             except OSError as exc:
                 raise RigError(str(exc)) from None
             interface, channel = broker.interface, broker.channel
@@ -395,14 +405,15 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         period_ms = cal.task_period_us / 1000.0
 
         def ecu_cmd() -> list[str]:  # fresh pipes for every start (a restart reads them too)
+            ecu_outs.append(_Sink(pipes))
             return [sys.executable, "-m", "ecu", "--calibration", _pipe(cal_json, pipes),
-                    flag, "--key", _pipe(key_hex, pipes), "--stats", str(files["ecu.json"]),
+                    flag, "--key", _pipe(key_hex, pipes), "--stats", ecu_outs[-1].path,
                     *bus_args]
         progress_fd = _progress_pipe(pipes) if progress is not None else None
         plant_cmd = [sys.executable, "-m", "plant", scenario_ref, flag, "--period-ms",
                      str(period_ms), "--preroll", str(PREROLL_STEPS),
                      "--wait-ecu", str(_WAIT_ECU_S),
-                     "--trace", str(files["trace.npz"]), "--stats", str(files["plant.json"]),
+                     "--trace", trace_out.path, "--stats", plant_out.path,
                      "--key", _pipe(key_hex, pipes),
                      *bus_args, *plant_poll]
         if progress_fd is not None:
@@ -441,11 +452,12 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
             broker_cpu_s = broker.cpu_s()
             broker.close()
     result = None
-    if files["trace.npz"].exists() and files["plant.json"].exists():
-        arrays = dict(np.load(files["trace.npz"]))
-        plant_stats = json.loads(files["plant.json"].read_text())
-        ecu_stats = json.loads(files["ecu.json"].read_text()) if files["ecu.json"].exists() \
-            else {}
+    trace_bytes, plant_bytes = trace_out.collect(), plant_out.collect()
+    ecu_bytes = [b for b in (o.collect() for o in ecu_outs) if b]  # the latest ECU's counts
+    if trace_bytes and plant_bytes:
+        arrays = dict(np.load(io.BytesIO(trace_bytes)))
+        plant_stats = json.loads(plant_bytes)
+        ecu_stats = json.loads(ecu_bytes[-1]) if ecu_bytes else {}
         frames = counter.frames if logs else _sent_frames(plant_stats, ecu_stats)
         result = RigResult(_trace(scenario, arrays), mode, interface or "config", wall,
                            frames, plant_stats, ecu_stats, list(logs))
@@ -469,6 +481,33 @@ def _pipe(text: str, pipes: list[int]) -> str:
         os.close(write_fd)
     pipes.append(read_fd)
     return f"/dev/fd/{read_fd}"
+
+
+class _Sink:
+    """A pipe a child writes one output file into (its ``path``, ``/dev/fd/N``), read here
+    by a thread until the child closes it: a run's trace never touches the disk. The write
+    end is in ``pipes`` until the child has it."""
+
+    def __init__(self, pipes: list[int]) -> None:
+        self._read_fd, write_fd = os.pipe()
+        pipes.append(write_fd)
+        self.path = f"/dev/fd/{write_fd}"
+        self._data = bytearray()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        try:
+            while chunk := os.read(self._read_fd, 1 << 20):
+                self._data += chunk
+        finally:
+            os.close(self._read_fd)
+
+    def collect(self, timeout_s: float = 30.0) -> bytes:
+        """What the child wrote (empty if it wrote nothing); call once every writer is
+        gone (the children have exited, the write end here is closed)."""
+        self._thread.join(timeout_s)
+        return bytes(self._data)
 
 
 def _progress_pipe(pipes: list[int]) -> tuple[int, int]:

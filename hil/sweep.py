@@ -11,10 +11,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -46,12 +44,10 @@ def run_case(case: Case) -> dict[str, Any]:
     scenario = scenario_with(case.scenario, scen_over)
     cal = build_calibration(ecu_over) if case.control else None
     if case.bus and cal is not None:
-        with tempfile.TemporaryDirectory(prefix="hil-sweep-") as tmp:
-            params = [p for p in case.params if p.partition("=")[0] not in
-                      ("gain", "schedule", "gain_form", "task_period_ms")]
-            trace = run_rig(scenario, case.scenario, cal, mode="lockstep", interface="virtual",
-                            channel=None, work_dir=Path(tmp), params=params,
-                            model_options=model_over).trace
+        params = [p for p in case.params if p.partition("=")[0] not in
+                  ("gain", "schedule", "gain_form", "task_period_ms")]
+        trace = run_rig(scenario, case.scenario, cal, mode="lockstep", interface="virtual",
+                        channel=None, params=params, model_options=model_over).trace
     else:
         trace = run(scenario, cal, **model_over)
     out: dict[str, Any] = {"label": case.label, "scenario": scenario.name,

@@ -132,7 +132,8 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
         status = 0 if runner.done else 1
     finally:
         if args.trace and not watch.orphaned:
-            np.savez(args.trace, **runner.arrays())  # type: ignore[arg-type]
+            with open(args.trace, "wb") as fh:  # a file object: np.savez adds ".npz" to names
+                np.savez(fh, **runner.arrays())  # type: ignore[arg-type]
         if args.stats and not watch.orphaned:
             stats = node.report() | cpu.as_dict()
             with open(args.stats, "w", encoding="utf-8") as fh:

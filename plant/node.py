@@ -58,6 +58,7 @@ class PlantStats:
     overruns: int = 0
     max_lateness_s: float = 0.0  # real time: the latest any step started after its deadline
     paused_s: float = 0.0  # real time: simulation paused for stalls (overruns)
+    overrun_at: list[tuple[float, float]] = field(default_factory=list)  # (run s, late ms)
     unknown_frames: int = 0
     clamp_requests_raw: list[int] = field(default_factory=list)
 
@@ -67,6 +68,7 @@ class PlantStats:
                 "requests_rejected": self.requests_rejected,
                 "safe_default_periods": self.safe_default_periods, "overruns": self.overruns,
                 "max_lateness_ms": self.max_lateness_s * 1e3, "paused_ms": self.paused_s * 1e3,
+                "overrun_at": self.overrun_at,
                 "unknown_frames": self.unknown_frames}
 
 
@@ -269,6 +271,7 @@ class PlantNode:
                 # a stall (on these VMs, the host's): pause the simulated world for it
                 # instead of catching up in a burst that the ECU cannot follow
                 self.stats.overruns += 1
+                self.stats.overrun_at.append((round(deadline - t0, 3), round(late * 1e3, 1)))
                 self.stats.paused_s += late
                 t0 += late
             sim = r.t_s

@@ -4,8 +4,6 @@ timeout, recovers, and the log keeps the whole record (issue 7)."""
 import json
 import subprocess
 import sys
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,10 +28,8 @@ LOSS_SLIP_AREA_REL = 0.25
 
 
 def rig(*faults):
-    with tempfile.TemporaryDirectory() as tmp:
-        return run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="lockstep",
-                       interface="virtual", channel=None, work_dir=Path(tmp),
-                       faults=[parse_fault(f) for f in faults])
+    return run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="lockstep",
+                   interface="virtual", channel=None, faults=[parse_fault(f) for f in faults])
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ def test_a_lockstep_log_keeps_every_dbc_cycle_and_a_real_bus_load(tmp_path, inte
     log = tmp_path / "run.blf"
     scen = load_scenario("tip-in").with_overrides(duration_s=2.0)
     res = run_rig(scen, "tip-in", CAL, mode="lockstep", interface=interface, channel=None,
-                  work_dir=tmp_path / "w", params=["duration_s=2.0"], logs=[str(log)])
+                  params=["duration_s=2.0"], logs=[str(log)])
     dec = decode_log(log)
     stamps = [m.timestamp for m in can.LogReader(str(log))]
     span = stamps[-1] - stamps[0]

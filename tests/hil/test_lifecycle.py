@@ -1,6 +1,7 @@
 """A stopped run leaves nothing behind: after SIGINT, SIGTERM, SIGHUP or SIGKILL to `hil run`,
-no process of the run is left within 2 s and no key file was ever on disk. Real processes,
-the real CLI."""
+no process of the run is left within 2 s and nothing of it is on disk (the key, the
+calibration, the trace and the counters travel through pipes). Real processes, the real
+CLI."""
 
 import os
 import signal
@@ -64,7 +65,7 @@ def test_a_signal_to_hil_run_stops_every_process_and_leaves_no_file(tmp_path, si
         left = [p for p in kids | {hil.pid} if _alive(p)]
         assert left == [], f"still running after {sig.name}: {left}"
         assert hil.wait(1) != 0
-        assert [f for f in _files_under(tmp_path)] == []  # no key, trace or stats left
+        assert list(tmp_path.iterdir()) == []  # no key, trace, stats, not even a folder
     finally:
         for p in _children(hil.pid) | {hil.pid}:
             if _alive(p):

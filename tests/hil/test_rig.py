@@ -69,7 +69,7 @@ def mil_requests(name):
 def test_lockstep_is_bit_identical_to_the_in_process_loop(tmp_path, name, interface):
     requests, kpis = mil_requests(name)
     res = run_rig(load_scenario(name), name, CAL, mode="lockstep", interface=interface,
-                  channel=None, work_dir=tmp_path)
+                  channel=None)
     assert res.plant["clamp_requests_raw"] == requests
     rig_kpis = trace_kpis(res.trace)
     for key in KPI_KEYS:
@@ -136,14 +136,30 @@ REALTIME_OVERSHOOT_POINTS = 2.0
 REALTIME_SLIP_AREA_REL = 0.5
 
 
+#: a run in which a node was this late was stalled by the machine (the VM's host): the E2E
+#: timeout is 3 cycles (30 ms), and frames due every 10 ms then miss it; such a run is run
+#: again (at most twice), it is not a clean run of the rig. Seen: 1 run in 11.
+HOST_STALL_MS = 20.0
+
+
+def _realtime_run_the_host_did_not_stall(tmp_path, scen, params, attempts=3):
+    stalls = []
+    for attempt in range(attempts):
+        log = tmp_path / f"rt{attempt}.blf"
+        res = run_rig(scen, "tip-in", CAL, mode="realtime", interface=None, channel=None,
+                      params=params, logs=[str(log)])
+        if res.host_stall_ms() < HOST_STALL_MS:
+            return res, log
+        stalls.append(round(res.host_stall_ms(), 1))
+    pytest.fail(f"the machine stalled a node in every run: {stalls} ms")
+
+
 def test_a_clean_realtime_run_is_clean_and_keeps_cycle_times_and_kpis(tmp_path):
     """5 s of S1 in real time over the broker, no fault: every error counter is 0 (E2E of
     every kind, timeouts, SecOC, safe-default periods), every message keeps its DBC cycle,
     and the KPIs are lock-step's within the bounds above."""
     scen = load_scenario("tip-in").with_overrides(duration_s=5.0)
-    log = tmp_path / "rt.blf"
-    res = run_rig(scen, "tip-in", CAL, mode="realtime", interface=None, channel=None,
-                  work_dir=tmp_path / "w", params=["duration_s=5.0"], logs=[str(log)])
+    res, log = _realtime_run_the_host_did_not_stall(tmp_path, scen, ["duration_s=5.0"])
     assert {k: n for k, n in res.error_counts().items() if n} == {}
     assert res.plant["completed"] and res.ecu["steps"] > 500
     dec = decode_log(log)
@@ -174,7 +190,7 @@ def test_killing_the_ecu_mid_run_gives_safe_default_and_no_orphans(tmp_path):
         try:
             with pytest.raises(RigError, match=r"ECU process died \(signal 9\)") as err:
                 run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                        interface=broker.interface, channel=broker.channel, work_dir=tmp_path,
+                        interface=broker.interface, channel=broker.channel,
                         on_started=lambda p: (pids.update(p), watcher.thread.start()))
         finally:
             watcher.close()
@@ -251,7 +267,7 @@ def test_stopping_the_broker_mid_run_stops_the_rig_cleanly(tmp_path):
     try:
         with pytest.raises(RigError, match="process"):
             run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                    interface=broker.interface, channel=broker.channel, work_dir=tmp_path,
+                    interface=broker.interface, channel=broker.channel,
                     on_started=lambda p: (pids.update(p), watcher.thread.start()))
     finally:
         broker.close()
@@ -262,26 +278,32 @@ def test_stopping_the_broker_mid_run_stops_the_rig_cleanly(tmp_path):
             os.kill(pid, 0)
 
 
-def _processes_mentioning(text: str) -> list[int]:
+def _node_processes_of_this_test() -> list[int]:
+    """Running children of this process that are rig nodes (``-m plant`` / ``-m ecu``)."""
     found = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
+    for task in os.listdir(f"/proc/{os.getpid()}/task"):
+        try:
+            kids = open(f"/proc/{os.getpid()}/task/{task}/children").read().split()
+        except OSError:
+            continue
+        for pid in kids:
             try:
-                cmd = open(f"/proc/{d}/cmdline", "rb").read().decode(errors="replace")
+                cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
+                state = open(f"/proc/{pid}/stat").read().rpartition(")")[2].split()[0]
             except OSError:
                 continue
-            if text in cmd:
-                found.append(int(d))
+            if state != "Z" and (b"ecu" in cmd or b"plant" in cmd):
+                found.append(int(pid))
     return found
 
 
-def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over(tmp_path):
+def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over():
     pids = {}
     with Broker() as broker:
         watcher = AtSimTime(broker, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
         try:
             res = run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                          interface=broker.interface, channel=broker.channel, work_dir=tmp_path,
+                          interface=broker.interface, channel=broker.channel,
                           restart_ecu=True,
                           on_started=lambda p: (pids.update(p), watcher.thread.start()))
         finally:
@@ -292,4 +314,4 @@ def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over(tmp_path):
     assert res.plant["secoc"]["resyncs"] >= 1  # the new ECU's freshness was adopted
     assert res.trace["clamp_cmd_n"][-1] == 4000.0
     assert res.ecu["steps"] > 100  # the second ECU ran the rest of the scenario
-    assert _processes_mentioning(str(tmp_path)) == []
+    assert _node_processes_of_this_test() == []
