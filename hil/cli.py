@@ -152,7 +152,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if rig is not None:
             _print_bus(rig)
         if out_dir is not None:
-            print(f"  wrote {out_dir}/ (logs, decoded.csv, kpis.json, plot.png)")
+            what = "logs, decoded.csv, " if rig is not None else ""
+            print(f"  wrote {out_dir}/ ({what}trace.npz, kpis.json, plot.png)")
     return 0
 
 

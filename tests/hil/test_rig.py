@@ -124,15 +124,17 @@ CYCLE_TOLERANCE = 0.10
 #: real time vs lock-step: overshoot within this many percentage points. How it was derived:
 #: the ECU steps on the plant's period marker (sampling delay p50 0.05 ms, p99 0.1 ms) and the
 #: request applies at the plant's next 1 ms step, so real time lags lock-step by ~1.05 ms.
-#: Measured, `hil run tip-in --json` on the 2-core VM, 13 real-time runs: overshoot 9.81-9.91 %
-#: in 12, 8.83 % in one (relock 0.44 s later), against 9.84 % in lock-step: the largest
-#: deviation is 1.0 point; the bound is twice that. (Before the marker, with an ECU phase
+#: Measured (`python bench/bench_realtime_kpis.py --runs 20` and `--runs 10`, and 12 runs of
+#: `hil run tip-in --json`), 42 real-time runs on the 2-core VM: overshoot 9.81-9.90 % in 41,
+#: 9.19 % in one (relock 0.42 s later), against 9.80 % in lock-step: the largest deviation is
+#: 0.6 points; the bound is about three times that. (With the ECU on its own clock, phase
 #: anywhere in 0-10 ms: 9.9-36.2 % in six runs.)
 REALTIME_OVERSHOOT_POINTS = 2.0
-#: ... and the slip area within this fraction: 18.2 rad in 12 of the 13 runs (lock-step 18.2),
-#: 25.7 rad (+41 %) in the run that relocked late: re-engagement's lock test (slip under 5 rpm
-#: for 30 ms) is crossed one escalation later by a 1 ms shift, a sensitivity of the
-#: controller, not of the rig
+#: ... and the slip area within this fraction: 18.2 rad in 41 of those runs (lock-step 18.2),
+#: 26.2 rad (+44 %) in the run that relocked late (25.7 rad, +41 %, in an earlier one):
+#: re-engagement's lock test (slip under 5 rpm for 30 ms) is crossed one escalation later
+#: after a 1 ms shift, a sensitivity of the controller (the robust-control issue), not of
+#: the rig
 REALTIME_SLIP_AREA_REL = 0.5
 
 
@@ -315,3 +317,36 @@ def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over():
     assert res.trace["clamp_cmd_n"][-1] == 4000.0
     assert res.ecu["steps"] > 100  # the second ECU ran the rest of the scenario
     assert _node_processes_of_this_test() == []
+
+
+def test_a_stalled_plant_pauses_its_simulation_instead_of_catching_up():
+    """SIGSTOP the plant for 15 ms in the middle of the tip-in (what a stall of the machine
+    does): it reports the pause, no error counter moves, and the KPIs stay lock-step's
+    within the real-time bounds (catching up in a burst instead gave 6.9, 14.8 and 6.9 %
+    against 9.8 % in three runs of this test)."""
+    import time
+
+    pids = {}
+    scen = load_scenario("tip-in").with_overrides(duration_s=3.0)
+
+    def stall() -> None:
+        os.kill(pids["plant"], signal.SIGSTOP)
+        end = time.monotonic() + 0.015  # the stall's length: the stimulus, not a sync
+        while time.monotonic() < end:
+            pass
+        os.kill(pids["plant"], signal.SIGCONT)
+
+    with Broker(realtime=True) as broker:
+        watcher = AtSimTime(broker, 0.6, stall)
+        try:
+            res = run_rig(scen, "tip-in", CAL, mode="realtime", interface=broker.interface,
+                          channel=broker.channel, params=["duration_s=3.0"],
+                          on_started=lambda p: (pids.update(p), watcher.thread.start()))
+        finally:
+            watcher.close()
+    assert res.plant["paused_ms"] >= 12.0
+    assert any(12.0 <= late_ms for _, late_ms in res.plant["overrun_at"])
+    assert {k: n for k, n in res.error_counts().items() if n} == {}
+    lock = trace_kpis(run(scen, CAL))
+    rt = trace_kpis(res.trace)
+    assert abs(rt["overshoot_pct"] - lock["overshoot_pct"]) <= REALTIME_OVERSHOOT_POINTS
