@@ -219,3 +219,10 @@ def test_every_mode_shows_progress_on_stderr_and_ends_the_line(mode):
     assert shown and shown[-1].strip().endswith("/ 3 s")
     assert "sim" not in r.stdout
     assert r.stderr.endswith("\n")  # the progress line is ended
+
+
+def test_the_fault_catalogue_shuts_every_bus_down():
+    r = hil("faults", "--json")
+    assert r.returncode == 0, r.stderr
+    assert len(json.loads(r.stdout)) >= 14
+    assert "not properly shut down" not in r.stderr

@@ -188,3 +188,38 @@ def test_a_process_holding_more_than_1024_descriptors_can_use_the_relay(relay):
     finally:
         for fd in held:
             os.close(fd)
+
+
+def test_a_relay_out_of_file_descriptors_keeps_relaying_and_says_why():
+    """Out of descriptors, the relay refuses new clients for a while (one line on its
+    stderr) instead of dying with a misleading "cannot bind"."""
+    import resource
+    import socket
+    import subprocess
+    import sys
+
+    def few_descriptors() -> None:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (24, 24))
+
+    relay = subprocess.Popen([sys.executable, "-m", "hil.broker"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, preexec_fn=few_descriptors)
+    extra = []
+    try:
+        port = int(relay.stdout.readline().split()[1])
+        a = can.Bus(interface="hil", channel=f"127.0.0.1:{port}")
+        b = can.Bus(interface="hil", channel=f"127.0.0.1:{port}")
+        for _ in range(30):  # more connections than it has descriptors left
+            extra.append(socket.create_connection(("127.0.0.1", port)))
+        for i in range(20):
+            a.send(frame(i))
+            assert int.from_bytes(b.recv(5.0).data, "little") == i
+        assert relay.poll() is None
+        a.shutdown()
+        b.shutdown()
+    finally:
+        for s in extra:
+            s.close()
+        relay.terminate()
+        _, err = relay.communicate(timeout=10)
+    assert "cannot accept a client (Too many open files)" in err
+    assert "cannot bind" not in err
