@@ -287,6 +287,8 @@ def _cmd_bus(args: argparse.Namespace) -> int:
         else:
             from hil.tcpbus import serve as relay_serve
             relay_serve(args.host, args.port, ready=ready)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP at any point: how a bus is stopped
+        return 0
     except OSError as exc:
         raise UsageError(f"hil bus: cannot bind {args.host}:{args.port} "
                          f"({exc.strerror})") from None

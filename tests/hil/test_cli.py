@@ -122,7 +122,8 @@ def test_bus_prints_one_line_to_attach_with_and_serves_it():
         b.shutdown()
     finally:
         proc.terminate()
-        assert proc.wait(10) == 0  # SIGTERM stops it as Ctrl-C does
+        code = proc.wait(10)
+        assert code == 0, (code, proc.stderr.read())  # SIGTERM stops it as Ctrl-C does
 
 
 @pytest.mark.parametrize(("args", "needle"), [
