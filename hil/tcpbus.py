@@ -215,9 +215,9 @@ class _Relay:
         # a fixed kernel buffer, so how far a client may fall behind is what we say it is
         c.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, _KERNEL_SNDBUF)
         c.setblocking(False)
+        self.sel.register(c, selectors.EVENT_READ)
         self.inbox[c] = bytearray()
         self.outbox[c] = bytearray()
-        self.sel.register(c, selectors.EVENT_READ)
         self.queue(c, _HELLO)  # registered before it returns: no frame can miss it
 
     def resume_accepting(self) -> None:
@@ -317,7 +317,8 @@ def serve(host: str = "127.0.0.1", port: int = 0, poll_s: float = 0.0,
             relay.resume_accepting()
     except KeyboardInterrupt:
         pass
-    finally:
+    finally:  # a stop may land anywhere above: close every socket, forget nothing by hand
         for c in list(relay.inbox):
-            relay.drop(c)
+            c.close()
+        relay.sel.close()
         lsock.close()
