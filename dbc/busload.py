@@ -33,9 +33,7 @@ class BusLoad:
 def bus_load(network: Network, bitrate_bit_s: int | None = None) -> BusLoad:
     """Load of every cyclic message at its ``GenMsgCycleTime``."""
     if bitrate_bit_s is None:
-        specifics = network.db.dbc
-        attr = specifics.attributes.get("Baudrate") if specifics is not None else None
-        bitrate_bit_s = int(attr.value) if attr is not None else 500_000
+        bitrate_bit_s = network.bitrate_bit_s
     per = {}
     for spec in network.messages.values():
         if spec.cycle_s > 0:

@@ -11,7 +11,7 @@ DBC tool shows them and the codec finds them generically. ``SigInvalidRaw`` mark
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -40,6 +40,7 @@ class SignalSpec:
     length: int
     is_signed: bool
     invalid_raw: int | None  # the "signal invalid" raw value, if the sensor has one
+    choices: dict[int, str] = field(default_factory=dict)  # the DBC's VAL_ table (raw -> name)
 
     @property
     def raw_min(self) -> int:
@@ -92,6 +93,7 @@ def _message_spec(db: Database, msg: Message) -> MessageSpec:
             minimum=float(sig.minimum), maximum=float(sig.maximum), unit=sig.unit or "",
             length=sig.length, is_signed=sig.is_signed,
             invalid_raw=None if invalid is None else int(invalid),  # type: ignore[call-overload]
+            choices={int(k): str(v) for k, v in (sig.choices or {}).items()},
         )
         receivers.update(sig.receivers)
     profile = _attr(msg, "E2EProfile", "None")
@@ -133,15 +135,15 @@ class Network:
         self.cantools_by_id: dict[int, Message] = {m.frame_id: m for m in self.db.messages}
         #: what the codec packs and unpacks payloads with (cantools' layout, precompiled)
         self.packers: dict[int, Packer] = {m.frame_id: packer_for(m) for m in self.db.messages}
+        baudrate = self.db.dbc.attributes.get("Baudrate") if self.db.dbc is not None else None
+        #: the bus's bit rate (the DBC's ``Baudrate`` attribute)
+        self.bitrate_bit_s = int(baudrate.value) if baudrate is not None else 500_000
 
     def spec(self, name: str) -> MessageSpec:
         try:
             return self.messages[name]
         except KeyError:
             raise KeyError(f"message {name!r}: not in {self.path.name}") from None
-
-    def sent_by(self, node: str) -> list[MessageSpec]:
-        return [s for s in self.messages.values() if node in s.senders]
 
     def received_by(self, node: str) -> list[MessageSpec]:
         return [s for s in self.messages.values() if node in s.receivers]

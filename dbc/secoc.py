@@ -5,8 +5,9 @@ byte 4 carries the 8 low bits of a 64-bit freshness value, bytes 5-7 the first 2
 AES-128-CMAC over (data ID, authentic PDU, full freshness). The MAC input has the layout of
 cantools' SecOC helper (``cantools.autosar.secoc.compute_authenticator``: the same bitstruct
 format, compiled once per node instead of parsed per frame, which was two thirds of a MAC's
-cost; the tests check both give the same bytes) and the CMAC is the ``cryptography``
-package's; MACs are compared with :func:`hmac.compare_digest`.
+cost; the tests check both give the same bytes, the one place that attaches cantools' SecOC
+properties to a DBC message, which cantools reads only from ARXML) and the CMAC is the
+``cryptography`` package's; MACs are compared with :func:`hmac.compare_digest`.
 
 Freshness: the sender's counter starts at the microseconds since 1970 and counts frames, so
 it only grows, across restarts too. The receiver rebuilds the full value from the 8 bits sent
@@ -38,9 +39,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cantools.database.can import Message
-from cantools.database.can.formats.arxml.message_specifics import AutosarMessageSpecifics
-from cantools.database.can.formats.arxml.secoc_properties import AutosarSecOCProperties
 from cryptography.hazmat.primitives.ciphers import algorithms
 from cryptography.hazmat.primitives.cmac import CMAC
 
@@ -51,7 +49,8 @@ try:  # the C build that ships in bitstruct's wheels; the pure-Python one packs 
 except ImportError:  # pragma: no cover
     import bitstruct  # type: ignore[no-redef]
 
-__all__ = ["SecOCError", "SecOCKey", "SecOCReceiver", "SecOCSender", "secoc_message"]
+__all__ = ["SecOCError", "SecOCKey", "SecOCReceiver", "SecOCSender", "auth_input",
+           "secoc_layout"]
 
 _REQ = "CLUTCH_REQ"
 
@@ -102,48 +101,32 @@ class SecOCKey:
             raise SecOCError(f"SecOC key file {path}: expected 32 hex digits") from None
 
 
-def secoc_message(net: Network) -> Message:
-    """CLUTCH_REQ's cantools message with its SecOC properties attached from the DBC's
-    ``SecOC*`` attributes (cantools reads them only from ARXML)."""
-    msg = net.cantools_by_id[net.spec(_REQ).frame_id]
-    if msg.autosar is None or msg.autosar.secoc is None:
-        attrs = msg.dbc.attributes if msg.dbc else {}
-
-        def attr(name: str) -> int:
-            if name not in attrs:
-                raise SecOCError(f"{_REQ}: expected the DBC attribute {name}")
-            return int(attrs[name].value)
-
-        props = AutosarSecOCProperties(  # the SecOC data ID is the DBC's SecOCDataID
-            auth_algorithm_name="AES-CMAC-128", freshness_algorithm_name="counter",
-            payload_length=attr("SecOCPayloadLength"), data_id=attr("SecOCDataID"),
-            auth_tx_bit_length=attr("SecOCAuthTxBits"),
-            freshness_bit_length=attr("SecOCFreshnessBits"),
-            freshness_tx_bit_length=attr("SecOCFreshnessTxBits"))
-        specifics = AutosarMessageSpecifics()
-        specifics._secoc = props  # what cantools' ARXML loader fills in
-        msg.autosar = specifics
-    return msg
-
-
 @dataclass(frozen=True)
 class _Layout:
     payload_len: int  # bytes of the authentic PDU
     tx_bits: int  # freshness bits sent
     mac_bits: int  # MAC bits sent
     data_id: int
+    freshness_bits: int  # the full freshness value's width
     auth_input: Any  # compiled bitstruct: data ID u16, authentic PDU, full freshness
 
 
-def _layout(msg: Message) -> _Layout:
-    props = msg.autosar.secoc if msg.autosar else None
-    if props is None or props.payload_length is None or props.data_id is None or \
-            props.freshness_tx_bit_length is None or props.auth_tx_bit_length is None:
-        raise SecOCError(f"{msg.name}: no SecOC layout")
-    # compute_authenticator's format, verbatim
-    fmt = f"u16r{props.payload_length * 8}u{props.freshness_bit_length}"
-    return _Layout(props.payload_length, props.freshness_tx_bit_length,
-                   props.auth_tx_bit_length, props.data_id, bitstruct.compile(fmt))
+def secoc_layout(net: Network, name: str = _REQ) -> _Layout:
+    """The SecOC layout of message ``name`` from the DBC's ``SecOC*`` attributes. The MAC
+    input has the format of cantools' ``compute_authenticator`` (data ID u16, authentic PDU,
+    full freshness), compiled once; the tests check both give the same bytes."""
+    msg = net.cantools_by_id[net.spec(name).frame_id]
+    attrs = msg.dbc.attributes if msg.dbc else {}
+
+    def attr(key: str) -> int:
+        if key not in attrs:
+            raise SecOCError(f"{name}: expected the DBC attribute {key}")
+        return int(attrs[key].value)
+
+    payload_len, fresh_bits = attr("SecOCPayloadLength"), attr("SecOCFreshnessBits")
+    return _Layout(payload_len, attr("SecOCFreshnessTxBits"), attr("SecOCAuthTxBits"),
+                   attr("SecOCDataID"), fresh_bits,
+                   bitstruct.compile(f"u16r{payload_len * 8}u{fresh_bits}"))
 
 
 def auth_input(layout: _Layout, payload: bytes, freshness: int) -> bytes:
@@ -162,8 +145,7 @@ class SecOCSender:
 
     def __init__(self, key: SecOCKey, net: Network, start: int | None = None) -> None:
         self.key = key
-        self.msg = secoc_message(net)
-        self.layout = _layout(self.msg)
+        self.layout = secoc_layout(net)
         self.freshness = time.time_ns() // 1000 if start is None else start
 
     def secure(self, frame: bytes) -> bytes:
@@ -196,8 +178,7 @@ class SecOCReceiver:
     def __init__(self, key: SecOCKey, net: Network, *, max_failures: int = 10,
                  window_s: float = 1.0, lockout_s: float = 1.0) -> None:
         self.key = key
-        self.msg = secoc_message(net)
-        self.layout = _layout(self.msg)
+        self.layout = secoc_layout(net)
         self.last: int | None = None
         self.hint: int | None = None
         self.stats = SecOCStats()

@@ -266,7 +266,7 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
         debounce_steps=2,  # two windows in a row: one noisy sample cannot start an event
         backlash_accel_threshold=50,  # 0.05 rad/s^2 = 0.016 m/s^2, above sensor noise
         control_steps=steps(0.40),  # shunt is over in < 0.3 s (paper §4.1); 0.1 s margin
-        # tip-out: 80 % of the locked torque keeps the clutch slipping forward (engine ahead),
+        # tip-out: 70 % of the locked torque keeps the clutch slipping forward (engine ahead),
         # so the wheels get +capacity, never the negative swing that crosses the backlash
         tip_out_margin_q8=_q(0.70, 8),
         torque_settled_cnm=50,  # 0.5 Nm per step: the EMS torque has stopped ramping

@@ -11,8 +11,7 @@ tests for every call the core makes) and saturates its result back to int32.
 
 from __future__ import annotations
 
-__all__ = ["INT32_MAX", "INT32_MIN", "INT64_MAX", "abs_s32", "clamp", "mul_shift_round",
-           "sat_s32", "sat_u16"]
+__all__ = ["INT32_MAX", "INT32_MIN", "INT64_MAX", "clamp", "mul_shift_round", "sat_s32"]
 
 INT32_MAX = (1 << 31) - 1
 INT32_MIN = -(1 << 31)
@@ -28,19 +27,9 @@ def sat_s32(x: int) -> int:
     return x
 
 
-def sat_u16(x: int) -> int:
-    """Saturate to uint16 (0..65535)."""
-    return 0 if x < 0 else 65535 if x > 65535 else x
-
-
 def clamp(x: int, lo: int, hi: int) -> int:
     """``x`` limited to ``[lo, hi]`` (lo <= hi)."""
     return lo if x < lo else hi if x > hi else x
-
-
-def abs_s32(x: int) -> int:
-    """|x| saturated to int32 (|INT32_MIN| does not fit)."""
-    return sat_s32(-x if x < 0 else x)
 
 
 def mul_shift_round(a: int, b: int, shift: int) -> int:

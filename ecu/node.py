@@ -25,6 +25,7 @@ from typing import Any
 import can
 
 from dbc.codec import FrameData, Receiver, Transmitter
+from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.e2e import E2EStatus
 from dbc.network import Network
 from dbc.realtime import realtime_section
@@ -35,8 +36,8 @@ from ecu.io import ECU_RX, inputs_from_raw, outputs_to_raw
 
 __all__ = ["END_OF_RUN", "PROBE", "EcuNode", "EcuStats"]
 
-END_OF_RUN = 0xFFFFFFFF  # HARNESS_SYNC.SyncStep: the run is over
-PROBE = 0xFFFFFFFE  # HARNESS_SYNC.SyncStep: the plant asks if an ECU is there
+END_OF_RUN = SYNC_END_OF_RUN  # HARNESS_SYNC.SyncStep: the run is over
+PROBE = SYNC_PROBE  # HARNESS_SYNC.SyncStep: the plant asks if an ECU is there
 _E2E_DIAG_EVERY_S = 0.1
 # Real time: the ECU steps on the harness's period marker; with none for this many periods it
 # steps on its own clock. 3: the E2E timeout of the sensor frames (3 cycles). A plant that

@@ -24,13 +24,12 @@ from collections.abc import Sequence
 
 import can
 
-from dbc.busload import bus_load, frame_bits_worst_case
+from dbc.busload import frame_bits_worst_case
+from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.network import Network
 
 __all__ = ["BusTimeStamper"]
 
-_END_OF_RUN = 0xFFFFFFFF  # HARNESS_SYNC.SyncStep values that are no period
-_PROBE = 0xFFFFFFFE
 
 
 class BusTimeStamper(can.Listener):
@@ -41,7 +40,7 @@ class BusTimeStamper(can.Listener):
         self.targets = list(targets)
         self.period_s = period_s
         self.start_s = time.time() if start_s is None else start_s
-        self.bit_s = 1.0 / bus_load(net).bitrate_bit_s
+        self.bit_s = 1.0 / net.bitrate_bit_s
         self._sync_id = net.spec("HARNESS_SYNC").frame_id
         self._ack_id = net.spec("HARNESS_SYNC_ACK").frame_id
         self._held: list[can.Message] = []
@@ -53,8 +52,8 @@ class BusTimeStamper(can.Listener):
         aid = msg.arbitration_id
         if aid == self._sync_id and len(msg.data) == 8:
             step = int.from_bytes(bytes(msg.data[:4]), "little")
-            if step != _PROBE:
-                self._index = self._index + 1 if step == _END_OF_RUN else step
+            if step != SYNC_PROBE:
+                self._index = self._index + 1 if step == SYNC_END_OF_RUN else step
                 self._holding = False
                 self._release()
         if self._holding:

@@ -21,7 +21,8 @@ from typing import Any, cast
 
 import can
 
-from dbc.busload import bus_load, frame_bits_worst_case
+from dbc.busload import frame_bits_worst_case
+from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.e2e import E2EChecker, E2EStatus
 from dbc.network import Network, load_network
 from hil.errors import HilError
@@ -111,7 +112,8 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
         except Exception:  # noqa: BLE001 - a bad frame is counted, not fatal
             out.unknown_frames += 1
             continue
-        if spec.name == "HARNESS_SYNC" and values["SyncStep"] < 0xFFFFFFFE:  # not end/probe
+        if spec.name == "HARNESS_SYNC" and values["SyncStep"] not in (SYNC_END_OF_RUN,
+                                                                      SYNC_PROBE):
             sim = float(values["SimTime"])
             sim_at = m.timestamp
         st = out.stats.setdefault(spec.name, MessageStats(spec.name,
@@ -133,7 +135,7 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
         out.rows.append(row)
     out.duration_s = msgs[-1].timestamp - t_first
     if out.duration_s > 0:
-        out.bus_load_pct = 100.0 * bits / out.duration_s / bus_load(net).bitrate_bit_s
+        out.bus_load_pct = 100.0 * bits / out.duration_s / net.bitrate_bit_s
     for name, ts in times.items():
         st = out.stats[name]
         gaps = [b - a for a, b in zip(ts, ts[1:], strict=False)]

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from dbc.contract import MODE_NAMES, value_of
 from ecu.calibration import calibrate
 from hil.decode import decode_log
 from hil.errors import HilError
@@ -53,7 +54,9 @@ CATALOGUE: list[tuple[str, list[str], str]] = [
     ("babbling-0x000", ["0x000:babble@0.5-1.0"], "a node flooding ID 0x000"),
 ]
 
-_EVENT_MODES = (2, 3, 4, 5)  # TipIn, TipInBacklash, TipOut, ReEngage
+_IDLE = value_of("CLUTCH_STATUS", "EcuMode", "Idle")
+_EVENT_MODES = tuple(value_of("CLUTCH_STATUS", "EcuMode", name)
+                     for name in ("TipIn", "TipInBacklash", "TipOut", "ReEngage"))
 
 
 def _run(faults: list[str], log: Path | None) -> Any:
@@ -112,21 +115,19 @@ def run_catalogue(out_dir: str | Path | None = None) -> list[dict[str, Any]]:
             "frames_lost": res.plant.get("injected", {}).get("dropped", 0),
             "frames_rejected": rejected,
             "timeouts": sum(c.get("timeout", 0) for c in e2e.values()),
-            "recovered": bool(modes and modes[-1] == 1 and
+            "recovered": bool(modes and modes[-1] == _IDLE and
                               res.plant["clamp_requests_raw"][-1] == full_raw),
             "ecu_modes": seq,
             "log_complete": log_ok,
         })
     if out is not None:
         (out / "faults.json").write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
-        names = {0: "Init", 1: "Idle", 2: "TipIn", 3: "Backlash", 4: "TipOut", 5: "ReEngage",
-                 6: "Fault"}
         lines = ["# Fault catalogue (S1, lock-step rig on virtual)", "",
                  "| fault | what | ECU modes | max accel dev m/s² | unsafe | lost | rejected "
                  "| recovered | log complete |", "|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             lines.append(f"| {r['fault']} | {r['what']} | "
-                         f"{' > '.join(names[m] for m in r['ecu_modes'])} | "
+                         f"{' > '.join(MODE_NAMES[m] for m in r['ecu_modes'])} | "
                          f"{r['max_accel_deviation_m_s2']:.3f} | {r['unsafe_commands']} | "
                          f"{r['frames_lost']} | {r['frames_rejected']} | {r['recovered']} | "
                          f"{r['log_complete']} |")

@@ -24,7 +24,6 @@ import random
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import can
 
@@ -179,6 +178,3 @@ class FaultyBus(can.BusABC):
         self.stats.altered += 1
         return rest + [can.Message(arbitration_id=target.arbitration_id, data=data,
                                    is_extended_id=False)]
-
-    def flush(self) -> list[Any]:
-        return list(self._held.values())

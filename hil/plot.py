@@ -18,20 +18,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from dbc.contract import MODE_NAMES  # noqa: E402
 from hil.decode import decode_log  # noqa: E402
 from hil.errors import HilError  # noqa: E402
 from plant.params import default_params  # noqa: E402
 
 __all__ = ["plot_log", "plot_run_dir"]
 
-_MODES = {0: "Init", 1: "Idle", 2: "TipIn", 3: "TipInBacklash", 4: "TipOut", 5: "ReEngage",
-          6: "Fault"}
 _RPM = 30.0 / math.pi
 
 
 def _mode_axis(ax: plt.Axes, ts: list[float], modes: list[float]) -> None:
     ax.step(ts, modes, where="post", color="k")
-    ax.set_yticks(list(_MODES), list(_MODES.values()))
+    ax.set_yticks(list(MODE_NAMES), list(MODE_NAMES.values()))
     ax.set_ylabel("ECU mode")
 
 

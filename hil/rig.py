@@ -332,12 +332,13 @@ def _stop(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:
 
 
 def close_bus(bus: can.BusABC) -> None:
-    """Shut a bus down even if its transport is gone (python-can-remote raises then); mark it
-    shut so its destructor does not try again during garbage collection."""
+    """Shut a bus down even if its transport is gone (python-can-remote raises then). If the
+    bus's own shutdown fails, python-can's base shutdown still marks it finished (public API),
+    so its destructor does not try again during garbage collection."""
     try:
         bus.shutdown()
     except Exception:  # noqa: BLE001
-        bus._is_shutdown = True  # python-can's own flag: this bus is finished
+        can.BusABC.shutdown(bus)
 
 
 def _quietly(close: Callable[[], object]) -> None:
@@ -571,7 +572,6 @@ def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None,
         code = ecu.poll()
         if code is not None and code != 0 and restart is not None:
             ecu = procs["ecu"] = restart()
-            procs["ecu_restarts"] = ecu  # the record says it happened
             restart = None
             continue
         if code is not None and code != 0:  # 0: it saw the end-of-run sync first

@@ -27,6 +27,7 @@ from typing import Any
 import can
 
 from dbc.codec import Receiver, Transmitter
+from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.network import Network
 from dbc.realtime import realtime_section
 from dbc.secoc import SecOCReceiver
@@ -34,8 +35,8 @@ from plant.runner import PlantRunner
 
 __all__ = ["END_OF_RUN", "PROBE", "NodeError", "PlantNode", "PlantStats"]
 
-END_OF_RUN = 0xFFFFFFFF  # HARNESS_SYNC.SyncStep: the run is over
-PROBE = 0xFFFFFFFE  # HARNESS_SYNC.SyncStep: is an ECU there? (answered, no step)
+END_OF_RUN = SYNC_END_OF_RUN  # HARNESS_SYNC.SyncStep: the run is over
+PROBE = SYNC_PROBE  # HARNESS_SYNC.SyncStep: is an ECU there? (answered, no step)
 _SENSORS = ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2")
 # Real time: a step this many steps late is a stall, and the simulation pauses for it rather
 # than running the missed steps back to back: a burst of 10-40 ms of physics in a millisecond

@@ -140,11 +140,9 @@ FIELD_RANGES: dict[str, tuple[float, float]] = {
 def _control_modes() -> tuple[str, ...]:
     """``[control] expected_mode`` values: the DBC's EcuMode names a scenario can call for,
     in snake case (TipInBacklash -> tip_in_backlash)."""
-    from dbc.network import load_network
+    from dbc.contract import MODE_NAMES
 
-    net = load_network()
-    msg = net.cantools_by_id[net.spec("CLUTCH_STATUS").frame_id]
-    names = [str(n) for n in (msg.get_signal_by_name("EcuMode").choices or {}).values()]
+    names = list(MODE_NAMES.values())
     snake = ["".join("_" + c.lower() if c.isupper() else c for c in n).lstrip("_")
              for n in names]
     return tuple(n for n in snake if n.startswith("tip_"))

@@ -1,6 +1,7 @@
 """SecOC on CLUTCH_REQ: genuine frames verify, forged, tampered and replayed ones do not,
 freshness resynchronises after a sender restart, failures are rate-limited, the key hides."""
 
+import copy
 import os
 
 import pytest
@@ -10,7 +11,7 @@ from hypothesis import strategies as st
 
 from dbc.codec import Transmitter
 from dbc.network import load_network
-from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender, auth_input
+from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender, auth_input, secoc_layout
 
 NET = load_network()
 KEY = SecOCKey(bytes(range(16)))
@@ -34,12 +35,36 @@ def test_genuine_stream_verifies_across_freshness_wraps():
     assert r.stats.accepted == 600 and r.stats.mac_failures == 0
 
 
+def cantools_secured_request():
+    """CLUTCH_REQ as cantools would have it from an ARXML file: its SecOC properties from the
+    DBC's attributes. The one use of cantools' internals (its ARXML loader's classes and the
+    ``_secoc`` slot it fills): if a cantools release moves them, this fails loudly, and only
+    this cross-check is affected, never the product."""
+    from cantools.database.can.formats.arxml.message_specifics import AutosarMessageSpecifics
+    from cantools.database.can.formats.arxml.secoc_properties import AutosarSecOCProperties
+
+    msg = copy.deepcopy(NET.cantools_by_id[NET.spec("CLUTCH_REQ").frame_id])
+    lay = secoc_layout(NET)
+    props = AutosarSecOCProperties(
+        auth_algorithm_name="AES-CMAC-128", freshness_algorithm_name="counter",
+        payload_length=lay.payload_len, data_id=lay.data_id, auth_tx_bit_length=lay.mac_bits,
+        freshness_bit_length=lay.freshness_bits, freshness_tx_bit_length=lay.tx_bits)
+    specifics = AutosarMessageSpecifics()
+    specifics._secoc = props  # what cantools' ARXML loader fills in
+    msg.autosar = specifics
+    assert msg.autosar.secoc is props  # the public property reads the slot we filled
+    return msg
+
+
+SECURED = cantools_secured_request()
+
+
 @settings(max_examples=200, deadline=None)
 @given(payload=st.binary(min_size=8, max_size=8), freshness=st.integers(0, (1 << 64) - 1))
 def test_mac_input_is_the_one_cantools_builds(payload, freshness):
     s = SecOCSender(KEY, NET)
     seen = []
-    compute_authenticator(payload, s.msg, lambda _m, data, _f: seen.append(data) or b"",
+    compute_authenticator(payload, SECURED, lambda _m, data, _f: seen.append(data) or b"",
                           freshness)
     assert auth_input(s.layout, payload, freshness) == bytes(seen[0])
 

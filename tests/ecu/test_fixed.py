@@ -3,7 +3,7 @@
 from hypothesis import given, seed
 from hypothesis import strategies as st
 
-from ecu.fixed import INT32_MAX, INT32_MIN, abs_s32, clamp, mul_shift_round, sat_s32, sat_u16
+from ecu.fixed import INT32_MAX, INT32_MIN, clamp, mul_shift_round, sat_s32
 
 
 def test_sat_s32_edges():
@@ -12,12 +12,7 @@ def test_sat_s32_edges():
     assert sat_s32(-5) == -5
 
 
-def test_abs_of_int32_min_saturates():
-    assert abs_s32(INT32_MIN) == INT32_MAX
-
-
-def test_sat_u16_and_clamp():
-    assert sat_u16(-1) == 0 and sat_u16(70000) == 65535 and sat_u16(7) == 7
+def test_clamp():
     assert clamp(5, 0, 3) == 3 and clamp(-5, 0, 3) == 0 and clamp(2, 0, 3) == 2
 
 
