@@ -21,13 +21,12 @@ from ecu.core import EcuInputs, EcuOutputs, initial_state
 from ecu.core import step as ecu_step
 from ecu.io import inputs_from_raw
 from plant.params import DrivelineParams
-from plant.runner import PlantRunner
+from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario
 
-__all__ = ["PREROLL_STEPS", "Trace", "ecu_period_steps", "run", "run_open_loop"]
+__all__ = ["PREROLL_STEPS", "Trace", "run", "run_open_loop"]
 
-#: ECU steps on the trimmed state before the run, to fill its histories (both paths do this)
-PREROLL_STEPS = 64
+PREROLL_STEPS = PREROLL_PERIODS  # the name the tests know
 
 
 @dataclass
@@ -40,15 +39,6 @@ class Trace:
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.series[key]
-
-
-def ecu_period_steps(cal: Calibration, plant_step_s: float) -> int:
-    """Plant steps per ECU period; the period must be a whole number of plant steps."""
-    n = int(round(cal.task_period_us * 1e-6 / plant_step_s))
-    if n < 1 or abs(n * plant_step_s - cal.task_period_us * 1e-6) > 1e-9:
-        raise ValueError(f"ECU task period {cal.task_period_us} us: expected a multiple "
-                         f"of the plant step ({plant_step_s * 1e6:g} us)")
-    return n
 
 
 def run_open_loop(scenario: Scenario, params: DrivelineParams | None = None,
@@ -79,7 +69,7 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
         out = None
         every = runner.total_steps
     else:
-        every = ecu_period_steps(cal, runner.model.step_s)
+        every = runner.steps_per(cal.task_period_us * 1e-6)
         ecu_state = initial_state(cal)
         for _ in range(PREROLL_STEPS):
             ecu_state, out = ecu_step(ecu_state, inputs_from_raw(runner.sensor_raw()), cal)

@@ -44,9 +44,9 @@ from hil.bustime import BusTimeStamper
 from hil.errors import HilError
 from hil.faults import Fault, FaultyBus
 from hil.keepawake import KeepAwake
-from hil.mil import PREROLL_STEPS, Trace
+from hil.mil import Trace
 from plant.node import NodeError, PlantNode
-from plant.runner import PlantRunner
+from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario
 
 __all__ = ["RigError", "RigResult", "close_bus", "run_rig"]
@@ -192,11 +192,6 @@ def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, m
                           keep_awake and mode == "realtime")
 
 
-def _period_steps(cal: Calibration, runner: PlantRunner) -> int:
-    """Plant steps per ECU task period."""
-    return max(1, int(round(cal.task_period_us * 1e-6 / runner.model.step_s)))
-
-
 def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
     return Trace(scenario=scenario, gear=scenario.gear, series=dict(arrays))
 
@@ -217,7 +212,7 @@ def _run_threads(scenario: Scenario, cal: Calibration, mode: str, channel: str, 
     log_bus = can.Bus(interface="virtual", channel=channel)
     notifier, counter, _ = _listen(log_bus, net, logs)
     runner = PlantRunner(scenario, network=net, **model_options)
-    period = _period_steps(cal, runner)
+    period = runner.steps_per(cal.task_period_us * 1e-6)
     key = SecOCKey(secrets.token_bytes(16))
     plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key, net),
                       progress=progress)
@@ -269,7 +264,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
             b.shutdown()
         raise
     runner = PlantRunner(scenario, network=net, **model_options)
-    period = _period_steps(cal, runner)
+    period = runner.steps_per(cal.task_period_us * 1e-6)
     key = SecOCKey(secrets.token_bytes(16))
     injectors: list[FaultyBus] = []
     if faults:
@@ -293,7 +288,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
                       secoc=SecOCReceiver(key, net), progress=progress)
     t0 = time.perf_counter()
     try:
-        plant.run_lockstep(PREROLL_STEPS)
+        plant.run_lockstep(PREROLL_PERIODS)
         service()
     except NodeError as exc:
         raise RigError(f"plant: {exc}") from None
@@ -412,7 +407,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                     *bus_args]
         progress_fd = _progress_pipe(pipes) if progress is not None else None
         plant_cmd = [sys.executable, "-m", "plant", scenario_ref, flag, "--period-ms",
-                     str(period_ms), "--preroll", str(PREROLL_STEPS),
+                     str(period_ms), "--preroll", str(PREROLL_PERIODS),
                      "--wait-ecu", str(_WAIT_ECU_S),
                      "--trace", trace_out.path, "--stats", plant_out.path,
                      "--key", _pipe(key_hex, pipes),

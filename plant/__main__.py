@@ -25,34 +25,16 @@ from dbc.network import load_network
 from dbc.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
 from plant.node import NodeError, PlantNode
-from plant.runner import PlantRunner
+from plant.options import MODEL_PARAMS, PLANT_PARAMS, SCENARIO_PARAMS, parse_items
+from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import ScenarioError, load_scenario
-
-_FLOAT = ("engine_speed_rpm", "torque_from_nm", "torque_to_nm", "ramp_s", "event_s",
-          "duration_s", "grade_rad")
-_MODEL = ("actuator_tau_s", "mu_scale")
 
 
 def _overrides(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
-    scen: dict[str, Any] = {}
-    model: dict[str, Any] = {}
-    for item in items:
-        name, _, text = item.partition("=")
-        try:
-            if name == "gear":
-                scen[name] = int(text)
-            elif name == "backlash":
-                scen[name] = text.lower() in ("1", "true", "on", "yes")
-            elif name in _FLOAT:
-                scen[name] = float(text)
-            elif name in _MODEL:
-                model[name] = float(text)
-            else:
-                raise ValueError
-        except ValueError:
-            raise ScenarioError(f"--param {item!r}: expected NAME=VALUE with NAME one of "
-                                f"gear, backlash, {', '.join(_FLOAT + _MODEL)}") from None
-    return scen, model
+    """(scenario, model) overrides from --param items, read with the plant's one table."""
+    values = parse_items(items, PLANT_PARAMS)
+    return ({k: v for k, v in values.items() if k in SCENARIO_PARAMS},
+            {k: v for k, v in values.items() if k in MODEL_PARAMS})
 
 
 def _progress_writer(fd: int) -> Callable[[float], None]:
@@ -86,7 +68,8 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     ap.add_argument("--gear", type=int)
     ap.add_argument("--param", action="append", default=[])
     ap.add_argument("--period-ms", type=float, default=10.0, help="ECU period (lock-step)")
-    ap.add_argument("--preroll", type=int, default=64, help="lock-step pre-roll syncs")
+    ap.add_argument("--preroll", type=int, default=PREROLL_PERIODS,
+                    help=f"lock-step pre-roll syncs (default {PREROLL_PERIODS})")
     ap.add_argument("--wait-ecu", type=float, default=0.0, metavar="S",
                     help="real time: first wait up to S s for an ECU that answers the harness "
                          "probe (our ECU does; default 0: start at once)")
@@ -110,10 +93,10 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
         secoc = SecOCReceiver(SecOCKey.load(args.key), net) if args.key else None
         bus = open_bus(args.interface, args.channel,
                        **parse_bus_options(args.bus_option))
+        period_steps = runner.steps_per(args.period_ms * 1e-3)
     except (ScenarioError, BusOpenError, ValueError, SecOCError) as exc:
         print(f"plant: error: {exc}", file=sys.stderr)
         return 2
-    period_steps = max(1, int(round(args.period_ms * 1e-3 / runner.model.step_s)))
     if secoc is None:
         print("plant: warning: no --key: CLUTCH_REQ is not authenticated", file=sys.stderr)
     node = PlantNode(runner, bus, net, period_steps, secoc=secoc,

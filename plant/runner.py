@@ -24,7 +24,12 @@ from plant.physics import PlantInputs, PlantModel, step
 from plant.scenario import Scenario
 from plant.trim import trimmed_state
 
-__all__ = ["SERIES", "PlantRunner", "saturated_raw"]
+__all__ = ["PREROLL_PERIODS", "SERIES", "PlantRunner", "saturated_raw"]
+
+#: ECU periods on the trimmed state before a run, in every mode (the in-process loop and the
+#: lock-step plant node both do them): 64 x 10 ms fill the ECU's 40 ms acceleration window,
+#: its 20 ms pedal window and the E2E checkers' "valid after 2 good frames" many times over
+PREROLL_PERIODS = 64
 
 _RPM_PER_RAD_S = 30.0 / math.pi
 
@@ -61,6 +66,16 @@ class PlantRunner:
     @property
     def t_s(self) -> float:
         return self.k * self.model.step_s
+
+    def steps_per(self, period_s: float) -> int:
+        """Plant steps in ``period_s`` (an ECU task period); it must be a whole number of
+        plant steps: the ECU's request applies at a step boundary in every mode."""
+        step_s = self.model.step_s
+        n = int(round(period_s / step_s))
+        if n < 1 or abs(n * step_s - period_s) > 1e-9:
+            raise ValueError(f"ECU task period {period_s * 1e3:g} ms: expected a multiple of "
+                             f"the plant step ({step_s * 1e3:g} ms)")
+        return n
 
     @property
     def done(self) -> bool:

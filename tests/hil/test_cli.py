@@ -133,10 +133,11 @@ def test_bus_prints_one_line_to_attach_with_and_serves_it():
     (("--param", "gain=0", "--param", "schedule=constant"), "gain=0: expected 20 to 2000"),
     (("--param", "mu_scale=-1"), "mu_scale=-1: expected 0.5 to 1.5"),
     (("--param", "mu_scale=0"), "mu_scale=0: expected 0.5 to 1.5"),
-    (("--param", "grade_rad=2"), "field grade_rad = 2.0, expected -0.35 to 0.35"),
-    (("--param", "torque_to_nm=9000"), "'tip-in': field torque_to_nm = 9000.0, expected"),
-    (("--param", "duration_s=1e9"), "field duration_s = 1000000000.0, expected 0.01 to 600"),
-    (("--param", "duration_s=-1"), "field duration_s = -1.0"),
+    (("--param", "grade_rad=2"), "--param grade_rad=2: expected -0.35 to 0.35"),
+    (("--param", "torque_to_nm=9000"), "--param torque_to_nm=9000: expected -10 to 150"),
+    (("--param", "duration_s=1e9"), "--param duration_s=1e9: expected 0.01 to 600"),
+    (("--param", "duration_s=-1"), "--param duration_s=-1: expected 0.01 to 600"),
+    (("--param", "event_s=6"), "field event_s = 6.0, expected less than duration_s (5)"),
 ])
 def test_a_parameter_out_of_its_range_is_one_line_naming_it(args, needle):
     assert needle in one_error_line(hil("run", "tip-in", "--mil", *args))
@@ -153,6 +154,9 @@ def test_a_scenario_file_field_error_names_the_field_and_the_file(tmp_path):
     line = one_error_line(hil("run", str(bad), "--mil"))
     assert "control.expected_mode = 'tipin'" in line and str(bad) in line
     assert "tip_in, tip_in_backlash, tip_out" in line
+    bad.write_text(text.replace("torque_to_nm = 90.0", "torque_to_nm = 9000.0"))
+    line = one_error_line(hil("run", str(bad), "--mil"))
+    assert "field torque_to_nm = 9000.0, expected -10 to 150" in line and str(bad) in line
 
 
 @pytest.mark.parametrize("gain", [20, 25, 50, 100, 500, 2000])
