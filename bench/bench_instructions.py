@@ -16,17 +16,17 @@ import subprocess
 import sys
 
 _RUN = """
-import sys, tempfile
-from pathlib import Path
+import sys
 from ecu.calibration import calibrate
 from hil.rig import run_rig
+from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
 d = float(sys.argv[1])
-run_rig(load_scenario("tip-in").with_overrides(duration_s=d), "tip-in",
-        calibrate(vehicle_data(default_params()), 0.010), mode="lockstep",
-        interface="virtual", channel=None)
+run_rig(RunSpec(load_scenario("tip-in").with_overrides(duration_s=d),
+                calibrate(vehicle_data(default_params()), 0.010), "lockstep",
+                bus=BusSpec("virtual")))
 """
 
 

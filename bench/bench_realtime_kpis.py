@@ -15,6 +15,7 @@ from ecu.calibration import calibrate
 from hil.kpi import trace_kpis
 from hil.mil import run
 from hil.rig import run_rig
+from hil.spec import RunSpec
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
@@ -31,7 +32,7 @@ def main() -> None:
           f"{lock['slip_area_rad']:.1f} rad, relock {lock['relock_s']:.3f} s")
     overs, slips = [], []
     for i in range(args.runs):
-        res = run_rig(scen, "tip-in", cal, mode="realtime", interface=None, channel=None)
+        res = run_rig(RunSpec(scen, cal, "realtime"))
         k = trace_kpis(res.trace)
         errors = {n: c for n, c in res.error_counts().items() if c}
         age = res.ecu["sample_age_ms"]

@@ -15,6 +15,7 @@ import time
 from ecu.calibration import calibrate
 from hil.broker import Broker
 from hil.rig import run_rig
+from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
@@ -25,8 +26,8 @@ def _run(mode: str, interface: str | None, duration: float,
     scen = load_scenario("tip-in").with_overrides(duration_s=duration)
     cal = calibrate(vehicle_data(default_params()), 0.010)
     t0 = time.perf_counter()
-    res = run_rig(scen, "tip-in", cal, mode=mode, interface=interface, channel=channel,
-                  params=[f"duration_s={duration}"], keep_awake=keep_awake)
+    res = run_rig(RunSpec(scen, cal, mode, bus=BusSpec(interface, channel),
+                          keep_awake=keep_awake))
     return time.perf_counter() - t0, res
 
 

@@ -280,6 +280,7 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
         clamp_ramp_raw=int(round(10_000.0 * task_period_s / CLAMP_LSB_N)),  # 10 kN/s
         reengage_escalate_steps=steps(3.0),  # overdue: du rises until the clutch locks
         recover_steps=steps(0.10),  # 100 ms of good inputs before intervening again
-        vehicle={k: (dict(val) if isinstance(val, dict) else val)
+        # JSON's form (object keys are strings), so a saved and loaded calibration is equal
+        vehicle={k: ({str(g): r for g, r in val.items()} if isinstance(val, dict) else val)
                  for k, val in asdict(v).items()},
     )

@@ -38,8 +38,9 @@ from hil.errors import HilError, UsageError
 from hil.faults import parse_fault
 from hil.kpi import trace_kpis
 from hil.mil import run
-from hil.params import ECU_PARAMS, build_calibration, describe_params, parse_params, scenario_with
+from hil.params import build_calibration, describe_params, parse_params, scenario_with
 from hil.rig import run_rig
+from hil.spec import BusSpec, RunSpec
 from hil.sweep import Case, expand_sweep, run_cases
 from plant.params import default_params
 from plant.scenario import scenario_names
@@ -85,14 +86,38 @@ def _fmt_tf(tf: Any) -> str:
     return f"({poly(tf['num'])}) / ({poly(tf['den'])})"
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
+def _run_spec(args: argparse.Namespace, out_dir: Path | None) -> RunSpec:
+    """The one description of the run the command line asks for."""
     scen_over, model_over, ecu_over = parse_params(args.param or [])
     if args.gear is not None:
         scen_over["gear"] = args.gear
-    scenario = scenario_with(args.scenario, scen_over)
     mode = args.mode or ("mil" if args.no_control else "realtime")
-    cal = None if args.no_control else build_calibration(ecu_over, args.calibration)
+    if mode == "mil" and (args.interface or args.channel or args.log):
+        raise UsageError("--interface/--channel/--log: expected --lockstep or --realtime "
+                         "(--mil has no bus)")
+    if args.interface == "hil" and not args.channel:
+        raise UsageError("-i hil: expected -c HOST:PORT, the relay's address (hil bus "
+                         "prints it); or leave -i out and the rig starts its own")
+    faults = tuple(args.fault or [])
+    for f in faults:
+        parse_fault(f)  # a bad spec is refused before anything starts
+    logs = list(args.log or [])
+    if out_dir is not None and mode != "mil":
+        logs += [str(out_dir / f"run.{ext}") for ext in ("blf", "asc", "log")]
+    return RunSpec(scenario=scenario_with(args.scenario, scen_over),
+                   calibration=None if args.no_control else
+                   build_calibration(ecu_over, args.calibration),
+                   mode=mode, model_options=model_over,
+                   bus=BusSpec(args.interface, args.channel), faults=faults,
+                   logs=tuple(logs), restart_ecu=args.restart_ecu,
+                   keep_awake=not args.no_keep_awake)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out else None
+    spec = _run_spec(args, out_dir)
+    scenario, cal, mode = spec.scenario, spec.calibration, spec.mode
+    model_over: dict[str, Any] = dict(spec.model_options)
     if out_dir is not None:
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
@@ -100,32 +125,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise UsageError(f"--out {out_dir}: {exc.strerror}") from None
     rig = None
     if mode == "mil":
-        if args.interface or args.channel or args.log:
-            raise UsageError("--interface/--channel/--log: expected --lockstep or --realtime "
-                             "(--mil has no bus)")
         try:
             trace = run(scenario, cal, progress=_progress_for(args), **model_over)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         _end_progress()
     else:
-        if args.interface == "hil" and not args.channel:
-            raise UsageError("-i hil: expected -c HOST:PORT, the relay's address (hil bus "
-                             "prints it); or leave -i out and the rig starts its own")
-        logs = list(args.log or [])
-        if out_dir is not None:
-            logs += [str(out_dir / f"run.{ext}") for ext in ("blf", "asc", "log")]
-        params = [p for p in (args.param or []) if p.partition("=")[0] not in ECU_PARAMS]
-        if args.gear is not None:
-            params.append(f"gear={args.gear}")
         if not args.json:
             print(f"hil: {mode} run of {scenario.name} ({scenario.duration_s:g} s simulated) on "
                   f"{args.interface or 'the loopback broker'} ...", file=sys.stderr, flush=True)
-        rig = run_rig(scenario, args.scenario, cal, mode=mode, interface=args.interface,
-                      channel=args.channel, params=params, model_options=model_over,
-                      logs=logs, faults=[parse_fault(f) for f in args.fault or []],
-                      restart_ecu=args.restart_ecu, keep_awake=not args.no_keep_awake,
-                      progress=_progress_for(args),
+        rig = run_rig(spec, progress=_progress_for(args),
                       on_started=lambda pids: print(
                           "hil: started " + ", ".join(f"{k} pid {v}" for k, v in pids.items()),
                           file=sys.stderr, flush=True))

@@ -23,8 +23,8 @@ from dbc.contract import MODE_NAMES, value_of
 from ecu.calibration import calibrate
 from hil.decode import decode_log
 from hil.errors import HilError
-from hil.faults import parse_fault
 from hil.rig import run_rig
+from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
@@ -61,9 +61,8 @@ _EVENT_MODES = tuple(value_of("CLUTCH_STATUS", "EcuMode", name)
 
 def _run(faults: list[str], log: Path | None) -> Any:
     cal = calibrate(vehicle_data(default_params()), 0.010)
-    return run_rig(load_scenario("tip-in"), "tip-in", cal, mode="lockstep",
-                   interface="virtual", channel=None, faults=[parse_fault(f) for f in faults],
-                   logs=[str(log)] if log else [])
+    return run_rig(RunSpec(load_scenario("tip-in"), cal, "lockstep", bus=BusSpec("virtual"),
+                           faults=tuple(faults), logs=(str(log),) if log else ()))
 
 
 def _unsafe(res: Any, full_n: float) -> int:

@@ -42,9 +42,10 @@ from ecu.node import EcuNode
 from hil.broker import Broker
 from hil.bustime import BusTimeStamper
 from hil.errors import HilError
-from hil.faults import Fault, FaultyBus
+from hil.faults import Fault, FaultyBus, parse_fault
 from hil.keepawake import KeepAwake
 from hil.mil import Trace
+from hil.spec import RunSpec
 from plant.node import NodeError, PlantNode
 from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario
@@ -161,35 +162,28 @@ def _listen(bus: can.BusABC, net: Network, logs: Sequence[str],
     return can.Notifier(bus, [counter, *writers], timeout=0.05), counter, writers
 
 
-def run_rig(scenario: Scenario, scenario_ref: str, cal: Calibration | None, *, mode: str,
-            interface: str | None, channel: str | None,
-            params: Sequence[str] = (), model_options: dict[str, Any] | None = None,
-            logs: Sequence[str] = (), on_started: Callable[[dict[str, int]], None] | None = None,
-            faults: Sequence[Fault] = (), restart_ecu: bool = False,
-            progress: Callable[[float, float], None] | None = None,
-            keep_awake: bool = True) -> RigResult:
-    """Run ``scenario`` on the rig; ``scenario_ref`` and ``params`` are what the child
-    processes are given to rebuild the same scenario. ``restart_ecu``: if the ECU process
-    dies, start it again once (real time over processes) instead of stopping the run.
-    ``keep_awake``: real time over processes keeps every CPU from halting for the run
-    (:mod:`hil.keepawake`: fewer missed periods on virtual machines)."""
+def run_rig(spec: RunSpec, *, on_started: Callable[[dict[str, int]], None] | None = None,
+            progress: Callable[[float, float], None] | None = None) -> RigResult:
+    """Run ``spec`` (lock-step or real time) on the rig. ``on_started`` gets the child
+    processes' pids; ``progress(sim_s, duration_s)`` is called as the run advances."""
+    cal, scenario, bus = spec.calibration, spec.scenario, spec.bus
     if cal is None:
         raise RigError("the rig needs the ECU: use --mil for --no-control runs")
-    if mode not in ("lockstep", "realtime"):
-        raise RigError(f"mode {mode!r}: expected lockstep or realtime")
+    if spec.mode not in ("lockstep", "realtime"):
+        raise RigError(f"mode {spec.mode!r}: expected lockstep or realtime")
     net = load_network()
-    if faults and not (interface == "virtual" and mode == "lockstep"):
+    faults = [parse_fault(f) for f in spec.faults]
+    if faults and not (bus.interface == "virtual" and spec.mode == "lockstep"):
         raise RigError("--fault: expected --lockstep -i virtual (the injector sits in the "
                        "single-threaded rig)")
-    if interface == "virtual":
+    if bus.interface == "virtual":
         # no trailing digits: BLF writers turn them into a 16-bit channel number
         on_sim = None if progress is None else (
             lambda sim_s: progress(sim_s, scenario.duration_s))
-        return _run_threads(scenario, cal, mode, channel or f"hil-{uuid.uuid4().hex[:8]}-bus",
-                            net, logs, model_options or {}, faults, on_sim)
-    return _run_processes(scenario_ref, scenario, cal, mode, interface, channel, params, net,
-                          logs, on_started, restart_ecu, progress,
-                          keep_awake and mode == "realtime")
+        return _run_threads(scenario, cal, spec.mode,
+                            bus.channel or f"hil-{uuid.uuid4().hex[:8]}-bus", net, spec.logs,
+                            spec.model_options, faults, on_sim)
+    return _run_processes(spec, cal, net, on_started, progress)
 
 
 def _trace(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
@@ -349,13 +343,12 @@ def _describe(code: int) -> str:
     return f"signal {-code}" if code < 0 else f"status {code}"
 
 
-def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode: str,
-                   interface: str | None, channel: str | None, params: Sequence[str],
-                   net: Network, logs: Sequence[str],
+def _run_processes(spec: RunSpec, cal: Calibration, net: Network,
                    on_started: Callable[[dict[str, int]], None] | None,
-                   restart_ecu: bool = False,
-                   progress: Callable[[float, float], None] | None = None,
-                   keep_awake: bool = False) -> RigResult:
+                   progress: Callable[[float, float], None] | None) -> RigResult:
+    scenario, mode, logs = spec.scenario, spec.mode, spec.logs
+    interface, channel = spec.bus.interface, spec.bus.channel
+    keep_awake = spec.keep_awake and mode == "realtime"
     broker: Broker | None = None
     broker_cpu_s: float | None = None
     wall = 0.0
@@ -406,7 +399,8 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                     flag, "--key", _pipe(key_hex, pipes), "--stats", ecu_outs[-1].path,
                     *bus_args]
         progress_fd = _progress_pipe(pipes) if progress is not None else None
-        plant_cmd = [sys.executable, "-m", "plant", scenario_ref, flag, "--period-ms",
+        plant_cmd = [sys.executable, "-m", "plant", "--run",
+                     _pipe(json.dumps(spec.plant_part()), pipes), flag, "--period-ms",
                      str(period_ms), "--preroll", str(PREROLL_PERIODS),
                      "--wait-ecu", str(_WAIT_ECU_S),
                      "--trace", trace_out.path, "--stats", plant_out.path,
@@ -414,8 +408,6 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
                      *bus_args, *plant_poll]
         if progress_fd is not None:
             plant_cmd += ["--progress-fd", str(progress_fd[1])]
-        for param in params:
-            plant_cmd += ["--param", param]
         if keep_awake:  # CPUs awake before the nodes start
             awake.enter_context(KeepAwake())
         t0 = time.perf_counter()
@@ -423,7 +415,7 @@ def _run_processes(scenario_ref: str, scenario: Scenario, cal: Calibration, mode
         procs["ecu"] = _start(ecu_cmd(), pipes)
         if on_started is not None:
             on_started({name: p.pid for name, p in procs.items()})
-        restart = (lambda: _start(ecu_cmd(), pipes)) if restart_ecu else None
+        restart = (lambda: _start(ecu_cmd(), pipes)) if spec.restart_ecu else None
         def tick() -> None:
             if progress is not None and progress_fd is not None:
                 sim_s = _latest_progress(progress_fd[0])

@@ -20,8 +20,9 @@ import numpy as np
 from hil.errors import UsageError
 from hil.kpi import trace_kpis
 from hil.mil import run
-from hil.params import ECU_PARAMS, build_calibration, parse_params, scenario_with
+from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig import run_rig
+from hil.spec import BusSpec, RunSpec
 
 __all__ = ["Case", "expand_sweep", "run_case", "run_cases"]
 
@@ -44,9 +45,8 @@ def run_case(case: Case) -> dict[str, Any]:
     scenario = scenario_with(case.scenario, scen_over)
     cal = build_calibration(ecu_over) if case.control else None
     if case.bus and cal is not None:
-        params = [p for p in case.params if p.partition("=")[0] not in ECU_PARAMS]
-        trace = run_rig(scenario, case.scenario, cal, mode="lockstep", interface="virtual",
-                        channel=None, params=params, model_options=model_over).trace
+        trace = run_rig(RunSpec(scenario, cal, "lockstep", model_over,
+                                BusSpec("virtual"))).trace
     else:
         trace = run(scenario, cal, **model_over)
     out: dict[str, Any] = {"label": case.label, "scenario": scenario.name,

@@ -27,7 +27,27 @@ from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
 from plant.node import NodeError, PlantNode
 from plant.options import MODEL_PARAMS, PLANT_PARAMS, SCENARIO_PARAMS, parse_items
 from plant.runner import PREROLL_PERIODS, PlantRunner
-from plant.scenario import ScenarioError, load_scenario
+from plant.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
+
+
+def _scenario(args: argparse.Namespace, model_over: dict[str, Any]
+              ) -> tuple[Scenario, dict[str, Any]]:
+    """The scenario and model options: from ``--run`` (the harness's description, options
+    given by ``--param`` on top) or a scenario by name or path."""
+    if (args.run is None) == (args.scenario is None):
+        raise ScenarioError("expected a SCENARIO or --run FILE (one of them)")
+    if args.scenario is not None:
+        return load_scenario(args.scenario), model_over
+    try:
+        with open(args.run, encoding="utf-8") as fh:
+            run = json.load(fh)
+    except OSError as exc:
+        raise ScenarioError(f"--run {args.run}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(f"--run {args.run}: not valid JSON ({exc})") from None
+    if not isinstance(run, dict) or "scenario" not in run:
+        raise ScenarioError(f"--run {args.run}: expected a JSON object with a scenario")
+    return scenario_from_dict(run["scenario"]), {**run.get("model_options", {}), **model_over}
 
 
 def _overrides(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -60,7 +80,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     ap = argparse.ArgumentParser(prog="python -m plant", description="plant node")
-    ap.add_argument("scenario")
+    ap.add_argument("scenario", nargs="?",
+                    help="a shipped scenario's name or a .toml path (or give --run)")
+    ap.add_argument("--run", metavar="FILE",
+                    help="the run as the harness describes it (JSON: scenario and model "
+                         "options, a RunSpec's plant part; read from a pipe by the rig)")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep")
     mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime")
@@ -85,7 +109,7 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
         scen_over, model_over = _overrides(args.param)
         if args.gear is not None:
             scen_over["gear"] = args.gear
-        scenario = load_scenario(args.scenario)
+        scenario, model_over = _scenario(args, model_over)
         if scen_over:
             scenario = scenario.with_overrides(**scen_over)
         net = load_network()

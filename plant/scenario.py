@@ -12,14 +12,14 @@ Files live in ``plant/scenarios/NAME.toml``; a path to any other TOML file works
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from plant.engine import pedal_for_torque_pct
 
-__all__ = ["Scenario", "ScenarioError", "load_scenario", "scenario_names"]
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "scenario_from_dict", "scenario_names"]
 
 
 class ScenarioError(ValueError):
@@ -54,6 +54,11 @@ class Scenario:
     def pedal_pct(self, t_s: float, params: Any) -> float:
         """Accelerator pedal (%) that makes :meth:`engine_torque_nm` through the engine map."""
         return pedal_for_torque_pct(self.engine_torque_nm(t_s), params)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every field, JSON-ready: what :func:`scenario_from_dict` reads back (a run's
+        description ships a scenario to another process this way)."""
+        return asdict(self)
 
     def with_overrides(self, **changes: Any) -> Scenario:
         known = set(self.__dataclass_fields__) - {"name", "title", "control", "source"}
@@ -95,6 +100,14 @@ def load_scenario(name_or_path: str) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario {name_or_path!r}: not valid TOML ({exc})") from None
     return _from_dict(name, data, source)
+
+
+def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+    """The scenario :meth:`Scenario.as_dict` wrote, checked like a file's."""
+    try:
+        return _validated(Scenario(**data))
+    except TypeError as exc:
+        raise ScenarioError(f"scenario {data.get('name', '?')!r}: {exc}") from None
 
 
 def _from_dict(name: str, data: dict[str, Any], source: str = "") -> Scenario:

@@ -14,6 +14,7 @@ from hil.fault_report import CATALOGUE, run_catalogue
 from hil.faults import parse_fault
 from hil.kpi import trace_kpis
 from hil.rig import run_rig
+from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
@@ -28,8 +29,8 @@ LOSS_SLIP_AREA_REL = 0.25
 
 
 def rig(*faults):
-    return run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="lockstep",
-                   interface="virtual", channel=None, faults=[parse_fault(f) for f in faults])
+    return run_rig(RunSpec(load_scenario("tip-in"), CAL, "lockstep", bus=BusSpec("virtual"),
+                           faults=tuple(faults)))
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,7 @@ from dbc.network import load_network
 from ecu.calibration import calibrate
 from hil.decode import decode_log
 from hil.rig import run_rig
+from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
@@ -22,8 +23,7 @@ CAL = calibrate(vehicle_data(default_params()), 0.010)
 def test_a_lockstep_log_keeps_every_dbc_cycle_and_a_real_bus_load(tmp_path, interface):
     log = tmp_path / "run.blf"
     scen = load_scenario("tip-in").with_overrides(duration_s=2.0)
-    res = run_rig(scen, "tip-in", CAL, mode="lockstep", interface=interface, channel=None,
-                  params=["duration_s=2.0"], logs=[str(log)])
+    res = run_rig(RunSpec(scen, CAL, "lockstep", bus=BusSpec(interface), logs=(str(log),)))
     dec = decode_log(log)
     stamps = [m.timestamp for m in can.LogReader(str(log))]
     span = stamps[-1] - stamps[0]

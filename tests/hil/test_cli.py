@@ -231,3 +231,9 @@ def test_the_fault_catalogue_shuts_every_bus_down():
     assert r.returncode == 0, r.stderr
     assert len(json.loads(r.stdout)) >= 14
     assert "not properly shut down" not in r.stderr
+
+
+def test_the_plant_node_wants_a_scenario_or_a_run_description():
+    r = subprocess.run([sys.executable, "-m", "plant", "-i", "virtual", "-c", "x"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "expected a SCENARIO or --run FILE" in r.stderr

@@ -19,6 +19,7 @@ from hil.decode import decode_log
 from hil.kpi import trace_kpis
 from hil.mil import run
 from hil.rig import RigError, close_bus, run_rig
+from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data
 from plant.node import PROBE
 from plant.params import default_params
@@ -68,13 +69,24 @@ def mil_requests(name):
 @pytest.mark.parametrize("interface", ["virtual", None])  # None: broker, separate processes
 def test_lockstep_is_bit_identical_to_the_in_process_loop(tmp_path, name, interface):
     requests, kpis = mil_requests(name)
-    res = run_rig(load_scenario(name), name, CAL, mode="lockstep", interface=interface,
-                  channel=None)
+    res = run_rig(RunSpec(load_scenario(name), CAL, "lockstep", bus=BusSpec(interface)))
     assert res.plant["clamp_requests_raw"] == requests
     rig_kpis = trace_kpis(res.trace)
     for key in KPI_KEYS:
         assert rig_kpis[key] == kpis[key], key
     assert res.plant["safe_default_periods"] == 0
+
+
+def test_the_plant_process_runs_the_spec_it_is_given_model_options_included():
+    """The scenario and the model options reach the plant process as the RunSpec says (a
+    pipe, not argv strings): over the broker it is bit-identical to the in-process loop run
+    with the same friction and actuator."""
+    scen = load_scenario("tip-in").with_overrides(duration_s=1.5, gear=2)
+    options = {"mu_scale": 1.2, "actuator_tau_s": 0.02}
+    log = []
+    run(scen, CAL, ecu_log=log, **options)
+    res = run_rig(RunSpec(scen, CAL, "lockstep", options))
+    assert res.plant["clamp_requests_raw"] == [out.clamp_force_req_raw for _, out in log]
 
 
 def test_lockstep_waits_for_an_ecu_that_joins_after_the_plant(tmp_path):
@@ -148,8 +160,7 @@ def _realtime_run_the_host_did_not_stall(tmp_path, scen, params, attempts=3):
     stalls = []
     for attempt in range(attempts):
         log = tmp_path / f"rt{attempt}.blf"
-        res = run_rig(scen, "tip-in", CAL, mode="realtime", interface=None, channel=None,
-                      params=params, logs=[str(log)])
+        res = run_rig(RunSpec(scen, CAL, "realtime", logs=(str(log),)))
         if res.host_stall_ms() < HOST_STALL_MS:
             return res, log
         stalls.append(round(res.host_stall_ms(), 1))
@@ -191,8 +202,8 @@ def test_killing_the_ecu_mid_run_gives_safe_default_and_no_orphans(tmp_path):
         watcher = AtSimTime(broker, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
         try:
             with pytest.raises(RigError, match=r"ECU process died \(signal 9\)") as err:
-                run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                        interface=broker.interface, channel=broker.channel,
+                run_rig(RunSpec(load_scenario("tip-in"), CAL, "realtime",
+                                bus=BusSpec(broker.interface, broker.channel)),
                         on_started=lambda p: (pids.update(p), watcher.thread.start()))
         finally:
             watcher.close()
@@ -268,8 +279,8 @@ def test_stopping_the_broker_mid_run_stops_the_rig_cleanly(tmp_path):
     pids = {}
     try:
         with pytest.raises(RigError, match="process"):
-            run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                    interface=broker.interface, channel=broker.channel,
+            run_rig(RunSpec(load_scenario("tip-in"), CAL, "realtime",
+                            bus=BusSpec(broker.interface, broker.channel)),
                     on_started=lambda p: (pids.update(p), watcher.thread.start()))
     finally:
         broker.close()
@@ -304,9 +315,9 @@ def test_a_restarted_ecu_resynchronises_its_freshness_and_takes_over():
     with Broker() as broker:
         watcher = AtSimTime(broker, 1.0, lambda: os.kill(pids["ecu"], signal.SIGKILL))
         try:
-            res = run_rig(load_scenario("tip-in"), "tip-in", CAL, mode="realtime",
-                          interface=broker.interface, channel=broker.channel,
-                          restart_ecu=True,
+            res = run_rig(RunSpec(load_scenario("tip-in"), CAL, "realtime",
+                                  bus=BusSpec(broker.interface, broker.channel),
+                                  restart_ecu=True),
                           on_started=lambda p: (pids.update(p), watcher.thread.start()))
         finally:
             watcher.close()
@@ -339,8 +350,8 @@ def test_a_stalled_plant_pauses_its_simulation_instead_of_catching_up():
     with Broker(realtime=True) as broker:
         watcher = AtSimTime(broker, 0.6, stall)
         try:
-            res = run_rig(scen, "tip-in", CAL, mode="realtime", interface=broker.interface,
-                          channel=broker.channel, params=["duration_s=3.0"],
+            res = run_rig(RunSpec(scen, CAL, "realtime",
+                                  bus=BusSpec(broker.interface, broker.channel)),
                           on_started=lambda p: (pids.update(p), watcher.thread.start()))
         finally:
             watcher.close()
