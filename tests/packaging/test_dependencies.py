@@ -43,3 +43,13 @@ def test_every_third_party_import_is_a_runtime_dependency():
 
 def test_the_test_only_references_stay_out_of_the_product():
     assert "crccheck" not in _imported_top_levels()
+
+
+def test_every_package_folder_is_shipped():
+    """pyproject lists the packages by hand: a new sub-package must be in the list, or
+    `pip install .` would leave it out (the tests run against the installed project)."""
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+                 ["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts)
+             for pkg in SHIPPED for p in (ROOT / pkg).rglob("*.py")}
+    assert found <= listed, f"not in [tool.setuptools] packages: {sorted(found - listed)}"

@@ -1,0 +1,80 @@
+"""What a rig run gives back, and how it fails."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hil.errors import HilError
+from hil.mil import Trace
+from plant.scenario import Scenario
+
+__all__ = ["RigError", "RigResult", "sent_frames", "trace_of"]
+
+
+class RigError(HilError):
+    """A node died, the bus failed, or the run was interrupted. ``result`` holds what the
+    plant recorded up to then, when it could write it."""
+
+    def __init__(self, message: str, result: RigResult | None = None) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class RigResult:
+    trace: Trace
+    mode: str
+    interface: str
+    wall_s: float
+    frames: dict[str, int]
+    plant: dict[str, Any]
+    ecu: dict[str, Any]
+    logs: list[str] = field(default_factory=list)
+    broker: dict[str, Any] = field(default_factory=dict)  # cpu_s, cpu_pct (a rig-run broker)
+
+    def error_counts(self) -> dict[str, int]:
+        """Every error counter of the run, by name; all 0 on a clean run (no ``--fault``):
+        the ECU's E2E results other than OK per message (lost frames, repeats, sequence,
+        CRC, length, timeouts), unknown frames on either node, and the plant's rejected,
+        unauthenticated or missing requests (safe-default periods)."""
+        out: dict[str, int] = {}
+        for msg, counts in self.ecu.get("e2e", {}).items():
+            for status, n in counts.items():
+                if status != "ok":
+                    out[f"ecu.{msg}.{status}"] = n
+        p = self.plant
+        for key in ("request_e2e_errors", "requests_rejected", "safe_default_periods",
+                    "unknown_frames"):
+            out[f"plant.{key}"] = int(p.get(key, 0))
+        # not "unsynchronised": requests heard before the plant knew any freshness are its
+        # start-up state (as E2E's no-data), never an attack or a loss
+        for key in ("mac_failures", "replays", "locked_out"):
+            out[f"plant.secoc.{key}"] = int(p.get("secoc", {}).get(key, 0))
+        out["ecu.unknown_frames"] = int(self.ecu.get("unknown_frames", 0))
+        return out
+
+    def host_stall_ms(self) -> float:
+        """The longest either node was late (ms): a stall of the machine, not of the rig,
+        when it nears the E2E timeout (3 cycles: 30 ms)."""
+        ecu_late = (self.ecu.get("jitter_ms") or {}).get("max") or 0.0
+        return max(float(self.plant.get("max_lateness_ms", 0.0)), float(ecu_late))
+
+    def bus_figures(self) -> dict[str, Any]:
+        return {"interface": self.interface, "mode": self.mode, "wall_s": self.wall_s,
+                "realtime_factor": self.trace.scenario.duration_s / self.wall_s,
+                "frames": self.frames, "plant": {k: v for k, v in self.plant.items()
+                                                 if k != "clamp_requests_raw"},
+                "ecu": {k: v for k, v in self.ecu.items()
+                        if k not in ("requests_raw", "modes")}, "broker": self.broker}
+
+
+def trace_of(scenario: Scenario, arrays: dict[str, np.ndarray]) -> Trace:
+    return Trace(scenario=scenario, gear=scenario.gear, series=dict(arrays))
+
+
+def sent_frames(*node_stats: dict[str, Any]) -> dict[str, int]:
+    """Frame counts per message from what the nodes say they sent (no listener on the bus)."""
+    return {name: n for stats in node_stats for name, n in stats.get("sent", {}).items()}
