@@ -10,7 +10,7 @@ this machine can reach it. The broker also serves python-can-remote's live trace
 python-can-remote is the maintained python-can transport that crosses processes without
 SocketCAN, keeps per-sender order, and any python-can tool attaches to it (``-i remote -c
 ws://127.0.0.1:PORT/``). Its cost is latency: a websocket hop through a threaded server,
-~0.36 ms per round trip (p50), which caps lock-step at ~8x real time; the relay's round trip
+~0.36 ms per round trip (p50), which caps lock-step at ~12x real time; the relay's round trip
 is ~0.13 ms. Neither reconnects a client that lost the connection; the rig treats a lost
 broker as a dead child and stops.
 

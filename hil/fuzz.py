@@ -19,6 +19,7 @@ import can
 from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 
+from dbc.contract import MODE_NAMES
 from dbc.network import load_network
 from dbc.secoc import SecOCKey, SecOCReceiver
 from ecu.calibration import calibrate
@@ -29,7 +30,11 @@ from plant.params import default_params
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
-__all__ = ["fuzz_nodes", "main"]
+__all__ = ["FuzzFailureError", "fuzz_nodes", "main"]
+
+
+class FuzzFailureError(AssertionError):
+    """A fuzzed frame drove a node's output out of range."""
 
 _NET = load_network()
 _IDS = sorted(_NET.by_id)
@@ -67,13 +72,22 @@ class _Nodes:
             self.t += 0.001
             if self.count % 10 == 0:
                 out = self.ecu.step(self.t)
-                assert 0 <= out.clamp_force_req_raw <= self.cal.clamp_max_raw
-                assert out.mode in range(7)
                 self.plant.update_command(self.t)
-                assert 0.0 <= self.plant.cmd_n <= self.full
+                self._check(out.clamp_force_req_raw, out.mode, self.plant.cmd_n)
         # keep the virtual queues empty
         while self.ecu_bus.recv(0.0) is not None or self.plant_bus.recv(0.0) is not None:
             pass
+
+    def _check(self, request_raw: int, mode: int, command_n: float) -> None:
+        """Every output in range, whatever came in (not an ``assert``: ``python -O`` would
+        drop it)."""
+        if not 0 <= request_raw <= self.cal.clamp_max_raw:
+            raise FuzzFailureError(f"ECU clamp request {request_raw} raw: expected 0 to "
+                              f"{self.cal.clamp_max_raw}")
+        if mode not in MODE_NAMES:
+            raise FuzzFailureError(f"ECU mode {mode}: expected one of {sorted(MODE_NAMES)}")
+        if not 0.0 <= command_n <= self.full:
+            raise FuzzFailureError(f"plant clamp command {command_n} N: expected 0 to {self.full}")
 
     def close(self) -> None:
         self.ecu_bus.shutdown()
