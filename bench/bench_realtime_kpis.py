@@ -42,7 +42,9 @@ def main() -> None:
               f"{k['slip_area_rad']:5.1f} rad, relock {k['relock_s'] or float('nan'):.3f} s; "
               f"errors {errors or 'none'}; sampling delay p50 {age['p50']:.3f} ms p99 "
               f"{age['p99']:.3f} ms; plant paused {res.plant['paused_ms']:.1f} ms in "
-              f"{res.plant['overruns']} stalls; host stall {res.host_stall_ms():.1f} ms")
+              f"{res.plant['overruns']} stalls; host stall {res.host_stall_ms():.1f} ms; ECU "
+              f"reply p50 {res.plant['reply_ms']['p50']:.2f} ms, max "
+              f"{res.reply_max_ms():.2f} ms")
     print(f"real time, {args.runs} runs: overshoot {min(overs):.2f}-{max(overs):.2f} % "
           f"(lock-step {lock['overshoot_pct']:.2f} %), slip area {min(slips):.1f}-"
           f"{max(slips):.1f} rad (lock-step {lock['slip_area_rad']:.1f})")

@@ -40,10 +40,11 @@ END_OF_RUN = SYNC_END_OF_RUN  # HARNESS_SYNC.SyncStep: the run is over
 PROBE = SYNC_PROBE  # HARNESS_SYNC.SyncStep: the plant asks if an ECU is there
 _E2E_DIAG_EVERY_S = 0.1
 # Real time: the ECU steps on the harness's period marker; with none for this many periods it
-# steps on its own clock. 3: the E2E timeout of the sensor frames (3 cycles). A plant that
-# stalls pauses its simulation, and a step on stale frames during the pause would integrate
-# an error the physics never had; past the timeout the inputs are invalid anyway (FAULT).
-_SYNC_GRACE = 3.0
+# steps on its own clock. 3.5: past the E2E timeout of the sensor frames (3 cycles). A plant
+# that stalls pauses its simulation, and a step on stale but still valid frames during the
+# pause would integrate an error the physics never had; past the timeout the inputs are
+# invalid and the step goes to FAULT, as it must.
+_SYNC_GRACE = 3.5
 
 
 @dataclass

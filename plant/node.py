@@ -60,6 +60,9 @@ class PlantStats:
     max_lateness_s: float = 0.0  # real time: the latest any step started after its deadline
     paused_s: float = 0.0  # real time: simulation paused for stalls (overruns)
     overrun_at: list[tuple[float, float]] = field(default_factory=list)  # (run s, late ms)
+    # real time: from each period marker sent to the ECU's next request received (ms): the
+    # loop's true delay, as the ECU's own clock cannot see a delay before it reads the marker
+    reply_ms: list[float] = field(default_factory=list)
     unknown_frames: int = 0
     clamp_requests_raw: list[int] = field(default_factory=list)
 
@@ -69,8 +72,17 @@ class PlantStats:
                 "requests_rejected": self.requests_rejected,
                 "safe_default_periods": self.safe_default_periods, "overruns": self.overruns,
                 "max_lateness_ms": self.max_lateness_s * 1e3, "paused_ms": self.paused_s * 1e3,
-                "overrun_at": self.overrun_at,
+                "overrun_at": self.overrun_at, "reply_ms": _percentiles(self.reply_ms),
                 "unknown_frames": self.unknown_frames}
+
+
+def _percentiles(values: list[float]) -> dict[str, float | None]:
+    ordered = sorted(values)
+    if not ordered:
+        return {"p50": None, "p99": None, "max": None}
+    return {"p50": ordered[len(ordered) // 2],
+            "p99": ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))],
+            "max": ordered[-1]}
 
 
 class PlantNode:
@@ -98,6 +110,7 @@ class PlantNode:
         self.stats = PlantStats()
         self._req_sig = network.spec("CLUTCH_REQ").signals["ClampForceReq"]
         self._last_ack: int | None = None
+        self._marker_sent: float | None = None  # real time: the latest marker, unanswered
         self._cycle_periods: dict[str, int] | None = None
 
     def report(self) -> dict[str, Any]:
@@ -132,6 +145,9 @@ class PlantNode:
         self.stats.received[res.name] = self.stats.received.get(res.name, 0) + 1
         if res.name == "CLUTCH_REQ" and not res.accepted:
             self.stats.request_e2e_errors += 1
+        if res.name == "CLUTCH_REQ" and res.accepted and self._marker_sent is not None:
+            self.stats.reply_ms.append(round((time.monotonic() - self._marker_sent) * 1e3, 3))
+            self._marker_sent = None
         if res.name == "CLUTCH_REQ" and res.accepted and self.secoc is not None:
             # the latest request counts only if it is authentic; a forged one (valid E2E,
             # bad MAC or stale freshness) makes the request invalid: safe default
@@ -281,6 +297,7 @@ class PlantNode:
                 self.publish(due)
             if k % sync_every == 0:
                 self.send_sync(index, sim)
+                self._marker_sent = time.monotonic() if k >= pre_steps else None
                 index += 1
             self._drain_queued(t0)  # catching up: requests may be waiting unread
             self.update_command(time.monotonic() - t0, period_start=k % sync_every == 0)

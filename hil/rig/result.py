@@ -62,6 +62,11 @@ class RigResult:
         ecu_late = (self.ecu.get("jitter_ms") or {}).get("max") or 0.0
         return max(float(self.plant.get("max_lateness_ms", 0.0)), float(ecu_late))
 
+    def reply_max_ms(self) -> float:
+        """Real time: the longest the ECU took to answer a period marker, measured by the
+        plant (ms; 0.1-0.3 ms when the machine gives the ECU its CPU)."""
+        return float((self.plant.get("reply_ms") or {}).get("max") or 0.0)
+
     def bus_figures(self) -> dict[str, Any]:
         return {"interface": self.interface, "mode": self.mode, "wall_s": self.wall_s,
                 "realtime_factor": self.trace.scenario.duration_s / self.wall_s,
