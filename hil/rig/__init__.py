@@ -50,6 +50,6 @@ def run_rig(spec: RunSpec, *, on_started: Callable[[dict[str, int]], None] | Non
         on_sim = None if progress is None else (
             lambda sim_s: progress(sim_s, scenario.duration_s))
         return run_virtual(scenario, cal, spec.mode,
-                            bus.channel or f"hil-{uuid.uuid4().hex[:8]}-bus", net, spec.logs,
-                            spec.model_options, faults, on_sim)
+                           bus.channel or f"hil-{uuid.uuid4().hex[:8]}-bus", net, spec.logs,
+                           spec.model_options, faults, on_sim)
     return run_processes(spec, cal, net, on_started, progress)

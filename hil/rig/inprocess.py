@@ -30,9 +30,10 @@ WAIT_ECU_S = 30.0
 
 
 def run_virtual(scenario: Scenario, cal: Calibration, mode: str, channel: str, net: Network,
-                 logs: Sequence[str], model_options: dict[str, Any],
-                 faults: Sequence[Fault] = (),
-                 progress: Callable[[float], None] | None = None) -> RigResult:
+                logs: Sequence[str], model_options: dict[str, Any],
+                faults: Sequence[Fault] = (),
+                progress: Callable[[float], None] | None = None) -> RigResult:
+    """Both nodes on virtual ``channel`` in this process (``progress(sim_s)`` per period)."""
     plant_bus = can.Bus(interface="virtual", channel=channel)
     ecu_bus = can.Bus(interface="virtual", channel=channel)
     if mode == "lockstep":
