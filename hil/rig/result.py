@@ -57,10 +57,13 @@ class RigResult:
         return out
 
     def host_stall_ms(self) -> float:
-        """The longest either node was late (ms): a stall of the machine, not of the rig,
-        when it nears the E2E timeout (3 cycles: 30 ms)."""
+        """The longest a node was kept off the CPU (ms): the plant's latest step, the ECU's
+        latest step after its marker, and the ECU's slowest answer as the plant saw it (an
+        ECU descheduled before it read its marker shows only there). Near the E2E timeout
+        (3 cycles: 30 ms) it is a stall of the machine, not of the rig."""
         ecu_late = (self.ecu.get("jitter_ms") or {}).get("max") or 0.0
-        return max(float(self.plant.get("max_lateness_ms", 0.0)), float(ecu_late))
+        return max(float(self.plant.get("max_lateness_ms", 0.0)), float(ecu_late),
+                   self.reply_max_ms())
 
     def reply_max_ms(self) -> float:
         """Real time: the longest the ECU took to answer a period marker, measured by the

@@ -152,7 +152,9 @@ REALTIME_SLIP_AREA_REL = 0.5
 
 #: a run in which a node was this late was stalled by the machine (the VM's host): the E2E
 #: timeout is 3 cycles (30 ms), and frames due every 10 ms then miss it; such a run is run
-#: again (at most twice), it is not a clean run of the rig. Seen: 1 run in 11.
+#: again (at most twice), it is not a clean run of the rig. Seen: 1 run in 11 (plant late);
+#: once in ~30 `make test` runs an ECU kept off the CPU ~40-70 ms (its requests missing for
+#: 7 periods), which only the plant's measure of the ECU's answers (`reply_ms`) shows.
 HOST_STALL_MS = 20.0
 
 
