@@ -13,8 +13,8 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
-__all__ = ["CpuMeter", "ParentWatch", "StopRequestedError", "realtime_section", "run_node",
-           "stop_on_sigterm"]
+__all__ = ["CpuMeter", "ParentWatch", "StopRequestedError", "percentiles", "realtime_section",
+           "run_node", "stop_on_sigterm"]
 
 
 class StopRequestedError(Exception):
@@ -109,6 +109,16 @@ def _lock_memory() -> bool:
         return bool(_libc().mlockall(mcl_current | mcl_future) == 0)
     except (OSError, AttributeError):
         return False
+
+
+def percentiles(values: Sequence[float], scale: float = 1.0) -> dict[str, float | None]:
+    """p50, p99 and max of a node's timing figures, times ``scale`` (None when empty)."""
+    ordered = sorted(values)
+    if not ordered:
+        return {"p50": None, "p99": None, "max": None}
+    n = len(ordered)
+    return {"p50": ordered[n // 2] * scale, "p99": ordered[min(n - 1, int(0.99 * n))] * scale,
+            "max": ordered[-1] * scale}
 
 
 class CpuMeter:

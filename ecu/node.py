@@ -28,7 +28,7 @@ from dbc.codec import FrameData, Receiver, Transmitter
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.e2e import E2EStatus
 from dbc.network import Network
-from dbc.realtime import realtime_section
+from dbc.realtime import percentiles, realtime_section
 from dbc.secoc import SecOCSender
 from ecu.calibration import Calibration
 from ecu.core import EcuOutputs, initial_state, step
@@ -61,24 +61,12 @@ class EcuStats:
     sample_age_ms: list[float] = field(default_factory=list)  # real time: EMS_1 age at a step
 
     def as_dict(self, e2e: dict[str, dict[str, int]], unknown: int) -> dict[str, Any]:
-        lat = sorted(self.lateness_s)
-
-        def pct(q: float) -> float | None:
-            return lat[min(len(lat) - 1, int(q * len(lat)))] * 1e3 if lat else None
-
-        ages = sorted(self.sample_age_ms)
-
-        def age(q: float) -> float | None:
-            return ages[min(len(ages) - 1, int(q * len(ages)))] if ages else None
-
         return {"steps": self.steps, "overruns": self.overruns, "overrun_at": self.overrun_at,
-                "sample_age_ms": {"p50": age(0.5), "p99": age(0.99),
-                                  "max": ages[-1] if ages else None},
+                "sample_age_ms": percentiles(self.sample_age_ms),
                 "sent": self.sent,
                 "rt_priority": self.rt_priority,
                 "received": self.received, "e2e": e2e, "unknown_frames": unknown,
-                "jitter_ms": {"p50": pct(0.50), "p99": pct(0.99),
-                              "max": lat[-1] * 1e3 if lat else None}}
+                "jitter_ms": percentiles(self.lateness_s, 1e3)}
 
 
 class EcuNode:
@@ -94,7 +82,7 @@ class EcuNode:
         self.state = initial_state(cal)
         self.stats = EcuStats()
         self.last: EcuOutputs | None = None
-        self._rx_s: dict[str, float] = {}  # E2E time of each message's latest frame
+        self._engine_rx_s: float | None = None  # E2E time of the latest EMS_1 (sample age)
         self._marker = (-1, 0.0)  # real time: (index, monotonic arrival) of the latest sync
         self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
 
@@ -114,8 +102,8 @@ class EcuNode:
         if res.name is None:
             return None
         self.stats.received[res.name] = self.stats.received.get(res.name, 0) + 1
-        if res.accepted:
-            self._rx_s[res.name] = now_s
+        if res.accepted and res.name == "EMS_1":
+            self._engine_rx_s = now_s
         if res.name == "HARNESS_SYNC" and res.accepted:
             return self.rx.raw("HARNESS_SYNC")["SyncStep"]
         return None
@@ -291,6 +279,5 @@ class EcuNode:
 
     def _record_age(self, now_s: float) -> None:
         """Age of the engine frame the coming step uses (ms): the sampling delay."""
-        rx = self._rx_s.get("EMS_1")
-        if rx is not None:
-            self.stats.sample_age_ms.append(round((now_s - rx) * 1e3, 3))
+        if self._engine_rx_s is not None:
+            self.stats.sample_age_ms.append(round((now_s - self._engine_rx_s) * 1e3, 3))

@@ -24,9 +24,7 @@ from plant.params import DrivelineParams
 from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario
 
-__all__ = ["PREROLL_STEPS", "Trace", "run", "run_open_loop"]
-
-PREROLL_STEPS = PREROLL_PERIODS  # the name the tests know
+__all__ = ["Trace", "run", "run_open_loop"]
 
 
 @dataclass
@@ -71,7 +69,7 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
     else:
         every = runner.steps_per(cal.task_period_us * 1e-6)
         ecu_state = initial_state(cal)
-        for _ in range(PREROLL_STEPS):
+        for _ in range(PREROLL_PERIODS):
             ecu_state, out = ecu_step(ecu_state, inputs_from_raw(runner.sensor_raw()), cal)
         while not runner.done:
             x = inputs_from_raw(runner.sensor_raw())

@@ -88,7 +88,8 @@ def plot_log(log: str | Path, out: str | Path | None = None) -> Path:
     dec = decode_log(log)
     if not dec.rows:
         raise HilError(f"log {log}: no frames of the DBC in it")
-    clock = "sim_time_s" if dec.time_base == "sim" else "time_s"
+    # simulation time where the log has harness syncs (the rig's logs), else log time
+    clock = "sim_time_s" if any(r["sim_time_s"] is not None for r in dec.rows) else "time_s"
     rw = default_params().wheel_radius_m
     fig, axes = plt.subplots(5, 1, figsize=(9, 12), sharex=True)
     ts, ys = dec.series("CLUTCH_DIAG", "AccelMeasured", clock)

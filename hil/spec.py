@@ -5,7 +5,7 @@ strings); a sweep ships it to a worker as data (:meth:`RunSpec.to_json`)."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 from ecu.calibration import Calibration
@@ -42,9 +42,6 @@ class RunSpec:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode {self.mode!r}: expected one of {', '.join(MODES)}")
-
-    def with_(self, **changes: Any) -> RunSpec:
-        return replace(self, **changes)
 
     def plant_part(self) -> dict[str, Any]:
         """What the plant process needs (it reads no ECU or harness field): the scenario and

@@ -57,10 +57,10 @@ def _overrides(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
             {k: v for k, v in values.items() if k in MODEL_PARAMS})
 
 
-def _progress_writer(fd: int) -> Callable[[float], None]:
-    """A progress callback writing ``t\n`` to ``fd`` every 0.25 simulated seconds; never
-    blocks the run (a reader that falls behind loses lines, not time)."""
-    os.set_blocking(fd, False)
+def _progress_writer(path: str) -> Callable[[float], None]:
+    """A progress callback writing ``t\n`` to ``path`` (a pipe) every 0.25 simulated
+    seconds; never blocks the run (a reader that falls behind loses lines, not time)."""
+    fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK)
     last = [-1.0]
 
     def write(sim_s: float) -> None:
@@ -100,9 +100,9 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     ap.add_argument("--trace", help="write the per-step truth here (.npz)")
     ap.add_argument("--stats", help="write the node's counters here (.json)")
     ap.add_argument("--key", help="SecOC key file: accept only authenticated CLUTCH_REQ")
-    ap.add_argument("--progress-fd", type=int, metavar="FD",
-                    help="write the simulation time (s, one line) to this inherited file "
-                         "descriptor every 0.25 simulated seconds (the harness's progress)")
+    ap.add_argument("--progress", metavar="FILE",
+                    help="write the simulation time (s, one line) to this pipe every 0.25 "
+                         "simulated seconds (the harness's progress line)")
     ap.set_defaults(mode="realtime")
     args = ap.parse_args(argv)
     try:
@@ -124,7 +124,7 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     if secoc is None:
         print("plant: warning: no --key: CLUTCH_REQ is not authenticated", file=sys.stderr)
     node = PlantNode(runner, bus, net, period_steps, secoc=secoc,
-                     progress=_progress_writer(args.progress_fd) if args.progress_fd else None)
+                     progress=_progress_writer(args.progress) if args.progress else None)
     status = 0
     cpu = CpuMeter()
     try:

@@ -29,7 +29,7 @@ import can
 from dbc.codec import Receiver, Transmitter
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.network import Network
-from dbc.realtime import realtime_section
+from dbc.realtime import percentiles, realtime_section
 from dbc.secoc import SecOCReceiver
 from plant.runner import PlantRunner
 
@@ -72,17 +72,8 @@ class PlantStats:
                 "requests_rejected": self.requests_rejected,
                 "safe_default_periods": self.safe_default_periods, "overruns": self.overruns,
                 "max_lateness_ms": self.max_lateness_s * 1e3, "paused_ms": self.paused_s * 1e3,
-                "overrun_at": self.overrun_at, "reply_ms": _percentiles(self.reply_ms),
+                "overrun_at": self.overrun_at, "reply_ms": percentiles(self.reply_ms),
                 "unknown_frames": self.unknown_frames}
-
-
-def _percentiles(values: list[float]) -> dict[str, float | None]:
-    ordered = sorted(values)
-    if not ordered:
-        return {"p50": None, "p99": None, "max": None}
-    return {"p50": ordered[len(ordered) // 2],
-            "p99": ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))],
-            "max": ordered[-1]}
 
 
 class PlantNode:
@@ -111,7 +102,9 @@ class PlantNode:
         self._req_sig = network.spec("CLUTCH_REQ").signals["ClampForceReq"]
         self._last_ack: int | None = None
         self._marker_sent: float | None = None  # real time: the latest marker, unanswered
-        self._cycle_periods: dict[str, int] | None = None
+        #: each sensor message's DBC cycle in plant steps (ESC_2: 20), for both modes
+        self._cycle_steps = {n: max(1, int(round(network.spec(n).cycle_s / runner.model.step_s)))
+                             for n in _SENSORS}
 
     def report(self) -> dict[str, Any]:
         """Everything the node counted, for the harness (JSON-ready)."""
@@ -191,19 +184,15 @@ class PlantNode:
         return True
 
     def _sync_round(self, index: int, sim_s: float, ack_timeout_s: float) -> None:
-        self.publish(self._due(index))
+        self.publish(self._due(index * self.period_steps))
         self.send_sync(index, sim_s)
         if not self._await_ack(index, time.monotonic() + ack_timeout_s, sim_s):
             raise NodeError(f"ECU did not answer sync {index} within {ack_timeout_s} s")
 
-    def _due(self, period_index: int) -> tuple[str, ...]:
-        """The sensor messages whose DBC cycle starts in ECU period ``period_index`` (ESC_2,
-        20 ms: every other 10 ms period), as on a real bus in every mode."""
-        if self._cycle_periods is None:
-            period_s = self.period_steps * self.runner.model.step_s
-            self._cycle_periods = {
-                n: max(1, int(round(self.net.spec(n).cycle_s / period_s))) for n in _SENSORS}
-        return tuple(n for n in _SENSORS if period_index % self._cycle_periods[n] == 0)
+    def _due(self, step: int) -> tuple[str, ...]:
+        """The sensor messages whose DBC cycle starts at plant step ``step`` (ESC_2, 20 ms:
+        every other 10 ms period), as on a real bus in every mode."""
+        return tuple(n for n in _SENSORS if step % self._cycle_steps[n] == 0)
 
     def wait_for_ecu(self, timeout_s: float, every_s: float = 0.05) -> None:
         """Probe syncs until the ECU answers one: a lock-step run must not start before the
@@ -269,7 +258,6 @@ class PlantNode:
     def _realtime_loop(self, preroll_s: float) -> None:
         r = self.runner
         h = r.model.step_s
-        cycles = {n: max(1, int(round(self.net.spec(n).cycle_s / h))) for n in _SENSORS}
         sync_every = self.period_steps
         pre_steps = int(round(preroll_s / h))
         t0 = time.monotonic()
@@ -292,14 +280,15 @@ class PlantNode:
                 self.stats.paused_s += late
                 t0 += late
             sim = r.t_s
-            due = tuple(n for n in _SENSORS if k % cycles[n] == 0)
+            due = self._due(k)
             if due:
                 self.publish(due)
             if k % sync_every == 0:
                 self.send_sync(index, sim)
                 self._marker_sent = time.monotonic() if k >= pre_steps else None
                 index += 1
-            self._drain_queued(t0)  # catching up: requests may be waiting unread
+            if late > h:  # late: requests may be waiting unread (on time, _drain just ran)
+                self._drain_queued(t0)
             self.update_command(time.monotonic() - t0, period_start=k % sync_every == 0)
             if k >= pre_steps:
                 if k % sync_every == 0:

@@ -54,13 +54,14 @@ class Sink:
         return bytes(self._data)
 
 
-def progress_pipe(pipes: list[int]) -> tuple[int, int]:
-    """(read end, write end) of the plant's progress pipe: the write end goes to the plant
-    (kept in ``pipes`` until it has started), the read end stays here, non-blocking."""
+def progress_pipe(pipes: list[int]) -> tuple[int, str]:
+    """(read end, path of the write end) of the plant's progress pipe: the write end goes to
+    the plant (kept in ``pipes`` until it has started), the read end stays here,
+    non-blocking."""
     read_fd, write_fd = os.pipe()
     os.set_blocking(read_fd, False)
     pipes.append(write_fd)
-    return read_fd, write_fd
+    return read_fd, f"/dev/fd/{write_fd}"
 
 
 def latest_progress(fd: int) -> float | None:
@@ -84,9 +85,7 @@ def latest_progress(fd: int) -> float | None:
 def start_node(cmd: list[str], pipes: list[int]) -> subprocess.Popen[bytes]:
     """Start a node with the pipes its command names; the parent's ends close once it has
     them (a restart gets fresh ones)."""
-    named = {a for a in cmd if a.startswith("/dev/fd/")} | {
-        f"/dev/fd/{v}" for k, v in zip(cmd, cmd[1:], strict=False) if k == "--progress-fd"}
-    wanted = [fd for fd in pipes if f"/dev/fd/{fd}" in named]
+    wanted = [fd for fd in pipes if f"/dev/fd/{fd}" in cmd]
     try:
         return subprocess.Popen(cmd, pass_fds=wanted)
     finally:

@@ -142,7 +142,7 @@ class _ProcessRun:
                "--trace", self.trace_out.path, "--stats", self.plant_out.path,
                "--key", pipe_with(self.key_hex, self.pipes), *self._bus_args("plant")]
         if self.progress_fd is not None:
-            cmd += ["--progress-fd", str(self.progress_fd[1])]
+            cmd += ["--progress", self.progress_fd[1]]
         return cmd
 
     def start_and_supervise(self, on_started: Callable[[dict[str, int]], None] | None

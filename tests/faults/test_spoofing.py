@@ -13,10 +13,10 @@ from dbc.secoc import SecOCKey, SecOCReceiver, SecOCSender
 from ecu.calibration import calibrate
 from ecu.node import EcuNode
 from hil.broker import Broker
-from hil.mil import PREROLL_STEPS
 from hil.vehicle import vehicle_data
 from plant.node import PlantNode
 from plant.params import default_params
+from plant.runner import PREROLL_PERIODS as PREROLL_STEPS
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
