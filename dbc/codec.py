@@ -1,4 +1,4 @@
-"""Encoding and decoding with the DBC's layout, with E2E on the way out and in.
+"""Encoding and decoding with the DBC's layout, with E2E and SecOC on the way out and in.
 
 One rounding rule from physical to raw on every node: **round half up**, ``floor(x + 0.5)``
 (opendbc's rule; cantools' Python encoder rounds half to even and its generated C truncates, so
@@ -8,6 +8,13 @@ Physical values outside a signal's DBC
 range raise :class:`EncodeError` on the sending side; on the receiving side nothing raises:
 :class:`Receiver` counts unknown IDs, wrong lengths, E2E failures and out-of-range or "invalid"
 signal values, and exposes per-signal validity for the ECU core.
+
+SecOC is a layer of the codec like E2E, applied to every message whose DBC attributes declare
+it (:class:`dbc.secoc.SecOCConfig`): given a :class:`SecOCSender`, the transmitter secures
+each such frame after its E2E fields; given a :class:`SecOCReceiver`, the receiver verifies it
+after its E2E check, and a frame that is not authentic leaves its message invalid (its values
+are kept for the record, as a real ECU's diagnostics would). It also listens to each secured
+message's sync message and hands the sender's freshness hints to the verifier.
 
 Limits: standard 11-bit IDs, classic CAN (the DBC has no FD frames); one receive state per
 message ID (a second sender of the same ID is indistinguishable, as on a real bus).
@@ -25,6 +32,7 @@ import can
 from dbc.e2e import COUNTER_MODULO, E2EChecker, E2EStatus, protect
 from dbc.network import MessageSpec, Network, SignalSpec
 from dbc.packing import Packer
+from dbc.secoc import SecOCReceiver, SecOCSender, SecOCStatus
 
 __all__ = ["CodecError", "EncodeError", "FrameData", "Receiver", "RxResult", "Transmitter",
            "phys_to_raw", "raw_to_phys"]
@@ -56,10 +64,13 @@ def raw_to_phys(sig: SignalSpec, raw: int) -> float:
 
 
 class Transmitter:
-    """Builds the frames one node sends: E2E counter and CRC filled just before sending."""
+    """Builds the frames one node sends: E2E counter and CRC filled just before sending, then
+    SecOC's freshness and MAC where the DBC declares them and ``secoc`` is given (without it
+    a secured frame goes out with zero MAC bits: unauthenticated)."""
 
-    def __init__(self, network: Network) -> None:
+    def __init__(self, network: Network, secoc: SecOCSender | None = None) -> None:
         self.network = network
+        self.secoc = secoc
         self.counters: dict[str, int] = {}
         self._tables: dict[str, _TxTable] = {}
 
@@ -96,7 +107,19 @@ class Transmitter:
             counter = (self.counters.get(name, -1) + 1) % COUNTER_MODULO
             self.counters[name] = counter
             protect(data, spec.e2e.data_id, counter, spec.e2e.covered or None)
+        if spec.secoc is not None and self.secoc is not None:
+            return self.secoc.secure(spec.secoc, bytes(data))
         return bytes(data)
+
+    def freshness_hints(self, names: Iterable[str]) -> dict[str, dict[str, int]]:
+        """The sync messages (raw values) that let a receiver rebuild the freshness of the
+        secured messages among ``names``; empty without a SecOC sender."""
+        out: dict[str, dict[str, int]] = {}
+        for name in names:
+            lay = self.network.spec(name).secoc
+            if lay is not None and self.secoc is not None:
+                out[lay.sync_message] = {lay.sync_signal: self.secoc.sync_value(lay)}
+        return out
 
     def message(self, name: str, values: Mapping[str, float], *, raw: bool = False
                 ) -> can.Message:
@@ -133,6 +156,7 @@ class RxResult:
     name: str | None  # None: unknown ID
     status: E2EStatus | None  # None: not E2E protected (harness frames) or unknown
     accepted: bool  # decoded and stored as the latest value
+    secoc: SecOCStatus | None = None  # None: not secured, not verified, or E2E failed first
 
 
 @dataclass
@@ -140,18 +164,31 @@ class _RxState:
     spec: MessageSpec
     checker: E2EChecker | None
     raw: dict[str, int] = field(default_factory=dict)
+    authentic: bool = True  # a secured message: the latest frame verified
 
 
 class Receiver:
-    """Receive side of one node for the messages it listens to. Never raises on a frame."""
+    """Receive side of one node for the messages it listens to (and, with ``secoc``, the
+    sync messages of the secured ones). Never raises on a frame."""
 
-    def __init__(self, network: Network, names: Iterable[str]) -> None:
+    def __init__(self, network: Network, names: Iterable[str],
+                 secoc: SecOCReceiver | None = None) -> None:
         self.network = network
+        self.secoc = secoc
         self.states: dict[int, _RxState] = {}
+        self._hint_signal: dict[int, str] = {}  # sync message ID -> its freshness signal
+        names = list(names)
+        for name in names:
+            lay = network.spec(name).secoc
+            if lay is not None and secoc is not None:
+                self._hint_signal[network.spec(lay.sync_message).frame_id] = lay.sync_signal
+                if lay.sync_message not in names:
+                    names.append(lay.sync_message)
         for name in names:
             spec = network.spec(name)
             checker = E2EChecker(spec.e2e) if spec.e2e is not None else None
-            self.states[spec.frame_id] = _RxState(spec, checker)
+            verified = spec.secoc is not None and secoc is not None
+            self.states[spec.frame_id] = _RxState(spec, checker, authentic=not verified)
         self.unknown_frames = 0
         self.out_of_range: dict[str, int] = {}
 
@@ -177,7 +214,16 @@ class Receiver:
         except Exception:  # noqa: BLE001 - a frame must never crash a node
             self.unknown_frames += 1
             return RxResult(spec.name, status, False)
-        return RxResult(spec.name, status, True)
+        if self.secoc is None:
+            return RxResult(spec.name, status, True)
+        hint = self._hint_signal.get(frame_id)
+        if hint is not None:
+            self.secoc.sync(spec.name, st.raw[hint])
+        if spec.secoc is None:
+            return RxResult(spec.name, status, True)
+        verdict = self.secoc.check(spec.secoc, data, now_s)
+        st.authentic = verdict is SecOCStatus.AUTHENTIC
+        return RxResult(spec.name, status, True, verdict)
 
     def poll(self, now_s: float) -> None:
         """Advance time: timeouts."""
@@ -189,10 +235,11 @@ class Receiver:
         return self.states[self.network.spec(name).frame_id].checker
 
     def message_valid(self, name: str) -> bool:
+        """The latest frame arrived in time, passed E2E and (if secured) verified."""
         st = self.states[self.network.spec(name).frame_id]
         if st.checker is None:
-            return bool(st.raw)
-        return st.checker.valid
+            return bool(st.raw) and st.authentic
+        return st.checker.valid and st.authentic
 
     def raw(self, name: str) -> dict[str, int]:
         """Latest accepted raw values of ``name`` (empty before the first)."""

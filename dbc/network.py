@@ -2,10 +2,12 @@
 
 Everything a node needs to know about a frame (ID, length, cycle time, sender, receivers, which
 signal is the E2E counter and which the CRC, the Data ID, the timeout, each signal's scaling and
-"invalid" raw value) is read from ``powertrain.dbc`` here; no other module hard-codes an ID.
-The E2E declarations are custom DBC attributes (``E2EProfile``, ``E2EDataID``,
-``E2ECounterSignal``, ``E2ECrcSignal``, ``E2ETimeoutCycles``, ``E2EMaxDeltaCounter``), so any
-DBC tool shows them and the codec finds them generically. ``SigInvalidRaw`` marks a signal's
+"invalid" raw value, the SecOC layout) is read from ``powertrain.dbc`` here; no other module
+hard-codes an ID. The E2E declarations are custom DBC attributes (``E2EProfile``,
+``E2EDataID``, ``E2ECounterSignal``, ``E2ECrcSignal``, ``E2ETimeoutCycles``,
+``E2EMaxDeltaCounter``), the SecOC ones likewise (``SecOCDataID``, ``SecOCPayloadLength``,
+``SecOCFreshnessBits``, ``SecOCFreshnessTxBits``, ``SecOCAuthTxBits``, ``SecOCSyncMessage``),
+so any DBC tool shows them and the codec finds them generically. ``SigInvalidRaw`` marks a signal's
 "signal invalid" raw value; ``HarnessFrame`` marks rig-only frames.
 """
 
@@ -21,6 +23,7 @@ from cantools.database.can import Database, Message
 
 from dbc.e2e import E2EConfig
 from dbc.packing import Packer, packer_for
+from dbc.secoc import SecOCConfig
 
 __all__ = ["DBC_PATH", "MessageSpec", "Network", "SignalSpec", "load_network"]
 
@@ -66,6 +69,7 @@ class MessageSpec:
     counter_signal: str | None
     crc_signal: str | None
     harness: bool
+    secoc: SecOCConfig | None = None  # authenticated: its layout
 
 
 def _attr(obj: object, name: str, default: object) -> object:
@@ -77,6 +81,30 @@ def _attr(obj: object, name: str, default: object) -> object:
     if attr.definition.type_name == "ENUM" and isinstance(attr.value, int):
         return attr.definition.choices[attr.value]
     return attr.value
+
+
+def _secoc_config(db: Database, msg: Message) -> SecOCConfig | None:
+    """The message's SecOC layout (``SecOCAuthTxBits`` > 0), or None."""
+    def attr(key: str) -> int:
+        return int(_attr(msg, key, 0))  # type: ignore[call-overload]
+
+    if attr("SecOCAuthTxBits") == 0:
+        return None
+    sync_name = str(_attr(msg, "SecOCSyncMessage", ""))
+    try:
+        sync = db.get_message_by_name(sync_name)
+    except KeyError:
+        raise ValueError(f"message {msg.name}: SecOCSyncMessage {sync_name!r}: expected a "
+                         "message of the DBC") from None
+    e2e_signals = {_attr(sync, "E2ECounterSignal", ""), _attr(sync, "E2ECrcSignal", "")}
+    data = [s for s in sync.signals if s.name not in e2e_signals]
+    if len(data) != 1:
+        raise ValueError(f"message {sync_name}: expected one freshness signal besides E2E")
+    return SecOCConfig(data_id=attr("SecOCDataID"), payload_len=attr("SecOCPayloadLength"),
+                       freshness_bits=attr("SecOCFreshnessBits"),
+                       tx_bits=attr("SecOCFreshnessTxBits"), mac_bits=attr("SecOCAuthTxBits"),
+                       sync_message=sync_name, sync_signal=data[0].name,
+                       sync_bits=data[0].length)
 
 
 def _message_spec(db: Database, msg: Message) -> MessageSpec:
@@ -116,7 +144,7 @@ def _message_spec(db: Database, msg: Message) -> MessageSpec:
         name=msg.name, frame_id=msg.frame_id, length=msg.length, cycle_s=cycle_s,
         senders=tuple(msg.senders), receivers=tuple(sorted(receivers)), signals=signals,
         e2e=e2e, counter_signal=counter, crc_signal=crc,
-        harness=_attr(msg, "HarnessFrame", "No") == "Yes",
+        harness=_attr(msg, "HarnessFrame", "No") == "Yes", secoc=_secoc_config(db, msg),
     )
 
 

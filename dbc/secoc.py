@@ -1,18 +1,23 @@
-"""AUTOSAR-SecOC-style authentication of ``CLUTCH_REQ``, the one frame that can open the clutch.
+"""AUTOSAR-SecOC-style authentication of the frames the DBC declares secured (``CLUTCH_REQ``,
+the one frame that can open the clutch).
 
-Layout (DBC attributes ``SecOC*``): the authentic PDU is bytes 0-3 (E2E CRC, counter, force);
-byte 4 carries the 8 low bits of a 64-bit freshness value, bytes 5-7 the first 24 bits of
-AES-128-CMAC over (data ID, authentic PDU, full freshness). The MAC input has the layout of
+Which frames and their layout come from the DBC's ``SecOC*`` message attributes, like E2E's
+(:class:`SecOCConfig`, read by :mod:`dbc.network`); the codec applies it to every frame that
+has one (:mod:`dbc.codec`), so no node names a secured message. For ``CLUTCH_REQ``: the
+authentic PDU is bytes 0-3 (E2E CRC, counter, force); byte 4 carries the 8 low bits of a
+64-bit freshness value, bytes 5-7 the first 24 bits of AES-128-CMAC over (data ID, authentic
+PDU, full freshness). The MAC input has the layout of
 cantools' SecOC helper (``cantools.autosar.secoc.compute_authenticator``: the same bitstruct
 format, compiled once per node instead of parsed per frame, which was two thirds of a MAC's
 cost; the tests check both give the same bytes, the one place that attaches cantools' SecOC
 properties to a DBC message, which cantools reads only from ARXML) and the CMAC is the
 ``cryptography`` package's; MACs are compared with :func:`hmac.compare_digest`.
 
-Freshness: the sender's counter starts at the microseconds since 1970 and counts frames, so
-it only grows, across restarts too. The receiver rebuilds the full value from the 8 bits sent
-and its last accepted value, or from the upper bits the sender publishes in
-``CLUTCH_FRESHNESS`` (resynchronisation after a restart); it accepts a frame only if the MAC
+Freshness: a sender's counter starts at the microseconds since 1970 and counts the secured
+frames it sends, so it only grows, across restarts too. The receiver rebuilds the full value
+from the bits sent and its last accepted value of that message, or from the upper bits the
+sender publishes in the message's ``SecOCSyncMessage`` (``CLUTCH_FRESHNESS``: resynchronisation
+after a restart); it accepts a frame only if the MAC
 verifies *and* the freshness is newer than the last accepted one (replays fail). The sync frame
 itself is only a hint: a forged one can at worst make genuine frames fail (clutch closed).
 
@@ -35,24 +40,21 @@ import hmac
 import os
 import secrets
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
 from cryptography.hazmat.primitives.ciphers import algorithms
 from cryptography.hazmat.primitives.cmac import CMAC
 
-from dbc.network import Network
-
 try:  # the C build that ships in bitstruct's wheels; the pure-Python one packs the same
     import bitstruct.c as bitstruct
 except ImportError:  # pragma: no cover
     import bitstruct  # type: ignore[no-redef]
 
-__all__ = ["SecOCError", "SecOCKey", "SecOCReceiver", "SecOCSender", "auth_input",
-           "secoc_layout"]
-
-_REQ = "CLUTCH_REQ"
+__all__ = ["SecOCConfig", "SecOCError", "SecOCKey", "SecOCReceiver", "SecOCSender",
+           "SecOCStatus", "auth_input"]
 
 
 class SecOCError(Exception):
@@ -102,64 +104,66 @@ class SecOCKey:
 
 
 @dataclass(frozen=True)
-class _Layout:
-    payload_len: int  # bytes of the authentic PDU
-    tx_bits: int  # freshness bits sent
-    mac_bits: int  # MAC bits sent
-    data_id: int
-    freshness_bits: int  # the full freshness value's width
-    auth_input: Any  # compiled bitstruct: data ID u16, authentic PDU, full freshness
+class SecOCConfig:
+    """One secured message's layout, from its DBC attributes."""
+
+    data_id: int  # SecOCDataID
+    payload_len: int  # SecOCPayloadLength: bytes of the authentic PDU
+    freshness_bits: int  # SecOCFreshnessBits: the full freshness value's width
+    tx_bits: int  # SecOCFreshnessTxBits: freshness bits sent
+    mac_bits: int  # SecOCAuthTxBits: MAC bits sent
+    sync_message: str  # SecOCSyncMessage: the frame that carries the sender's upper bits
+    sync_signal: str  # that frame's one data signal (its upper freshness bits)
+    sync_bits: int  # that signal's width
+    #: compiled bitstruct of the MAC input: data ID u16, authentic PDU, full freshness
+    auth_input: Any = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "auth_input", bitstruct.compile(
+            f"u16r{self.payload_len * 8}u{self.freshness_bits}"))
 
 
-def secoc_layout(net: Network, name: str = _REQ) -> _Layout:
-    """The SecOC layout of message ``name`` from the DBC's ``SecOC*`` attributes. The MAC
-    input has the format of cantools' ``compute_authenticator`` (data ID u16, authentic PDU,
-    full freshness), compiled once; the tests check both give the same bytes."""
-    msg = net.cantools_by_id[net.spec(name).frame_id]
-    attrs = msg.dbc.attributes if msg.dbc else {}
-
-    def attr(key: str) -> int:
-        if key not in attrs:
-            raise SecOCError(f"{name}: expected the DBC attribute {key}")
-        return int(attrs[key].value)
-
-    payload_len, fresh_bits = attr("SecOCPayloadLength"), attr("SecOCFreshnessBits")
-    return _Layout(payload_len, attr("SecOCFreshnessTxBits"), attr("SecOCAuthTxBits"),
-                   attr("SecOCDataID"), fresh_bits,
-                   bitstruct.compile(f"u16r{payload_len * 8}u{fresh_bits}"))
-
-
-def auth_input(layout: _Layout, payload: bytes, freshness: int) -> bytes:
-    """The bytes the MAC is computed over (what ``compute_authenticator`` hands its MAC
-    function)."""
+def auth_input(layout: SecOCConfig, payload: bytes, freshness: int) -> bytes:
+    """The bytes the MAC is computed over (what cantools' ``compute_authenticator`` hands its
+    MAC function; the tests check both give the same bytes)."""
     return layout.auth_input.pack(layout.data_id, payload[:layout.payload_len], freshness)
 
 
-def _mac_bits(key: SecOCKey, layout: _Layout, payload: bytes, freshness: int) -> int:
+def _mac_bits(key: SecOCKey, layout: SecOCConfig, payload: bytes, freshness: int) -> int:
     full = key.cmac(auth_input(layout, payload, freshness))
     return int.from_bytes(full, "big") >> (len(full) * 8 - layout.mac_bits)
 
 
 class SecOCSender:
-    """Adds freshness and MAC to each CLUTCH_REQ just before it goes out."""
+    """Adds freshness and MAC to each secured frame just before it goes out; one freshness
+    counter for all the frames this node secures."""
 
-    def __init__(self, key: SecOCKey, net: Network, start: int | None = None) -> None:
+    def __init__(self, key: SecOCKey, start: int | None = None) -> None:
         self.key = key
-        self.layout = secoc_layout(net)
         self.freshness = time.time_ns() // 1000 if start is None else start
 
-    def secure(self, frame: bytes) -> bytes:
-        lay = self.layout
+    def secure(self, layout: SecOCConfig, frame: bytes) -> bytes:
+        """``frame`` (E2E already filled) with its freshness bits and MAC."""
         self.freshness += 1
-        n = lay.payload_len
-        mac = _mac_bits(self.key, lay, frame[:n], self.freshness)
-        tail = ((self.freshness & ((1 << lay.tx_bits) - 1)) << lay.mac_bits) | mac
+        n = layout.payload_len
+        mac = _mac_bits(self.key, layout, frame[:n], self.freshness)
+        tail = ((self.freshness & ((1 << layout.tx_bits) - 1)) << layout.mac_bits) | mac
         return frame[:n] + tail.to_bytes(len(frame) - n, "big")
 
-    def sync_value(self) -> int:
-        """FreshnessHigh for CLUTCH_FRESHNESS: the next frame's freshness without the bits
-        that frame transmits itself."""
-        return (self.freshness + 1) >> self.layout.tx_bits
+    def sync_value(self, layout: SecOCConfig) -> int:
+        """The upper bits for ``layout.sync_message``: the next frame's freshness without the
+        bits that frame transmits itself."""
+        return ((self.freshness + 1) >> layout.tx_bits) & ((1 << layout.sync_bits) - 1)
+
+
+class SecOCStatus(Enum):
+    """What verifying one frame found (AUTOSAR's verification results, by cause)."""
+
+    AUTHENTIC = "authentic"
+    UNSYNCHRONISED = "unsynchronised"  # no freshness known yet: cannot be verified
+    MAC_FAILURE = "mac_failure"  # MAC wrong (or frame length wrong)
+    REPLAY = "replay"  # MAC right, freshness not newer than the last accepted
+    LOCKED_OUT = "locked_out"  # too many failures lately: everything rejected
 
 
 @dataclass
@@ -173,14 +177,15 @@ class SecOCStats:
 
 
 class SecOCReceiver:
-    """Verifies CLUTCH_REQ frames; time is the caller's (``now_s``)."""
+    """Verifies secured frames; time is the caller's (``now_s``). Freshness is kept per
+    message, the sender's hints per sync message; failures of all messages share one rate
+    limit (one attacker)."""
 
-    def __init__(self, key: SecOCKey, net: Network, *, max_failures: int = 10,
+    def __init__(self, key: SecOCKey, *, max_failures: int = 10,
                  window_s: float = 1.0, lockout_s: float = 1.0) -> None:
         self.key = key
-        self.layout = secoc_layout(net)
-        self.last: int | None = None
-        self.hint: int | None = None
+        self.last: dict[int, int] = {}  # data ID -> last accepted freshness
+        self.hints: dict[str, int] = {}  # sync message -> the sender's upper bits
         self.stats = SecOCStats()
         self.max_failures = max_failures
         self.window_s = window_s
@@ -188,58 +193,63 @@ class SecOCReceiver:
         self._failures: list[float] = []
         self._locked_until = -1.0
 
-    @property
-    def synchronised(self) -> bool:
+    def synchronised(self, layout: SecOCConfig) -> bool:
         """A freshness is known (a frame accepted or a hint heard): frames can be verified."""
-        return self.last is not None or self.hint is not None
+        return layout.data_id in self.last or layout.sync_message in self.hints
 
-    def sync(self, high: int) -> None:
-        """A CLUTCH_FRESHNESS hint: the sender's freshness bits above the transmitted ones."""
-        self.hint = high
+    def sync(self, sync_message: str, high: int) -> None:
+        """A freshness hint heard in ``sync_message``: the sender's upper freshness bits."""
+        self.hints[sync_message] = high
 
-    def verify(self, frame: bytes, now_s: float) -> bool:
+    def verify(self, layout: SecOCConfig, frame: bytes, now_s: float) -> bool:
+        """The frame is authentic and fresh (:meth:`check` is ``AUTHENTIC``)."""
+        return self.check(layout, frame, now_s) is SecOCStatus.AUTHENTIC
+
+    def check(self, layout: SecOCConfig, frame: bytes, now_s: float) -> SecOCStatus:
+        """Verify one secured frame received at ``now_s``; counts the outcome."""
         if now_s < self._locked_until:
             self.stats.locked_out += 1
-            return False
-        lay = self.layout
-        n, tx_bits, mac_bits = lay.payload_len, lay.tx_bits, lay.mac_bits
+            return SecOCStatus.LOCKED_OUT
+        n, tx_bits, mac_bits = layout.payload_len, layout.tx_bits, layout.mac_bits
         if len(frame) * 8 != n * 8 + tx_bits + mac_bits:
-            return self._fail(now_s)
+            return self._fail(now_s, SecOCStatus.MAC_FAILURE)
         tail = int.from_bytes(frame[n:], "big")
         low = tail >> mac_bits
         mac = (tail & ((1 << mac_bits) - 1)).to_bytes((mac_bits + 7) // 8, "big")
         mask = (1 << tx_bits) - 1
-        if not self.synchronised:
+        if not self.synchronised(layout):
             self.stats.unsynchronised += 1
-            return False
+            return SecOCStatus.UNSYNCHRONISED
+        last = self.last.get(layout.data_id)
+        hint = self.hints.get(layout.sync_message)
         candidates = []
-        if self.last is not None:
-            c = (self.last & ~mask) | low
-            if c <= self.last:
+        if last is not None:
+            c = (last & ~mask) | low
+            if c <= last:
                 c += 1 << tx_bits
             candidates.append(c)
-        if self.hint is not None:
-            c = (self.hint << tx_bits) | low
+        if hint is not None:
+            c = (hint << tx_bits) | low
             if c not in candidates:
                 candidates.append(c)
         for fresh in candidates:
-            expected = _mac_bits(self.key, lay, frame[:n], fresh).to_bytes(
+            expected = _mac_bits(self.key, layout, frame[:n], fresh).to_bytes(
                 (mac_bits + 7) // 8, "big")
             if hmac.compare_digest(expected, mac):
-                if self.last is not None and fresh <= self.last:
+                if last is not None and fresh <= last:
                     self.stats.replays += 1
-                    return self._fail(now_s)
-                if self.last is not None and fresh != candidates[0]:
+                    return self._fail(now_s, SecOCStatus.REPLAY)
+                if last is not None and fresh != candidates[0]:
                     self.stats.resyncs += 1
-                self.last = fresh
+                self.last[layout.data_id] = fresh
                 self.stats.accepted += 1
-                return True
-        return self._fail(now_s)
+                return SecOCStatus.AUTHENTIC
+        return self._fail(now_s, SecOCStatus.MAC_FAILURE)
 
-    def _fail(self, now_s: float) -> bool:
+    def _fail(self, now_s: float, status: SecOCStatus) -> SecOCStatus:
         self.stats.mac_failures += 1
         self._failures = [t for t in self._failures if now_s - t < self.window_s] + [now_s]
         if len(self._failures) >= self.max_failures:
             self._locked_until = now_s + self.lockout_s
             self._failures = []
-        return False
+        return status

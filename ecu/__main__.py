@@ -47,7 +47,7 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     try:
         cal = Calibration.load(args.calibration)
         net = load_network()
-        secoc = SecOCSender(SecOCKey.load(args.key), net) if args.key else None
+        secoc = SecOCSender(SecOCKey.load(args.key)) if args.key else None
         bus = open_bus(args.interface, args.channel,
                        **parse_bus_options(args.bus_option))
     except OSError as exc:

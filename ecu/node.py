@@ -24,7 +24,7 @@ from typing import Any
 
 import can
 
-from dbc.codec import FrameData, Receiver, Transmitter
+from dbc.codec import Receiver, Transmitter
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.e2e import E2EStatus
 from dbc.network import Network
@@ -32,7 +32,7 @@ from dbc.realtime import percentiles, realtime_section
 from dbc.secoc import SecOCSender
 from ecu.calibration import Calibration
 from ecu.core import EcuOutputs, initial_state, step
-from ecu.io import ECU_RX, inputs_from_raw, outputs_to_raw
+from ecu.io import ECU_RX, ECU_TX, inputs_from_raw, outputs_to_raw
 
 __all__ = ["END_OF_RUN", "PROBE", "EcuNode", "EcuStats"]
 
@@ -72,12 +72,13 @@ class EcuStats:
 class EcuNode:
     def __init__(self, cal: Calibration, bus: can.BusABC, network: Network,
                  secoc: SecOCSender | None = None) -> None:
-        """``secoc``: authenticate CLUTCH_REQ (and publish CLUTCH_FRESHNESS)."""
+        """``secoc``: authenticate the frames the DBC declares secured (and publish their
+        freshness hints)."""
         self.secoc = secoc
         self.cal = cal
         self.bus = bus
         self.net = network
-        self.tx = Transmitter(network)
+        self.tx = Transmitter(network, secoc)
         self.rx = Receiver(network, [*ECU_RX, "HARNESS_SYNC"])
         self.state = initial_state(cal)
         self.stats = EcuStats()
@@ -87,10 +88,7 @@ class EcuNode:
         self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
 
     def _send(self, name: str, raw: dict[str, int]) -> None:
-        msg = self.tx.message(name, raw, raw=True)
-        if name == "CLUTCH_REQ" and self.secoc is not None:
-            msg.data = FrameData(self.secoc.secure(bytes(msg.data)))
-        self.bus.send(msg)
+        self.bus.send(self.tx.message(name, raw, raw=True))
         self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
 
     def handle(self, msg: can.Message, now_s: float) -> int | None:
@@ -122,9 +120,9 @@ class EcuNode:
         return out
 
     def _send_freshness(self) -> None:
-        assert self.secoc is not None
-        self._send("CLUTCH_FRESHNESS",
-                   {"FreshnessHigh": self.secoc.sync_value() & ((1 << 48) - 1)})
+        """The SecOC freshness hints of the secured frames we send (none without a key)."""
+        for name, values in self.tx.freshness_hints(ECU_TX).items():
+            self._send(name, values)
 
     def step(self, now_s: float) -> EcuOutputs:
         """One task period at E2E time ``now_s``: read, step the core, send."""
@@ -134,7 +132,7 @@ class EcuNode:
         for name in ECU_RX:
             raw[name], valid[name] = self.rx.signals(name)
         self.state, out = step(self.state, inputs_from_raw(raw, valid), self.cal)
-        if self.secoc is not None and self.stats.steps % self._diag_every == 0:
+        if self.stats.steps % self._diag_every == 0:
             self._send_freshness()  # first, so even the first request can be verified
         for name, values in outputs_to_raw(out).items():
             self._send(name, values)
@@ -190,7 +188,7 @@ class EcuNode:
         very next request instead of failing until the next periodic hint."""
         if sync != PROBE:
             self.step(self._sim_now())
-        elif self.secoc is not None:
+        else:
             self._send_freshness()
         self._send("HARNESS_SYNC_ACK", {"SyncStepAck": sync})
 

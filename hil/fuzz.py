@@ -58,7 +58,7 @@ class _Nodes:
         self.ecu = EcuNode(cal, self.ecu_bus, _NET)
         runner = PlantRunner(load_scenario("tip-in"), network=_NET)
         self.plant = PlantNode(runner, self.plant_bus, _NET,
-                               secoc=SecOCReceiver(SecOCKey(bytes(16)), _NET))
+                               secoc=SecOCReceiver(SecOCKey(bytes(16))))
         self.full = runner.params.clamp_force_max_n
         self.t = 0.0
         self.count = 0

@@ -114,7 +114,7 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
             scenario = scenario.with_overrides(**scen_over)
         net = load_network()
         runner = PlantRunner(scenario, network=net, **model_over)
-        secoc = SecOCReceiver(SecOCKey.load(args.key), net) if args.key else None
+        secoc = SecOCReceiver(SecOCKey.load(args.key)) if args.key else None
         bus = open_bus(args.interface, args.channel,
                        **parse_bus_options(args.bus_option))
         period_steps = runner.steps_per(args.period_ms * 1e-3)

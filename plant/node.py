@@ -30,7 +30,7 @@ from dbc.codec import Receiver, Transmitter
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.network import Network
 from dbc.realtime import percentiles, realtime_section
-from dbc.secoc import SecOCReceiver
+from dbc.secoc import SecOCReceiver, SecOCStatus
 from plant.runner import PlantRunner
 
 __all__ = ["END_OF_RUN", "PROBE", "NodeError", "PlantNode", "PlantStats"]
@@ -38,6 +38,9 @@ __all__ = ["END_OF_RUN", "PROBE", "NodeError", "PlantNode", "PlantStats"]
 END_OF_RUN = SYNC_END_OF_RUN  # HARNESS_SYNC.SyncStep: the run is over
 PROBE = SYNC_PROBE  # HARNESS_SYNC.SyncStep: is an ECU there? (answered, no step)
 _SENSORS = ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2")
+#: SecOC verdicts that say someone sent a frame it could not authenticate (not merely "no
+#: freshness known yet", which a receiver that starts after its sender sees)
+_FORGED = frozenset({SecOCStatus.MAC_FAILURE, SecOCStatus.REPLAY, SecOCStatus.LOCKED_OUT})
 # Real time: a step this many steps late is a stall, and the simulation pauses for it rather
 # than running the missed steps back to back: a burst of 10-40 ms of physics in a millisecond
 # with the old request (the ECU cannot answer inside a burst) gave S1 17-58 % overshoot
@@ -87,14 +90,13 @@ class PlantNode:
         of the scenario."""
         self.service = service
         self.progress = progress
-        self.secoc = secoc  # verify CLUTCH_REQ's MAC and freshness
-        self._authentic = secoc is None
+        self.secoc = secoc  # verify the secured frames' MAC and freshness (CLUTCH_REQ)
         self.runner = runner
         self.bus = bus
         self.net = network
         self.period_steps = period_steps
         self.tx = Transmitter(network)
-        self.rx = Receiver(network, ["CLUTCH_REQ", "CLUTCH_FRESHNESS", "HARNESS_SYNC_ACK"])
+        self.rx = Receiver(network, ["CLUTCH_REQ", "HARNESS_SYNC_ACK"], secoc)
         self.full_n = runner.params.clamp_force_max_n
         self.cmd_n = self.full_n
         self.safe_default = True
@@ -141,15 +143,10 @@ class PlantNode:
         if res.name == "CLUTCH_REQ" and res.accepted and self._marker_sent is not None:
             self.stats.reply_ms.append(round((time.monotonic() - self._marker_sent) * 1e3, 3))
             self._marker_sent = None
-        if res.name == "CLUTCH_REQ" and res.accepted and self.secoc is not None:
-            # the latest request counts only if it is authentic; a forged one (valid E2E,
-            # bad MAC or stale freshness) makes the request invalid: safe default
-            synchronised = self.secoc.synchronised  # else: before the first hint, at start
-            self._authentic = self.secoc.verify(bytes(msg.data), now_s)
-            if not self._authentic and synchronised:
-                self.stats.requests_rejected += 1
-        if res.name == "CLUTCH_FRESHNESS" and res.accepted and self.secoc is not None:
-            self.secoc.sync(self.rx.raw("CLUTCH_FRESHNESS")["FreshnessHigh"])
+        if res.secoc in _FORGED:
+            # a forged request (valid E2E, bad MAC or stale freshness) leaves the request
+            # invalid (the codec's verdict): safe default
+            self.stats.requests_rejected += 1
         if res.name == "HARNESS_SYNC_ACK" and res.accepted:
             self._last_ack = self.rx.raw("HARNESS_SYNC_ACK")["SyncStepAck"]
 
@@ -158,7 +155,6 @@ class PlantNode:
         ECU period (the safe-default count is in ECU periods in both modes)."""
         self.rx.poll(now_s)
         raw, ok = self.rx.signal("CLUTCH_REQ", "ClampForceReq")
-        ok = ok and self._authentic
         self.safe_default = not ok
         if ok:
             self.cmd_n = raw * self._req_sig.scale + self._req_sig.offset

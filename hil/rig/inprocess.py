@@ -48,9 +48,9 @@ def run_virtual(scenario: Scenario, cal: Calibration, mode: str, channel: str, n
     runner = PlantRunner(scenario, network=net, **model_options)
     period = runner.steps_per(cal.task_period_us * 1e-6)
     key = SecOCKey(secrets.token_bytes(16))
-    plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key, net),
+    plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key),
                       progress=progress)
-    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key, net))
+    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key))
     errors: list[BaseException] = []
 
     def ecu_main() -> None:
@@ -107,7 +107,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         injectors = [FaultyBus(plant_bus, faults, clock, net, seed=1),
                      FaultyBus(ecu_bus, faults, clock, net, seed=2)]
         plant_bus, ecu_bus = injectors[0], injectors[1]
-    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key, net))
+    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key))
 
     def drain_log() -> None:
         while log_bus is not None and (msg := log_bus.recv(timeout=0.0)) is not None:
@@ -119,7 +119,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         drain_log()
 
     plant = PlantNode(runner, plant_bus, net, period, service=service,
-                      secoc=SecOCReceiver(key, net), progress=progress)
+                      secoc=SecOCReceiver(key), progress=progress)
     t0 = time.perf_counter()
     try:
         plant.run_lockstep(PREROLL_PERIODS)

@@ -9,12 +9,13 @@ from cantools.autosar.secoc import compute_authenticator
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dbc.codec import Transmitter
+from dbc.codec import Receiver, Transmitter
 from dbc.network import load_network
-from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender, auth_input, secoc_layout
+from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender, SecOCStatus, auth_input
 
 NET = load_network()
 KEY = SecOCKey(bytes(range(16)))
+LAY = NET.spec("CLUTCH_REQ").secoc  # the one secured message
 
 
 def request(tx, force_raw=40000):
@@ -22,16 +23,16 @@ def request(tx, force_raw=40000):
 
 
 def pair(start=1_000_000):
-    s = SecOCSender(KEY, NET, start=start)
-    r = SecOCReceiver(KEY, NET)
-    r.sync(s.sync_value())
+    s = SecOCSender(KEY, start=start)
+    r = SecOCReceiver(KEY)
+    r.sync(LAY.sync_message, s.sync_value(LAY))
     return Transmitter(NET), s, r
 
 
 def test_genuine_stream_verifies_across_freshness_wraps():
     tx, s, r = pair(start=250)  # the 8 transmitted bits wrap after 6 frames
     for k in range(600):
-        assert r.verify(s.secure(request(tx)), k * 0.01), k
+        assert r.verify(LAY, s.secure(LAY, request(tx)), k * 0.01), k
     assert r.stats.accepted == 600 and r.stats.mac_failures == 0
 
 
@@ -44,7 +45,7 @@ def cantools_secured_request():
     from cantools.database.can.formats.arxml.secoc_properties import AutosarSecOCProperties
 
     msg = copy.deepcopy(NET.cantools_by_id[NET.spec("CLUTCH_REQ").frame_id])
-    lay = secoc_layout(NET)
+    lay = LAY
     props = AutosarSecOCProperties(
         auth_algorithm_name="AES-CMAC-128", freshness_algorithm_name="counter",
         payload_length=lay.payload_len, data_id=lay.data_id, auth_tx_bit_length=lay.mac_bits,
@@ -62,59 +63,58 @@ SECURED = cantools_secured_request()
 @settings(max_examples=200, deadline=None)
 @given(payload=st.binary(min_size=8, max_size=8), freshness=st.integers(0, (1 << 64) - 1))
 def test_mac_input_is_the_one_cantools_builds(payload, freshness):
-    s = SecOCSender(KEY, NET)
     seen = []
     compute_authenticator(payload, SECURED, lambda _m, data, _f: seen.append(data) or b"",
                           freshness)
-    assert auth_input(s.layout, payload, freshness) == bytes(seen[0])
+    assert auth_input(LAY, payload, freshness) == bytes(seen[0])
 
 
 def test_layout_keeps_the_authentic_pdu_and_fills_bytes_4_to_7():
     tx, s, _ = pair()
     plain = request(tx)
-    sec = s.secure(plain)
+    sec = s.secure(LAY, plain)
     assert sec[:4] == plain[:4] and len(sec) == 8
     assert sec[4] == s.freshness & 0xFF
 
 
 def test_every_single_bit_flip_fails():
     tx, s, r = pair()
-    good = s.secure(request(tx))
+    good = s.secure(LAY, request(tx))
     for bit in range(64):
         bad = bytearray(good)
         bad[bit // 8] ^= 1 << (bit % 8)
-        fresh = SecOCReceiver(KEY, NET)
-        fresh.sync(s.sync_value())
-        assert not fresh.verify(bytes(bad), 0.0), bit
-    assert r.verify(good, 0.0)
+        fresh = SecOCReceiver(KEY)
+        fresh.sync(LAY.sync_message, s.sync_value(LAY))
+        assert not fresh.verify(LAY, bytes(bad), 0.0), bit
+    assert r.verify(LAY, good, 0.0)
 
 
 def test_wrong_key_fails():
     tx, s, _ = pair()
-    other = SecOCReceiver(SecOCKey(bytes(16)), NET)
-    other.sync(s.sync_value())
-    assert not other.verify(s.secure(request(tx)), 0.0)
+    other = SecOCReceiver(SecOCKey(bytes(16)))
+    other.sync(LAY.sync_message, s.sync_value(LAY))
+    assert not other.verify(LAY, s.secure(LAY, request(tx)), 0.0)
 
 
 def test_replay_fails():
     tx, s, r = pair()
-    frames = [s.secure(request(tx, 0)) for _ in range(3)]
+    frames = [s.secure(LAY, request(tx, 0)) for _ in range(3)]
     for k, f in enumerate(frames):
-        assert r.verify(f, k * 0.01)
+        assert r.verify(LAY, f, k * 0.01)
     for f in frames:
-        assert not r.verify(f, 0.1)
+        assert not r.verify(LAY, f, 0.1)
     assert r.stats.replays + r.stats.mac_failures >= 3
 
 
 def test_freshness_resynchronises_after_a_sender_restart():
     tx, s, r = pair(start=5_000_000)
     for k in range(5):
-        assert r.verify(s.secure(request(tx)), k * 0.01)
-    restarted = SecOCSender(KEY, NET, start=9_000_000)  # later clock, far ahead
-    frame = restarted.secure(request(tx))
-    assert not r.verify(frame, 0.1)  # no hint yet: cannot rebuild the upper bits
-    r.sync(restarted.sync_value())
-    assert r.verify(restarted.secure(request(tx)), 0.2)
+        assert r.verify(LAY, s.secure(LAY, request(tx)), k * 0.01)
+    restarted = SecOCSender(KEY, start=9_000_000)  # later clock, far ahead
+    frame = restarted.secure(LAY, request(tx))
+    assert not r.verify(LAY, frame, 0.1)  # no hint yet: cannot rebuild the upper bits
+    r.sync(LAY.sync_message, restarted.sync_value(LAY))
+    assert r.verify(LAY, restarted.secure(LAY, request(tx)), 0.2)
     assert r.stats.resyncs == 1
 
 
@@ -122,10 +122,10 @@ def test_failures_are_rate_limited():
     tx, s, r = pair()
     junk = bytes(8)
     for k in range(10):
-        r.verify(junk, 0.01 * k)
-    assert not r.verify(s.secure(request(tx)), 0.2)  # locked out, even a genuine frame
+        r.verify(LAY, junk, 0.01 * k)
+    assert not r.verify(LAY, s.secure(LAY, request(tx)), 0.2)  # locked out, even a genuine frame
     assert r.stats.locked_out == 1
-    assert r.verify(s.secure(request(tx)), 1.5)  # lockout over
+    assert r.verify(LAY, s.secure(LAY, request(tx)), 1.5)  # lockout over
 
 
 def test_frames_before_any_freshness_are_unsynchronised_not_failures():
@@ -133,13 +133,13 @@ def test_frames_before_any_freshness_are_unsynchronised_not_failures():
     the frames, but they are no evidence of an attack and must not lock out the genuine
     stream once the first hint arrives."""
     tx = Transmitter(NET)
-    s = SecOCSender(KEY, NET, start=7_000_000)
-    r = SecOCReceiver(KEY, NET)
+    s = SecOCSender(KEY, start=7_000_000)
+    r = SecOCReceiver(KEY)
     for k in range(25):  # more than max_failures in one window
-        assert not r.verify(s.secure(request(tx)), 0.001 * k)
+        assert not r.verify(LAY, s.secure(LAY, request(tx)), 0.001 * k)
     assert r.stats.unsynchronised == 25 and r.stats.mac_failures == 0
-    r.sync(s.sync_value())
-    assert r.verify(s.secure(request(tx)), 0.03)  # not locked out
+    r.sync(LAY.sync_message, s.sync_value(LAY))
+    assert r.verify(LAY, s.secure(LAY, request(tx)), 0.03)  # not locked out
 
 
 def test_key_file_is_private_and_never_shown(tmp_path):
@@ -152,3 +152,55 @@ def test_key_file_is_private_and_never_shown(tmp_path):
     path.write_text("nothex")
     with pytest.raises(SecOCError, match="32 hex digits"):
         SecOCKey.load(path)
+
+
+# -- SecOC as a layer of the codec, chosen by the DBC's attributes ----------------------------
+
+def test_the_dbc_declares_which_messages_are_secured_and_their_sync_message():
+    secured = {name: spec.secoc for name, spec in NET.messages.items() if spec.secoc}
+    assert set(secured) == {"CLUTCH_REQ"}
+    assert LAY.sync_message == "CLUTCH_FRESHNESS" and LAY.sync_signal == "FreshnessHigh"
+    assert (LAY.payload_len, LAY.tx_bits, LAY.mac_bits) == (4, 8, 24)
+
+
+def codec_pair():
+    """A transmitter and a receiver with SecOC layers, and the frames between them."""
+    tx = Transmitter(NET, SecOCSender(KEY, start=3_000_000))
+    rx = Receiver(NET, ["CLUTCH_REQ"], SecOCReceiver(KEY))
+    return tx, rx
+
+
+def send(tx, rx, name, values, now_s):
+    msg = tx.message(name, values, raw=True)
+    return rx.receive(msg.arbitration_id, bytes(msg.data), now_s)
+
+
+def test_codec_secures_and_verifies_every_secured_frame_after_the_sync_hint():
+    tx, rx = codec_pair()
+    first = send(tx, rx, "CLUTCH_REQ", {"ClampForceReq": 100}, 0.0)
+    assert first.secoc is SecOCStatus.UNSYNCHRONISED and not rx.message_valid("CLUTCH_REQ")
+    for name, values in tx.freshness_hints(["CLUTCH_REQ", "CLUTCH_STATUS"]).items():
+        assert send(tx, rx, name, values, 0.005).accepted  # the receiver listens to it
+    for k in range(1, 300):  # freshness bits wrap
+        res = send(tx, rx, "CLUTCH_REQ", {"ClampForceReq": 100 + k}, 0.01 * k)
+        assert res.secoc is SecOCStatus.AUTHENTIC, k
+        assert rx.signal("CLUTCH_REQ", "ClampForceReq") == (100 + k, True)
+
+
+def test_a_forged_frame_with_a_valid_crc_leaves_its_message_invalid():
+    tx, rx = codec_pair()
+    for name, values in tx.freshness_hints(["CLUTCH_REQ"]).items():
+        send(tx, rx, name, values, 0.0)
+    assert send(tx, rx, "CLUTCH_REQ", {"ClampForceReq": 100}, 0.01).secoc is SecOCStatus.AUTHENTIC
+    forger = Transmitter(NET)  # no key: E2E right, MAC bits zero
+    forger.counters = dict(tx.counters)  # the next counter the receiver expects
+    res = send(forger, rx, "CLUTCH_REQ", {"ClampForceReq": 9999}, 0.02)
+    assert res.accepted and res.status.value.startswith("ok")  # E2E passed...
+    assert res.secoc is SecOCStatus.MAC_FAILURE  # ...SecOC did not
+    assert rx.signal("CLUTCH_REQ", "ClampForceReq") == (9999, False)  # kept, not valid
+
+
+def test_without_a_sender_key_no_hints_and_no_mac():
+    tx = Transmitter(NET)
+    assert tx.freshness_hints(["CLUTCH_REQ"]) == {}
+    assert tx.encode("CLUTCH_REQ", {"ClampForceReq": 1}, raw=True)[4:] == bytes(4)

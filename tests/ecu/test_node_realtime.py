@@ -24,7 +24,7 @@ ACK_ID = NET.spec("HARNESS_SYNC_ACK").frame_id
 
 def _ecu_on(channel: str, key: SecOCKey | None = None):
     bus = can.Bus(interface="virtual", channel=channel)
-    node = EcuNode(CAL, bus, NET, SecOCSender(key, NET) if key else None)
+    node = EcuNode(CAL, bus, NET, SecOCSender(key) if key else None)
     thread = threading.Thread(target=node.run_realtime, kwargs={"max_s": 5.0}, daemon=True)
     return node, bus, thread
 
@@ -79,15 +79,17 @@ def test_a_probe_is_answered_with_the_freshness_hint_first():
     try:
         thread.start()
         _next(harness, REQ_ID)
-        receiver = SecOCReceiver(key, NET)  # a receiver that starts after its sender
+        receiver = SecOCReceiver(key)  # a receiver that starts after its sender
         harness.send(tx.message("HARNESS_SYNC", {"SyncStep": PROBE, "SimTime": 0}, raw=True))
         seen = []
         while not seen or seen[-1].arbitration_id != ACK_ID:
             seen.append(_next_any(harness))
         hints = [m for m in seen if m.arbitration_id == FRESH_ID]
         assert hints, "no CLUTCH_FRESHNESS before the probe's answer"
-        receiver.sync(NET.packers[FRESH_ID].unpack(bytes(hints[-1].data))["FreshnessHigh"])
-        assert receiver.verify(bytes(_next(harness, REQ_ID).data), 0.0)
+        high = NET.packers[FRESH_ID].unpack(bytes(hints[-1].data))["FreshnessHigh"]
+        receiver.sync("CLUTCH_FRESHNESS", high)
+        layout = NET.spec("CLUTCH_REQ").secoc
+        assert receiver.verify(layout, bytes(_next(harness, REQ_ID).data), 0.0)
         assert receiver.stats.mac_failures == 0
         harness.send(tx.message("HARNESS_SYNC", {"SyncStep": END_OF_RUN, "SimTime": 0},
                                 raw=True))

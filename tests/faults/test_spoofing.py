@@ -32,8 +32,8 @@ class Rig:
         key = SecOCKey(bytes(range(16)))
         self.buses = [can.Bus(interface="virtual", channel=channel) for _ in range(3)]
         runner = PlantRunner(load_scenario(scenario).with_overrides(**overrides), network=NET)
-        self.plant = PlantNode(runner, self.buses[0], NET, secoc=SecOCReceiver(key, NET))
-        self.ecu = EcuNode(CAL, self.buses[1], NET, SecOCSender(key, NET))
+        self.plant = PlantNode(runner, self.buses[0], NET, secoc=SecOCReceiver(key))
+        self.ecu = EcuNode(CAL, self.buses[1], NET, SecOCSender(key))
         self.attacker = self.buses[2]
         self.seen: list[can.Message] = []
         self.commands: list[float] = []
