@@ -28,7 +28,7 @@ test-fast: $(BIN)/python
 lint: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[dev]'
 	$(BIN)/ruff check .
-	$(BIN)/mypy ecu dbc plant hil
+	$(BIN)/mypy ecu dbc plant canlink hil
 
 bench: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[dev]'

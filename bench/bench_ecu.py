@@ -12,7 +12,7 @@ import time
 
 from ecu.calibration import calibrate
 from ecu.core import initial_state, step
-from hil.mil import run
+from hil.rig.mil import run
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario

@@ -8,7 +8,7 @@ from __future__ import annotations
 import tempfile
 import time
 
-from hil.paper import write_paper
+from hil.studies.paper import write_paper
 
 
 def main() -> None:

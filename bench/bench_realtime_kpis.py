@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 
 from ecu.calibration import calibrate
-from hil.kpi import trace_kpis
-from hil.mil import run
+from hil.analysis.kpi import trace_kpis
 from hil.rig import run_rig
+from hil.rig.mil import run
 from hil.spec import RunSpec
 from hil.vehicle import vehicle_data
 from plant.params import default_params

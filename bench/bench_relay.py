@@ -12,8 +12,8 @@ import time
 
 import can
 
-from hil.broker import Broker
-from hil.tcpbus import MAX_CLIENTS
+from canlink.relay import MAX_CLIENTS
+from hil.rig.broker import Broker
 
 
 def _latency_ms(a: can.BusABC, b: can.BusABC, frames: int) -> tuple[float, float, float]:
@@ -34,13 +34,13 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=2000)
     args = ap.parse_args()
     with Broker() as relay:
-        a = can.Bus(interface="hil", channel=relay.channel)
-        b = can.Bus(interface="hil", channel=relay.channel)
+        a = can.Bus(interface="relay", channel=relay.channel)
+        b = can.Bus(interface="relay", channel=relay.channel)
         p50, p99, worst = _latency_ms(a, b, args.frames)
         print(f"two clients: one-way latency p50 {p50:.3f} ms, p99 {p99:.3f} ms, "
               f"max {worst:.3f} ms")
         silent = socket.create_connection(("127.0.0.1", relay.port))  # never reads
-        idle = [can.Bus(interface="hil", channel=relay.channel)
+        idle = [can.Bus(interface="relay", channel=relay.channel)
                 for _ in range(MAX_CLIENTS - 3)]
         p50, p99, worst = _latency_ms(a, b, args.frames)
         print(f"{MAX_CLIENTS} clients (the limit; {len(idle)} reading nothing, one never "

@@ -13,8 +13,8 @@ import argparse
 import time
 
 from ecu.calibration import calibrate
-from hil.broker import Broker
 from hil.rig import run_rig
+from hil.rig.broker import Broker
 from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data
 from plant.params import default_params

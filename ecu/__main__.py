@@ -16,9 +16,9 @@ import json
 import sys
 from collections.abc import Sequence
 
-from dbc.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
+from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
+from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network
-from dbc.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.secoc import SecOCError, SecOCKey, SecOCSender
 from ecu.calibration import Calibration, CalibrationError
 from ecu.node import EcuNode

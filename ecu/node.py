@@ -24,11 +24,11 @@ from typing import Any
 
 import can
 
+from canlink.realtime import percentiles, realtime_section
 from dbc.codec import Receiver, Transmitter
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.e2e import E2EStatus
 from dbc.network import Network
-from dbc.realtime import percentiles, realtime_section
 from dbc.secoc import SecOCSender
 from ecu.calibration import Calibration
 from ecu.core import EcuOutputs, initial_state, step

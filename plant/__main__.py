@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from dbc.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
+from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
+from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network
-from dbc.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
 from plant.node import NodeError, PlantNode
 from plant.options import MODEL_PARAMS, PLANT_PARAMS, SCENARIO_PARAMS, parse_items

@@ -26,10 +26,10 @@ from typing import Any
 
 import can
 
+from canlink.realtime import percentiles, realtime_section
 from dbc.codec import Receiver, Transmitter
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.network import Network
-from dbc.realtime import percentiles, realtime_section
 from dbc.secoc import SecOCReceiver, SecOCStatus
 from plant.runner import PlantRunner
 

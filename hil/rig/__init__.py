@@ -1,9 +1,12 @@
-"""The rig: plant and ECU nodes on a real python-can bus, supervised, logged.
+"""The runners: :func:`run` takes a :class:`~hil.spec.RunSpec` and gives a :class:`RunResult`.
+
+* ``mil``: plant and ECU core in one process, no bus (:mod:`hil.rig.mil`).
+* the rig, :func:`run_rig`: plant and ECU nodes on a real python-can bus, supervised, logged.
 
 * ``virtual``: both nodes as threads of this process on one virtual channel (python-can's
   virtual bus does not cross processes).
-* no interface given: a loopback broker (``hil.broker.Broker``: our frame relay,
-  ``interface="hil"``) is started and both nodes run as separate processes
+* no interface given: a loopback broker (``hil.rig.broker.Broker``: our frame relay,
+  ``interface="relay"``) is started and both nodes run as separate processes
   (``python -m plant``, ``python -m ecu``) over it.
 * any other python-can interface (``socketcan``/``vcan0``, a real adapter): separate processes
   on that bus, no broker.
@@ -21,18 +24,29 @@ import uuid
 from collections.abc import Callable
 
 from dbc.network import load_network
-from hil.faults import parse_fault
+from hil.rig.faults import parse_fault
 from hil.rig.inprocess import run_virtual
 from hil.rig.listen import close_bus
+from hil.rig.mil import run_mil
 from hil.rig.processes import run_processes
-from hil.rig.result import RigError, RigResult
+from hil.rig.result import RigError, RunResult
 from hil.spec import RunSpec
 
-__all__ = ["RigError", "RigResult", "close_bus", "run_rig"]
+__all__ = ["RigError", "RunResult", "close_bus", "run", "run_rig"]
+
+
+def run(spec: RunSpec, *, on_started: Callable[[dict[str, int]], None] | None = None,
+        progress: Callable[[float, float], None] | None = None) -> RunResult:
+    """Run ``spec`` in its mode: in process (``mil``) or on the rig (lock-step, real time).
+    ``on_started`` gets the child processes' pids; ``progress(sim_s, duration_s)`` is
+    called as the run advances."""
+    if spec.mode == "mil":
+        return run_mil(spec, progress)
+    return run_rig(spec, on_started=on_started, progress=progress)
 
 
 def run_rig(spec: RunSpec, *, on_started: Callable[[dict[str, int]], None] | None = None,
-            progress: Callable[[float, float], None] | None = None) -> RigResult:
+            progress: Callable[[float, float], None] | None = None) -> RunResult:
     """Run ``spec`` (lock-step or real time) on the rig. ``on_started`` gets the child
     processes' pids; ``progress(sim_s, duration_s)`` is called as the run advances."""
     cal, scenario, bus = spec.calibration, spec.scenario, spec.bus

@@ -15,9 +15,9 @@ from dbc.network import Network
 from dbc.secoc import SecOCKey, SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration
 from ecu.node import EcuNode
-from hil.faults import Fault, FaultyBus
+from hil.rig.faults import Fault, FaultyBus
 from hil.rig.listen import FrameCounter, listen, log_writers
-from hil.rig.result import RigError, RigResult, sent_frames, trace_of
+from hil.rig.result import RigError, RunResult, sent_frames, trace_of
 from plant.node import NodeError, PlantNode
 from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario
@@ -32,7 +32,7 @@ WAIT_ECU_S = 30.0
 def run_virtual(scenario: Scenario, cal: Calibration, mode: str, channel: str, net: Network,
                 logs: Sequence[str], model_options: dict[str, Any],
                 faults: Sequence[Fault] = (),
-                progress: Callable[[float], None] | None = None) -> RigResult:
+                progress: Callable[[float], None] | None = None) -> RunResult:
     """Both nodes on virtual ``channel`` in this process (``progress(sim_s)`` per period)."""
     plant_bus = can.Bus(interface="virtual", channel=channel)
     ecu_bus = can.Bus(interface="virtual", channel=channel)
@@ -74,7 +74,7 @@ def run_virtual(scenario: Scenario, cal: Calibration, mode: str, channel: str, n
             b.shutdown()
     if errors:
         raise RigError(f"ECU thread failed: {errors[0]!r}")
-    return RigResult(trace_of(scenario, runner.arrays()), mode, "virtual", wall, counter.frames,
+    return RunResult(trace_of(scenario, runner.arrays()), mode, "virtual", wall, counter.frames,
                      plant.report(), ecu.report(), list(logs))
 
 
@@ -82,7 +82,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
                     model_options: dict[str, Any],
                     buses: tuple[can.BusABC, can.BusABC, can.BusABC | None],
                     faults: Sequence[Fault] = (),
-                    progress: Callable[[float], None] | None = None) -> RigResult:
+                    progress: Callable[[float], None] | None = None) -> RunResult:
     """Lock-step on ``virtual`` without threads: lock-step is sequential by definition, so the
     plant hands the turn to the ECU (and the logger) while it waits, and no frame costs a
     thread switch. Same frames, same bus, same results as the threaded form. Without a
@@ -141,5 +141,5 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
             "extra": sum(i.stats.extra for i in injectors)}
     ecu_stats = ecu.report()
     frames = counter.frames if log_bus is not None else sent_frames(plant_stats, ecu_stats)
-    return RigResult(trace_of(scenario, runner.arrays()), "lockstep", "virtual", wall,
+    return RunResult(trace_of(scenario, runner.arrays()), "lockstep", "virtual", wall,
                      frames, plant_stats, ecu_stats, list(logs))

@@ -9,7 +9,7 @@ from typing import Any
 import can
 
 from dbc.network import Network
-from hil.bustime import BusTimeStamper
+from hil.rig.bustime import BusTimeStamper
 from hil.rig.result import RigError
 
 __all__ = ["FrameCounter", "close_bus", "listen", "log_writers", "quietly"]

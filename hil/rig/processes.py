@@ -16,15 +16,15 @@ from collections.abc import Callable
 import can
 import numpy as np
 
-from dbc.bus import BusOpenError, open_bus
+from canlink.bus import BusOpenError, open_bus
 from dbc.network import Network
 from ecu.calibration import Calibration
-from hil.broker import Broker
-from hil.keepawake import KeepAwake
+from hil.rig.broker import Broker
 from hil.rig.inprocess import WAIT_ECU_S
+from hil.rig.keepawake import KeepAwake
 from hil.rig.listen import FrameCounter, close_bus, listen, quietly
 from hil.rig.pipes import Sink, latest_progress, pipe_with, progress_pipe, start_node
-from hil.rig.result import RigError, RigResult, sent_frames, trace_of
+from hil.rig.result import RigError, RunResult, sent_frames, trace_of
 from hil.spec import RunSpec
 from plant.runner import PREROLL_PERIODS
 
@@ -42,7 +42,7 @@ _LOCKSTEP_POLL_S = 0.002
 
 def run_processes(spec: RunSpec, cal: Calibration, net: Network,
                   on_started: Callable[[dict[str, int]], None] | None,
-                  progress: Callable[[float, float], None] | None) -> RigResult:
+                  progress: Callable[[float, float], None] | None) -> RunResult:
     """Run ``spec`` with each node a process; everything is stopped and closed on every exit
     path (Ctrl-C, SIGTERM and SIGHUP included: the CLI turns them into KeyboardInterrupt)."""
     run = _ProcessRun(spec, cal, net, progress)
@@ -120,7 +120,7 @@ class _ProcessRun:
     def _bus_args(self, node: str) -> list[str]:
         args = [*(["-i", self.interface] if self.interface else []),
                 *(["-c", self.channel] if self.channel else [])]
-        if self.interface == "hil":  # both nodes read between bursts: one write per burst
+        if self.interface == "relay":  # both nodes read between bursts: one write per burst
             args += ["--bus-option", "batch_tx=true"]
             if node == "plant" and self.spec.mode == "lockstep":
                 args += ["--bus-option", f"poll_s={_LOCKSTEP_POLL_S}"]
@@ -172,7 +172,7 @@ class _ProcessRun:
             if sim_s is not None:
                 self.progress(sim_s, self.spec.scenario.duration_s)
 
-    def result(self) -> RigResult | None:
+    def result(self) -> RunResult | None:
         """What the plant and the (latest) ECU wrote, once every child is gone."""
         trace_bytes, plant_bytes = self.trace_out.collect(), self.plant_out.collect()
         ecu_bytes = [b for b in (o.collect() for o in self.ecu_outs) if b]
@@ -182,7 +182,7 @@ class _ProcessRun:
         plant_stats = json.loads(plant_bytes)
         ecu_stats = json.loads(ecu_bytes[-1]) if ecu_bytes else {}
         frames = self.counter.frames if self.spec.logs else sent_frames(plant_stats, ecu_stats)
-        result = RigResult(trace_of(self.spec.scenario, arrays), self.spec.mode,
+        result = RunResult(trace_of(self.spec.scenario, arrays), self.spec.mode,
                            self.interface or "config", self.wall_s, frames, plant_stats,
                            ecu_stats, list(self.spec.logs))
         if self.broker_cpu_s is not None and self.wall_s > 0.0:  # start-up included

@@ -1,4 +1,4 @@
-"""What a rig run gives back, and how it fails."""
+"""What a run gives back, and how a run on the rig fails."""
 
 from __future__ import annotations
 
@@ -8,32 +8,40 @@ from typing import Any
 import numpy as np
 
 from hil.errors import HilError
-from hil.mil import Trace
+from hil.trace import Trace
 from plant.scenario import Scenario
 
-__all__ = ["RigError", "RigResult", "sent_frames", "trace_of"]
+__all__ = ["RigError", "RunResult", "sent_frames", "trace_of"]
 
 
 class RigError(HilError):
     """A node died, the bus failed, or the run was interrupted. ``result`` holds what the
     plant recorded up to then, when it could write it."""
 
-    def __init__(self, message: str, result: RigResult | None = None) -> None:
+    def __init__(self, message: str, result: RunResult | None = None) -> None:
         super().__init__(message)
         self.result = result
 
 
 @dataclass
-class RigResult:
+class RunResult:
+    """What any runner gives back: the trace, and for a run on a bus the frames and every
+    counter of the nodes (empty for ``mil``)."""
+
     trace: Trace
-    mode: str
-    interface: str
+    mode: str  # mil, lockstep or realtime
+    interface: str  # "none" for mil
     wall_s: float
     frames: dict[str, int]
     plant: dict[str, Any]
     ecu: dict[str, Any]
     logs: list[str] = field(default_factory=list)
     broker: dict[str, Any] = field(default_factory=dict)  # cpu_s, cpu_pct (a rig-run broker)
+
+    @property
+    def on_bus(self) -> bool:
+        """The nodes talked over CAN (lock-step or real time), so there are bus figures."""
+        return self.mode != "mil"
 
     def error_counts(self) -> dict[str, int]:
         """Every error counter of the run, by name; all 0 on a clean run (no ``--fault``):

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from ecu.calibration import calibrate
+from hil.analysis.kpi import trace_kpis
 from hil.errors import UsageError
-from hil.fault_report import CATALOGUE, run_catalogue
-from hil.faults import parse_fault
-from hil.kpi import trace_kpis
 from hil.rig import run_rig
+from hil.rig.faults import parse_fault
 from hil.spec import BusSpec, RunSpec
+from hil.studies.fault_report import CATALOGUE, run_catalogue
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario

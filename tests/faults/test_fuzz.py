@@ -1,6 +1,7 @@
-"""Fuzzing (the regular-suite size; ``python -m hil.fuzz --frames 100000`` is the full one)."""
+"""Fuzzing (the regular-suite size; ``python -m hil.studies.fuzz --frames 100000`` is the full
+one)."""
 
-from hil.fuzz import fuzz_nodes
+from hil.studies.fuzz import fuzz_nodes
 
 
 def test_random_frames_never_crash_a_node_or_push_an_output_out_of_range():

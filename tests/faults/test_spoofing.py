@@ -12,7 +12,7 @@ from dbc.network import load_network
 from dbc.secoc import SecOCKey, SecOCReceiver, SecOCSender
 from ecu.calibration import calibrate
 from ecu.node import EcuNode
-from hil.broker import Broker
+from hil.rig.broker import Broker
 from hil.vehicle import vehicle_data
 from plant.node import PlantNode
 from plant.params import default_params

@@ -112,10 +112,10 @@ def test_bus_prints_one_line_to_attach_with_and_serves_it():
                             text=True)
     try:
         line = proc.stderr.readline()
-        assert "attach with  -i hil -c 127.0.0.1:" in line, line
+        assert "attach with  -i relay -c 127.0.0.1:" in line, line
         channel = line.split("-c ", 1)[1].split()[0]
-        a = can.Bus(interface="hil", channel=channel)
-        b = can.Bus(interface="hil", channel=channel)
+        a = can.Bus(interface="relay", channel=channel)
+        b = can.Bus(interface="relay", channel=channel)
         a.send(can.Message(arbitration_id=0x123, data=b"\x01", is_extended_id=False))
         assert b.recv(5.0).arbitration_id == 0x123
         a.shutdown()
@@ -180,7 +180,7 @@ def test_an_unwritable_output_is_one_line_and_keeps_what_was_written(tmp_path):
 
 
 def test_relay_interface_without_a_channel_is_one_line():
-    assert "-i hil: expected -c HOST:PORT" in one_error_line(hil("run", "tip-in", "-i", "hil"))
+    assert "-i relay: expected -c HOST:PORT" in one_error_line(hil("run", "tip-in", "-i", "relay"))
 
 
 def test_version_and_help_say_the_default_mode_and_the_parameter_ranges():

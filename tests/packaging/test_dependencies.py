@@ -1,5 +1,5 @@
 """What the shipped packages import is what `pip install .` installs: no runtime module may
-need a test extra (python -m hil.fuzz once needed hypothesis from it)."""
+need a test extra (python -m hil.studies.fuzz once needed hypothesis from it)."""
 
 import ast
 import importlib.metadata
@@ -9,7 +9,7 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-SHIPPED = ("ecu", "plant", "dbc", "hil")
+SHIPPED = ("ecu", "plant", "dbc", "canlink", "hil")
 
 
 def _imported_top_levels() -> set[str]:

@@ -1,7 +1,7 @@
 """A minimal loopback CAN transport: a broker relaying fixed-size frame records over TCP, and a
-python-can bus (``interface="hil"``, ``channel="127.0.0.1:PORT"``) for its clients.
+python-can bus (``interface="relay"``, ``channel="127.0.0.1:PORT"``) for its clients.
 
-Why it exists next to python-can-remote (``hil.broker``): lock-step needs a round trip per
+Why it exists next to python-can-remote (``hil.rig.broker``): lock-step needs a round trip per
 ECU period, and python-can-remote's websocket hop through a threaded server costs ~0.36 ms
 per round trip; this relay is one select loop in its own process moving 16-byte records, and
 its client reads whole batches per system call. It relays every frame to every other client
@@ -19,7 +19,7 @@ hop and comes back with cold caches.
 Record: u32 arbitration id (bit 31: extended), u8 dlc, u8 flags (bit 0 remote), 2 pad bytes,
 8 data bytes, little-endian.
 
-    python -m hil.broker --kind relay [--host 127.0.0.1] [--port 0]   (or ``hil bus``)
+    python -m hil.rig.broker --kind relay [--host 127.0.0.1] [--port 0]   (or ``hil bus``)
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from typing import Any
 
 import can
 
-__all__ = ["TcpBus", "serve"]
+__all__ = ["RelayBus", "serve"]
 
 _REC = struct.Struct("<IBB2x8s")
 _SIZE = _REC.size
@@ -50,7 +50,7 @@ def _pack(msg: can.Message) -> bytes:
     return _REC.pack(aid, msg.dlc, 1 if msg.is_remote_frame else 0, bytes(msg.data))
 
 
-class TcpBus(can.BusABC):
+class RelayBus(can.BusABC):
     """python-can bus on a :func:`serve` relay. ``channel`` is ``HOST:PORT``."""
 
     def __init__(self, channel: str, batch_tx: bool = False, poll_s: float = 0.0,
@@ -298,7 +298,7 @@ def serve(host: str = "127.0.0.1", port: int = 0, poll_s: float = 0.0,
           log: Callable[[str], None] | None = None,
           ready: Callable[[int], None] | None = None) -> None:
     """Relay until interrupted. ``ready(port)`` is called once it listens (default: print
-    ``PORT <n>``, what :class:`hil.broker.Broker` reads). ``poll_s``: after each batch,
+    ``PORT <n>``, what :class:`hil.rig.broker.Broker` reads). ``poll_s``: after each batch,
     busy-poll this long for the next before sleeping (a wake-up less per hop). ``log``:
     where a refused or disconnected client is reported (default stderr)."""
     lsock = socket.create_server((host, port))

@@ -1,4 +1,4 @@
-"""The loopback CAN brokers: our frame relay (``hil.tcpbus``, the rig's default) and
+"""The loopback CAN brokers: our frame relay (``canlink.relay``, the rig's default) and
 python-can-remote's websocket server hosting one ``virtual`` channel (``kind="remote"``).
 
 Every client (``can.Bus(interface="remote", channel="ws://127.0.0.1:PORT/")``) gets its own
@@ -14,7 +14,7 @@ ws://127.0.0.1:PORT/``). Its cost is latency: a websocket hop through a threaded
 is ~0.13 ms. Neither reconnects a client that lost the connection; the rig treats a lost
 broker as a dead child and stops.
 
-    python -m hil.broker [--kind relay|remote] [--host 127.0.0.1] [--port 0]
+    python -m hil.rig.broker [--kind relay|remote] [--host 127.0.0.1] [--port 0]
                                                         prints the port, serves until killed
 """
 
@@ -31,8 +31,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from dbc.realtime import ParentWatch, StopRequestedError, realtime_section, stop_on_sigterm
-from hil.tcpbus import serve as relay_serve
+from canlink.realtime import ParentWatch, StopRequestedError, realtime_section, stop_on_sigterm
+from canlink.relay import serve as relay_serve
 
 __all__ = ["Broker", "main", "serve"]
 
@@ -59,7 +59,7 @@ def serve(host: str = "127.0.0.1", port: int = 0,
 
 
 class Broker:
-    """A broker in a child process: ``kind="relay"`` (default, ``hil.tcpbus``: fastest) or
+    """A broker in a child process: ``kind="relay"`` (default, ``canlink.relay``: fastest) or
     ``"remote"`` (python-can-remote). Nodes open ``interface``/``channel``. ``realtime``:
     the broker runs as a real-time task too (it is the bus every frame crosses). ``poll_s``
     (relay only): busy-poll this long before sleeping, for lock-step runs."""
@@ -74,7 +74,7 @@ class Broker:
         self.host = host
         self.kind = kind
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "hil.broker", "--kind", kind, "--host", host, "--port",
+            [sys.executable, "-m", "hil.rig.broker", "--kind", kind, "--host", host, "--port",
              str(port), *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + timeout_s
@@ -100,7 +100,7 @@ class Broker:
 
     @property
     def interface(self) -> str:
-        return "hil" if self.kind == "relay" else "remote"
+        return "relay" if self.kind == "relay" else "remote"
 
     @property
     def channel(self) -> str:
@@ -140,7 +140,7 @@ def _forward(stream: Any) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m hil.broker",
+    parser = argparse.ArgumentParser(prog="python -m hil.rig.broker",
                                      description="loopback CAN broker")
     parser.add_argument("--kind", choices=("relay", "remote"), default="relay",
                         help="our frame relay (default) or python-can-remote")

@@ -2,7 +2,7 @@
 
 Any log python-can reads (``.blf``, ``.asc``, ``.log``, ``.csv``, ``.mf4`` ...). Cycle times
 are measured on the log's clock: wall time in real time, the bus's own clock in lock-step
-(:mod:`hil.bustime`). Each row also carries the simulation time, from the latest
+(:mod:`hil.rig.bustime`). Each row also carries the simulation time, from the latest
 ``HARNESS_SYNC`` (``SimTime``) plus the log time since it.
 
 Statistics per message: count, mean cycle time and its jitter (standard deviation), frames

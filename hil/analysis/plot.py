@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dbc.contract import MODE_NAMES  # noqa: E402
-from hil.decode import decode_log  # noqa: E402
+from hil.analysis.decode import decode_log  # noqa: E402
 from hil.errors import HilError  # noqa: E402
 from plant.params import default_params  # noqa: E402
 

@@ -7,8 +7,8 @@ import pytest
 
 from ecu.calibration import calibrate
 from ecu.reference import ReferenceEcu
-from hil.kpi import trace_kpis
-from hil.mil import run
+from hil.analysis.kpi import trace_kpis
+from hil.rig.mil import run
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario

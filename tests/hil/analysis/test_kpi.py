@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.kpi import compute_kpis
+from hil.analysis.kpi import compute_kpis
 
 DT = 0.001
 T = np.arange(0.0, 3.0, DT)

@@ -159,7 +159,7 @@ def _first_peak(tau: np.ndarray, a: np.ndarray, a_final: float, step: float,
 
 
 def trace_kpis(trace: Any) -> dict[str, Any]:
-    """KPIs of a recorded run (a :class:`hil.mil.Trace` or anything with the same series)."""
+    """KPIs of a recorded run (a :class:`hil.rig.mil.Trace` or anything with the same series)."""
     return compute_kpis(trace["t_s"], trace["accel_m_s2"], trace.scenario.event_s,
                         slip_rad_s=trace["slip_rad_s"], clutch_loss_w=trace["clutch_loss_w"],
                         locked_full=np.asarray(trace["locked"]).astype(bool))

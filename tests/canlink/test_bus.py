@@ -3,7 +3,7 @@ clear line for anything wrong."""
 
 import pytest
 
-from dbc.bus import BusOpenError, open_bus, parse_bus_options
+from canlink.bus import BusOpenError, open_bus, parse_bus_options
 
 
 def test_bus_options_become_typed_keyword_arguments():

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from hil.paper import write_paper
+from hil.studies.paper import write_paper
 
 pytestmark = pytest.mark.slow  # worker processes
 

@@ -8,7 +8,7 @@ import pytest
 from dbc.busload import bus_load
 from dbc.network import load_network
 from ecu.calibration import calibrate
-from hil.decode import decode_log
+from hil.analysis.decode import decode_log
 from hil.rig import run_rig
 from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data

@@ -5,7 +5,7 @@ payloads, each fed through the node's real receive path (``handle``) with the no
 in between; no exception may escape and every output must stay in range. Hypothesis-driven,
 seeded, reproducible.
 
-    python -m hil.fuzz --frames 100000        prints frames/s and what the nodes counted
+    python -m hil.studies.fuzz --frames 100000        prints frames/s and what the nodes counted
 """
 
 from __future__ import annotations
@@ -114,7 +114,7 @@ def fuzz_nodes(total_frames: int, seed_value: int = 20261214) -> _Nodes:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hil.fuzz")
+    ap = argparse.ArgumentParser(prog="python -m hil.studies.fuzz")
     ap.add_argument("--frames", type=int, default=100_000)
     ap.add_argument("--seed", type=int, default=20261214)
     args = ap.parse_args(argv)

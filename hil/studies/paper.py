@@ -1,7 +1,7 @@
 """``hil paper``: every scenario, table and figure of SPEC §5 beside the paper's numbers.
 
-Runs all cases in parallel (``hil.sweep``), then writes ``DIR/README.md`` (ours, the paper's,
-the difference, a one-line verdict per item) and PNG figures in the paper's layout. With
+Runs all cases in parallel (``hil.studies.sweep``), then writes ``DIR/README.md`` (ours, the
+paper's, the difference, a one-line verdict per item) and PNG figures in the paper's layout. With
 ``bus=True`` every controlled case runs over the lock-step rig on python-can ``virtual``
 instead of in-process (uncontrolled cases have no ECU and stay in-process); the numbers are
 the same, which the tests check.
@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hil.errors import HilError  # noqa: E402
-from hil.sweep import Case, run_cases  # noqa: E402
+from hil.studies.sweep import Case, run_cases  # noqa: E402
 from plant.design_model import design_model  # noqa: E402
 from plant.params import default_params  # noqa: E402
 

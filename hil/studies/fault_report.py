@@ -21,7 +21,7 @@ import numpy as np
 
 from dbc.contract import MODE_NAMES, value_of
 from ecu.calibration import calibrate
-from hil.decode import decode_log
+from hil.analysis.decode import decode_log
 from hil.errors import HilError
 from hil.rig import run_rig
 from hil.spec import BusSpec, RunSpec

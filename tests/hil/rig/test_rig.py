@@ -14,11 +14,11 @@ import pytest
 
 from dbc.network import load_network
 from ecu.calibration import calibrate
-from hil.broker import Broker
-from hil.decode import decode_log
-from hil.kpi import trace_kpis
-from hil.mil import run
+from hil.analysis.decode import decode_log
+from hil.analysis.kpi import trace_kpis
 from hil.rig import RigError, close_bus, run_rig
+from hil.rig.broker import Broker
+from hil.rig.mil import run
 from hil.spec import BusSpec, RunSpec
 from hil.vehicle import vehicle_data
 from plant.node import PROBE

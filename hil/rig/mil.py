@@ -9,8 +9,8 @@ lock-step rig uses over CAN, so the two give identical numbers. Without an ECU
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -20,23 +20,14 @@ from ecu.calibration import Calibration
 from ecu.core import EcuInputs, EcuOutputs, initial_state
 from ecu.core import step as ecu_step
 from ecu.io import inputs_from_raw
+from hil.rig.result import RigError, RunResult
+from hil.spec import RunSpec
+from hil.trace import Trace
 from plant.params import DrivelineParams
 from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario
 
-__all__ = ["Trace", "run", "run_open_loop"]
-
-
-@dataclass
-class Trace:
-    """Per-plant-step record of one run (arrays of equal length)."""
-
-    scenario: Scenario
-    gear: int
-    series: dict[str, np.ndarray] = field(default_factory=dict)
-
-    def __getitem__(self, key: str) -> np.ndarray:
-        return self.series[key]
+__all__ = ["Trace", "run", "run_mil", "run_open_loop"]
 
 
 def run_open_loop(scenario: Scenario, params: DrivelineParams | None = None,
@@ -90,3 +81,18 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
     for key, vals in extra.items():
         series[key] = np.asarray(vals) if vals else np.zeros(n)
     return Trace(scenario=scenario, gear=scenario.gear, series=series)
+
+
+def run_mil(spec: RunSpec, progress: Callable[[float, float], None] | None = None) -> RunResult:
+    """The in-process runner: ``spec`` with no bus (its ``bus``, ``logs`` and ``faults`` must
+    be empty)."""
+    if spec.logs or spec.faults or spec.bus.interface or spec.bus.channel:
+        raise RigError("--interface/--channel/--log/--fault: expected --lockstep or "
+                       "--realtime (--mil has no bus)")
+    t0 = time.monotonic()
+    try:
+        options: dict[str, Any] = dict(spec.model_options)
+        trace = run(spec.scenario, spec.calibration, progress=progress, **options)
+    except ValueError as exc:
+        raise RigError(str(exc)) from None
+    return RunResult(trace, "mil", "none", time.monotonic() - t0, {}, {}, {})

@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from hil.analysis.kpi import trace_kpis
 from hil.errors import UsageError
-from hil.kpi import trace_kpis
-from hil.mil import run
 from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig import run_rig
+from hil.rig.mil import run
 from hil.spec import BusSpec, RunSpec
 
 __all__ = ["Case", "expand_sweep", "run_case", "run_cases"]

@@ -4,7 +4,7 @@ for a relay that is not there."""
 import can
 import pytest
 
-from hil.broker import Broker
+from hil.rig.broker import Broker
 
 pytestmark = pytest.mark.slow  # a relay process
 
@@ -16,7 +16,7 @@ def relay():
 
 
 def test_frames_reach_every_other_client_in_order(relay):
-    buses = [can.Bus(interface="hil", channel=relay.channel) for _ in range(3)]
+    buses = [can.Bus(interface="relay", channel=relay.channel) for _ in range(3)]
     try:
         for i in range(300):
             buses[0].send(can.Message(arbitration_id=0x120, data=i.to_bytes(2, "little"),
@@ -31,8 +31,8 @@ def test_frames_reach_every_other_client_in_order(relay):
 
 
 def test_ids_lengths_and_flags_survive(relay):
-    a = can.Bus(interface="hil", channel=relay.channel)
-    b = can.Bus(interface="hil", channel=relay.channel)
+    a = can.Bus(interface="relay", channel=relay.channel)
+    b = can.Bus(interface="relay", channel=relay.channel)
     try:
         sent = [can.Message(arbitration_id=0x1ABCDEF0 & 0x1FFFFFFF, data=b"\x01\x02",
                             is_extended_id=True),
@@ -54,7 +54,7 @@ def test_ids_lengths_and_flags_survive(relay):
 
 def test_no_relay_is_a_clear_error():
     with pytest.raises(can.CanInitializationError, match="hil relay 127.0.0.1:1"):
-        can.Bus(interface="hil", channel="127.0.0.1:1")
+        can.Bus(interface="relay", channel="127.0.0.1:1")
 
 
 def frame(i: int) -> can.Message:
@@ -62,8 +62,8 @@ def frame(i: int) -> can.Message:
 
 
 def test_batch_tx_holds_a_burst_until_the_sender_reads_then_sends_it_in_order(relay):
-    a = can.Bus(interface="hil", channel=relay.channel, batch_tx=True)
-    b = can.Bus(interface="hil", channel=relay.channel)
+    a = can.Bus(interface="relay", channel=relay.channel, batch_tx=True)
+    b = can.Bus(interface="relay", channel=relay.channel)
     try:
         for i in range(5):
             a.send(frame(i))
@@ -85,8 +85,8 @@ def test_batch_tx_holds_a_burst_until_the_sender_reads_then_sends_it_in_order(re
 
 def test_polling_client_and_relay_deliver_the_same_frames():
     with Broker(kind="relay", poll_s=0.002) as polling:
-        a = can.Bus(interface="hil", channel=polling.channel, poll_s=0.002)
-        b = can.Bus(interface="hil", channel=polling.channel, poll_s=0.002)
+        a = can.Bus(interface="relay", channel=polling.channel, poll_s=0.002)
+        b = can.Bus(interface="relay", channel=polling.channel, poll_s=0.002)
         try:
             for i in range(50):
                 a.send(frame(i))
@@ -104,13 +104,13 @@ def test_a_client_that_never_reads_cannot_stop_the_others(relay):
     the relay stays up."""
     import socket
 
-    from hil.tcpbus import MAX_QUEUE_BYTES
+    from canlink.relay import MAX_QUEUE_BYTES
 
     silent = socket.socket()  # connects, never reads
     silent.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     silent.connect(("127.0.0.1", relay.port))
-    a = can.Bus(interface="hil", channel=relay.channel, batch_tx=True)
-    b = can.Bus(interface="hil", channel=relay.channel)
+    a = can.Bus(interface="relay", channel=relay.channel, batch_tx=True)
+    b = can.Bus(interface="relay", channel=relay.channel)
     n = 3 * MAX_QUEUE_BYTES // 16  # more than the relay and the kernels queue for one client
     try:
         got = []
@@ -128,7 +128,7 @@ def test_a_client_that_never_reads_cannot_stop_the_others(relay):
         silent.settimeout(5.0)  # it was dropped: its stream ends (a timeout fails the test)
         while silent.recv(65536):
             pass
-        c = can.Bus(interface="hil", channel=relay.channel)  # and new clients still join
+        c = can.Bus(interface="relay", channel=relay.channel)  # and new clients still join
         c.shutdown()
     finally:
         silent.close()
@@ -139,8 +139,8 @@ def test_a_client_that_never_reads_cannot_stop_the_others(relay):
 def test_clients_that_vanish_mid_stream_never_crash_the_relay(relay):
     import socket
 
-    a = can.Bus(interface="hil", channel=relay.channel)
-    b = can.Bus(interface="hil", channel=relay.channel)
+    a = can.Bus(interface="relay", channel=relay.channel)
+    b = can.Bus(interface="relay", channel=relay.channel)
     try:
         for i in range(200):
             s = socket.create_connection(("127.0.0.1", relay.port))
@@ -157,14 +157,14 @@ def test_clients_that_vanish_mid_stream_never_crash_the_relay(relay):
 
 
 def test_connections_past_the_limit_are_refused_in_one_clear_error(relay):
-    from hil.tcpbus import MAX_CLIENTS
+    from canlink.relay import MAX_CLIENTS
 
-    buses = [can.Bus(interface="hil", channel=relay.channel) for _ in range(MAX_CLIENTS)]
+    buses = [can.Bus(interface="relay", channel=relay.channel) for _ in range(MAX_CLIENTS)]
     try:
         with pytest.raises(can.CanInitializationError, match="refused the connection"):
-            can.Bus(interface="hil", channel=relay.channel)
+            can.Bus(interface="relay", channel=relay.channel)
         buses.pop().shutdown()  # a free place is taken again
-        buses.append(can.Bus(interface="hil", channel=relay.channel))
+        buses.append(can.Bus(interface="relay", channel=relay.channel))
         buses[0].send(frame(7))
         assert int.from_bytes(buses[-1].recv(5.0).data, "little") == 7
     finally:
@@ -177,8 +177,8 @@ def test_a_process_holding_more_than_1024_descriptors_can_use_the_relay(relay):
 
     held = [os.open(os.devnull, os.O_RDONLY) for _ in range(1100)]
     try:
-        a = can.Bus(interface="hil", channel=relay.channel)
-        b = can.Bus(interface="hil", channel=relay.channel)
+        a = can.Bus(interface="relay", channel=relay.channel)
+        b = can.Bus(interface="relay", channel=relay.channel)
         assert b.fileno() >= 1024
         a.send(frame(5))
         assert int.from_bytes(b.recv(5.0).data, "little") == 5
@@ -201,13 +201,13 @@ def test_a_relay_out_of_file_descriptors_keeps_relaying_and_says_why():
     def few_descriptors() -> None:
         resource.setrlimit(resource.RLIMIT_NOFILE, (24, 24))
 
-    relay = subprocess.Popen([sys.executable, "-m", "hil.broker"], stdout=subprocess.PIPE,
+    relay = subprocess.Popen([sys.executable, "-m", "hil.rig.broker"], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, preexec_fn=few_descriptors)
     extra = []
     try:
         port = int(relay.stdout.readline().split()[1])
-        a = can.Bus(interface="hil", channel=f"127.0.0.1:{port}")
-        b = can.Bus(interface="hil", channel=f"127.0.0.1:{port}")
+        a = can.Bus(interface="relay", channel=f"127.0.0.1:{port}")
+        b = can.Bus(interface="relay", channel=f"127.0.0.1:{port}")
         for _ in range(30):  # more connections than it has descriptors left
             extra.append(socket.create_connection(("127.0.0.1", port)))
         for i in range(20):

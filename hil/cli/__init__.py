@@ -1,0 +1,74 @@
+"""``hil``: the command line of the rig, one module per command (each with its own
+``add_parser``, as cantools' ``subparsers/`` are).
+
+    hil model --gear N [--json]                     the design model's numbers
+    hil busload [--json]                            worst-case CAN bus load of the DBC
+    hil run SCENARIO [--no-control] [--mil|--lockstep|--realtime] [-i I -c C] [--gear N]
+            [--param NAME=VALUE ...] [--log FILE] [--out DIR] [--json]
+    hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--jobs N] [--json]
+    hil paper --out DIR [--bus] [--jobs N]
+    hil faults [--out DIR] [--json]
+    hil decode LOG [--csv OUT] [--json]
+    hil plot LOG|RUN_DIR [--out PNG]
+    hil bus [--host H] [--port P]
+    hil calibrate [--param NAME=VALUE ...] [--out FILE]
+    hil plant ... / hil ecu ...                      the nodes (python -m plant / python -m ecu)
+
+Every error is one line on stderr naming the input and what was expected, exit status 2.
+scipy.signal (the design model), matplotlib (plots) and the studies are imported by the
+commands that use them: at the top they cost every command 1.2 s to start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import os
+import signal
+import sys
+from collections.abc import Sequence
+
+from hil.cli import bus, busload, calibrate, decode, faults, model, node, paper, plot, run, sweep
+from hil.cli.output import end_progress
+from hil.errors import HilError
+
+__all__ = ["build_parser", "main"]
+
+#: the sub-commands, in the order ``hil --help`` lists them
+COMMANDS = (model, busload, run, sweep, paper, faults, decode, plot, bus, node, calibrate)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hil", description="Anti-shuffle clutch ECU rig.")
+    parser.add_argument("--version", action="version",
+                        version=f"%(prog)s {importlib.metadata.version('antishuffle-hil')}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for command in COMMANDS:
+        command.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    if args_list and args_list[0] in node.NODES:  # the nodes parse their own options
+        return node.run(args_list[0], args_list[1:])
+    args = build_parser().parse_args(args_list)
+    for sig in (signal.SIGTERM, signal.SIGHUP):  # stop as Ctrl-C does: every child, every file
+        signal.signal(sig, _interrupt)
+    try:
+        return int(args.func(args))
+    except HilError as exc:
+        end_progress()
+        print(f"hil: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        end_progress()
+        print("hil: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # `hil ... | head`: the reader has what it wanted
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no 2nd error at exit
+        return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt

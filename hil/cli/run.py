@@ -1,0 +1,172 @@
+"""``hil run SCENARIO [--mil|--lockstep|--realtime] ...``: one run, its KPIs, and with
+``--out`` a folder of logs, decoded CSV, trace, KPI JSON and a plot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hil.analysis.decode import decode_log, write_csv
+from hil.analysis.kpi import trace_kpis
+from hil.cli.output import end_progress, print_table, progress_for
+from hil.errors import UsageError
+from hil.params import build_calibration, describe_params, parse_params, scenario_with
+from hil.rig import RunResult, run
+from hil.rig.faults import parse_fault
+from hil.rig.mil import run_open_loop
+from hil.spec import BusSpec, RunSpec
+from plant.scenario import scenario_names
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "run", help="run a scenario and print its KPIs",
+        description="Run a scenario and print its KPIs. Default mode: --realtime on the "
+                    "loopback broker (plant and ECU as processes); --mil with --no-control.",
+        epilog="--param names, units and ranges: " + describe_params())
+    p.add_argument("scenario", help=f"one of {', '.join(scenario_names())} or a .toml path")
+    p.add_argument("--no-control", action="store_true", help="clutch fully clamped")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--mil", dest="mode", action="store_const", const="mil",
+                      help="plant and ECU in one process, no bus (default with --no-control)")
+    mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep",
+                      help="plant and ECU on the bus, one ECU period per harness sync: "
+                           "deterministic, as fast as the machine allows")
+    mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime",
+                      help="plant and ECU on the bus against the wall clock (the default)")
+    p.add_argument("--gear", type=int, help="override the scenario's gear (1-3)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE",
+                   help="override a scenario or model parameter (repeatable)")
+    p.add_argument("-i", "--interface", help="python-can interface (default: the "
+                   "loopback broker, nodes as processes; 'virtual': threads)")
+    p.add_argument("-c", "--channel", help="python-can channel")
+    p.add_argument("--log", action="append", metavar="FILE",
+                   help="also log the bus here (.blf, .asc, .log, .csv, .mf4; repeatable)")
+    p.add_argument("--out", metavar="DIR", help="write logs, CSV, KPI JSON and a plot")
+    p.add_argument("--calibration", metavar="FILE", help="ECU calibration JSON file")
+    p.add_argument("--restart-ecu", action="store_true",
+                   help="restart the ECU process once if it dies (real time, processes)")
+    p.add_argument("--no-keep-awake", action="store_true",
+                   help="real time: let idle CPUs halt (by default a lowest-priority loop "
+                        "per CPU keeps them awake: fewer missed periods on VMs)")
+    p.add_argument("--fault", action="append", metavar="SPEC",
+                   help="inject MESSAGE:KIND[:SIGNAL=RAW][@T1-T2][~P] (lock-step, virtual)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=main, mode=None)
+
+
+def run_spec(args: argparse.Namespace, out_dir: Path | None) -> RunSpec:
+    """The one description of the run the command line asks for."""
+    scen_over, model_over, ecu_over = parse_params(args.param or [])
+    if args.gear is not None:
+        scen_over["gear"] = args.gear
+    mode = args.mode or ("mil" if args.no_control else "realtime")
+    if mode == "mil" and (args.interface or args.channel or args.log):
+        raise UsageError("--interface/--channel/--log: expected --lockstep or --realtime "
+                         "(--mil has no bus)")
+    if args.interface == "relay" and not args.channel:
+        raise UsageError("-i relay: expected -c HOST:PORT, the relay's address (hil bus "
+                         "prints it); or leave -i out and the rig starts its own")
+    faults = tuple(args.fault or [])
+    for f in faults:
+        parse_fault(f)  # a bad spec is refused before anything starts
+    logs = list(args.log or [])
+    if out_dir is not None and mode != "mil":
+        logs += [str(out_dir / f"run.{ext}") for ext in ("blf", "asc", "log")]
+    return RunSpec(scenario=scenario_with(args.scenario, scen_over),
+                   calibration=None if args.no_control else
+                   build_calibration(ecu_over, args.calibration),
+                   mode=mode, model_options=model_over,
+                   bus=BusSpec(args.interface, args.channel), faults=faults,
+                   logs=tuple(logs), restart_ecu=args.restart_ecu,
+                   keep_awake=not args.no_keep_awake)
+
+
+def main(args: argparse.Namespace) -> int:
+    out_dir = Path(args.out) if args.out else None
+    spec = run_spec(args, out_dir)
+    if out_dir is not None:
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"--out {out_dir}: {exc.strerror}") from None
+    if spec.mode != "mil" and not args.json:
+        print(f"hil: {spec.mode} run of {spec.scenario.name} ({spec.scenario.duration_s:g} s "
+              f"simulated) on {args.interface or 'the loopback broker'} ...", file=sys.stderr,
+              flush=True)
+    res = run(spec, progress=progress_for(args), on_started=_print_started)
+    end_progress()
+    kpis = trace_kpis(res.trace)
+    result: dict[str, Any] = {"scenario": spec.scenario.name, "gear": spec.scenario.gear,
+                              "control": spec.calibration is not None, "mode": spec.mode, **kpis}
+    if res.on_bus:
+        result["bus"] = res.bus_figures()
+    if out_dir is not None:
+        try:
+            _write_run_dir(out_dir, spec, res, result)
+        except OSError as exc:
+            raise UsageError(f"--out {out_dir}: cannot write {exc.filename or 'it'} "
+                             f"({exc.strerror})") from None
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    cal = spec.calibration
+    what = "no control" if cal is None else (
+        f"ECU {cal.task_period_us / 1000:g} ms, "
+        f"{'paper gain programs' if cal.schedule else 'constant gain'}")
+    print_table(f"{spec.scenario.title} (gear {spec.scenario.gear}, {what}, {spec.mode})", kpis)
+    if res.on_bus:
+        _print_bus(res)
+    if out_dir is not None:
+        what = "logs, decoded.csv, " if res.on_bus else ""
+        print(f"  wrote {out_dir}/ ({what}trace.npz, kpis.json, plot.png)")
+    return 0
+
+
+def _print_started(pids: dict[str, int]) -> None:
+    print("hil: started " + ", ".join(f"{k} pid {v}" for k, v in pids.items()),
+          file=sys.stderr, flush=True)
+
+
+def _write_run_dir(out_dir: Path, spec: RunSpec, res: RunResult,
+                   result: dict[str, Any]) -> None:
+    np.savez(out_dir / "trace.npz", **res.trace.series)  # type: ignore[arg-type]
+    options: dict[str, Any] = dict(spec.model_options)
+    open_loop = run_open_loop(spec.scenario, **options)
+    np.savez(out_dir / "open_loop.npz", **open_loop.series)  # type: ignore[arg-type]
+    (out_dir / "kpis.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    if res.on_bus:
+        write_csv(decode_log(out_dir / "run.blf"), out_dir / "decoded.csv")
+    from hil.analysis.plot import plot_run_dir  # matplotlib: only when a plot is asked for
+
+    plot_run_dir(out_dir)
+
+
+def _print_bus(res: RunResult) -> None:
+    fig = res.bus_figures()
+    print(f"bus: {fig['interface']}, {fig['mode']}, {fig['wall_s']:.2f} s wall "
+          f"({fig['realtime_factor']:.1f}x real time)")
+    for name, n in sorted(fig["frames"].items()):
+        print(f"  {name:<17} {n:6d} frames")
+    errors = {k: n for k, n in res.error_counts().items() if n}
+    print("  errors: " + (", ".join(f"{k} {n}" for k, n in errors.items()) if errors
+                          else "none (every E2E, SecOC, timeout and safe-default counter 0)"))
+    print(f"  ECU overruns {fig['ecu'].get('overruns', 0)}, plant steps > 2 ms late "
+          f"{fig['plant'].get('overruns', 0)} (latest "
+          f"{fig['plant'].get('max_lateness_ms', 0.0):.1f} ms)")
+    for key, what in (("sample_age_ms", "ECU sampling delay (engine frame age at a step)"),
+                      ("jitter_ms", "ECU jitter")):
+        q = fig["ecu"].get(key) or {}
+        if q.get("p50") is not None:
+            print(f"  {what} p50 {q['p50']:.3f} ms, p99 {q['p99']:.3f} ms, "
+                  f"max {q['max']:.3f} ms")
+    cpu = {name: fig[name]["cpu_pct"] for name in ("plant", "ecu", "broker")
+           if "cpu_pct" in fig.get(name, {})}
+    if cpu:
+        print("  CPU " + ", ".join(f"{name} {pct:.0f} %" for name, pct in cpu.items()) +
+              " of one core")

@@ -1,0 +1,23 @@
+"""What a run records: per plant step, every signal of the plant and the ECU's outputs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from plant.scenario import Scenario
+
+__all__ = ["Trace"]
+
+
+@dataclass
+class Trace:
+    """Per-plant-step record of one run (arrays of equal length)."""
+
+    scenario: Scenario
+    gear: int
+    series: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.series[key]
