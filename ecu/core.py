@@ -140,122 +140,179 @@ def _push(hist: tuple[int, ...], value: int) -> tuple[int, ...]:
     return hist[1:] + (value,)
 
 
-def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOutputs]:
-    """One task period."""
+class _Signals(NamedTuple):
+    """What one period's inputs say, before the mode machine looks at them."""
+
+    inputs_ok: bool  # pedal, engine, wheels and transmission all valid
+    gear: GearCal | None  # the engaged gear's calibration (None: none, or invalid)
+    wheel_hist: tuple[int, ...]
+    pedal_hist: tuple[int, ...]
+    y: int  # measured wheel acceleration, mrad/s^2
+    y_pre: int  # the same before the pedal moved
+    tf_cnm: int  # engine torque, cN m
+    u: int  # desired acceleration, mrad/s^2
+    slip: int  # engine minus transmission input speed, 0.25 rpm
+    lock_count: int  # consecutive periods with the slip inside the lock band
+    debounce: int  # the pedal-rate debounce counter (signed: the rate's direction)
+    filled: int  # valid history samples collected since start
+    good: int  # consecutive good input cycles
+
+
+def _signals(st: EcuState, x: EcuInputs, cal: Calibration) -> _Signals:
     inputs_ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
     gear = cal.gear(x.gear_raw) if x.trans_ok else None
-
-    # -- signals ----------------------------------------------------------------------------
     wheel_sum = clamp(x.wheel_fl_raw, 0, 65535) + clamp(x.wheel_fr_raw, 0, 65535)
     wheel_hist = _push(st.wheel_hist, wheel_sum if x.wheels_ok else st.wheel_hist[-1])
     pedal_hist = _push(st.pedal_hist, clamp(x.pedal_raw, 0, 255) if x.pedal_ok
                        else st.pedal_hist[-1])
     win = cal.accel_window_steps
-    y = measured_accel(wheel_hist[-1], wheel_hist[-1 - win], cal)
-    y_pre = measured_accel(wheel_hist[win], wheel_hist[0], cal)  # before the pedal moved
     tf_cnm = (clamp(x.engine_torque_raw, 0, 4095) - _TORQUE_OFFSET_RAW) * 10
     grade = clamp(x.grade_raw, -32767, 32767) if x.grade_ok else 0
     tt_cnm = load_torque_cnm(wheel_hist[-1], grade, cal)
-    u = desired_accel(tf_cnm, tt_cnm, gear) if gear is not None else 0
     slip = clamp(clamp(x.engine_speed_raw, 0, 65535) - clamp(x.trans_speed_raw, 0, 65535),
                  -_SLIP_LIMIT, _SLIP_LIMIT)
-    lock_count = clamp(st.lock_count + 1, 0, 255) if -cal.lock_slip_raw <= slip <= \
-        cal.lock_slip_raw else 0
-    debounce = update_debounce(st.debounce, pedal_hist[-1] - pedal_hist[0], cal)
-    filled = clamp(st.filled + (1 if inputs_ok else 0), 0, 1 << 16)
+    locked = -cal.lock_slip_raw <= slip <= cal.lock_slip_raw
+    return _Signals(
+        inputs_ok=inputs_ok, gear=gear, wheel_hist=wheel_hist, pedal_hist=pedal_hist,
+        y=measured_accel(wheel_hist[-1], wheel_hist[-1 - win], cal),
+        y_pre=measured_accel(wheel_hist[win], wheel_hist[0], cal),  # before the pedal moved
+        tf_cnm=tf_cnm, u=desired_accel(tf_cnm, tt_cnm, gear) if gear is not None else 0,
+        slip=slip, lock_count=clamp(st.lock_count + 1, 0, 255) if locked else 0,
+        debounce=update_debounce(st.debounce, pedal_hist[-1] - pedal_hist[0], cal),
+        filled=clamp(st.filled + (1 if inputs_ok else 0), 0, 1 << 16),
+        good=clamp(st.good_count + 1, 0, 1 << 16) if inputs_ok else 0)
 
-    mode, steps_, k, integ = st.mode, st.steps + 1, st.gain, st.integ
-    event_mode, event_steps = st.event_mode, clamp(st.event_steps + 1, 0, 1 << 20)
-    tc, du = st.tc_unm, st.reengage_du
-    clamp_raw, ramping, feedforward = st.clamp_raw, st.ramping, st.feedforward
-    good = clamp(st.good_count + 1, 0, 1 << 16) if inputs_ok else 0
+
+def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOutputs]:
+    """One task period: read the inputs, run the mode machine, build the outputs."""
+    s = _signals(st, x, cal)
+    w = st._replace(steps=st.steps + 1, event_steps=clamp(st.event_steps + 1, 0, 1 << 20),
+                    wheel_hist=s.wheel_hist, pedal_hist=s.pedal_hist, lock_count=s.lock_count,
+                    filled=s.filled, good_count=s.good)
+    if not s.inputs_ok and w.mode != INIT:
+        w = _enter_fault(w, cal)
+    elif w.mode in _CONTROL_MODES:
+        w = _control(w, s, cal)
+    else:
+        w = _MODE_STEPS[w.mode](w, s, cal)
+    if w.mode in (IDLE, INIT):
+        w = w._replace(gain=0, tc_unm=0)
+    new = w._replace(steps=clamp(w.steps, 0, 1 << 20), debounce=clamp(s.debounce, -255, 255),
+                     tf_prev_cnm=s.tf_cnm)
+    return new, _outputs(new, s, x, cal)
+
+
+def _ramp_up(clamp_raw: int, cal: Calibration) -> int:
+    """The clamp one ramp step closer to full."""
+    return clamp(clamp_raw + cal.clamp_ramp_raw, 0, cal.clamp_max_raw)
+
+
+def _enter_fault(w: EcuState, cal: Calibration) -> EcuState:
+    """Invalid inputs: drop any intervention, ramp the clamp back to full."""
+    mode, steps = (w.mode, w.steps) if w.mode == FAULT else (FAULT, 0)
+    return w._replace(mode=mode, steps=steps, gain=0, integ=0, tc_unm=0, reengage_du=0,
+                      ramping=False, feedforward=False, clamp_raw=_ramp_up(w.clamp_raw, cal))
+
+
+def _init(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
+    """Power-up: full clamp until the histories hold valid inputs."""
+    w = w._replace(clamp_raw=cal.clamp_max_raw)
+    if s.inputs_ok and s.filled >= len(s.wheel_hist):
+        w = w._replace(mode=IDLE, steps=0)
+    return w
+
+
+def _fault(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
+    """Inputs good again: back to IDLE after ``recover_steps`` of them at full clamp."""
+    w = w._replace(clamp_raw=_ramp_up(w.clamp_raw, cal))
+    if s.good >= cal.recover_steps and w.clamp_raw == cal.clamp_max_raw:
+        w = w._replace(mode=IDLE, steps=0)
+    return w
+
+
+def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
+    """Full clamp; a debounced pedal event starts an intervention, bumplessly."""
+    w = w._replace(clamp_raw=cal.clamp_max_raw)
+    gear = s.gear
+    event = classify_event(s.debounce, s.y_pre, cal) if gear is not None else IDLE
+    if event == IDLE or gear is None:
+        return w
+    k = gain(event, 0, cal)
+    if event == TIP_OUT:
+        tc = _tip_out_feedforward(s.tf_cnm, s.u, gear, cal)
+    else:  # bumpless: the torque the locked clutch carries now, Tf - If*n*y
+        tc = clamp(sat_s32(s.tf_cnm * 10_000 - mul_shift_round(s.y, gear.ifn_q8, 8)),
+                   0, TC_MAX_UNM)
+    integ = _integrator_for(tc, k, cal)
+    tc = torque_from_integrator(integ, k, cal)
+    return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,
+                      feedforward=event == TIP_OUT, integ=integ, tc_unm=tc,
+                      clamp_raw=clamp_command(tc, cal), ramping=False, reengage_du=0)
+
+
+def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
+    """TIP_IN, TIP_IN_BACKLASH, TIP_OUT: the I-law for ``control_steps``, then REENGAGE."""
+    k = gain(w.mode, w.steps, cal)
+    feedforward = w.feedforward
+    if feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
+                        or w.steps <= cal.debounce_steps):
+        # tip-out, engine torque still falling: capacity just below the locked torque, so
+        # the clutch slips forward and the wheels see a smooth positive torque
+        tc = _tip_out_feedforward(s.tf_cnm, s.u, s.gear, cal) if s.gear is not None else 0
+        integ = _integrator_for(tc, k, cal)
+    else:
+        feedforward = False
+        integ = integrate(w.integ, s.u - s.y, k, w.clamp_raw >= cal.clamp_max_raw,
+                          w.tc_unm <= 0, cal)
+    tc = torque_from_integrator(integ, k, cal)
+    w = w._replace(gain=k, integ=integ, tc_unm=tc, clamp_raw=clamp_command(tc, cal),
+                   feedforward=feedforward)
+    if w.steps >= cal.control_steps:
+        w = w._replace(mode=REENGAGE, steps=0, reengage_du=0,
+                       ramping=s.lock_count >= cal.lock_confirm_steps)
+    return w
+
+
+def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
+    """Close the slip at the event's gain, then ramp the clamp to full and go IDLE."""
     full = cal.clamp_max_raw
+    k = gain(w.event_mode, w.event_steps, cal)
+    if w.ramping:
+        clamp_raw = _ramp_up(w.clamp_raw, cal)
+        if clamp_raw == full:
+            return w._replace(mode=IDLE, steps=0, gain=0, integ=0, tc_unm=0, reengage_du=0,
+                              ramping=False, clamp_raw=clamp_raw)
+        return w._replace(gain=k, clamp_raw=clamp_raw)
+    du = reengage_accel_offset(w.reengage_du, s.slip,
+                               w.steps >= cal.reengage_escalate_steps, cal)
+    integ = integrate(w.integ, s.u + du - s.y, k, w.clamp_raw >= full, w.tc_unm <= 0, cal)
+    tc = torque_from_integrator(integ, k, cal)
+    clamp_raw = clamp_command(tc, cal)
+    return w._replace(gain=k, reengage_du=du, integ=integ, tc_unm=tc, clamp_raw=clamp_raw,
+                      ramping=s.lock_count >= cal.lock_confirm_steps or clamp_raw >= full)
 
-    # -- mode machine -----------------------------------------------------------------------
-    if not inputs_ok and mode != INIT:
-        if mode != FAULT:
-            mode, steps_ = FAULT, 0
-        k, integ, tc, du, ramping, feedforward = 0, 0, 0, 0, False, False
-        clamp_raw = clamp(clamp_raw + cal.clamp_ramp_raw, 0, full)
-    elif mode == INIT:
-        clamp_raw = full
-        if inputs_ok and filled >= len(wheel_hist):
-            mode, steps_ = IDLE, 0
-    elif mode == FAULT:
-        clamp_raw = clamp(clamp_raw + cal.clamp_ramp_raw, 0, full)
-        if good >= cal.recover_steps and clamp_raw == full:
-            mode, steps_ = IDLE, 0
-    elif mode == IDLE:
-        clamp_raw = full
-        event = classify_event(debounce, y_pre, cal) if gear is not None else IDLE
-        if event != IDLE and gear is not None:
-            mode, steps_, event_mode, event_steps = event, 0, event, 0
-            k = gain(event, 0, cal)
-            feedforward = event == TIP_OUT
-            if event == TIP_OUT:
-                tc = _tip_out_feedforward(tf_cnm, u, gear, cal)
-            else:  # bumpless: the torque the locked clutch carries now, Tf - If*n*y
-                tc = clamp(sat_s32(tf_cnm * 10_000 - mul_shift_round(y, gear.ifn_q8, 8)),
-                           0, TC_MAX_UNM)
-            integ = _integrator_for(tc, k, cal)
-            tc = torque_from_integrator(integ, k, cal)
-            clamp_raw = clamp_command(tc, cal)
-            ramping, du = False, 0
-    elif mode in _CONTROL_MODES:
-        k = gain(mode, steps_, cal)
-        if feedforward and (tf_cnm - st.tf_prev_cnm < -cal.torque_settled_cnm
-                            or steps_ <= cal.debounce_steps):
-            # tip-out, engine torque still falling: capacity just below the locked torque, so
-            # the clutch slips forward and the wheels see a smooth positive torque
-            tc = _tip_out_feedforward(tf_cnm, u, gear, cal) if gear is not None else 0
-            integ = _integrator_for(tc, k, cal)
-        else:
-            feedforward = False
-            integ = integrate(integ, u - y, k, clamp_raw >= full, tc <= 0, cal)
-        tc = torque_from_integrator(integ, k, cal)
-        clamp_raw = clamp_command(tc, cal)
-        if steps_ >= cal.control_steps:
-            mode, steps_, du = REENGAGE, 0, 0
-            ramping = lock_count >= cal.lock_confirm_steps
-    elif mode == REENGAGE:
-        k = gain(st.event_mode, event_steps, cal)
-        if not ramping:
-            du = reengage_accel_offset(du, slip, steps_ >= cal.reengage_escalate_steps, cal)
-            integ = integrate(integ, u + du - y, k, clamp_raw >= full, tc <= 0, cal)
-            tc = torque_from_integrator(integ, k, cal)
-            clamp_raw = clamp_command(tc, cal)
-            if lock_count >= cal.lock_confirm_steps or clamp_raw >= full:
-                ramping = True
-        else:
-            clamp_raw = clamp(clamp_raw + cal.clamp_ramp_raw, 0, full)
-            if clamp_raw == full:
-                mode, steps_, k, integ, tc, du, ramping = IDLE, 0, 0, 0, 0, 0, False
 
-    if mode in (IDLE, INIT):
-        k, tc = 0, 0
-    new = EcuState(mode=mode, steps=clamp(steps_, 0, 1 << 20), wheel_hist=wheel_hist,
-                   pedal_hist=pedal_hist, debounce=clamp(debounce, -255, 255), gain=k,
-                   integ=integ, tc_unm=tc, reengage_du=du,
-                   clamp_raw=clamp_raw, lock_count=lock_count, ramping=ramping,
-                   good_count=good, filled=filled, tf_prev_cnm=tf_cnm,
-                   feedforward=feedforward, event_mode=event_mode, event_steps=event_steps)
-    out = EcuOutputs(
-        clamp_force_req_raw=clamp_raw,
-        intervention=1 if clamp_raw < full else 0,
-        mode=mode,
+_MODE_STEPS = {INIT: _init, FAULT: _fault, IDLE: _idle, REENGAGE: _reengage}
+
+
+def _outputs(new: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuOutputs:
+    """The frames' raw values from the new state."""
+    return EcuOutputs(
+        clamp_force_req_raw=new.clamp_raw,
+        intervention=1 if new.clamp_raw < cal.clamp_max_raw else 0,
+        mode=new.mode,
         fault_pedal=0 if x.pedal_ok else 1,
         fault_engine=0 if x.engine_ok else 1,
         fault_wheel_speed=0 if x.wheels_ok else 1,
         fault_transmission=0 if x.trans_ok else 1,
         fault_gradient=0 if x.grade_ok else 1,
         fault_actuator=0 if x.actuator_ok and x.actuator_status_raw == 0 else 1,
-        gain_raw=clamp(k, 0, 65534),
-        clutch_torque_cmd_raw=clamp(mul_shift_round(tc, 6711, 26), 0, 65534),  # uNm/10^4
-        accel_desired_raw=clamp(u, -ACCEL_LIMIT, ACCEL_LIMIT),
-        accel_measured_raw=clamp(y, -ACCEL_LIMIT, ACCEL_LIMIT),
-        slip_raw=slip,
+        gain_raw=clamp(new.gain, 0, 65534),
+        clutch_torque_cmd_raw=clamp(mul_shift_round(new.tc_unm, 6711, 26), 0, 65534),  # uNm/1e4
+        accel_desired_raw=clamp(s.u, -ACCEL_LIMIT, ACCEL_LIMIT),
+        accel_measured_raw=clamp(s.y, -ACCEL_LIMIT, ACCEL_LIMIT),
+        slip_raw=s.slip,
     )
-    return new, out
 
 
 def _tip_out_feedforward(tf_cnm: int, u: int, gear: GearCal, cal: Calibration) -> int:
