@@ -196,28 +196,36 @@ def _solve(jt: float, rt: float, dd: float, td0: float, st: PlantState, model: P
     return dwt, dww, dv
 
 
-def step(st: PlantState, u: PlantInputs, model: PlantModel) -> tuple[PlantState, Truth]:
-    """Advance the plant by ``model.step_s`` seconds."""
-    p = model.params
-    h = model.step_s
-    n = model.ratio
-    rw = p.wheel_radius_m
-    alpha = model.alpha_rad
-    ks = p.shaft_stiffness_nm_rad
-    cs = p.shaft_damping_nms_rad
+class _Tyre(NamedTuple):
+    """The tyre force linearised about the step's start (backward Euler on the force)."""
 
-    # Actuator: exact first-order lag, then rate and range limits.
-    cmd = min(max(u.clamp_force_cmd_n, 0.0), p.clamp_force_max_n)
-    dfn = (cmd - st.clamp_force_n) * model.lag_factor
+    slip: float  # S at the step's start
+    force_n: float  # Ft there
+    per_wheel_speed: float  # dFt/d(omega_w), N s/rad, with the slip's denominator held
+    per_vehicle_speed: float  # dFt/dv, N s/m
+
+
+def _actuator_force_n(force_n: float, cmd_n: float, model: PlantModel) -> float:
+    """Exact first-order lag towards the command, then rate and range limits."""
+    full = model.params.clamp_force_max_n
+    cmd = min(max(cmd_n, 0.0), full)
+    dfn = (cmd - force_n) * model.lag_factor
     dfn = min(max(dfn, -model.rate_step_n), model.rate_step_n)
-    fn = min(max(st.clamp_force_n + dfn, 0.0), p.clamp_force_max_n)
+    return min(max(force_n + dfn, 0.0), full)
 
-    # Engine: fuel cut above the rev limit (drag only).
-    tf = u.engine_torque_nm
-    if st.omega_e_rad_s > p.engine_rev_limit_rad_s and tf > p.engine_drag_torque_nm:
-        tf = p.engine_drag_torque_nm
 
-    # Shaft: contact decided on the predicted mid-step twist (dead zone, Eq. 11).
+def _engine_torque_nm(omega_e_rad_s: float, demand_nm: float, p: DrivelineParams) -> float:
+    """Fuel cut above the rev limit (drag only)."""
+    if omega_e_rad_s > p.engine_rev_limit_rad_s and demand_nm > p.engine_drag_torque_nm:
+        return p.engine_drag_torque_nm
+    return demand_nm
+
+
+def _shaft_contact(st: PlantState, model: PlantModel) -> tuple[int, float, float]:
+    """Contact (+1 drive, -1 coast, 0 in the gap) decided on the predicted mid-step twist
+    (dead zone, Eq. 11), and the shaft torque's damping term and start value in contact."""
+    h = model.step_s
+    alpha = model.alpha_rad
     wrel0 = st.omega_t_rad_s - st.omega_w_rad_s
     phi = st.shaft_twist_rad
     phi_mid_pred = phi + 0.5 * h * wrel0
@@ -226,30 +234,57 @@ def step(st: PlantState, u: PlantInputs, model: PlantModel) -> tuple[PlantState,
     elif phi_mid_pred < -alpha:
         contact = -1
     else:
-        contact = 0
-    if contact:
-        # spring at the midpoint twist: ks*(phi + h/4*(wrel0 + wrel1) -+ alpha) + cs*wrel1
-        dd = ks * h * 0.25 + cs
-        td0 = ks * (phi + 0.25 * h * wrel0 - contact * alpha)
-    else:
-        dd = 0.0
-        td0 = 0.0
+        return 0, 0.0, 0.0
+    # spring at the midpoint twist: ks*(phi + h/4*(wrel0 + wrel1) -+ alpha) + cs*wrel1
+    ks = model.params.shaft_stiffness_nm_rad
+    dd = ks * h * 0.25 + model.params.shaft_damping_nms_rad
+    return contact, dd, ks * (phi + 0.25 * h * wrel0 - contact * alpha)
 
-    # Tyre, linearised about the step's start (backward Euler on the force).
+
+def _tyre(st: PlantState, model: PlantModel) -> _Tyre:
+    p = model.params
+    rw = p.wheel_radius_m
     fz = model.fz_n
     vw = rw * st.omega_w_rad_s
     v = st.v_m_s
     den = max(abs(vw), abs(v), p.tyre_slip_speed_floor_m_s)
     slip_s = (vw - v) / den
-    ft0 = magic_formula_force_n(slip_s, fz, p)
     dft_ds = _magic_formula_slope(slip_s, fz, p)
     # dS/dvw and dS/dv with the denominator held (exact when den is the floor, near-exact else)
-    aw = dft_ds * rw / den
-    av = -dft_ds / den
-    # Resistances, explicit.
-    rolling = model.rolling_n * math.tanh(v / p.rolling_speed_smoothing_m_s)
-    fres = model.aero_k * v * abs(v) + rolling + p.mass_kg * p.gravity_m_s2 * math.sin(u.grade_rad)
+    return _Tyre(slip_s, magic_formula_force_n(slip_s, fz, p), dft_ds * rw / den, -dft_ds / den)
 
+
+def _resistance_n(v_m_s: float, grade_rad: float, model: PlantModel) -> float:
+    """Aero, rolling and grade forces, explicit (slow and smooth)."""
+    p = model.params
+    rolling = model.rolling_n * math.tanh(v_m_s / p.rolling_speed_smoothing_m_s)
+    return (model.aero_k * v_m_s * abs(v_m_s) + rolling +
+            p.mass_kg * p.gravity_m_s2 * math.sin(grade_rad))
+
+
+class _Bodies(NamedTuple):
+    """The step of transmission, wheels and vehicle, and the torques it took."""
+
+    dwt: float  # transmission speed change, rad/s
+    dww: float  # wheel speed change, rad/s
+    dv: float  # vehicle speed change, m/s
+    tc: float  # clutch torque, N m
+    td: float  # shaft torque, N m
+    contact: int  # the shaft's contact after the step (0 if it had to open)
+    locked: bool  # the clutch stayed locked (before the slip's sign test)
+    slip_dir: int
+
+
+def _bodies(st: PlantState, model: PlantModel, tf: float, fn: float, shaft: tuple[int, float,
+            float], ty: _Tyre, fres: float) -> _Bodies:
+    """The clutch locked (one body with the engine, unlocking if the torque it must carry
+    exceeds its static capacity) or slipping (Stribeck torque), the shaft reopened if the
+    damper would pull the flanks apart."""
+    p = model.params
+    h = model.step_s
+    n = model.ratio
+    contact, dd, td0 = shaft
+    ft0, aw, av = ty.force_n, ty.per_wheel_speed, ty.per_vehicle_speed
     locked = st.locked
     slip_dir = st.slip_dir
     capacity_static = model.mu_scale * p.mu_stick * fn * p.clutch_radius_m
@@ -268,68 +303,63 @@ def step(st: PlantState, u: PlantInputs, model: PlantModel) -> tuple[PlantState,
         tc = slip_dir * mu * fn * p.clutch_radius_m
         dwt, dww, dv = _solve(p.transmission_inertia_kg_m2, n * tc, dd, td0, st, model,
                               ft0, aw, av, fres)
-
-    wt1 = st.omega_t_rad_s + dwt
-    ww1 = st.omega_w_rad_s + dww
-    if contact:
-        td = td0 + dd * (wt1 - ww1)
-        if td * contact < 0.0:  # the damper would pull the flanks apart: shaft open this step
-            contact = 0
-            dd = 0.0
-            td0 = 0.0
-            td = 0.0
-            if locked:
-                dwt, dww, dv = _solve(model.locked_inertia, n * tf, 0.0, 0.0, st, model,
-                                      ft0, aw, av, fres)
-                tc = tf - p.flywheel_inertia_kg_m2 * n * dwt / h
-            else:
-                dwt, dww, dv = _solve(p.transmission_inertia_kg_m2, n * tc, 0.0, 0.0, st, model,
-                                      ft0, aw, av, fres)
-            wt1 = st.omega_t_rad_s + dwt
-            ww1 = st.omega_w_rad_s + dww
+    if not contact:
+        return _Bodies(dwt, dww, dv, tc, 0.0, 0, locked, slip_dir)
+    td = td0 + dd * ((st.omega_t_rad_s + dwt) - (st.omega_w_rad_s + dww))
+    if td * contact >= 0.0:
+        return _Bodies(dwt, dww, dv, tc, td, contact, locked, slip_dir)
+    # the damper would pull the flanks apart: shaft open this step
+    if locked:
+        dwt, dww, dv = _solve(model.locked_inertia, n * tf, 0.0, 0.0, st, model,
+                              ft0, aw, av, fres)
+        tc = tf - p.flywheel_inertia_kg_m2 * n * dwt / h
     else:
-        td = 0.0
-    v1 = v + dv
+        dwt, dww, dv = _solve(p.transmission_inertia_kg_m2, n * tc, 0.0, 0.0, st, model,
+                              ft0, aw, av, fres)
+    return _Bodies(dwt, dww, dv, tc, 0.0, 0, locked, slip_dir)
 
+
+def step(st: PlantState, u: PlantInputs, model: PlantModel) -> tuple[PlantState, Truth]:
+    """Advance the plant by ``model.step_s`` seconds."""
+    p = model.params
+    h = model.step_s
+    n = model.ratio
+    rw = p.wheel_radius_m
+    fn = _actuator_force_n(st.clamp_force_n, u.clamp_force_cmd_n, model)
+    tf = _engine_torque_nm(st.omega_e_rad_s, u.engine_torque_nm, p)
+    ty = _tyre(st, model)
+    b = _bodies(st, model, tf, fn, _shaft_contact(st, model), ty,
+                _resistance_n(st.v_m_s, u.grade_rad, model))
+    tc, locked = b.tc, b.locked
+    wt1 = st.omega_t_rad_s + b.dwt
+    ww1 = st.omega_w_rad_s + b.dww
+    v = st.v_m_s
+    v1 = v + b.dv
     if locked:
         we1 = n * wt1
     else:
         we1 = st.omega_e_rad_s + h * (tf - tc) / p.flywheel_inertia_kg_m2
         slip1 = we1 - n * wt1
-        if slip1 * slip_dir <= 0.0:
+        if slip1 * b.slip_dir <= 0.0:
             # Slip changed sign within the step: lock, merging the two bodies' momentum.
             jf = p.flywheel_inertia_kg_m2
             jt = p.transmission_inertia_kg_m2
             wt1 = (jf * n * we1 + jt * wt1) / (jf * n * n + jt)
             we1 = n * wt1
             locked = True
-
-    phi1 = phi + 0.5 * h * (wrel0 + (wt1 - ww1))
+    wrel0 = st.omega_t_rad_s - st.omega_w_rad_s
     slip_end = we1 - n * wt1
-    ft = ft0 + aw * dww + av * dv
+    ft = ty.force_n + ty.per_wheel_speed * b.dww + ty.per_vehicle_speed * b.dv
     slip_mid = 0.5 * ((st.omega_e_rad_s - n * st.omega_t_rad_s) + slip_end)
     new = PlantState(
-        t_s=st.t_s + h,
-        omega_e_rad_s=we1,
-        omega_t_rad_s=wt1,
-        shaft_twist_rad=phi1,
-        omega_w_rad_s=ww1,
-        v_m_s=v1,
-        clamp_force_n=fn,
-        locked=locked,
-        slip_dir=slip_dir,
-        distance_m=st.distance_m + 0.5 * h * (v + v1),
-    )
+        t_s=st.t_s + h, omega_e_rad_s=we1, omega_t_rad_s=wt1,
+        shaft_twist_rad=st.shaft_twist_rad + 0.5 * h * (wrel0 + (wt1 - ww1)),
+        omega_w_rad_s=ww1, v_m_s=v1, clamp_force_n=fn, locked=locked, slip_dir=b.slip_dir,
+        distance_m=st.distance_m + 0.5 * h * (v + v1))
     truth = Truth(
-        engine_torque_nm=tf,
-        clutch_torque_nm=tc,
-        shaft_torque_nm=td,
-        tyre_force_n=ft,
-        accel_m_s2=dv / h,
-        slip_rad_s=slip_end,
-        tyre_slip=slip_s,
-        backlash_contact=contact,
+        engine_torque_nm=tf, clutch_torque_nm=tc, shaft_torque_nm=b.td, tyre_force_n=ft,
+        accel_m_s2=b.dv / h, slip_rad_s=slip_end, tyre_slip=ty.slip,
+        backlash_contact=b.contact,
         clutch_loss_w=0.0 if locked and st.locked else abs(tc * slip_mid),
-        tyre_loss_w=ft * (rw * ww1 - v1),
-    )
+        tyre_loss_w=ft * (rw * ww1 - v1))
     return new, truth
