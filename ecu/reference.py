@@ -94,10 +94,9 @@ class ReferenceEcu:
         return min(max(tc / (self.cal.mu_c_milli / 1000.0 * self.cal.vehicle[
             "clutch_radius_m"]), 0.0), full)
 
-    def step(self, x: EcuInputs) -> tuple[int, float]:
+    def _signals(self, x: EcuInputs, ok: bool) -> tuple[float, float, float, float, int]:
+        """Update the histories and counters; (y, y_pre, tf, u, slip_raw) of this period."""
         c = self.cal
-        full = c.clamp_max_raw * CLAMP_LSB_N
-        ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
         g = self._gains(x.gear_raw) if x.trans_ok else None
         w = (x.wheel_fl_raw + x.wheel_fr_raw) * _WHEEL_LSB
         self.wheel = self.wheel[1:] + [w if x.wheels_ok else self.wheel[-1]]
@@ -131,77 +130,98 @@ class ReferenceEcu:
         self.good = self.good + 1 if ok else 0
         self.steps += 1
         self.event_steps += 1
+        return y, y_pre, tf, u, slip_raw
+
+    def step(self, x: EcuInputs) -> tuple[int, float]:
+        c = self.cal
+        full = c.clamp_max_raw * CLAMP_LSB_N
+        ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
+        g = self._gains(x.gear_raw) if x.trans_ok else None
+        y, y_pre, tf, u, slip_raw = self._signals(x, ok)
+        ramp_n = c.clamp_ramp_raw * CLAMP_LSB_N
         if not ok and self.mode != INIT:
             if self.mode != FAULT:
                 self.mode, self.steps = FAULT, 0
             self.integ = self.tc_nm = self.du = 0.0
             self.ramping = self.feedforward = False
-            self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
+            self.clamp_n = min(self.clamp_n + ramp_n, full)
         elif self.mode == INIT:
             self.clamp_n = full
             if ok and self.filled >= len(self.wheel):
                 self.mode, self.steps = IDLE, 0
         elif self.mode == FAULT:
-            self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
+            self.clamp_n = min(self.clamp_n + ramp_n, full)
             if self.good >= c.recover_steps and self.clamp_n >= full:
                 self.mode, self.steps = IDLE, 0
         elif self.mode == IDLE:
-            self.clamp_n = full
-            event = IDLE
-            if g is not None:
-                if self.debounce >= c.debounce_steps:
-                    thr = c.backlash_accel_threshold * ACCEL_LSB
-                    event = TIP_IN if y_pre > thr + 1e-9 else TIP_IN_BACKLASH
-                elif self.debounce <= -c.debounce_steps:
-                    event = TIP_OUT
-            if event != IDLE and g is not None:
-                self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
-                k = self._gain(event, 0)
-                self.feedforward = event == TIP_OUT
-                if event == TIP_OUT:
-                    tc = self._feedforward(tf, u, g)
-                else:
-                    tc = max(0.0, tf - g[2] * y)
-                self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
-                self.tc_nm = self._torque(k)
-                self.clamp_n = self._clamp_for(self.tc_nm, full)
-                self.ramping, self.du = False, 0.0
+            self._idle(g, y, y_pre, tf, u, full)
         elif self.mode in (TIP_IN, TIP_IN_BACKLASH, TIP_OUT):
-            k = self._gain(self.mode, self.steps)
-            if self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
-                                     or self.steps <= c.debounce_steps):
-                tc = self._feedforward(tf, u, g) if g else 0.0
-                self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
-            else:
-                self.feedforward = False
-                self._integrate(u - y, k, full)
-            self.tc_nm = self._torque(k)
-            self.clamp_n = self._clamp_for(self.tc_nm, full)
-            if self.steps >= c.control_steps:
-                self.mode, self.steps, self.du = REENGAGE, 0, 0.0
-                self.ramping = self.lock_count >= c.lock_confirm_steps
+            self._control(g, y, tf, u, full)
         elif self.mode == REENGAGE:
-            k = self._gain(self.event_mode, self.event_steps)
-            if not self.ramping:
-                rate = c.reengage_du_rate * ACCEL_LSB
-                if self.steps >= c.reengage_escalate_steps:
-                    self.du += rate
-                else:
-                    low = abs(slip_raw) <= c.reengage_slip_low_raw
-                    target = (c.reengage_du_min if low else c.reengage_du_max) * ACCEL_LSB
-                    self.du = min(max(target, self.du - rate), self.du + rate)
-                self._integrate(u + self.du - y, k, full)
-                self.tc_nm = self._torque(k)
-                self.clamp_n = self._clamp_for(self.tc_nm, full)
-                if self.lock_count >= c.lock_confirm_steps or self.clamp_n >= full:
-                    self.ramping = True
-            else:
-                self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
-                if self.clamp_n >= full:
-                    self.mode, self.steps, self.integ, self.tc_nm = IDLE, 0, 0.0, 0.0
-                    self.ramping = False
+            self._reengage(y, u, slip_raw, full)
         self.tf_prev = tf
         return self.mode, self.clamp_n
+
+    def _idle(self, g: tuple[float, float, float] | None, y: float, y_pre: float, tf: float,
+              u: float, full: float) -> None:
+        c = self.cal
+        self.clamp_n = full
+        if g is None:
+            return
+        if self.debounce >= c.debounce_steps:
+            thr = c.backlash_accel_threshold * ACCEL_LSB
+            event = TIP_IN if y_pre > thr + 1e-9 else TIP_IN_BACKLASH
+        elif self.debounce <= -c.debounce_steps:
+            event = TIP_OUT
+        else:
+            return
+        self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
+        k = self._gain(event, 0)
+        self.feedforward = event == TIP_OUT
+        tc = self._feedforward(tf, u, g) if event == TIP_OUT else max(0.0, tf - g[2] * y)
+        self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
+        self.tc_nm = self._torque(k)
+        self.clamp_n = self._clamp_for(self.tc_nm, full)
+        self.ramping, self.du = False, 0.0
+
+    def _control(self, g: tuple[float, float, float] | None, y: float, tf: float, u: float,
+                 full: float) -> None:
+        c = self.cal
+        k = self._gain(self.mode, self.steps)
+        if self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
+                                 or self.steps <= c.debounce_steps):
+            tc = self._feedforward(tf, u, g) if g else 0.0
+            self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
+        else:
+            self.feedforward = False
+            self._integrate(u - y, k, full)
+        self.tc_nm = self._torque(k)
+        self.clamp_n = self._clamp_for(self.tc_nm, full)
+        if self.steps >= c.control_steps:
+            self.mode, self.steps, self.du = REENGAGE, 0, 0.0
+            self.ramping = self.lock_count >= c.lock_confirm_steps
+
+    def _reengage(self, y: float, u: float, slip_raw: int, full: float) -> None:
+        c = self.cal
+        k = self._gain(self.event_mode, self.event_steps)
+        if self.ramping:
+            self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
+            if self.clamp_n >= full:
+                self.mode, self.steps, self.integ, self.tc_nm = IDLE, 0, 0.0, 0.0
+                self.ramping = False
+            return
+        rate = c.reengage_du_rate * ACCEL_LSB
+        if self.steps >= c.reengage_escalate_steps:
+            self.du += rate
+        else:
+            low = abs(slip_raw) <= c.reengage_slip_low_raw
+            target = (c.reengage_du_min if low else c.reengage_du_max) * ACCEL_LSB
+            self.du = min(max(target, self.du - rate), self.du + rate)
+        self._integrate(u + self.du - y, k, full)
+        self.tc_nm = self._torque(k)
+        self.clamp_n = self._clamp_for(self.tc_nm, full)
+        if self.lock_count >= c.lock_confirm_steps or self.clamp_n >= full:
+            self.ramping = True
 
     def _feedforward(self, tf: float, u: float, g: tuple[float, float, float]) -> float:
         return max(0.0, (tf - g[2] * u) * self.cal.tip_out_margin_q8 / 256.0)
