@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -209,28 +210,13 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
     ``after`` (Tc = K(t)*integral e, the default: it is the one that cuts slip area, see the
     README) or ``inside`` (Tc = integral K(t)*e).
     """
+    _check_choices(task_period_s, schedule, gain_form)
+
     steps_per_s = 1.0 / task_period_s
-    if round(task_period_s * 1e6) not in SUPPORTED_PERIODS_US or \
-            abs(round(task_period_s * 1e6) - task_period_s * 1e6) > 1e-6:
-        raise CalibrationError(f"task period {task_period_s * 1e3:g} ms: expected "
-                               f"{' or '.join(f'{us // 1000}' for us in SUPPORTED_PERIODS_US)} ms")
-    if schedule not in ("paper", "constant"):
-        raise CalibrationError(f"schedule {schedule!r}: expected paper or constant")
-    if gain_form not in ("after", "inside"):
-        raise CalibrationError(f"gain_form {gain_form!r}: expected after or inside")
 
     def steps(seconds: float) -> int:
         return max(1, int(round(seconds * steps_per_s)))
 
-    gears = []
-    for g in sorted(v.gear_ratios):
-        gf, gt = desired_accel_gains(v, g)
-        gears.append(GearCal(
-            gear=g,
-            gf_q16=_q(gf * CNM / ACCEL_LSB, 16),
-            gt_q16=_q(-gt * CNM / ACCEL_LSB, 16),
-            ifn_q8=_q(v.flywheel_inertia_kg_m2 * v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
-        ))
     window = steps(0.040)  # 40 ms: 0.01 m/s^2 per LSB of noise, 20 ms lag (19 deg at 2.6 Hz)
     rw = v.wheel_radius_m
     aero_k = 0.5 * v.drag_coefficient * v.frontal_area_m2 * v.air_density_kg_m3
@@ -239,7 +225,7 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
         raise CalibrationError(f"gain {gain}: expected 0 to 2000 N m s/rad")
     return Calibration(
         task_period_us=int(round(task_period_s * 1e6)),
-        gears=tuple(gears),
+        gears=_gear_table(v),
         accel_window_steps=window,
         accel_gain_q8=_q(WHEEL_SUM_LSB_RAD_S / (window * task_period_s) / ACCEL_LSB, 8),
         rolling_torque_cnm=int(round(rw * v.rolling_coefficient * v.mass_kg * v.gravity_m_s2
@@ -261,6 +247,42 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
         clamp_per_unm_q32=_q(UNM / (mu_c * v.clutch_radius_m) / CLAMP_LSB_N, 32),
         clamp_max_raw=int(round(v.clamp_force_max_n / CLAMP_LSB_N)),
         mu_c_milli=int(round(mu_c * 1000)),
+        **_event_constants(steps, task_period_s),
+        # JSON's form (object keys are strings), so a saved and loaded calibration is equal
+        vehicle={k: ({str(g): r for g, r in val.items()} if isinstance(val, dict) else val)
+                 for k, val in asdict(v).items()},
+    )
+
+
+def _check_choices(task_period_s: float, schedule: str, gain_form: str) -> None:
+    us = task_period_s * 1e6
+    if round(us) not in SUPPORTED_PERIODS_US or abs(round(us) - us) > 1e-6:
+        raise CalibrationError(f"task period {task_period_s * 1e3:g} ms: expected "
+                               f"{' or '.join(f'{p // 1000}' for p in SUPPORTED_PERIODS_US)} ms")
+    if schedule not in ("paper", "constant"):
+        raise CalibrationError(f"schedule {schedule!r}: expected paper or constant")
+    if gain_form not in ("after", "inside"):
+        raise CalibrationError(f"gain_form {gain_form!r}: expected after or inside")
+
+
+def _gear_table(v: VehicleData) -> tuple[GearCal, ...]:
+    """Each gear's desired-acceleration gains (Eq. 25) and If*n for the bumpless start."""
+    gears = []
+    for g in sorted(v.gear_ratios):
+        gf, gt = desired_accel_gains(v, g)
+        gears.append(GearCal(
+            gear=g,
+            gf_q16=_q(gf * CNM / ACCEL_LSB, 16),
+            gt_q16=_q(-gt * CNM / ACCEL_LSB, 16),
+            ifn_q8=_q(v.flywheel_inertia_kg_m2 * v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
+        ))
+    return tuple(gears)
+
+
+def _event_constants(steps: Callable[[float], int], task_period_s: float) -> dict[str, int]:
+    """Event detection, re-engagement and fault recovery: the choices the paper leaves open,
+    each with its reason."""
+    return dict(
         pedal_window_steps=steps(0.020),  # 20 ms: the paper's 0.1 s ramp moves 10 % in it
         pedal_rate_threshold_raw=8,  # 3.2 % in 20 ms = 160 %/s: a brisk press, 8x pedal noise
         debounce_steps=2,  # two windows in a row: one noisy sample cannot start an event
@@ -280,7 +302,4 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
         clamp_ramp_raw=int(round(10_000.0 * task_period_s / CLAMP_LSB_N)),  # 10 kN/s
         reengage_escalate_steps=steps(3.0),  # overdue: du rises until the clutch locks
         recover_steps=steps(0.10),  # 100 ms of good inputs before intervening again
-        # JSON's form (object keys are strings), so a saved and loaded calibration is equal
-        vehicle={k: ({str(g): r for g, r in val.items()} if isinstance(val, dict) else val)
-                 for k, val in asdict(v).items()},
     )
