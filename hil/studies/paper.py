@@ -122,27 +122,47 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
     summary: dict[str, Any] = {"wall_s": wall, "bus": bus, "runs": {}}
     for label, res in r.items():
         summary["runs"][label] = {k: v for k, v in res.items() if k != "series"}
+    lines += _design_model_section()
+    lines += _open_loop_section(r, out)
+    lines += _controlled_section(r, out)
+    lines += _table3_section(r, out)
+    factors, section = _gain_programme_section(r, out)
+    summary["gain_programme_factor"] = factors
+    lines += section
+    lines += _sensitivity_section(r, out)
+    lines += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in sorted(out.glob("fig*.png"))]
+    (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    (out / "results.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    return summary
 
-    # -- transfer functions -----------------------------------------------------------------
+
+Runs = dict[str, dict[str, Any]]
+
+
+def _design_model_section() -> list[str]:
     dm = design_model(default_params(), 1)
-    lines += ["## Design model, Eqs. 29-32 (1st gear)", "",
-              "| coefficient | paper | ours | difference |", "|---|---|---|---|"]
+    lines = ["## Design model, Eqs. 29-32 (1st gear)", "",
+             "| coefficient | paper | ours | difference |", "|---|---|---|---|"]
     ours = {"y/Tf num": dm.tf_engine[0], "den": dm.tf_engine[1], "y/Tt num": dm.tf_load[0]}
+    worst = 0.0
     for key, paper_vals in PAPER_TF.items():
         for i, (p, o) in enumerate(zip(paper_vals, ours[key], strict=True)):
             if p == 1.0 and key == "den" and i == 0:
                 continue
+            worst = max(worst, abs(o - p) / abs(p))
             lines.append(f"| {key} [{i}] | {p:g} | {o:.6g} | {_pct(o, p)} |")
     for key, p in PAPER_DC.items():
         o = getattr(dm, key)
+        worst = max(worst, abs(o - p) / abs(p))
         lines.append(f"| {key} | {p:g} | {o:.6g} | {_pct(o, p)} |")
-    lines += ["", "Verdict: reproduced within 0.7 %; the paper's digits match Ic = Iw + m rw^2 "
-              "(one wheel) to 0.05 %, we keep Eq. 16 (two wheels).", ""]
+    return lines + ["", f"Verdict: reproduced within {100 * worst:.2f} %; the paper's digits fit "
+                    "Ic = Iw + m rw^2 (one wheel) better, we keep Eq. 16 (two wheels).", ""]
 
-    # -- S0 ----------------------------------------------------------------------------------
+
+def _open_loop_section(r: Runs, out: Path) -> list[str]:
     gears = [g for g in (1, 2, 3) if f"ol-g{g}" in r]
-    lines += ["## S0: open-loop tip-in, gears (Figs. 9, 11)", "",
-              "| gear | overshoot % | shuffle Hz | design model Hz |", "|---|---|---|---|"]
+    lines = ["## S0: open-loop tip-in, gears (Figs. 9, 11)", "",
+             "| gear | overshoot % | shuffle Hz | design model Hz |", "|---|---|---|---|"]
     for g in gears:
         k = r[f"ol-g{g}"]
         lines.append(f"| {g} | {_fmt(k['overshoot_pct'])} | {_fmt(k['oscillation_hz'])} | "
@@ -156,11 +176,13 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
     _fig(out / "fig09_11_open_loop.png",
          [("accel [m/s²]", [(r[f"ol-g{g}"], "accel_m_s2", f"gear {g}") for g in gears])],
          "Figs. 9/11: tip-in 10 -> 90 Nm, no control")
+    return lines
 
-    # -- S1, S2, S3 ---------------------------------------------------------------------------
-    lines += ["## Controlled scenarios (Figs. 14-27)", "",
-              "| scenario | paper | overshoot % open -> ours | settling s open -> ours | "
-              "slip area rad | relock s | verdict |", "|---|---|---|---|---|---|---|"]
+
+def _controlled_section(r: Runs, out: Path) -> list[str]:
+    lines = ["## Controlled scenarios (Figs. 14-27)", "",
+             "| scenario | paper | overshoot % open -> ours | settling s open -> ours | "
+             "slip area rad | relock s | verdict |", "|---|---|---|---|---|---|---|"]
     for name, ctrl, fig_name, claim in (
             ("S1 tip-in", "s1-k250", "fig14_17_s1.png", "K = 250 removes shunt and shuffle"),
             ("S2 backlash", "s2-k150", "fig19_22_s2.png", "K = 150 removes the oscillation"),
@@ -180,37 +202,43 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
             ("clutch torque [N m]", [(c, "clutch_torque_nm", "transmitted")]),
             ("clamp force [N]", [(c, "clamp_cmd_n", "request"), (c, "clamp_force_n", "actual")]),
             ("slip [rad/s]", [(c, "slip_rad_s", "slip")])], f"{name}: {claim}")
-    lines += ["", "S3's 12.5 % is also the floor a fully open clutch gives (coasting at "
-              "-0.15 m/s²); see the README's tip-out note.", ""]
+    return lines + [""]
 
-    # -- Table 3 ------------------------------------------------------------------------------
-    lines += ["## Table 3: S1 with constant gains (Figs. 28-29)", "",
-              "| K | paper overshoot % | ours (first peak) % | paper t s | ours t s |",
-              "|---|---|---|---|---|"]
+
+def _table3_section(r: Runs, out: Path) -> list[str]:
+    lines = ["## Table 3: S1 with constant gains (Figs. 28-29)", "",
+             "| K | paper overshoot % | ours (first peak) % | paper t s | ours t s |",
+             "|---|---|---|---|---|"]
     gains = [gain for gain in PAPER_TABLE3 if f"t3-k{gain}" in r]
-    shunts = []
+    shunts, earlier = [], []
     for gain in gains:
         po, pt = PAPER_TABLE3[gain]
         res = r[f"t3-k{gain}"]
         shunts.append(res["shunt_pct"])
+        if pt is not None and res["t_shunt_s"] is not None:
+            earlier.append(pt - res["t_shunt_s"])
         lines.append(f"| {gain} | {_fmt(po)} | {_fmt(res['shunt_pct'])} | {_fmt(pt)} | "
                      f"{_fmt(res['t_shunt_s'])} |")
     rising = all(a >= b for a, b in zip(shunts, shunts[1:], strict=False))
     none_low = shunts[-1] == 0.0
+    timing = (f"{min(earlier):.2f} to {max(earlier):.2f} s earlier" if earlier else
+              "not comparable")
     lines += ["", f"Verdict: shape {'reproduced' if rising and none_low else 'NOT reproduced'}: "
-              "overshoot rises with K and is absent at K = 235. Our peaks are larger at high K "
-              "and ~0.03-0.08 s earlier: the paper's full model (unpublished tyre data, clutch "
+              "overshoot rises with K and is absent at K = 235. Our peaks come "
+              f"{timing} than the paper's: its full model (unpublished tyre data, clutch "
               "radius, clamp range) differs, and our ECU measures acceleration through a 40 ms "
               "wheel-speed difference at 10 ms.", ""]
     _fig(out / "fig28_29_gains.png", [
         ("accel [m/s²]", [(r[f"t3-k{k}"], "accel_m_s2", f"K = {k}") for k in gains]),
         ("slip [rad/s]", [(r[f"t3-k{k}"], "slip_rad_s", f"K = {k}") for k in gains])],
         "Figs. 28-29: constant gains on S1")
+    return lines
 
-    # -- gain programmes ----------------------------------------------------------------------
-    lines += ["## Gain programmes, Eqs. 35-36 (Figs. 30-35)", "",
-              "| case | slip area rad | friction J | overshoot % | relock s |",
-              "|---|---|---|---|---|"]
+
+def _gain_programme_section(r: Runs, out: Path) -> tuple[dict[str, float], list[str]]:
+    lines = ["## Gain programmes, Eqs. 35-36 (Figs. 30-35)", "",
+             "| case | slip area rad | friction J | overshoot % | relock s |",
+             "|---|---|---|---|---|"]
     rows = [("S1 K = 250", "s1-k250"), ("S1 K = 235", "t3-k235"), ("S1 Eq. 35 (gain after)",
             "gp-s1"), ("S1 Eq. 35 (gain inside)", "gp-s1-inside"), ("S2 K = 150", "s2-k150"),
             ("S2 Eq. 36 (gain after)", "gp-s2")]
@@ -221,10 +249,11 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
                          f"{_fmt(c['overshoot_pct'])} | {_fmt(c['relock_s'])} |")
     f1 = r["s1-k250"]["slip_area_rad"] / r["gp-s1"]["slip_area_rad"]
     f2 = r["s2-k150"]["slip_area_rad"] / r["gp-s2"]["slip_area_rad"]
-    summary["gain_programme_factor"] = {"s1_vs_k250": f1, "s2_vs_k150": f2}
+    humps = sorted((r["gp-s1"]["overshoot_pct"], r["gp-s2"]["overshoot_pct"]))
     lines += ["", f"Verdict: slip area cut {f1:.1f}x on S1 and {f2:.1f}x on S2 (paper: ~10x): "
               "smaller than claimed. Only the gain *after* the integrator cuts it; closing the "
-              "slip needs If*slip of torque impulse, which the car feels as a 10-12 % hump.", ""]
+              "slip needs If*slip of torque impulse, which the car feels as a "
+              f"{humps[0]:.1f}-{humps[1]:.1f} % hump.", ""]
     _fig(out / "fig30_35_gain_programs.png", [
         ("accel [m/s²]", [(r["gp-s1"], "accel_m_s2", "S1 Eq. 35"),
                           (r["gp-s2"], "accel_m_s2", "S2 Eq. 36")]),
@@ -234,12 +263,14 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
                           (r["s1-k250"], "slip_rad_s", "S1 K = 250"),
                           (r["gp-s2"], "slip_rad_s", "S2 Eq. 36")])],
         "Figs. 30-35: gain programmes")
+    return {"s1_vs_k250": f1, "s2_vs_k150": f2}, lines
 
-    # -- sensitivity ----------------------------------------------------------------------------
+
+def _sensitivity_section(r: Runs, out: Path) -> list[str]:
     base = r["s1-k250"]
-    lines += ["## Sensitivity (Figs. 36-39) and higher gears", "",
-              "| case | overshoot % | settling s | slip area rad | paper |",
-              "|---|---|---|---|---|"]
+    lines = ["## Sensitivity (Figs. 36-39) and higher gears", "",
+             "| case | overshoot % | settling s | slip area rad | paper |",
+             "|---|---|---|---|---|"]
     sens = [("S1 K = 250", "s1-k250", ""),
             ("actuator lag T = 0.1 s", "lag-s1", "output barely changes, slip grows"),
             ("mu +10 %", "mu-up", "output not noticeably changed"),
@@ -267,8 +298,4 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
                           (up, "accel_m_s2", "mu +10 %")]),
         ("slip [rad/s]", [(down, "slip_rad_s", "mu -10 %"), (base, "slip_rad_s", "nominal"),
                           (up, "slip_rad_s", "mu +10 %")])], "Figs. 38-39: clutch friction")
-    lines += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in sorted(out.glob("fig*.png"))]
-    (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    (out / "results.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    return summary
-
+    return lines
