@@ -83,47 +83,13 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     outside = np.nonzero(np.abs(aa - af) > band)[0]
     settling = float(ta[outside[-1]] - event_s) if outside.size else 0.0
 
-    freq: float | None = None
-    # crossings of the straight line fitted after the event: the slow fall of acceleration
-    # with speed (aero) would bias crossings of a fixed level
-    late = ta >= event_s + 0.5 * (ta[-1] - event_s)  # the shuffle has mostly died out there
-    fit = np.polyfit(ta[late] - event_s, aa[late], 1)
-    dev = aa - np.polyval(fit, ta - event_s)
-    big = np.nonzero(np.abs(dev) > 0.01 * abs(step))[0]
-    if big.size:
-        dev = dev[big[0]:big[-1] + 1]  # while the swing is above 1 % of the step
-        tt = ta[big[0]:big[-1] + 1]
-        up = np.nonzero((dev[:-1] < 0.0) & (dev[1:] >= 0.0))[0]
-        if up.size >= 2:
-            freq = 1.0 / float(np.mean(np.diff(tt[up])))
-
-    w = max(1, int(round(_JERK_WINDOW_S / dt)))
-    n_win = aa.size // w
-    jerk = None
-    jerk_series = None
-    if n_win >= 2:
-        a_win = aa[: n_win * w].reshape(n_win, w).mean(axis=1)
-        jerk_series = np.abs(np.diff(a_win)) / (w * dt)
-        jerk = float(np.max(jerk_series))
-    lockup_jerk: float | None = None
-    if slip_rad_s is not None and jerk_series is not None:
-        s = np.asarray(slip_rad_s, dtype=float)[after]
-        locks = np.nonzero((s[:-1] != 0.0) & (s[1:] == 0.0))[0]
-        if locks.size:
-            k_lock = int(locks[-1]) + 1
-            lo = max(0, (k_lock - int(0.1 / dt)) // w)
-            hi = min(jerk_series.size, (k_lock + int(0.1 / dt)) // w + 1)
-            if hi > lo:
-                lockup_jerk = float(np.max(jerk_series[lo:hi]))
-
+    freq = _oscillation_hz(ta - event_s, aa, step)
+    jerk, lockup_jerk = _jerks(aa, dt, None if slip_rad_s is None else
+                               np.asarray(slip_rad_s, dtype=float)[after])
     slip_area = float(np.sum(np.abs(slip_rad_s)) * dt) if slip_rad_s is not None else None
     slip_energy = float(np.sum(clutch_loss_w) * dt) if clutch_loss_w is not None else None
-    relock: float | None = None
-    if locked_full is not None:
-        lf = np.asarray(locked_full, dtype=bool)[after]
-        if lf[-1]:
-            not_ok = np.nonzero(~lf)[0]
-            relock = 0.0 if not not_ok.size else float(ta[not_ok[-1] + 1] - event_s)
+    relock = None if locked_full is None else _relock_s(
+        np.asarray(locked_full, dtype=bool)[after], ta - event_s)
     return {
         "overshoot_pct": float(overshoot),
         "t_peak_s": _opt(t_peak),
@@ -142,6 +108,53 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
 
 
 _SHUNT_WINDOW_S = 0.5
+
+
+def _oscillation_hz(tau: np.ndarray, a: np.ndarray, step: float) -> float | None:
+    """The shuffle's frequency from upward crossings of the straight line fitted after the
+    event (the slow fall of acceleration with speed, aero, would bias crossings of a fixed
+    level), while the swing is above 1 % of the step."""
+    late = tau >= 0.5 * tau[-1]  # the shuffle has mostly died out there
+    fit = np.polyfit(tau[late], a[late], 1)
+    dev = a - np.polyval(fit, tau)
+    big = np.nonzero(np.abs(dev) > 0.01 * abs(step))[0]
+    if not big.size:
+        return None
+    dev = dev[big[0]:big[-1] + 1]
+    tt = tau[big[0]:big[-1] + 1]
+    up = np.nonzero((dev[:-1] < 0.0) & (dev[1:] >= 0.0))[0]
+    return 1.0 / float(np.mean(np.diff(tt[up]))) if up.size >= 2 else None
+
+
+def _jerks(a: np.ndarray, dt: float, slip: np.ndarray | None
+           ) -> tuple[float | None, float | None]:
+    """Peak jerk over 10 ms means after the event, and the peak within 0.1 s of the last
+    lock-up (the slip reaching 0)."""
+    w = max(1, int(round(_JERK_WINDOW_S / dt)))
+    n_win = a.size // w
+    if n_win < 2:
+        return None, None
+    a_win = a[: n_win * w].reshape(n_win, w).mean(axis=1)
+    jerk_series = np.abs(np.diff(a_win)) / (w * dt)
+    jerk = float(np.max(jerk_series))
+    if slip is None:
+        return jerk, None
+    locks = np.nonzero((slip[:-1] != 0.0) & (slip[1:] == 0.0))[0]
+    if not locks.size:
+        return jerk, None
+    k_lock = int(locks[-1]) + 1
+    lo = max(0, (k_lock - int(0.1 / dt)) // w)
+    hi = min(jerk_series.size, (k_lock + int(0.1 / dt)) // w + 1)
+    return jerk, (float(np.max(jerk_series[lo:hi])) if hi > lo else None)
+
+
+def _relock_s(locked_full: np.ndarray, tau: np.ndarray) -> float | None:
+    """Time after the event from which the clutch stays locked at full clamp (None: not by
+    the end of the run)."""
+    if not locked_full[-1]:
+        return None
+    not_ok = np.nonzero(~locked_full)[0]
+    return 0.0 if not not_ok.size else float(tau[not_ok[-1] + 1])
 
 
 def _first_peak(tau: np.ndarray, a: np.ndarray, a_final: float, step: float,
