@@ -41,7 +41,8 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
                          "period marker (default: step on the marker, right after the "
                          "period's sensor frames)")
     ap.add_argument("--stats", help="write the node's counters here (.json)")
-    ap.add_argument("--key", help="SecOC key file: authenticate CLUTCH_REQ")
+    ap.add_argument("--key", help="SecOC key file: authenticate the frames the DBC "
+                    "declares secured")
     ap.set_defaults(mode="realtime")
     args = ap.parse_args(argv)
     try:
@@ -57,7 +58,8 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
         print(f"ecu: error: {exc}", file=sys.stderr)
         return 2
     if secoc is None:
-        print("ecu: warning: no --key: CLUTCH_REQ goes out unauthenticated", file=sys.stderr)
+        print("ecu: warning: no --key: secured frames go out unauthenticated",
+              file=sys.stderr)
     node = EcuNode(cal, bus, net, secoc)
     cpu = CpuMeter()
     try:

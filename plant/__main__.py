@@ -78,7 +78,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return run_node(_main, argv)
 
 
-def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m plant", description="plant node")
     ap.add_argument("scenario", nargs="?",
                     help="a shipped scenario's name or a .toml path (or give --run)")
@@ -99,12 +99,17 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
                          "probe (our ECU does; default 0: start at once)")
     ap.add_argument("--trace", help="write the per-step truth here (.npz)")
     ap.add_argument("--stats", help="write the node's counters here (.json)")
-    ap.add_argument("--key", help="SecOC key file: accept only authenticated CLUTCH_REQ")
+    ap.add_argument("--key", help="SecOC key file: accept only authenticated requests (the "
+                    "frames the DBC declares secured)")
     ap.add_argument("--progress", metavar="FILE",
                     help="write the simulation time (s, one line) to this pipe every 0.25 "
                          "simulated seconds (the harness's progress line)")
     ap.set_defaults(mode="realtime")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
+    args = _parser().parse_args(argv)
     try:
         scen_over, model_over = _overrides(args.param)
         if args.gear is not None:
@@ -122,7 +127,8 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
         print(f"plant: error: {exc}", file=sys.stderr)
         return 2
     if secoc is None:
-        print("plant: warning: no --key: CLUTCH_REQ is not authenticated", file=sys.stderr)
+        print("plant: warning: no --key: secured frames are not authenticated",
+              file=sys.stderr)
     node = PlantNode(runner, bus, net, period_steps, secoc=secoc,
                      progress=_progress_writer(args.progress) if args.progress else None)
     status = 0

@@ -137,16 +137,22 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
     if out.duration_s > 0:
         out.bus_load_pct = 100.0 * bits / out.duration_s / net.bitrate_bit_s
     for name, ts in times.items():
-        st = out.stats[name]
-        gaps = [b - a for a, b in zip(ts, ts[1:], strict=False)]
-        if gaps:
-            mean = sum(gaps) / len(gaps)
-            st.cycle_ms = mean * 1e3
-            st.jitter_ms = math.sqrt(sum((g - mean) ** 2 for g in gaps) / len(gaps)) * 1e3
-            if st.dbc_cycle_ms:
-                st.violations = sum(g * 1e3 > _VIOLATION_FACTOR * st.dbc_cycle_ms for g in gaps)
-                st.early = sum(g * 1e3 < _EARLY_FACTOR * st.dbc_cycle_ms for g in gaps)
+        _cycle_stats(out.stats[name], ts)
     return out
+
+
+def _cycle_stats(st: MessageStats, times_s: list[float]) -> None:
+    """Mean cycle, jitter (standard deviation of the gaps), and gaps far beyond or short of
+    the DBC cycle, from one message's arrival times."""
+    gaps = [b - a for a, b in zip(times_s, times_s[1:], strict=False)]
+    if not gaps:
+        return
+    mean = sum(gaps) / len(gaps)
+    st.cycle_ms = mean * 1e3
+    st.jitter_ms = math.sqrt(sum((g - mean) ** 2 for g in gaps) / len(gaps)) * 1e3
+    if st.dbc_cycle_ms:
+        st.violations = sum(g * 1e3 > _VIOLATION_FACTOR * st.dbc_cycle_ms for g in gaps)
+        st.early = sum(g * 1e3 < _EARLY_FACTOR * st.dbc_cycle_ms for g in gaps)
 
 
 def write_csv(decoded: DecodedLog, path: str | Path, net: Network | None = None) -> None:

@@ -100,12 +100,8 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
     runner = PlantRunner(scenario, network=net, **model_options)
     period = runner.steps_per(cal.task_period_us * 1e-6)
     key = SecOCKey(secrets.token_bytes(16))
-    injectors: list[FaultyBus] = []
-    if faults:
-        def clock() -> float:
-            return runner.t_s
-        injectors = [FaultyBus(plant_bus, faults, clock, net, seed=1),
-                     FaultyBus(ecu_bus, faults, clock, net, seed=2)]
+    injectors = _injectors(plant_bus, ecu_bus, faults, runner, net)
+    if injectors:
         plant_bus, ecu_bus = injectors[0], injectors[1]
     ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key))
 
@@ -135,11 +131,23 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
             b.shutdown()
     plant_stats = plant.report()
     if injectors:
-        plant_stats["injected"] = {
-            "dropped": sum(i.stats.dropped for i in injectors),
-            "altered": sum(i.stats.altered for i in injectors),
-            "extra": sum(i.stats.extra for i in injectors)}
+        plant_stats["injected"] = {kind: sum(getattr(i.stats, kind) for i in injectors)
+                                   for kind in ("dropped", "altered", "extra")}
     ecu_stats = ecu.report()
     frames = counter.frames if log_bus is not None else sent_frames(plant_stats, ecu_stats)
     return RunResult(trace_of(scenario, runner.arrays()), "lockstep", "virtual", wall,
                      frames, plant_stats, ecu_stats, list(logs))
+
+
+def _injectors(plant_bus: can.BusABC, ecu_bus: can.BusABC, faults: Sequence[Fault],
+               runner: PlantRunner, net: Network) -> list[FaultyBus]:
+    """The fault injectors in front of each node's bus, on simulation time (none without
+    faults)."""
+    if not faults:
+        return []
+
+    def clock() -> float:
+        return runner.t_s
+
+    return [FaultyBus(plant_bus, faults, clock, net, seed=1),
+            FaultyBus(ecu_bus, faults, clock, net, seed=2)]
