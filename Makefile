@@ -6,7 +6,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test test-fast lint bench clean
+.PHONY: demo test test-fast lint bench docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,14 @@ bench: $(BIN)/python
 	$(BIN)/python bench/bench_ecu.py
 	$(BIN)/python bench/bench_rig.py
 	$(BIN)/python bench/bench_paper.py
+
+# The measured pages of docs/ (tables, figures, the paper's and the fault catalogue's
+# reports), written from fresh runs on this machine with its name and the date; never edited.
+docs: $(BIN)/python
+	$(BIN)/python -m pip install -q .
+	$(BIN)/hil report --out docs/measured
+	$(BIN)/hil paper --out docs/paper
+	$(BIN)/hil faults --out docs/faults --no-logs
 
 clean:
 	rm -rf $(VENV) build *.egg-info

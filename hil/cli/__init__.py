@@ -8,6 +8,7 @@
     hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--jobs N] [--json]
     hil paper --out DIR [--bus] [--jobs N]
     hil faults [--out DIR] [--json]
+    hil report [--out DIR] [--page NAME ...]        the docs' measured pages
     hil decode LOG [--csv OUT] [--json]
     hil plot LOG|RUN_DIR [--out PNG]
     hil bus [--host H] [--port P]
@@ -28,14 +29,27 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from hil.cli import bus, busload, calibrate, decode, faults, model, node, paper, plot, run, sweep
+from hil.cli import (
+    bus,
+    busload,
+    calibrate,
+    decode,
+    faults,
+    model,
+    node,
+    paper,
+    plot,
+    report,
+    run,
+    sweep,
+)
 from hil.cli.output import end_progress
 from hil.errors import HilError
 
 __all__ = ["build_parser", "main"]
 
 #: the sub-commands, in the order ``hil --help`` lists them
-COMMANDS = (model, busload, run, sweep, paper, faults, decode, plot, bus, node, calibrate)
+COMMANDS = (model, busload, run, sweep, paper, faults, report, decode, plot, bus, node, calibrate)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -9,16 +9,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from hil.analysis.decode import decode_log, write_csv
 from hil.analysis.kpi import trace_kpis
 from hil.cli.output import end_progress, print_table, progress_for
 from hil.errors import UsageError
 from hil.params import build_calibration, describe_params, parse_params, scenario_with
 from hil.rig import RunResult, run
 from hil.rig.faults import parse_fault
-from hil.rig.mil import run_open_loop
+from hil.rig.rundir import write_run_dir
 from hil.spec import BusSpec, RunSpec
 from plant.scenario import scenario_names
 
@@ -108,7 +105,7 @@ def main(args: argparse.Namespace) -> int:
         result["bus"] = res.bus_figures()
     if out_dir is not None:
         try:
-            _write_run_dir(out_dir, spec, res, result)
+            write_run_dir(out_dir, spec, res, result)
         except OSError as exc:
             raise UsageError(f"--out {out_dir}: cannot write {exc.filename or 'it'} "
                              f"({exc.strerror})") from None
@@ -131,20 +128,6 @@ def main(args: argparse.Namespace) -> int:
 def _print_started(pids: dict[str, int]) -> None:
     print("hil: started " + ", ".join(f"{k} pid {v}" for k, v in pids.items()),
           file=sys.stderr, flush=True)
-
-
-def _write_run_dir(out_dir: Path, spec: RunSpec, res: RunResult,
-                   result: dict[str, Any]) -> None:
-    np.savez(out_dir / "trace.npz", **res.trace.series)  # type: ignore[arg-type]
-    options: dict[str, Any] = dict(spec.model_options)
-    open_loop = run_open_loop(spec.scenario, **options)
-    np.savez(out_dir / "open_loop.npz", **open_loop.series)  # type: ignore[arg-type]
-    (out_dir / "kpis.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    if res.on_bus:
-        write_csv(decode_log(out_dir / "run.blf"), out_dir / "decoded.csv")
-    from hil.analysis.plot import plot_run_dir  # matplotlib: only when a plot is asked for
-
-    plot_run_dir(out_dir)
 
 
 def _print_bus(res: RunResult) -> None:

@@ -14,6 +14,7 @@ clutch opened without a genuine tip-in or tip-out detected from valid inputs.
 from __future__ import annotations
 
 import json
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ from hil.analysis.decode import decode_log
 from hil.errors import HilError
 from hil.rig import run_rig
 from hil.spec import BusSpec, RunSpec
+from hil.studies.provenance import header
 from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
@@ -82,19 +84,32 @@ def _unsafe(res: Any, full_n: float) -> int:
     return n
 
 
-def run_catalogue(out_dir: str | Path | None = None) -> list[dict[str, Any]]:
+def run_catalogue(out_dir: str | Path | None = None, keep_logs: bool = True
+                  ) -> list[dict[str, Any]]:
+    """Run every fault of the catalogue on S1; with ``out_dir``, write the table, the JSON
+    and (``keep_logs``) each fault's log there. Each log is decoded and checked complete
+    whether it is kept or not."""
     out = Path(out_dir) if out_dir else None
     if out is not None:
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise HilError(f"--out {out}: {exc.strerror}") from None
+    with tempfile.TemporaryDirectory() as tmp:
+        log_dir = out if out is not None and keep_logs else Path(tmp)
+        rows = _catalogue(log_dir if out is not None else None)
+    if out is not None:
+        _write(out, rows)
+    return rows
+
+
+def _catalogue(log_dir: Path | None) -> list[dict[str, Any]]:
     clean = _run([], None)
     a_clean = clean.trace["accel_m_s2"]
     full_raw = 40000
     rows = []
     for name, specs, what in CATALOGUE:
-        log = out / f"{name}.blf" if out else None
+        log = log_dir / f"{name}.blf" if log_dir is not None else None
         res = _run(specs, log)
         a = res.trace["accel_m_s2"]
         e2e = res.ecu.get("e2e", {})
@@ -119,16 +134,18 @@ def run_catalogue(out_dir: str | Path | None = None) -> list[dict[str, Any]]:
             "ecu_modes": seq,
             "log_complete": log_ok,
         })
-    if out is not None:
-        (out / "faults.json").write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
-        lines = ["# Fault catalogue (S1, lock-step rig on virtual)", "",
-                 "| fault | what | ECU modes | max accel dev m/s² | unsafe | lost | rejected "
-                 "| recovered | log complete |", "|---|---|---|---|---|---|---|---|---|"]
-        for r in rows:
-            lines.append(f"| {r['fault']} | {r['what']} | "
-                         f"{' > '.join(MODE_NAMES[m] for m in r['ecu_modes'])} | "
-                         f"{r['max_accel_deviation_m_s2']:.3f} | {r['unsafe_commands']} | "
-                         f"{r['frames_lost']} | {r['frames_rejected']} | {r['recovered']} | "
-                         f"{r['log_complete']} |")
-        (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     return rows
+
+
+def _write(out: Path, rows: list[dict[str, Any]]) -> None:
+    (out / "faults.json").write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
+    lines = header("Fault catalogue (S1, lock-step rig on virtual)", "hil faults") + [
+        "| fault | what | ECU modes | max accel dev m/s² | unsafe | lost | rejected "
+        "| recovered | log complete |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['fault']} | {r['what']} | "
+                     f"{' > '.join(MODE_NAMES[m] for m in r['ecu_modes'])} | "
+                     f"{r['max_accel_deviation_m_s2']:.3f} | {r['unsafe_commands']} | "
+                     f"{r['frames_lost']} | {r['frames_rejected']} | {r['recovered']} | "
+                     f"{r['log_complete']} |")
+    (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")

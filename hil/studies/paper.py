@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hil.errors import HilError  # noqa: E402
+from hil.studies.provenance import header  # noqa: E402
 from hil.studies.sweep import Case, run_cases  # noqa: E402
 from plant.design_model import design_model  # noqa: E402
 from plant.params import default_params  # noqa: E402
@@ -115,14 +116,14 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
     wall = time.perf_counter() - t0
     r = {res["label"]: res for res in results}
     where = "over the lock-step rig (virtual)" if bus else "in-process"
-    lines: list[str] = [f"# Reproduction of Mashadi & Badrykoohi (2015), by `hil paper"
-                        f"{' --bus' if bus else ''}`", "",
-                        f"{len(cases)} runs, {where}, {wall:.1f} s wall. Every number below is "
-                        "measured by this run.", ""]
+    lines = header("Reproduction of Mashadi & Badrykoohi (2015)",
+                   f"hil paper{' --bus' if bus else ''}")
+    lines += [f"{len(cases)} runs, {where}, {wall:.1f} s wall. Every number below is "
+              "measured by this run.", ""]
     summary: dict[str, Any] = {"wall_s": wall, "bus": bus, "runs": {}}
     for label, res in r.items():
         summary["runs"][label] = {k: v for k, v in res.items() if k != "series"}
-    lines += _design_model_section()
+    lines += design_model_section()
     lines += _open_loop_section(r, out)
     lines += _controlled_section(r, out)
     lines += _table3_section(r, out)
@@ -139,7 +140,8 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
 Runs = dict[str, dict[str, Any]]
 
 
-def _design_model_section() -> list[str]:
+def design_model_section() -> list[str]:
+    """Eqs. 29-32 against our design model, as a Markdown table and a verdict."""
     dm = design_model(default_params(), 1)
     lines = ["## Design model, Eqs. 29-32 (1st gear)", "",
              "| coefficient | paper | ours | difference |", "|---|---|---|---|"]
