@@ -60,6 +60,7 @@ def phys_to_raw(sig: SignalSpec, value: float) -> int:
 
 
 def raw_to_phys(sig: SignalSpec, raw: int) -> float:
+    """Raw to physical with the DBC's scale and offset (the one place it is written)."""
     return raw * sig.scale + sig.offset
 
 
@@ -270,7 +271,7 @@ class Receiver:
         """Neither the signal's "invalid" value nor outside its DBC range (counted)."""
         if sig.invalid_raw is not None and raw == sig.invalid_raw:
             return False
-        phys = raw * sig.scale + sig.offset
+        phys = raw_to_phys(sig, raw)
         if not sig.minimum - 1e-9 <= phys <= sig.maximum + 1e-9:
             self.out_of_range[sig.name] = self.out_of_range.get(sig.name, 0) + 1
             return False

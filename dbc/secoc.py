@@ -6,20 +6,20 @@ Which frames and their layout come from the DBC's ``SecOC*`` message attributes,
 has one (:mod:`dbc.codec`), so no node names a secured message. For ``CLUTCH_REQ``: the
 authentic PDU is bytes 0-3 (E2E CRC, counter, force); byte 4 carries the 8 low bits of a
 64-bit freshness value, bytes 5-7 the first 24 bits of AES-128-CMAC over (data ID, authentic
-PDU, full freshness). The MAC input has the layout of
-cantools' SecOC helper (``cantools.autosar.secoc.compute_authenticator``: the same bitstruct
-format, compiled once per node instead of parsed per frame, which was two thirds of a MAC's
-cost; the tests check both give the same bytes, the one place that attaches cantools' SecOC
-properties to a DBC message, which cantools reads only from ARXML) and the CMAC is the
-``cryptography`` package's; MACs are compared with :func:`hmac.compare_digest`.
+PDU, full freshness). The MAC input has the layout of cantools' SecOC helper
+(``cantools.autosar.secoc.compute_authenticator``: the same bitstruct format, compiled once
+per layout because parsing it per frame dominates a MAC's cost; the tests check both give
+the same bytes, the one place that attaches cantools' SecOC properties to a DBC message,
+which cantools reads only from ARXML) and the CMAC is the ``cryptography`` package's; MACs
+are compared with :func:`hmac.compare_digest`.
 
 Freshness: a sender's counter starts at the microseconds since 1970 and counts the secured
 frames it sends, so it only grows, across restarts too. The receiver rebuilds the full value
 from the bits sent and its last accepted value of that message, or from the upper bits the
-sender publishes in the message's ``SecOCSyncMessage`` (``CLUTCH_FRESHNESS``: resynchronisation
-after a restart); it accepts a frame only if the MAC
-verifies *and* the freshness is newer than the last accepted one (replays fail). The sync frame
-itself is only a hint: a forged one can at worst make genuine frames fail (clutch closed).
+sender publishes in the message's ``SecOCSyncMessage`` (``CLUTCH_FRESHNESS``:
+resynchronisation after a restart); it accepts a frame only if the MAC verifies *and* the
+freshness is newer than the last accepted one (replays fail). The sync frame itself is only a
+hint: a forged one can at worst make genuine frames fail (clutch closed).
 
 A 24-bit MAC is forged once in 2^24 tries, so failures are counted and rate-limited: after
 ``max_failures`` in ``window_s`` the receiver rejects everything for ``lockout_s``.
@@ -28,10 +28,11 @@ Before the receiver knows any freshness (no frame accepted, no ``CLUTCH_FRESHNES
 a receiver that starts after its sender) a frame cannot be verified at all. It is rejected and
 counted as ``unsynchronised`` (AUTOSAR's freshness failure), not as a MAC failure: it says
 nothing about an attacker, and counting it would lock a late-starting receiver out of the
-genuine stream (a clean rig run used to report 6-7 MAC failures this way).
+genuine stream.
 
-Key handling: one random 128-bit key per rig in a file (hex, mode 0600) given to both nodes;
-it is never printed or logged (:class:`SecOCKey` has no useful repr).
+Key handling: one random 128-bit key per run, handed to both nodes through an inherited pipe
+by the rig (or a file, hex, mode 0600, for nodes started by hand); it is never printed or
+logged (:class:`SecOCKey` has no useful repr).
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ from typing import Any
 import can
 
 from canlink.realtime import percentiles, realtime_section
-from dbc.codec import Receiver, Transmitter
+from dbc.codec import Receiver, Transmitter, raw_to_phys
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.network import Network
 from dbc.secoc import SecOCReceiver, SecOCStatus
@@ -157,7 +157,7 @@ class PlantNode:
         raw, ok = self.rx.signal("CLUTCH_REQ", "ClampForceReq")
         self.safe_default = not ok
         if ok:
-            self.cmd_n = raw * self._req_sig.scale + self._req_sig.offset
+            self.cmd_n = raw_to_phys(self._req_sig, raw)
         else:
             self.cmd_n = self.full_n
             if period_start:

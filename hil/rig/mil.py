@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from dbc.codec import raw_to_phys
 from dbc.network import load_network
 from ecu.calibration import Calibration
 from ecu.core import EcuInputs, EcuOutputs, initial_state
@@ -70,7 +71,7 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
             n0 = runner.k
             if progress is not None and n0 % 1000 == 0:
                 progress(runner.t_s, scenario.duration_s)
-            runner.advance(out.clamp_force_req_raw * clamp_sig.scale + clamp_sig.offset, every)
+            runner.advance(raw_to_phys(clamp_sig, out.clamp_force_req_raw), every)
             for _ in range(runner.k - n0):
                 extra["ecu_mode"].append(out.mode)
                 extra["gain_raw"].append(out.gain_raw)
