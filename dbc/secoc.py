@@ -207,20 +207,44 @@ class SecOCReceiver:
         return self.check(layout, frame, now_s) is SecOCStatus.AUTHENTIC
 
     def check(self, layout: SecOCConfig, frame: bytes, now_s: float) -> SecOCStatus:
-        """Verify one secured frame received at ``now_s``; counts the outcome."""
-        if now_s < self._locked_until:
-            self.stats.locked_out += 1
-            return SecOCStatus.LOCKED_OUT
+        """Verify one secured frame received at ``now_s``; counts the outcome.
+
+        During a lockout every frame is rejected, but an authentic one still advances the
+        accepted freshness: a genuine frame the receiver ignored can never be replayed
+        after the lockout. A freshness is accepted once and only in increasing order,
+        whatever state the receiver is in."""
+        locked = now_s < self._locked_until
+        if len(frame) * 8 != (layout.payload_len * 8 + layout.tx_bits + layout.mac_bits):
+            return self._locked() if locked else self._fail(now_s, SecOCStatus.MAC_FAILURE)
+        if not self.synchronised(layout):
+            self.stats.unsynchronised += 1
+            return SecOCStatus.UNSYNCHRONISED
+        last = self.last.get(layout.data_id)
+        found = self._freshness_of(layout, frame)
+        if found is None:
+            return self._locked() if locked else self._fail(now_s, SecOCStatus.MAC_FAILURE)
+        fresh, resync = found
+        if last is not None and fresh <= last:
+            if locked:
+                return self._locked()
+            self.stats.replays += 1
+            return self._fail(now_s, SecOCStatus.REPLAY)
+        self.last[layout.data_id] = fresh
+        if locked:
+            return self._locked()
+        if resync:
+            self.stats.resyncs += 1
+        self.stats.accepted += 1
+        return SecOCStatus.AUTHENTIC
+
+    def _freshness_of(self, layout: SecOCConfig, frame: bytes) -> tuple[int, bool] | None:
+        """The full freshness whose MAC the frame carries (and whether it came from the
+        sender's hint rather than the last accepted value), or None: no candidate verifies."""
         n, tx_bits, mac_bits = layout.payload_len, layout.tx_bits, layout.mac_bits
-        if len(frame) * 8 != n * 8 + tx_bits + mac_bits:
-            return self._fail(now_s, SecOCStatus.MAC_FAILURE)
         tail = int.from_bytes(frame[n:], "big")
         low = tail >> mac_bits
         mac = (tail & ((1 << mac_bits) - 1)).to_bytes((mac_bits + 7) // 8, "big")
         mask = (1 << tx_bits) - 1
-        if not self.synchronised(layout):
-            self.stats.unsynchronised += 1
-            return SecOCStatus.UNSYNCHRONISED
         last = self.last.get(layout.data_id)
         hint = self.hints.get(layout.sync_message)
         candidates = []
@@ -237,15 +261,12 @@ class SecOCReceiver:
             expected = _mac_bits(self.key, layout, frame[:n], fresh).to_bytes(
                 (mac_bits + 7) // 8, "big")
             if hmac.compare_digest(expected, mac):
-                if last is not None and fresh <= last:
-                    self.stats.replays += 1
-                    return self._fail(now_s, SecOCStatus.REPLAY)
-                if last is not None and fresh != candidates[0]:
-                    self.stats.resyncs += 1
-                self.last[layout.data_id] = fresh
-                self.stats.accepted += 1
-                return SecOCStatus.AUTHENTIC
-        return self._fail(now_s, SecOCStatus.MAC_FAILURE)
+                return fresh, last is not None and fresh != candidates[0]
+        return None
+
+    def _locked(self) -> SecOCStatus:
+        self.stats.locked_out += 1
+        return SecOCStatus.LOCKED_OUT
 
     def _fail(self, now_s: float, status: SecOCStatus) -> SecOCStatus:
         self.stats.mac_failures += 1

@@ -204,3 +204,50 @@ def test_without_a_sender_key_no_hints_and_no_mac():
     tx = Transmitter(NET)
     assert tx.freshness_hints(["CLUTCH_REQ"]) == {}
     assert tx.encode("CLUTCH_REQ", {"ClampForceReq": 1}, raw=True)[4:] == bytes(4)
+
+
+# -- freshness is accepted once and in order, whatever state the receiver is in ---------------
+
+def test_genuine_frames_ignored_during_a_lockout_cannot_be_replayed_after_it():
+    """The attack: 10 bad MACs lock the receiver out; the genuine requests it ignores
+    meanwhile are recorded and replayed right after the lockout."""
+    tx, s, r = pair()
+    assert r.verify(LAY, s.secure(LAY, request(tx)), 0.0)
+    for k in range(10):
+        r.verify(LAY, bytes(8), 0.01 + 0.001 * k)
+    recorded = [s.secure(LAY, request(tx, 5000)) for _ in range(3)]
+    for k, frame in enumerate(recorded):
+        assert not r.verify(LAY, frame, 0.1 + 0.01 * k)  # ignored: locked out
+    for k, frame in enumerate(recorded):
+        assert r.check(LAY, frame, 1.2 + 0.01 * k) is SecOCStatus.REPLAY
+    assert r.verify(LAY, s.secure(LAY, request(tx)), 1.3)  # the genuine stream goes on
+
+
+@settings(max_examples=300, deadline=None)
+@given(script=st.lists(st.tuples(st.sampled_from(["genuine", "junk", "replay", "wait"]),
+                                 st.integers(0, 50)), min_size=5, max_size=80))
+def test_a_freshness_is_accepted_once_and_only_in_increasing_order(script):
+    """Whatever the mix of genuine frames, junk (which locks the receiver out), replays and
+    pauses: an accepted frame is newer than every genuine frame the receiver was shown
+    before it, locked out or not."""
+    tx, s, r = pair(start=1 << 40)
+    sent: list[tuple[int, bytes]] = []
+    shown_max = -1  # the newest genuine freshness shown to the receiver so far
+    now = 0.0
+    for action, n in script:
+        now += 0.001 + (0.5 if action == "wait" else 0.0)
+        if action == "genuine":
+            frame = s.secure(LAY, request(tx))
+            sent.append((s.freshness, frame))
+            fresh = s.freshness
+        elif action == "junk":
+            for k in range(n % 12):  # a burst of bad MACs
+                r.verify(LAY, bytes([k]) * 8, now)
+            continue
+        elif action == "replay" and sent:
+            fresh, frame = sent[n % len(sent)]
+        else:
+            continue
+        if r.verify(LAY, frame, now):
+            assert fresh > shown_max, "accepted a frame older than one already shown"
+        shown_max = max(shown_max, fresh)
