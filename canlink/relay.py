@@ -19,7 +19,7 @@ hop and comes back with cold caches.
 Record: u32 arbitration id (bit 31: extended), u8 dlc, u8 flags (bit 0 remote), 2 pad bytes,
 8 data bytes, little-endian.
 
-    python -m hil.rig.broker --kind relay [--host 127.0.0.1] [--port 0]   (or ``hil bus``)
+    python -m hil.rig.brokerd --kind relay [--host 127.0.0.1] [--port 0]   (or ``hil bus``)
 """
 
 from __future__ import annotations

@@ -108,9 +108,22 @@ class Transmitter:
             counter = (self.counters.get(name, -1) + 1) % COUNTER_MODULO
             self.counters[name] = counter
             protect(data, spec.e2e.data_id, counter, spec.e2e.covered or None)
-        if spec.secoc is not None and self.secoc is not None:
+        if spec.secoc is not None and self.secoc is not None and \
+                spec.secoc.crypto_message is None:
             return self.secoc.secure(spec.secoc, bytes(data))
         return bytes(data)
+
+    def frames(self, name: str, values: Mapping[str, float], *, raw: bool = False
+               ) -> list[can.Message]:
+        """The frames that carry message ``name``: the message, and for a message whose MAC
+        travels separately (``SecOCCryptoMessage``) its cryptographic PDU right after it."""
+        msg = self.message(name, values, raw=raw)
+        lay = self.network.spec(name).secoc
+        if lay is None or lay.crypto_message is None or self.secoc is None:
+            return [msg]
+        crypto = self.secoc.authenticate(lay, bytes(msg.data), self.counters.get(name, 0))
+        return [msg, can.Message(arbitration_id=self.network.spec(lay.crypto_message).frame_id,
+                                 data=FrameData(crypto), is_extended_id=False)]
 
     def freshness_hints(self, names: Iterable[str]) -> dict[str, dict[str, int]]:
         """The sync messages (raw values) that let a receiver rebuild the freshness of the
@@ -158,6 +171,7 @@ class RxResult:
     status: E2EStatus | None  # None: not E2E protected (harness frames) or unknown
     accepted: bool  # decoded and stored as the latest value
     secoc: SecOCStatus | None = None  # None: not secured, not verified, or E2E failed first
+    pending: bool = False  # an authentic PDU held until its cryptographic PDU verifies it
 
 
 @dataclass
@@ -166,6 +180,7 @@ class _RxState:
     checker: E2EChecker | None
     raw: dict[str, int] = field(default_factory=dict)
     authentic: bool = True  # a secured message: the latest frame verified
+    pending: tuple[bytes, float] | None = None  # authentic PDU awaiting its crypto PDU
 
 
 class Receiver:
@@ -178,9 +193,14 @@ class Receiver:
         self.secoc = secoc
         self.states: dict[int, _RxState] = {}
         self._hint_signal: dict[int, str] = {}  # sync message ID -> its freshness signal
+        self._crypto_of: dict[int, int] = {}  # crypto PDU ID -> its authentic PDU's ID
         names = list(names)
-        for name in names:
+        for name in list(names):
             lay = network.spec(name).secoc
+            if lay is not None and lay.crypto_message is not None:
+                self._crypto_of[network.spec(lay.crypto_message).frame_id] = \
+                    network.spec(name).frame_id
+                names.append(lay.crypto_message)  # heard, verified or (without a key) ignored
             if lay is not None and secoc is not None:
                 self._hint_signal[network.spec(lay.sync_message).frame_id] = lay.sync_signal
                 if lay.sync_message not in names:
@@ -201,6 +221,47 @@ class Receiver:
             return RxResult(None, None, False)
         spec = st.spec
         data = bytes(data)  # one copy, whatever the caller holds
+        if frame_id in self._crypto_of:
+            return self._receive_crypto(frame_id, data, now_s)
+        lay = spec.secoc
+        if lay is not None and lay.crypto_message is not None and self.secoc is not None:
+            if len(data) != spec.length:
+                self.unknown_frames += 1
+                return RxResult(spec.name, E2EStatus.WRONG_LENGTH, False)
+            st.pending = (data, now_s)  # used once its cryptographic PDU verifies it
+            return RxResult(spec.name, None, False, pending=True)
+        return self._accept(st, data, now_s)
+
+    def _receive_crypto(self, frame_id: int, data: bytes, now_s: float) -> RxResult:
+        """A cryptographic PDU: verify the authentic PDU it follows, then check and use it."""
+        auth = self.states[self._crypto_of[frame_id]]
+        if self.secoc is None:  # no key: nothing to verify with
+            return RxResult(self.states[frame_id].spec.name, None, True)
+        lay = auth.spec.secoc
+        assert lay is not None  # only secured messages have a cryptographic PDU
+        pending, auth.pending = auth.pending, None
+        link = -1
+        if pending is not None and auth.spec.counter_signal is not None:
+            try:
+                link = self.network.packers[auth.spec.frame_id].unpack(pending[0])[
+                    auth.spec.counter_signal]
+            except Exception:  # noqa: BLE001 - a frame must never crash a node
+                link = -1
+        verdict = self.secoc.check_crypto(lay, None if pending is None else pending[0], data,
+                                          link, now_s)
+        if verdict is SecOCStatus.UNPAIRED:  # a loss, not a forgery: E2E times it out
+            return RxResult(auth.spec.name, None, False, verdict)
+        if verdict is not SecOCStatus.AUTHENTIC or pending is None:
+            auth.authentic = False
+            return RxResult(auth.spec.name, None, False, verdict)
+        auth.authentic = True
+        res = self._accept(auth, pending[0], pending[1])
+        return RxResult(res.name, res.status, res.accepted, verdict)
+
+    def _accept(self, st: _RxState, data: bytes, now_s: float) -> RxResult:
+        """E2E check, decode and (for an in-payload secured frame) verification."""
+        spec = st.spec
+        frame_id = spec.frame_id
         if st.checker is not None:
             status = st.checker.check(data, now_s)
             if status not in (E2EStatus.OK, E2EStatus.OK_SOME_LOST):
@@ -220,7 +281,7 @@ class Receiver:
         hint = self._hint_signal.get(frame_id)
         if hint is not None:
             self.secoc.sync(spec.name, st.raw[hint])
-        if spec.secoc is None:
+        if spec.secoc is None or spec.secoc.crypto_message is not None:
             return RxResult(spec.name, status, True)
         verdict = self.secoc.check(spec.secoc, data, now_s)
         st.authentic = verdict is SecOCStatus.AUTHENTIC

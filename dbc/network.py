@@ -6,7 +6,8 @@ signal is the E2E counter and which the CRC, the Data ID, the timeout, each sign
 hard-codes an ID. The E2E declarations are custom DBC attributes (``E2EProfile``,
 ``E2EDataID``, ``E2ECounterSignal``, ``E2ECrcSignal``, ``E2ETimeoutCycles``,
 ``E2EMaxDeltaCounter``), the SecOC ones likewise (``SecOCDataID``, ``SecOCPayloadLength``,
-``SecOCFreshnessBits``, ``SecOCFreshnessTxBits``, ``SecOCAuthTxBits``, ``SecOCSyncMessage``),
+``SecOCFreshnessBits``, ``SecOCFreshnessTxBits``, ``SecOCAuthTxBits``, ``SecOCSyncMessage``,
+and for a MAC in a separate frame ``SecOCCryptoMessage`` and ``SecOCMessageLinkBits``),
 so any DBC tool shows them and the codec finds them generically. ``SigInvalidRaw`` marks a signal's
 "signal invalid" raw value; ``HarnessFrame`` marks rig-only frames.
 """
@@ -100,11 +101,24 @@ def _secoc_config(db: Database, msg: Message) -> SecOCConfig | None:
     data = [s for s in sync.signals if s.name not in e2e_signals]
     if len(data) != 1:
         raise ValueError(f"message {sync_name}: expected one freshness signal besides E2E")
+    crypto_name = str(_attr(msg, "SecOCCryptoMessage", "")) or None
+    if crypto_name is not None:
+        try:
+            crypto = db.get_message_by_name(crypto_name)
+        except KeyError:
+            raise ValueError(f"message {msg.name}: SecOCCryptoMessage {crypto_name!r}: "
+                             "expected a message of the DBC") from None
+        bits = attr("SecOCMessageLinkBits") + attr("SecOCFreshnessTxBits") + \
+            attr("SecOCAuthTxBits")
+        if crypto.length * 8 != bits:
+            raise ValueError(f"message {crypto_name}: expected {bits // 8} bytes (link, "
+                             "freshness and MAC bits)")
     return SecOCConfig(data_id=attr("SecOCDataID"), payload_len=attr("SecOCPayloadLength"),
                        freshness_bits=attr("SecOCFreshnessBits"),
                        tx_bits=attr("SecOCFreshnessTxBits"), mac_bits=attr("SecOCAuthTxBits"),
                        sync_message=sync_name, sync_signal=data[0].name,
-                       sync_bits=data[0].length)
+                       sync_bits=data[0].length, crypto_message=crypto_name,
+                       link_bits=attr("SecOCMessageLinkBits"))
 
 
 def _message_spec(db: Database, msg: Message) -> MessageSpec:

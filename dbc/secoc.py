@@ -69,6 +69,7 @@ class SecOCKey:
         if len(key) != 16:
             raise SecOCError("SecOC key: expected 16 bytes (AES-128)")
         self._key = key
+        self._base = CMAC(algorithms.AES(key))  # keyed once; each MAC starts from a copy
 
     def __repr__(self) -> str:
         return "SecOCKey(<hidden>)"
@@ -76,7 +77,7 @@ class SecOCKey:
     __str__ = __repr__
 
     def cmac(self, data: bytes) -> bytes:
-        c = CMAC(algorithms.AES(self._key))
+        c = self._base.copy()  # a quarter of a fresh CMAC's cost (no key schedule)
         c.update(data)
         return c.finalize()
 
@@ -116,6 +117,10 @@ class SecOCConfig:
     sync_message: str  # SecOCSyncMessage: the frame that carries the sender's upper bits
     sync_signal: str  # that frame's one data signal (its upper freshness bits)
     sync_bits: int  # that signal's width
+    #: SecOCCryptoMessage: the MAC travels in this separate frame (AUTOSAR's cryptographic
+    #: PDU), sent right after the authentic one; None: in the frame's own tail bytes
+    crypto_message: str | None = None
+    link_bits: int = 0  # SecOCMessageLinkBits: the authentic PDU's E2E counter, repeated
     #: compiled bitstruct of the MAC input: data ID u16, authentic PDU, full freshness
     auth_input: Any = field(init=False, repr=False, compare=False)
 
@@ -151,6 +156,17 @@ class SecOCSender:
         tail = ((self.freshness & ((1 << layout.tx_bits) - 1)) << layout.mac_bits) | mac
         return frame[:n] + tail.to_bytes(len(frame) - n, "big")
 
+    def authenticate(self, layout: SecOCConfig, frame: bytes, link: int) -> bytes:
+        """The cryptographic PDU for authentic ``frame`` (E2E filled, alive counter ``link``):
+        the link, the low freshness bits and the MAC, big-endian."""
+        self.freshness += 1
+        mac = _mac_bits(self.key, layout, frame[:layout.payload_len], self.freshness)
+        low = self.freshness & ((1 << layout.tx_bits) - 1)
+        tail = (((link & ((1 << layout.link_bits) - 1)) << (layout.tx_bits + layout.mac_bits))
+                | (low << layout.mac_bits) | mac)
+        return tail.to_bytes((layout.link_bits + layout.tx_bits + layout.mac_bits + 7) // 8,
+                             "big")
+
     def sync_value(self, layout: SecOCConfig) -> int:
         """The upper bits for ``layout.sync_message``: the next frame's freshness without the
         bits that frame transmits itself."""
@@ -165,6 +181,7 @@ class SecOCStatus(Enum):
     MAC_FAILURE = "mac_failure"  # MAC wrong (or frame length wrong)
     REPLAY = "replay"  # MAC right, freshness not newer than the last accepted
     LOCKED_OUT = "locked_out"  # too many failures lately: everything rejected
+    UNPAIRED = "unpaired"  # a cryptographic PDU without its authentic PDU (one was lost)
 
 
 @dataclass
@@ -175,12 +192,13 @@ class SecOCStats:
     locked_out: int = 0
     resyncs: int = 0
     unsynchronised: int = 0  # rejected before any freshness was known (not a MAC failure)
+    unpaired: int = 0  # cryptographic PDUs whose authentic PDU was lost (not a MAC failure)
 
 
 class SecOCReceiver:
-    """Verifies secured frames; time is the caller's (``now_s``). Freshness is kept per
-    message, the sender's hints per sync message; failures of all messages share one rate
-    limit (one attacker)."""
+    """Verifies secured frames; time is the caller's (``now_s``). Freshness, failures and
+    lockouts are kept per message (a message that fails locks out only itself: a faulty or
+    attacked sensor must not silence the others), the sender's hints per sync message."""
 
     def __init__(self, key: SecOCKey, *, max_failures: int = 10,
                  window_s: float = 1.0, lockout_s: float = 1.0) -> None:
@@ -191,8 +209,8 @@ class SecOCReceiver:
         self.max_failures = max_failures
         self.window_s = window_s
         self.lockout_s = lockout_s
-        self._failures: list[float] = []
-        self._locked_until = -1.0
+        self._failures: dict[int, list[float]] = {}  # data ID -> recent failure times
+        self._locked_until: dict[int, float] = {}  # data ID -> end of its lockout
 
     def synchronised(self, layout: SecOCConfig) -> bool:
         """A freshness is known (a frame accepted or a hint heard): frames can be verified."""
@@ -207,28 +225,56 @@ class SecOCReceiver:
         return self.check(layout, frame, now_s) is SecOCStatus.AUTHENTIC
 
     def check(self, layout: SecOCConfig, frame: bytes, now_s: float) -> SecOCStatus:
-        """Verify one secured frame received at ``now_s``; counts the outcome.
+        """Verify one secured frame (MAC in its own tail) received at ``now_s``.
 
         During a lockout every frame is rejected, but an authentic one still advances the
         accepted freshness: a genuine frame the receiver ignored can never be replayed
         after the lockout. A freshness is accepted once and only in increasing order,
         whatever state the receiver is in."""
-        locked = now_s < self._locked_until
-        if len(frame) * 8 != (layout.payload_len * 8 + layout.tx_bits + layout.mac_bits):
-            return self._locked() if locked else self._fail(now_s, SecOCStatus.MAC_FAILURE)
+        n = layout.payload_len
+        if len(frame) * 8 != n * 8 + layout.tx_bits + layout.mac_bits:
+            return self._verdict(layout, b"", -1, b"", now_s)  # malformed: a failure
+        tail = int.from_bytes(frame[n:], "big")
+        mac = (tail & ((1 << layout.mac_bits) - 1)).to_bytes((layout.mac_bits + 7) // 8, "big")
+        return self._verdict(layout, frame[:n], tail >> layout.mac_bits, mac, now_s)
+
+    def check_crypto(self, layout: SecOCConfig, authentic: bytes | None, crypto: bytes,
+                     link: int, now_s: float) -> SecOCStatus:
+        """Verify a cryptographic PDU against the authentic PDU it follows (``None``: none
+        arrived) whose alive counter is ``link``; as :meth:`check` otherwise."""
+        bits = layout.link_bits + layout.tx_bits + layout.mac_bits
+        tail = int.from_bytes(crypto, "big")
+        sent_link = tail >> (layout.tx_bits + layout.mac_bits)
+        if len(crypto) != (bits + 7) // 8:
+            return self._verdict(layout, b"", -1, b"", now_s)  # malformed: a failure
+        if authentic is None or sent_link != link:  # its authentic PDU was lost or late
+            self.stats.unpaired += 1
+            return SecOCStatus.UNPAIRED
+        mac = (tail & ((1 << layout.mac_bits) - 1)).to_bytes((layout.mac_bits + 7) // 8, "big")
+        low = (tail >> layout.mac_bits) & ((1 << layout.tx_bits) - 1)
+        return self._verdict(layout, authentic[:layout.payload_len], low, mac, now_s)
+
+    def _verdict(self, layout: SecOCConfig, payload: bytes, low: int, mac: bytes,
+                 now_s: float) -> SecOCStatus:
+        """``low`` < 0: the frame is malformed (a failure without a MAC to check)."""
+        locked = now_s < self._locked_until.get(layout.data_id, -1.0)
+        if low < 0:
+            return self._locked() if locked else self._fail(layout, now_s,
+                                                            SecOCStatus.MAC_FAILURE)
         if not self.synchronised(layout):
             self.stats.unsynchronised += 1
             return SecOCStatus.UNSYNCHRONISED
         last = self.last.get(layout.data_id)
-        found = self._freshness_of(layout, frame)
+        found = self._freshness_of(layout, payload, low, mac)
         if found is None:
-            return self._locked() if locked else self._fail(now_s, SecOCStatus.MAC_FAILURE)
+            return self._locked() if locked else self._fail(layout, now_s,
+                                                            SecOCStatus.MAC_FAILURE)
         fresh, resync = found
         if last is not None and fresh <= last:
             if locked:
                 return self._locked()
             self.stats.replays += 1
-            return self._fail(now_s, SecOCStatus.REPLAY)
+            return self._fail(layout, now_s, SecOCStatus.REPLAY)
         self.last[layout.data_id] = fresh
         if locked:
             return self._locked()
@@ -237,13 +283,11 @@ class SecOCReceiver:
         self.stats.accepted += 1
         return SecOCStatus.AUTHENTIC
 
-    def _freshness_of(self, layout: SecOCConfig, frame: bytes) -> tuple[int, bool] | None:
+    def _freshness_of(self, layout: SecOCConfig, payload: bytes, low: int, mac: bytes
+                      ) -> tuple[int, bool] | None:
         """The full freshness whose MAC the frame carries (and whether it came from the
         sender's hint rather than the last accepted value), or None: no candidate verifies."""
-        n, tx_bits, mac_bits = layout.payload_len, layout.tx_bits, layout.mac_bits
-        tail = int.from_bytes(frame[n:], "big")
-        low = tail >> mac_bits
-        mac = (tail & ((1 << mac_bits) - 1)).to_bytes((mac_bits + 7) // 8, "big")
+        tx_bits, mac_bits = layout.tx_bits, layout.mac_bits
         mask = (1 << tx_bits) - 1
         last = self.last.get(layout.data_id)
         hint = self.hints.get(layout.sync_message)
@@ -258,7 +302,7 @@ class SecOCReceiver:
             if c not in candidates:
                 candidates.append(c)
         for fresh in candidates:
-            expected = _mac_bits(self.key, layout, frame[:n], fresh).to_bytes(
+            expected = _mac_bits(self.key, layout, payload, fresh).to_bytes(
                 (mac_bits + 7) // 8, "big")
             if hmac.compare_digest(expected, mac):
                 return fresh, last is not None and fresh != candidates[0]
@@ -268,10 +312,13 @@ class SecOCReceiver:
         self.stats.locked_out += 1
         return SecOCStatus.LOCKED_OUT
 
-    def _fail(self, now_s: float, status: SecOCStatus) -> SecOCStatus:
+    def _fail(self, layout: SecOCConfig, now_s: float, status: SecOCStatus) -> SecOCStatus:
         self.stats.mac_failures += 1
-        self._failures = [t for t in self._failures if now_s - t < self.window_s] + [now_s]
-        if len(self._failures) >= self.max_failures:
-            self._locked_until = now_s + self.lockout_s
-            self._failures = []
+        key = layout.data_id
+        recent = [t for t in self._failures.get(key, []) if now_s - t < self.window_s]
+        recent.append(now_s)
+        if len(recent) >= self.max_failures:
+            self._locked_until[key] = now_s + self.lockout_s
+            recent = []
+        self._failures[key] = recent
         return status

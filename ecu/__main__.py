@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network
-from dbc.secoc import SecOCError, SecOCKey, SecOCSender
+from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration, CalibrationError
 from ecu.node import EcuNode
 
@@ -48,7 +48,7 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     try:
         cal = Calibration.load(args.calibration)
         net = load_network()
-        secoc = SecOCSender(SecOCKey.load(args.key)) if args.key else None
+        key = SecOCKey.load(args.key) if args.key else None
         bus = open_bus(args.interface, args.channel,
                        **parse_bus_options(args.bus_option))
     except OSError as exc:
@@ -57,10 +57,11 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     except (CalibrationError, BusOpenError, SecOCError) as exc:
         print(f"ecu: error: {exc}", file=sys.stderr)
         return 2
-    if secoc is None:
-        print("ecu: warning: no --key: secured frames go out unauthenticated",
-              file=sys.stderr)
-    node = EcuNode(cal, bus, net, secoc)
+    if key is None:
+        print("ecu: warning: no --key: secured frames go out unauthenticated and are used "
+              "unverified", file=sys.stderr)
+    node = EcuNode(cal, bus, net, SecOCSender(key) if key else None,
+                   SecOCReceiver(key) if key else None)
     cpu = CpuMeter()
     try:
         if args.mode == "lockstep":

@@ -25,11 +25,11 @@ from typing import Any
 import can
 
 from canlink.realtime import percentiles, realtime_section
-from dbc.codec import Receiver, Transmitter
+from dbc.codec import Receiver, Transmitter, raw_to_phys
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.e2e import E2EStatus
 from dbc.network import Network
-from dbc.secoc import SecOCSender
+from dbc.secoc import SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration
 from ecu.core import EcuOutputs, initial_state, step
 from ecu.io import ECU_RX, ECU_TX, inputs_from_raw, outputs_to_raw
@@ -71,24 +71,28 @@ class EcuStats:
 
 class EcuNode:
     def __init__(self, cal: Calibration, bus: can.BusABC, network: Network,
-                 secoc: SecOCSender | None = None) -> None:
-        """``secoc``: authenticate the frames the DBC declares secured (and publish their
-        freshness hints)."""
+                 secoc: SecOCSender | None = None,
+                 verifier: SecOCReceiver | None = None) -> None:
+        """``secoc``: authenticate the secured frames we send (and publish their freshness
+        hints); ``verifier``: use a secured frame we receive only once it verifies."""
         self.secoc = secoc
+        self.verifier = verifier
         self.cal = cal
         self.bus = bus
         self.net = network
         self.tx = Transmitter(network, secoc)
-        self.rx = Receiver(network, [*ECU_RX, "HARNESS_SYNC"])
+        self.rx = Receiver(network, [*ECU_RX, "HARNESS_SYNC"], verifier)
         self.state = initial_state(cal)
         self.stats = EcuStats()
         self.last: EcuOutputs | None = None
         self._engine_rx_s: float | None = None  # E2E time of the latest EMS_1 (sample age)
+        self._sim_sig = network.spec("HARNESS_SYNC").signals["SimTime"]
         self._marker = (-1, 0.0)  # real time: (index, monotonic arrival) of the latest sync
         self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
 
     def _send(self, name: str, raw: dict[str, int]) -> None:
-        self.bus.send(self.tx.message(name, raw, raw=True))
+        for msg in self.tx.frames(name, raw, raw=True):
+            self.bus.send(msg)
         self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
 
     def handle(self, msg: can.Message, now_s: float) -> int | None:
@@ -97,7 +101,7 @@ class EcuNode:
             self.rx.unknown_frames += 1
             return None
         res = self.rx.receive(msg.arbitration_id, bytes(msg.data), now_s)
-        if res.name is None:
+        if res.name is None or res.pending:
             return None
         self.stats.received[res.name] = self.stats.received.get(res.name, 0) + 1
         if res.accepted and res.name == "EMS_1":
@@ -194,7 +198,7 @@ class EcuNode:
 
     def _sim_now(self) -> float:
         raw = self.rx.raw("HARNESS_SYNC")
-        return raw.get("SimTime", 0) * 1e-6
+        return raw_to_phys(self._sim_sig, raw.get("SimTime", 0))
 
     def run_realtime(self, max_s: float | None = None, follow_sync: bool = True) -> None:
         """Step once per task period until the end-of-run sync (or ``max_s``).

@@ -23,7 +23,7 @@ import numpy as np
 from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network
-from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver
+from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender
 from plant.node import NodeError, PlantNode
 from plant.options import MODEL_PARAMS, PLANT_PARAMS, SCENARIO_PARAMS, parse_items
 from plant.runner import PREROLL_PERIODS, PlantRunner
@@ -119,18 +119,19 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
             scenario = scenario.with_overrides(**scen_over)
         net = load_network()
         runner = PlantRunner(scenario, network=net, **model_over)
-        secoc = SecOCReceiver(SecOCKey.load(args.key)) if args.key else None
+        key = SecOCKey.load(args.key) if args.key else None
         bus = open_bus(args.interface, args.channel,
                        **parse_bus_options(args.bus_option))
         period_steps = runner.steps_per(args.period_ms * 1e-3)
     except (ScenarioError, BusOpenError, ValueError, SecOCError) as exc:
         print(f"plant: error: {exc}", file=sys.stderr)
         return 2
-    if secoc is None:
+    if key is None:
         print("plant: warning: no --key: secured frames are not authenticated",
               file=sys.stderr)
-    node = PlantNode(runner, bus, net, period_steps, secoc=secoc,
-                     progress=_progress_writer(args.progress) if args.progress else None)
+    node = PlantNode(runner, bus, net, period_steps, secoc=SecOCReceiver(key) if key else None,
+                     progress=_progress_writer(args.progress) if args.progress else None,
+                     signer=SecOCSender(key) if key else None)
     status = 0
     cpu = CpuMeter()
     try:

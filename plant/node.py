@@ -27,10 +27,10 @@ from typing import Any
 import can
 
 from canlink.realtime import percentiles, realtime_section
-from dbc.codec import Receiver, Transmitter, raw_to_phys
+from dbc.codec import Receiver, Transmitter, phys_to_raw, raw_to_phys
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.network import Network
-from dbc.secoc import SecOCReceiver, SecOCStatus
+from dbc.secoc import SecOCReceiver, SecOCSender, SecOCStatus
 from plant.runner import PlantRunner
 
 __all__ = ["END_OF_RUN", "PROBE", "NodeError", "PlantNode", "PlantStats"]
@@ -38,6 +38,9 @@ __all__ = ["END_OF_RUN", "PROBE", "NodeError", "PlantNode", "PlantStats"]
 END_OF_RUN = SYNC_END_OF_RUN  # HARNESS_SYNC.SyncStep: the run is over
 PROBE = SYNC_PROBE  # HARNESS_SYNC.SyncStep: is an ECU there? (answered, no step)
 _SENSORS = ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2")
+#: what we send that the DBC may secure, and the frame that carries their freshness hints
+_SECURED_TX = (*_SENSORS, "HARNESS_SYNC")
+_HINTS = "PLANT_FRESHNESS"
 #: SecOC verdicts that say someone sent a frame it could not authenticate (not merely "no
 #: freshness known yet", which a receiver that starts after its sender sees)
 _FORGED = frozenset({SecOCStatus.MAC_FAILURE, SecOCStatus.REPLAY, SecOCStatus.LOCKED_OUT})
@@ -83,11 +86,13 @@ class PlantNode:
     def __init__(self, runner: PlantRunner, bus: can.BusABC, network: Network,
                  period_steps: int = 10, service: Callable[[], None] | None = None,
                  secoc: SecOCReceiver | None = None,
-                 progress: Callable[[float], None] | None = None) -> None:
+                 progress: Callable[[float], None] | None = None,
+                 signer: SecOCSender | None = None) -> None:
         """``service``: in single-threaded lock-step, called while waiting for the ECU's
         answer so the peer (and the logger) can drain their buses without a thread switch.
         ``progress``: called with the simulation time (s) at the start of every ECU period
-        of the scenario."""
+        of the scenario. ``secoc`` verifies the secured frames we receive (CLUTCH_REQ),
+        ``signer`` authenticates the ones we send (sensor and harness frames)."""
         self.service = service
         self.progress = progress
         self.secoc = secoc  # verify the secured frames' MAC and freshness (CLUTCH_REQ)
@@ -95,18 +100,21 @@ class PlantNode:
         self.bus = bus
         self.net = network
         self.period_steps = period_steps
-        self.tx = Transmitter(network)
+        self.tx = Transmitter(network, signer)
         self.rx = Receiver(network, ["CLUTCH_REQ", "HARNESS_SYNC_ACK"], secoc)
         self.full_n = runner.params.clamp_force_max_n
         self.cmd_n = self.full_n
         self.safe_default = True
         self.stats = PlantStats()
         self._req_sig = network.spec("CLUTCH_REQ").signals["ClampForceReq"]
+        self._sim_sig = network.spec("HARNESS_SYNC").signals["SimTime"]
+        hint_s = network.spec(_HINTS).cycle_s
         self._last_ack: int | None = None
         self._marker_sent: float | None = None  # real time: the latest marker, unanswered
         #: each sensor message's DBC cycle in plant steps (ESC_2: 20), for both modes
         self._cycle_steps = {n: max(1, int(round(network.spec(n).cycle_s / runner.model.step_s)))
                              for n in _SENSORS}
+        self._hint_steps = max(1, int(round(hint_s / runner.model.step_s)))
 
     def report(self) -> dict[str, Any]:
         """Everything the node counted, for the harness (JSON-ready)."""
@@ -118,24 +126,34 @@ class PlantNode:
 
     # -- frames ---------------------------------------------------------------------------
     def _send(self, name: str, raw: dict[str, int]) -> None:
-        self.bus.send(self.tx.message(name, raw, raw=True))
+        for msg in self.tx.frames(name, raw, raw=True):
+            self.bus.send(msg)
         self.stats.sent[name] = self.stats.sent.get(name, 0) + 1
 
-    def publish(self, names: tuple[str, ...] = _SENSORS) -> None:
+    def publish(self, names: tuple[str, ...] = _SENSORS, hints: bool = False) -> None:
+        """The sensor frames ``names``; with ``hints`` first the freshness of our secured
+        frames (at its DBC cycle, and before the first of them)."""
+        if hints:
+            self.send_hints()
         raw = self.runner.sensor_raw(1 if self.safe_default else 0)
         for name in names:
             self._send(name, raw[name])
 
+    def send_hints(self) -> None:
+        """SecOC freshness hints of the frames we secure (none without a signer)."""
+        for name, values in self.tx.freshness_hints(_SECURED_TX).items():
+            self._send(name, values)
+
     def send_sync(self, step_index: int, sim_time_s: float) -> None:
         self._send("HARNESS_SYNC", {"SyncStep": step_index,
-                                    "SimTime": int(round(sim_time_s * 1e6))})
+                                    "SimTime": phys_to_raw(self._sim_sig, sim_time_s)})
 
     def handle(self, msg: can.Message, now_s: float) -> None:
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             self.stats.unknown_frames += 1
             return
         res = self.rx.receive(msg.arbitration_id, bytes(msg.data), now_s)
-        if res.name is None:
+        if res.name is None or res.pending:
             return
         self.stats.received[res.name] = self.stats.received.get(res.name, 0) + 1
         if res.name == "CLUTCH_REQ" and not res.accepted:
@@ -180,7 +198,8 @@ class PlantNode:
         return True
 
     def _sync_round(self, index: int, sim_s: float, ack_timeout_s: float) -> None:
-        self.publish(self._due(index * self.period_steps))
+        step = index * self.period_steps
+        self.publish(self._due(step), hints=step % self._hint_steps == 0)
         self.send_sync(index, sim_s)
         if not self._await_ack(index, time.monotonic() + ack_timeout_s, sim_s):
             raise NodeError(f"ECU did not answer sync {index} within {ack_timeout_s} s")
@@ -196,6 +215,7 @@ class PlantNode:
         run (the ECU would miss the pre-roll, or the event itself)."""
         deadline = time.monotonic() + timeout_s
         while True:
+            self.send_hints()  # so the ECU can verify the probe itself
             self.send_sync(PROBE, 0.0)
             if self._await_ack(PROBE, min(time.monotonic() + every_s, deadline), 0.0):
                 return
@@ -278,7 +298,7 @@ class PlantNode:
             sim = r.t_s
             due = self._due(k)
             if due:
-                self.publish(due)
+                self.publish(due, hints=k % self._hint_steps == 0)
             if k % sync_every == 0:
                 self.send_sync(index, sim)
                 self._marker_sent = time.monotonic() if k >= pre_steps else None

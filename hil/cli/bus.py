@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         if args.remote:
-            from hil.rig.broker import serve
+            from hil.rig.brokerd import serve
             serve(args.host, args.port, ready=ready)
         else:
             from canlink.relay import serve as relay_serve

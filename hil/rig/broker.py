@@ -14,48 +14,20 @@ ws://127.0.0.1:PORT/``). Its cost is latency: a websocket hop through a threaded
 is ~0.13 ms. Neither reconnects a client that lost the connection; the rig treats a lost
 broker as a dead child and stops.
 
-    python -m hil.rig.broker [--kind relay|remote] [--host 127.0.0.1] [--port 0]
-                                                        prints the port, serves until killed
+The broker process itself is :mod:`hil.rig.brokerd` (``python -m hil.rig.brokerd``); this
+module is the parent's side.
 """
 
 from __future__ import annotations
 
-import argparse
-import contextlib
-import logging
 import os
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
 from typing import Any
 
-from canlink.realtime import ParentWatch, StopRequestedError, realtime_section, stop_on_sigterm
-from canlink.relay import serve as relay_serve
-
-__all__ = ["Broker", "main", "serve"]
-
-
-def serve(host: str = "127.0.0.1", port: int = 0,
-          ready: Callable[[int], None] | None = None) -> None:
-    """Run the broker in this process until interrupted; ``ready(port)`` once it listens
-    (default: print ``PORT <n>``)."""
-    from can_remote.server import RemoteServer
-
-    logging.getLogger("can_remote").setLevel(logging.WARNING)
-    server = RemoteServer(host=host, port=port, bustype="virtual", channel="hil-broker",
-                          receive_own_messages=False)
-    if ready is None:
-        print(f"PORT {server.server_port}", flush=True)
-    else:
-        ready(server.server_port)
-    try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.server_close()
+__all__ = ["Broker"]
 
 
 class Broker:
@@ -74,7 +46,7 @@ class Broker:
         self.host = host
         self.kind = kind
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "hil.rig.broker", "--kind", kind, "--host", host, "--port",
+            [sys.executable, "-m", "hil.rig.brokerd", "--kind", kind, "--host", host, "--port",
              str(port), *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + timeout_s
@@ -137,37 +109,3 @@ class Broker:
 def _forward(stream: Any) -> None:
     for line in stream:
         sys.stderr.write(line)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m hil.rig.broker",
-                                     description="loopback CAN broker")
-    parser.add_argument("--kind", choices=("relay", "remote"), default="relay",
-                        help="our frame relay (default) or python-can-remote")
-    parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
-    parser.add_argument("--port", type=int, default=0, help="TCP port (default: a free one)")
-    parser.add_argument("--poll-s", type=float, default=0.0,
-                        help="relay: busy-poll this long before sleeping (lock-step speed)")
-    parser.add_argument("--realtime", action="store_true",
-                        help="run under SCHED_FIFO where allowed, above the nodes (the bus "
-                             "outranks the nodes on it)")
-    args = parser.parse_args(argv)
-    stop_on_sigterm()
-    try:
-        ParentWatch()  # a broker started by a harness ends with it, even a SIGKILLed one
-        with realtime_section(priority=12) if args.realtime else contextlib.nullcontext():
-            if args.kind == "relay":
-                relay_serve(args.host, args.port, args.poll_s)
-            else:
-                serve(args.host, args.port)
-    except StopRequestedError:
-        return 0
-    except OSError as exc:
-        print(f"hil bus: error: cannot bind {args.host}:{args.port}: {exc.strerror}",
-              file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -31,7 +31,6 @@ from dbc.network import Network
 __all__ = ["BusTimeStamper"]
 
 
-
 class BusTimeStamper(can.Listener):
     """Forwards every frame to ``targets`` (log writers) with its bus-time timestamp."""
 
@@ -42,6 +41,8 @@ class BusTimeStamper(can.Listener):
         self.start_s = time.time() if start_s is None else start_s
         self.bit_s = 1.0 / net.bitrate_bit_s
         self._sync_id = net.spec("HARNESS_SYNC").frame_id
+        self._sync_packer = net.packers[self._sync_id]
+        self._sync_len = net.spec("HARNESS_SYNC").length
         self._ack_id = net.spec("HARNESS_SYNC_ACK").frame_id
         self._held: list[can.Message] = []
         self._holding = True  # frames after an ack open the next period: wait for its sync
@@ -50,8 +51,8 @@ class BusTimeStamper(can.Listener):
 
     def on_message_received(self, msg: can.Message) -> None:
         aid = msg.arbitration_id
-        if aid == self._sync_id and len(msg.data) == 8:
-            step = int.from_bytes(bytes(msg.data[:4]), "little")
+        if aid == self._sync_id and len(msg.data) == self._sync_len:
+            step = self._sync_packer.unpack(bytes(msg.data))["SyncStep"]
             if step != SYNC_PROBE:
                 self._index = self._index + 1 if step == SYNC_END_OF_RUN else step
                 self._holding = False

@@ -49,8 +49,9 @@ def run_virtual(scenario: Scenario, cal: Calibration, mode: str, channel: str, n
     period = runner.steps_per(cal.task_period_us * 1e-6)
     key = SecOCKey(secrets.token_bytes(16))
     plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key),
+                      signer=SecOCSender(key),
                       progress=progress)
-    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key))
+    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key), SecOCReceiver(key))
     errors: list[BaseException] = []
 
     def ecu_main() -> None:
@@ -103,7 +104,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
     injectors = _injectors(plant_bus, ecu_bus, faults, runner, net)
     if injectors:
         plant_bus, ecu_bus = injectors[0], injectors[1]
-    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key))
+    ecu = EcuNode(cal, ecu_bus, net, SecOCSender(key), SecOCReceiver(key))
 
     def drain_log() -> None:
         while log_bus is not None and (msg := log_bus.recv(timeout=0.0)) is not None:
@@ -115,7 +116,8 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         drain_log()
 
     plant = PlantNode(runner, plant_bus, net, period, service=service,
-                      secoc=SecOCReceiver(key), progress=progress)
+                      secoc=SecOCReceiver(key), progress=progress,
+                      signer=SecOCSender(key))
     t0 = time.perf_counter()
     try:
         plant.run_lockstep(PREROLL_PERIODS)

@@ -17,11 +17,11 @@ import can
 import numpy as np
 
 from canlink.bus import BusOpenError, open_bus
+from canlink.keepawake import KeepAwake
 from dbc.network import Network
 from ecu.calibration import Calibration
 from hil.rig.broker import Broker
 from hil.rig.inprocess import WAIT_ECU_S
-from hil.rig.keepawake import KeepAwake
 from hil.rig.listen import FrameCounter, close_bus, listen, quietly
 from hil.rig.pipes import Sink, latest_progress, pipe_with, progress_pipe, start_node
 from hil.rig.result import RigError, RunResult, sent_frames, trace_of

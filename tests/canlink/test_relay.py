@@ -201,7 +201,7 @@ def test_a_relay_out_of_file_descriptors_keeps_relaying_and_says_why():
     def few_descriptors() -> None:
         resource.setrlimit(resource.RLIMIT_NOFILE, (24, 24))
 
-    relay = subprocess.Popen([sys.executable, "-m", "hil.rig.broker"], stdout=subprocess.PIPE,
+    relay = subprocess.Popen([sys.executable, "-m", "hil.rig.brokerd"], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, preexec_fn=few_descriptors)
     extra = []
     try:

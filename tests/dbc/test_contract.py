@@ -20,14 +20,18 @@ def test_sync_sentinels_and_bitrate_are_read_from_the_dbc():
     db = cantools.database.load_file(str(DBC_PATH))
     choices = {str(v): k for k, v in db.get_message_by_name("HARNESS_SYNC")
                .get_signal_by_name("SyncStep").choices.items()}
-    assert contract.SYNC_END_OF_RUN == choices["EndOfRun"] == 0xFFFFFFFF
+    width = db.get_message_by_name("HARNESS_SYNC").get_signal_by_name("SyncStep").length
+    assert contract.SYNC_END_OF_RUN == choices["EndOfRun"] == (1 << width) - 1  # all ones
     assert contract.SYNC_PROBE == choices["Probe"]
     assert contract.BITRATE_BIT_S == int(db.dbc.attributes["Baudrate"].value)
 
 
 def test_what_the_ecu_reads_and_sends_is_what_the_dbc_routes_to_and_from_it():
     net = load_network()
-    received = {s.name for s in net.received_by("CLUTCH_ECU") if not s.harness}
+    secoc = {n for s in net.messages.values() if s.secoc
+             for n in (s.secoc.crypto_message, s.secoc.sync_message) if n}  # the codec's
+    received = {s.name for s in net.received_by("CLUTCH_ECU")
+                if not s.harness and s.name not in secoc}
     assert set(ECU_RX) == received
     sent = {s.name for s in net.messages.values()
             if "CLUTCH_ECU" in s.senders and not s.harness and s.name != "CLUTCH_FRESHNESS"}

@@ -33,8 +33,9 @@ def test_every_message_has_a_cycle_time_and_sender(name):
 
 def test_every_frame_a_node_acts_on_carries_counter_and_crc():
     acted_on = NET.received_by(ECU) + [s for n in PLANT_NODES for s in NET.received_by(n)]
+    crypto = {s.secoc.crypto_message for s in NET.messages.values() if s.secoc}
     for spec in acted_on:
-        if spec.harness:
+        if spec.harness or spec.name in crypto:  # a cryptographic PDU: its MAC covers it
             continue
         assert spec.e2e is not None, spec.name
         assert spec.counter_signal in spec.signals and spec.crc_signal in spec.signals
@@ -50,7 +51,7 @@ def test_data_ids_are_unique():
 
 def test_harness_frames_are_marked_and_only_harness_or_ecu_send_them():
     harness = [s for s in NET.messages.values() if s.harness]
-    assert {s.name for s in harness} == {"HARNESS_SYNC", "HARNESS_SYNC_ACK"}
+    assert {s.name for s in harness} == {"HARNESS_SYNC", "HARNESS_SYNC_ACK", "HARNESS_SYNC_SEC"}
     assert all("HARNESS" in s.senders + s.receivers for s in harness)
 
 

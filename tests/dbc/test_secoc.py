@@ -4,6 +4,7 @@ freshness resynchronises after a sender restart, failures are rate-limited, the 
 import copy
 import os
 
+import can
 import pytest
 from cantools.autosar.secoc import compute_authenticator
 from hypothesis import given, settings
@@ -158,9 +159,15 @@ def test_key_file_is_private_and_never_shown(tmp_path):
 
 def test_the_dbc_declares_which_messages_are_secured_and_their_sync_message():
     secured = {name: spec.secoc for name, spec in NET.messages.items() if spec.secoc}
-    assert set(secured) == {"CLUTCH_REQ"}
+    # the request that can open the clutch, the sensor frames the ECU decides on, and the
+    # harness's sync (which steps, probes and stops the ECU)
+    assert set(secured) == {"CLUTCH_REQ", "EMS_1", "ESC_WHEEL", "HARNESS_SYNC"}
     assert LAY.sync_message == "CLUTCH_FRESHNESS" and LAY.sync_signal == "FreshnessHigh"
     assert (LAY.payload_len, LAY.tx_bits, LAY.mac_bits) == (4, 8, 24)
+    for name in ("EMS_1", "ESC_WHEEL", "HARNESS_SYNC"):
+        lay = secured[name]
+        assert lay.crypto_message == f"{name}_SEC" and lay.sync_message == "PLANT_FRESHNESS"
+        assert (lay.payload_len, lay.link_bits, lay.tx_bits, lay.mac_bits) == (8, 4, 4, 32)
 
 
 def codec_pair():
@@ -251,3 +258,71 @@ def test_a_freshness_is_accepted_once_and_only_in_increasing_order(script):
         if r.verify(LAY, frame, now):
             assert fresh > shown_max, "accepted a frame older than one already shown"
         shown_max = max(shown_max, fresh)
+
+
+# -- a MAC in its own frame (AUTOSAR's cryptographic PDU): EMS_1, ESC_WHEEL, HARNESS_SYNC ----
+
+def sensor_pair():
+    tx = Transmitter(NET, SecOCSender(KEY, start=5_000_000))
+    rx = Receiver(NET, ["EMS_1", "ESC_WHEEL"], SecOCReceiver(KEY))
+    for name, values in tx.freshness_hints(["EMS_1"]).items():
+        msg = tx.message(name, values, raw=True)
+        rx.receive(msg.arbitration_id, bytes(msg.data), 0.0)
+    return tx, rx
+
+
+def deliver(rx, frames, now_s):
+    return [rx.receive(m.arbitration_id, bytes(m.data), now_s) for m in frames]
+
+
+def test_an_authenticated_sensor_frame_is_used_only_once_its_mac_frame_verifies_it():
+    tx, rx = sensor_pair()
+    for k in range(1, 40):  # freshness's 4 transmitted bits wrap
+        ems, sec = tx.frames("EMS_1", {"AccelPedalPos": k}, raw=True)
+        assert sec.arbitration_id == NET.spec("EMS_1_SEC").frame_id and len(sec.data) == 5
+        first, second = deliver(rx, [ems, sec], 0.01 * k)
+        assert first.pending and not first.accepted  # held for its MAC
+        assert second.name == "EMS_1" and second.secoc is SecOCStatus.AUTHENTIC, k
+        assert second.accepted and rx.raw("EMS_1")["AccelPedalPos"] == k
+
+
+def test_a_forged_sensor_frame_slipped_before_the_genuine_mac_is_never_used():
+    """The attack: copy EMS_1, raise the pedal, recompute the public CRC with the next
+    counter. Its MAC cannot be made, and the genuine MAC no longer fits."""
+    tx, rx = sensor_pair()
+    for k in range(1, 5):
+        deliver(rx, tx.frames("EMS_1", {"AccelPedalPos": 10}, raw=True), 0.01 * k)
+    assert rx.signal("EMS_1", "AccelPedalPos") == (10, True)
+    ems, sec = tx.frames("EMS_1", {"AccelPedalPos": 10}, raw=True)
+    forger = Transmitter(NET)
+    forger.counters = {"EMS_1": tx.counters["EMS_1"] - 1}  # the same counter as the genuine
+    forged = forger.message("EMS_1", {"AccelPedalPos": 200}, raw=True)
+    results = deliver(rx, [ems, forged, sec], 0.05)
+    assert results[-1].secoc is SecOCStatus.MAC_FAILURE
+    raw, valid = rx.signal("EMS_1", "AccelPedalPos")
+    assert raw != 200 and not valid  # the forged pedal never reached the ECU; input invalid
+
+
+def test_a_lost_sensor_frame_is_a_loss_not_a_forgery():
+    tx, rx = sensor_pair()
+    for k in range(1, 30):
+        ems, sec = tx.frames("EMS_1", {}, raw=True)
+        frames = [sec] if k % 3 == 0 else [ems, sec]  # every third authentic PDU lost
+        res = deliver(rx, frames, 0.01 * k)[-1]
+        assert res.secoc in (SecOCStatus.AUTHENTIC, SecOCStatus.UNPAIRED)
+    assert rx.secoc.stats.mac_failures == 0 and rx.secoc.stats.unpaired == 9
+
+
+def test_a_lockout_of_one_message_leaves_the_others_verified():
+    tx, rx = sensor_pair()
+    sec_id = NET.spec("ESC_WHEEL_SEC").frame_id
+    for k in range(12):  # ESC_WHEEL's MAC frames forged (with the right link): it locks out
+        genuine = tx.frames("ESC_WHEEL", {}, raw=True)[0]
+        link = tx.counters["ESC_WHEEL"]
+        bad = can.Message(arbitration_id=sec_id, data=bytes([link << 4 | k % 16]) + bytes(4),
+                          is_extended_id=False)
+        deliver(rx, [genuine, bad], 0.001 * k)
+    res = deliver(rx, tx.frames("EMS_1", {}, raw=True), 0.02)[-1]
+    assert res.secoc is SecOCStatus.AUTHENTIC  # EMS_1 still verifies
+    res = deliver(rx, tx.frames("ESC_WHEEL", {}, raw=True), 0.02)[-1]
+    assert res.secoc is SecOCStatus.LOCKED_OUT

@@ -32,4 +32,5 @@ def test_no_ecu_no_run(node_and_watcher, mode):
     assert node.runner.k == 0  # not one step integrated
     sync_id = net.spec("HARNESS_SYNC").frame_id
     seen = [m for m in iter(lambda: watch.recv(0.0), None) if m.arbitration_id == sync_id]
-    assert seen and all(int.from_bytes(m.data[:4], "little") == PROBE for m in seen)
+    assert seen and all(net.packers[sync_id].unpack(bytes(m.data))["SyncStep"] == PROBE
+                        for m in seen)

@@ -12,6 +12,8 @@ import threading
 import can
 import pytest
 
+from dbc.codec import raw_to_phys
+from dbc.contract import SYNC_END_OF_RUN
 from dbc.network import load_network
 from ecu.calibration import calibrate
 from hil.analysis.decode import decode_log
@@ -38,8 +40,11 @@ class AtSimTime:
 
     def __init__(self, broker: Broker, seconds: float, action) -> None:
         self.bus = can.Bus(interface=broker.interface, channel=broker.channel)
-        self.sync_id = load_network().spec("HARNESS_SYNC").frame_id
-        self.at_us = int(seconds * 1e6)
+        net = load_network()
+        self.sync_id = net.spec("HARNESS_SYNC").frame_id
+        self.unpack = net.packers[self.sync_id].unpack
+        self.sim = net.spec("HARNESS_SYNC").signals["SimTime"]
+        self.seconds = seconds
         self.action = action
         self.done = threading.Event()
         self.thread = threading.Thread(target=self._watch, daemon=True)
@@ -50,8 +55,11 @@ class AtSimTime:
                 msg = self.bus.recv(timeout=1.0)
             except Exception:  # noqa: BLE001 - the broker is gone
                 return
-            if msg is not None and msg.arbitration_id == self.sync_id and \
-                    self.at_us <= int.from_bytes(msg.data[4:8], "little") < 0xFFFFFFFF:
+            if msg is None or msg.arbitration_id != self.sync_id:
+                continue
+            values = self.unpack(bytes(msg.data))
+            if values["SyncStep"] not in (SYNC_END_OF_RUN, PROBE) and \
+                    raw_to_phys(self.sim, values["SimTime"]) >= self.seconds:
                 self.done.set()
                 self.action()
 
@@ -103,14 +111,15 @@ def test_lockstep_waits_for_an_ecu_that_joins_after_the_plant(tmp_path):
                                   "--param", "duration_s=1.0", "--stats",
                                   str(tmp_path / "plant.json"), *bus_args],
                                  stderr=subprocess.DEVNULL)
-        sync_id = load_network().spec("HARNESS_SYNC").frame_id
+        net = load_network()
+        sync_id = net.spec("HARNESS_SYNC").frame_id
         ecu = None
         try:
             while True:  # the plant is up and probing: only now does the ECU start
                 msg = watch.recv(timeout=30.0)
                 assert msg is not None, "the plant never probed"
                 if msg.arbitration_id == sync_id and \
-                        int.from_bytes(msg.data[:4], "little") == PROBE:
+                        net.packers[sync_id].unpack(bytes(msg.data))["SyncStep"] == PROBE:
                     break
             ecu = subprocess.Popen([sys.executable, "-m", "ecu", "--calibration",
                                     str(cal_path), "--lockstep", *bus_args],

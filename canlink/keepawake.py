@@ -13,7 +13,7 @@ certain: the host can still stop the VM. This is the user-space form of the kern
 of the machine); each loop is pinned to its CPU and stops when its parent exits. The cost is
 that the CPUs look 100 % busy while the run lasts.
 
-    python -m hil.rig.keepawake --cpu N --parent PID    (started by :class:`KeepAwake`)
+    python -m canlink.keepawake --cpu N --parent PID    (started by :class:`KeepAwake`)
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ class KeepAwake:
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
         for cpu in cpus:
             self.procs.append(subprocess.Popen(
-                [sys.executable, "-m", "hil.rig.keepawake", "--cpu", str(cpu), "--parent",
+                [sys.executable, "-m", "canlink.keepawake", "--cpu", str(cpu), "--parent",
                  str(os.getpid())], stdin=subprocess.DEVNULL))
         return self
 
@@ -69,7 +69,7 @@ def spin(cpu: int, parent: int) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hil.rig.keepawake")
+    ap = argparse.ArgumentParser(prog="python -m canlink.keepawake")
     ap.add_argument("--cpu", type=int, required=True)
     ap.add_argument("--parent", type=int, required=True)
     args = ap.parse_args(argv)

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from hil.rig.keepawake import KeepAwake
+from canlink.keepawake import KeepAwake
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "SCHED_IDLE"), reason="Linux scheduling")
 
@@ -34,7 +34,7 @@ def test_one_lowest_priority_loop_per_cpu_that_stops_with_the_run():
 def test_a_loop_stops_by_itself_when_its_parent_dies():
     # a parent that starts the loops and is killed: its loops must not spin on as orphans
     parent = subprocess.Popen(
-        [sys.executable, "-c", "from hil.rig.keepawake import KeepAwake\n"
+        [sys.executable, "-c", "from canlink.keepawake import KeepAwake\n"
          "import sys\nk = KeepAwake().__enter__()\n"
          "print(' '.join(str(p.pid) for p in k.procs), flush=True)\nsys.stdin.read()"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
