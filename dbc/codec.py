@@ -30,6 +30,7 @@ from typing import NamedTuple
 import can
 
 from dbc.e2e import COUNTER_MODULO, E2EChecker, E2EStatus, protect
+from dbc.ids import IntrusionDetector
 from dbc.network import MessageSpec, Network, SignalSpec
 from dbc.packing import Packer
 from dbc.secoc import SecOCReceiver, SecOCSender, SecOCStatus
@@ -188,9 +189,12 @@ class Receiver:
     sync messages of the secured ones). Never raises on a frame."""
 
     def __init__(self, network: Network, names: Iterable[str],
-                 secoc: SecOCReceiver | None = None) -> None:
+                 secoc: SecOCReceiver | None = None,
+                 ids: IntrusionDetector | None = None) -> None:
+        """``ids``: keyless intrusion detection; a message it suspects is not valid."""
         self.network = network
         self.secoc = secoc
+        self.ids = ids
         self.states: dict[int, _RxState] = {}
         self._hint_signal: dict[int, str] = {}  # sync message ID -> its freshness signal
         self._crypto_of: dict[int, int] = {}  # crypto PDU ID -> its authentic PDU's ID
@@ -221,6 +225,8 @@ class Receiver:
             return RxResult(None, None, False)
         spec = st.spec
         data = bytes(data)  # one copy, whatever the caller holds
+        if self.ids is not None:
+            self.ids.on_frame(frame_id, data)
         if frame_id in self._crypto_of:
             return self._receive_crypto(frame_id, data, now_s)
         lay = spec.secoc
@@ -297,8 +303,11 @@ class Receiver:
         return self.states[self.network.spec(name).frame_id].checker
 
     def message_valid(self, name: str) -> bool:
-        """The latest frame arrived in time, passed E2E and (if secured) verified."""
+        """The latest frame arrived in time, passed E2E and (if secured) verified, and no
+        intrusion is suspected."""
         st = self.states[self.network.spec(name).frame_id]
+        if self.ids is not None and self.ids.suspect(st.spec.frame_id):
+            return False
         if st.checker is None:
             return bool(st.raw) and st.authentic
         return st.checker.valid and st.authentic

@@ -297,10 +297,11 @@ class SecOCReceiver:
             if c <= last:
                 c += 1 << tx_bits
             candidates.append(c)
-        if hint is not None:
-            c = (hint << tx_bits) | low
-            if c not in candidates:
-                candidates.append(c)
+        if hint is not None:  # the hint is the next frame's upper bits; the sender may have
+            for upper in (hint, hint + 1):  # crossed into the next block since
+                c = (upper << tx_bits) | low
+                if c not in candidates:
+                    candidates.append(c)
         for fresh in candidates:
             expected = _mac_bits(self.key, layout, payload, fresh).to_bytes(
                 (mac_bits + 7) // 8, "big")

@@ -136,6 +136,7 @@ class Calibration:
     control_steps: int  # steps of I-control before re-engagement
     tip_out_margin_q8: int  # tip-out capacity / locked torque while the torque falls, Q8
     torque_settled_cnm: int  # engine torque change per step below which it has settled
+    torque_follow_cnm: int  # a pedal event's engine torque change over the event window
     # re-engagement
     reengage_du_max: int  # mrad/s^2
     reengage_du_min: int
@@ -292,6 +293,10 @@ def _event_constants(steps: Callable[[float], int], task_period_s: float) -> dic
         # so the wheels get +capacity, never the negative swing that crosses the backlash
         tip_out_margin_q8=_q(0.70, 8),
         torque_settled_cnm=50,  # 0.5 Nm per step: the EMS torque has stopped ramping
+        # plausibility: over the pedal window and the debounce (40 ms at 10 ms) the engine
+        # torque must move >= 3 Nm with the pedal, else the pedal event is no tip-in/out: a
+        # genuine 0.1 s tip-in moves it ~30 Nm there; 3 Nm is 30 LSB, far above its noise
+        torque_follow_cnm=300,
         # 0.18 rad/s^2: the bump (with the estimator's bias) stays inside S1's +-5 % band
         reengage_du_max=180,
         reengage_du_min=120,  # > 2x the estimator's bias; lock-up step only 0.04 m/s^2

@@ -95,6 +95,7 @@ class EcuOutputs(NamedTuple):
     accel_desired_raw: int  # 0.001 rad/s^2
     accel_measured_raw: int
     slip_raw: int  # 0.25 rpm
+    implausible_events: int = 0  # pedal events the engine torque did not follow
 
 
 class EcuState(NamedTuple):
@@ -120,20 +121,23 @@ class EcuState(NamedTuple):
     event_mode: int = IDLE  # the event being handled (its gain program runs on in REENGAGE)
     event_steps: int = 0  # steps since that event
     feedforward: bool = False  # tip-out: capacity still follows the falling engine torque
+    torque_hist: tuple[int, ...] = ()  # engine torque (cN m) over the event window, newest last
+    implausible: int = 0  # pedal events the engine torque did not follow (saturating)
 
 
-def _history_lengths(cal: Calibration) -> tuple[int, int]:
+def _history_lengths(cal: Calibration) -> tuple[int, int, int]:
+    """Samples kept of the wheel-speed sum, the pedal and the engine torque."""
     wheel = cal.accel_window_steps + cal.pedal_window_steps + cal.debounce_steps + 1
-    return wheel, cal.pedal_window_steps + 1
+    return wheel, cal.pedal_window_steps + 1, cal.pedal_window_steps + cal.debounce_steps + 1
 
 
 def initial_state(cal: Calibration) -> EcuState:
     """Power-up: INIT at full clamp until the histories are filled with valid inputs."""
-    nw, np_ = _history_lengths(cal)
+    nw, np_, nt = _history_lengths(cal)
     return EcuState(mode=INIT, steps=0, wheel_hist=(0,) * nw, pedal_hist=(0,) * np_,
                     debounce=0, gain=0, integ=0, tc_unm=0, reengage_du=0,
                     clamp_raw=cal.clamp_max_raw, lock_count=0, ramping=False, good_count=0,
-                    filled=0)
+                    filled=0, torque_hist=(0,) * nt)
 
 
 def _push(hist: tuple[int, ...], value: int) -> tuple[int, ...]:
@@ -147,6 +151,7 @@ class _Signals(NamedTuple):
     gear: GearCal | None  # the engaged gear's calibration (None: none, or invalid)
     wheel_hist: tuple[int, ...]
     pedal_hist: tuple[int, ...]
+    torque_hist: tuple[int, ...]
     y: int  # measured wheel acceleration, mrad/s^2
     y_pre: int  # the same before the pedal moved
     tf_cnm: int  # engine torque, cN m
@@ -167,6 +172,7 @@ def _signals(st: EcuState, x: EcuInputs, cal: Calibration) -> _Signals:
                        else st.pedal_hist[-1])
     win = cal.accel_window_steps
     tf_cnm = (clamp(x.engine_torque_raw, 0, 4095) - _TORQUE_OFFSET_RAW) * 10
+    torque_hist = _push(st.torque_hist, tf_cnm if x.engine_ok else st.torque_hist[-1])
     grade = clamp(x.grade_raw, -32767, 32767) if x.grade_ok else 0
     tt_cnm = load_torque_cnm(wheel_hist[-1], grade, cal)
     slip = clamp(clamp(x.engine_speed_raw, 0, 65535) - clamp(x.trans_speed_raw, 0, 65535),
@@ -174,6 +180,7 @@ def _signals(st: EcuState, x: EcuInputs, cal: Calibration) -> _Signals:
     locked = -cal.lock_slip_raw <= slip <= cal.lock_slip_raw
     return _Signals(
         inputs_ok=inputs_ok, gear=gear, wheel_hist=wheel_hist, pedal_hist=pedal_hist,
+        torque_hist=torque_hist,
         y=measured_accel(wheel_hist[-1], wheel_hist[-1 - win], cal),
         y_pre=measured_accel(wheel_hist[win], wheel_hist[0], cal),  # before the pedal moved
         tf_cnm=tf_cnm, u=desired_accel(tf_cnm, tt_cnm, gear) if gear is not None else 0,
@@ -187,7 +194,8 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
     """One task period: read the inputs, run the mode machine, build the outputs."""
     s = _signals(st, x, cal)
     w = st._replace(steps=st.steps + 1, event_steps=clamp(st.event_steps + 1, 0, 1 << 20),
-                    wheel_hist=s.wheel_hist, pedal_hist=s.pedal_hist, lock_count=s.lock_count,
+                    wheel_hist=s.wheel_hist, pedal_hist=s.pedal_hist, torque_hist=s.torque_hist,
+                    lock_count=s.lock_count,
                     filled=s.filled, good_count=s.good)
     if not s.inputs_ok and w.mode != INIT:
         w = _enter_fault(w, cal)
@@ -236,6 +244,10 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     gear = s.gear
     event = classify_event(s.debounce, s.y_pre, cal) if gear is not None else IDLE
     if event == IDLE or gear is None:
+        return w
+    if not _torque_follows(event, s.torque_hist, cal):
+        if abs(s.debounce) == cal.debounce_steps:  # counted once per pedal event
+            return w._replace(implausible=clamp(w.implausible + 1, 0, 255))
         return w
     k = gain(event, 0, cal)
     if event == TIP_OUT:
@@ -312,7 +324,16 @@ def _outputs(new: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuO
         accel_desired_raw=clamp(s.u, -ACCEL_LIMIT, ACCEL_LIMIT),
         accel_measured_raw=clamp(s.y, -ACCEL_LIMIT, ACCEL_LIMIT),
         slip_raw=s.slip,
+        implausible_events=new.implausible,
     )
+
+
+def _torque_follows(event: int, torque_hist: tuple[int, ...], cal: Calibration) -> bool:
+    """The engine torque moved with the pedal over the event window (plausibility: a pedal
+    step the torque does not follow is a faulty or forged pedal, not a tip-in)."""
+    change = torque_hist[-1] - torque_hist[0]
+    return change <= -cal.torque_follow_cnm if event == TIP_OUT else \
+        change >= cal.torque_follow_cnm
 
 
 def _tip_out_feedforward(tf_cnm: int, u: int, gear: GearCal, cal: Calibration) -> int:

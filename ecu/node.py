@@ -28,6 +28,7 @@ from canlink.realtime import percentiles, realtime_section
 from dbc.codec import Receiver, Transmitter, raw_to_phys
 from dbc.contract import SYNC_END_OF_RUN, SYNC_PROBE
 from dbc.e2e import E2EStatus
+from dbc.ids import IntrusionDetector
 from dbc.network import Network
 from dbc.secoc import SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration
@@ -81,7 +82,9 @@ class EcuNode:
         self.bus = bus
         self.net = network
         self.tx = Transmitter(network, secoc)
-        self.rx = Receiver(network, [*ECU_RX, "HARNESS_SYNC"], verifier)
+        period_s = cal.task_period_us * 1e-6
+        self.ids = IntrusionDetector([network.spec(n) for n in ECU_RX], period_s)
+        self.rx = Receiver(network, [*ECU_RX, "HARNESS_SYNC"], verifier, self.ids)
         self.state = initial_state(cal)
         self.stats = EcuStats()
         self.last: EcuOutputs | None = None
@@ -112,8 +115,12 @@ class EcuNode:
 
     def report(self) -> dict[str, Any]:
         """Everything the node counted, for the harness (JSON-ready)."""
-        return self.stats.as_dict(self.e2e_counts(), self.rx.unknown_frames) | {
-            "requests_raw": self.stats.requests_raw, "modes": self.stats.modes}
+        out = self.stats.as_dict(self.e2e_counts(), self.rx.unknown_frames) | {
+            "requests_raw": self.stats.requests_raw, "modes": self.stats.modes,
+            "intrusion": vars(self.ids.stats)}
+        if self.verifier is not None:
+            out["secoc"] = vars(self.verifier.stats)
+        return out
 
     def e2e_counts(self) -> dict[str, dict[str, int]]:
         out = {}
@@ -131,6 +138,7 @@ class EcuNode:
     def step(self, now_s: float) -> EcuOutputs:
         """One task period at E2E time ``now_s``: read, step the core, send."""
         self.rx.poll(now_s)
+        self.ids.end_period()  # the frames since the last step are this period's
         raw: dict[str, dict[str, int]] = {}
         valid: dict[str, dict[str, bool]] = {}
         for name in ECU_RX:
@@ -149,10 +157,22 @@ class EcuNode:
                 "ErrorsEMS1": counts[0], "ErrorsESC1": counts[1], "ErrorsTCU1": counts[2],
                 "ErrorsESC2": counts[3], "Timeouts": min(255, timeouts),
                 "UnknownFrames": min(255, self.rx.unknown_frames)})
+            self._send("CLUTCH_SEC_DIAG", self._security_counts(out))
         self.stats.requests_raw.append(out.clamp_force_req_raw)
         self.stats.modes.append(out.mode)
         self.last = out
         return out
+
+    def _security_counts(self, out: EcuOutputs) -> dict[str, int]:
+        """CLUTCH_SEC_DIAG's raw values: intrusion events, SecOC verdicts, implausible
+        pedal events (saturating at 255)."""
+        sec = self.verifier.stats if self.verifier is not None else None
+        return {"IntrusionEvents": min(255, self.ids.stats.events),
+                "SecMacFailures": min(255, sec.mac_failures if sec else 0),
+                "SecReplays": min(255, sec.replays if sec else 0),
+                "SecLockedOut": min(255, sec.locked_out if sec else 0),
+                "SecUnsynchronised": min(255, sec.unsynchronised if sec else 0),
+                "ImplausibleEvents": min(255, out.implausible_events)}
 
     def run_lockstep(self, idle_timeout_s: float = 10.0) -> None:
         """Step on every sync until the end-of-run sync (or ``idle_timeout_s`` of silence).

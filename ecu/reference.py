@@ -49,12 +49,14 @@ class ReferenceEcu:
     filled: int = 0
     tf_prev: float = 0.0
     feedforward: bool = False
+    torque: list[float] = field(default_factory=list)  # N m over the event window
 
     def __post_init__(self) -> None:
         c = self.cal
         nw = c.accel_window_steps + c.pedal_window_steps + c.debounce_steps + 1
         self.wheel = [0.0] * nw
         self.pedal = [0.0] * (c.pedal_window_steps + 1)
+        self.torque = [0.0] * (c.pedal_window_steps + c.debounce_steps + 1)
         self.clamp_n = c.clamp_max_raw * CLAMP_LSB_N
         self.dt = c.task_period_us * 1e-6
 
@@ -106,6 +108,7 @@ class ReferenceEcu:
         y = (self.wheel[-1] - self.wheel[-1 - win]) / 2.0 / span
         y_pre = (self.wheel[win] - self.wheel[0]) / 2.0 / span
         tf = (x.engine_torque_raw - 1000) * 0.1
+        self.torque = self.torque[1:] + [tf if x.engine_ok else self.torque[-1]]
         vehicle = c.vehicle
         rw = vehicle["wheel_radius_m"]
         wheel = self.wheel[-1] / 2.0
@@ -174,6 +177,10 @@ class ReferenceEcu:
         elif self.debounce <= -c.debounce_steps:
             event = TIP_OUT
         else:
+            return
+        change = self.torque[-1] - self.torque[0]  # plausibility: the torque follows
+        follow = c.torque_follow_cnm * 0.01
+        if (change > -follow + 1e-9) if event == TIP_OUT else (change < follow - 1e-9):
             return
         self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
         k = self._gain(event, 0)

@@ -46,8 +46,9 @@ class RunResult:
     def error_counts(self) -> dict[str, int]:
         """Every error counter of the run, by name; all 0 on a clean run (no ``--fault``):
         the ECU's E2E results other than OK per message (lost frames, repeats, sequence,
-        CRC, length, timeouts), unknown frames on either node, and the plant's rejected,
-        unauthenticated or missing requests (safe-default periods)."""
+        CRC, length, timeouts), unknown frames on either node, the plant's rejected,
+        unauthenticated or missing requests (safe-default periods), and the ECU's intrusion
+        events and SecOC failures on the sensor and harness frames."""
         out: dict[str, int] = {}
         for msg, counts in self.ecu.get("e2e", {}).items():
             for status, n in counts.items():
@@ -62,6 +63,9 @@ class RunResult:
         for key in ("mac_failures", "replays", "locked_out"):
             out[f"plant.secoc.{key}"] = int(p.get("secoc", {}).get(key, 0))
         out["ecu.unknown_frames"] = int(self.ecu.get("unknown_frames", 0))
+        out["ecu.intrusion_events"] = int(self.ecu.get("intrusion", {}).get("events", 0))
+        for key in ("mac_failures", "replays", "locked_out"):
+            out[f"ecu.secoc.{key}"] = int(self.ecu.get("secoc", {}).get(key, 0))
         return out
 
     def host_stall_ms(self) -> float:

@@ -326,3 +326,19 @@ def test_a_lockout_of_one_message_leaves_the_others_verified():
     assert res.secoc is SecOCStatus.AUTHENTIC  # EMS_1 still verifies
     res = deliver(rx, tx.frames("ESC_WHEEL", {}, raw=True), 0.02)[-1]
     assert res.secoc is SecOCStatus.LOCKED_OUT
+
+
+def test_a_first_frame_from_the_block_after_the_hint_verifies():
+    """The hint carries the next frame's upper freshness bits; one sender secures several
+    messages, so a message's first frame may come from the next block (it used to fail
+    until the next hint, locking the message out at start-up in ~1 run in 13)."""
+    lay = NET.spec("EMS_1").secoc
+    s = SecOCSender(KEY, start=16 * 1000 + 14)  # the next frame is the block's last
+    r = SecOCReceiver(KEY)
+    r.sync(lay.sync_message, s.sync_value(lay))
+    tx = Transmitter(NET)
+    s.authenticate(lay, tx.encode("ESC_WHEEL", {}, raw=True), 0)  # another message: ...15
+    frame = tx.encode("EMS_1", {}, raw=True)
+    crypto = s.authenticate(lay, frame, tx.counters["EMS_1"])  # ...16: the next block
+    assert r.check_crypto(lay, frame, crypto, tx.counters["EMS_1"], 0.0) is \
+        SecOCStatus.AUTHENTIC

@@ -26,6 +26,12 @@ def run(cal, st, inputs):
     return st, outs
 
 
+def torque_for(pedal_raw):
+    """Engine torque raw that follows the pedal as a real engine's does (1 Nm per pedal LSB
+    above 12.4 %): a tip-in is only a tip-in if the torque moves with the pedal."""
+    return BASE.engine_torque_raw + 10 * (pedal_raw - BASE.pedal_raw)
+
+
 def accelerating(k, rate=1):
     """Wheel speeds rising by ``rate`` LSB per step (0.25 rad/s^2 per LSB/step at 10 ms)."""
     return replace(BASE, wheel_fl_raw=BASE.wheel_fl_raw + rate * k,
@@ -86,7 +92,7 @@ class TestModes:
         modes = []
         for k, p in enumerate(pedals, start=1):
             x = replace(accelerating(k * (1 if wheel_rate >= 0 else -1), abs(wheel_rate)),
-                        pedal_raw=p)
+                        pedal_raw=p, engine_torque_raw=torque_for(p))
             if wheel_rate < 0:
                 x = replace(x, wheel_fl_raw=BASE.wheel_fl_raw - k,
                             wheel_fr_raw=BASE.wheel_fr_raw - k)
@@ -133,7 +139,8 @@ class TestFaults:
         k = 0
         for p in [31 + 25 * j for j in range(1, 5)]:
             k += 1
-            st, out = step(st, replace(accelerating(k), pedal_raw=p), cal)
+            st, out = step(st, replace(accelerating(k), pedal_raw=p,
+                                       engine_torque_raw=torque_for(p)), cal)
         assert out.mode in (TIP_IN, TIP_IN_BACKLASH)
         assert out.clamp_force_req_raw < cal.clamp_max_raw
         before = out.clamp_force_req_raw
@@ -176,5 +183,42 @@ class TestFaults:
     def test_unknown_gear_never_intervenes(self, cal):
         st, _ = settle(cal, replace(BASE, gear_raw=0))
         for p in [31 + 25 * j for j in range(1, 6)]:
-            st, out = step(st, replace(BASE, gear_raw=0, pedal_raw=p), cal)
+            st, out = step(st, replace(BASE, gear_raw=0, pedal_raw=p,
+                                       engine_torque_raw=torque_for(p)), cal)
             assert out.mode == IDLE and out.clamp_force_req_raw == cal.clamp_max_raw
+
+
+class TestPlausibility:
+    """A pedal event the engine torque does not follow is a faulty or forged pedal: the ECU
+    stays at full clamp and counts it (CLUTCH_SEC_DIAG.ImplausibleEvents)."""
+
+    def test_a_pedal_step_without_torque_is_no_tip_in(self, cal):
+        st, _ = settle(cal, accelerating(0))
+        pedals = [31 + 25 * k for k in range(1, 6)] + [156] * 20
+        outs = []
+        for k, p in enumerate(pedals, start=1):
+            st, out = step(st, replace(accelerating(k), pedal_raw=p), cal)  # torque flat
+            outs.append(out)
+        assert {o.mode for o in outs} == {IDLE}
+        assert all(o.clamp_force_req_raw == cal.clamp_max_raw for o in outs)
+        assert outs[-1].implausible_events == 1  # one pedal event, counted once
+
+    def test_the_same_step_with_the_torque_following_is_a_tip_in(self, cal):
+        st, _ = settle(cal, accelerating(0))
+        modes = []
+        for k, p in enumerate([31 + 25 * k for k in range(1, 6)], start=1):
+            st, out = step(st, replace(accelerating(k), pedal_raw=p,
+                                       engine_torque_raw=torque_for(p)), cal)
+            modes.append(out.mode)
+        assert {TIP_IN, TIP_IN_BACKLASH} & set(modes) and out.implausible_events == 0
+
+    def test_a_torque_that_moves_too_little_is_not_enough(self, cal):
+        st, _ = settle(cal, accelerating(0))
+        small = cal.torque_follow_cnm // 10 - 1  # raw 0.1 Nm: just under the threshold
+        modes = []
+        for k, p in enumerate([31 + 25 * k for k in range(1, 6)], start=1):
+            x = replace(accelerating(k), pedal_raw=p,
+                        engine_torque_raw=BASE.engine_torque_raw + small * min(k, 1))
+            st, out = step(st, x, cal)
+            modes.append(out.mode)
+        assert set(modes) == {IDLE}
