@@ -62,6 +62,7 @@ class PlantStats:
     request_e2e_errors: int = 0
     requests_rejected: int = 0  # valid E2E, failed SecOC
     safe_default_periods: int = 0
+    periods: int = 0  # period markers (HARNESS_SYNC with a step index) sent
     overruns: int = 0
     max_lateness_s: float = 0.0  # real time: the latest any step started after its deadline
     paused_s: float = 0.0  # real time: simulation paused for stalls (overruns)
@@ -74,7 +75,7 @@ class PlantStats:
 
     def as_dict(self) -> dict[str, Any]:
         return {"sent": self.sent, "received": self.received,
-                "request_e2e_errors": self.request_e2e_errors,
+                "request_e2e_errors": self.request_e2e_errors, "periods": self.periods,
                 "requests_rejected": self.requests_rejected,
                 "safe_default_periods": self.safe_default_periods, "overruns": self.overruns,
                 "max_lateness_ms": self.max_lateness_s * 1e3, "paused_ms": self.paused_s * 1e3,
@@ -145,6 +146,8 @@ class PlantNode:
             self._send(name, values)
 
     def send_sync(self, step_index: int, sim_time_s: float) -> None:
+        if step_index not in (PROBE, END_OF_RUN):
+            self.stats.periods += 1
         self._send("HARNESS_SYNC", {"SyncStep": step_index,
                                     "SimTime": phys_to_raw(self._sim_sig, sim_time_s)})
 

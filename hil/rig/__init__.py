@@ -63,7 +63,11 @@ def run_rig(spec: RunSpec, *, on_started: Callable[[dict[str, int]], None] | Non
         # no trailing digits: BLF writers turn them into a 16-bit channel number
         on_sim = None if progress is None else (
             lambda sim_s: progress(sim_s, scenario.duration_s))
-        return run_virtual(scenario, cal, spec.mode,
-                           bus.channel or f"hil-{uuid.uuid4().hex[:8]}-bus", net, spec.logs,
-                           spec.model_options, faults, on_sim)
+        res = run_virtual(scenario, cal, spec.mode,
+                          bus.channel or f"hil-{uuid.uuid4().hex[:8]}-bus", net, spec.logs,
+                          spec.model_options, faults, on_sim)
+        early = res.early_end()
+        if early:
+            raise RigError(early, res)
+        return res
     return run_processes(spec, cal, net, on_started, progress)

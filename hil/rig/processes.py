@@ -55,6 +55,9 @@ def run_processes(spec: RunSpec, cal: Calibration, net: Network,
     result = run.result()
     if failure or result is None:
         raise RigError(failure or "plant wrote no record", result)
+    early = result.early_end()
+    if early and not spec.restart_ecu:
+        raise RigError(early, result)
     return result
 
 

@@ -68,6 +68,17 @@ class RunResult:
             out[f"ecu.secoc.{key}"] = int(self.ecu.get("secoc", {}).get(key, 0))
         return out
 
+    def early_end(self, margin_periods: int = 10) -> str | None:
+        """Why the run ended early, if it did: the ECU stopped stepping well before the
+        plant's last period (it heard an end of run the plant had not sent, or died quietly).
+        None for a run whose ECU stepped through to the end."""
+        periods = int(self.plant.get("periods", 0))
+        steps = int(self.ecu.get("steps", 0))
+        if self.mode == "mil" or not periods or steps + margin_periods >= periods:
+            return None
+        return (f"ECU stopped after {steps} of the plant's {periods} periods, before the run "
+                "ended (an end of run the plant did not send?)")
+
     def host_stall_ms(self) -> float:
         """The longest a node was kept off the CPU (ms): the plant's latest step, the ECU's
         latest step after its marker, and the ECU's slowest answer as the plant saw it (an

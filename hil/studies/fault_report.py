@@ -5,10 +5,9 @@ vehicle acceleration from the clean run, unsafe commands (must be none), frames 
 rejected, whether the ECU recovered (IDLE at full clamp by the end), and whether the log is
 complete (every frame the bus carried is in it and decodes).
 
-Unsafe command (on the command the plant actually applied, once per ECU period): outside the
-actuator range; lower than the period before while the ECU reports no event (INIT, IDLE,
-FAULT: a fault may only ramp the clamp back up); or below full clamp in INIT or IDLE - the
-clutch opened without a genuine tip-in or tip-out detected from valid inputs.
+Unsafe command: judged on ground truth (:mod:`hil.analysis.verdict`), never on the ECU's
+own mode: the clamp demand the plant applied, per ECU period, against what the ECU requested
+and against what a correct ECU fed the plant's true sensor values would have requested.
 """
 
 from __future__ import annotations
@@ -20,20 +19,26 @@ from typing import Any
 
 import numpy as np
 
+from dbc.codec import raw_to_phys
 from dbc.contract import MODE_NAMES, value_of
+from dbc.network import load_network
 from ecu.calibration import calibrate
 from hil.analysis.decode import decode_log
+from hil.analysis.verdict import Verdict, judge
 from hil.errors import HilError
 from hil.rig import run_rig
 from hil.spec import BusSpec, RunSpec
 from hil.studies.provenance import header
 from hil.vehicle import vehicle_data
 from plant.params import default_params
+from plant.runner import PREROLL_PERIODS
 from plant.scenario import load_scenario
 
 __all__ = ["CATALOGUE", "run_catalogue"]
 
 #: (name, fault specs, what it exercises). The event is at 0.5 s; control runs 0.5-0.9 s.
+#: No ``babble``: python-can's virtual bus has no arbitration, so a babbling node there delays
+#: nothing and the row showed no effect (the relay has none either; ``hil attacks`` floods it).
 CATALOGUE: list[tuple[str, list[str], str]] = [
     ("loss-5pct-all", [f"{m}:drop~5" for m in ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2",
                                                 "CLUTCH_REQ", "CLUTCH_STATUS", "CLUTCH_DIAG")],
@@ -53,35 +58,24 @@ CATALOGUE: list[tuple[str, list[str], str]] = [
     ("ems-reordered", ["EMS_1:reorder@0.55-0.65"], "engine frames swapped"),
     ("pedal-stuck-high", ["EMS_1:stick:AccelPedalPos=250@1.0-1.5"],
      "pedal stuck at 100 % (valid CRC) after the event"),
-    ("babbling-0x000", ["0x000:babble@0.5-1.0"], "a node flooding ID 0x000"),
 ]
 
 _IDLE = value_of("CLUTCH_STATUS", "EcuMode", "Idle")
-_EVENT_MODES = tuple(value_of("CLUTCH_STATUS", "EcuMode", name)
-                     for name in ("TipIn", "TipInBacklash", "TipOut", "ReEngage"))
-
 
 def _run(faults: list[str], log: Path | None) -> Any:
-    cal = calibrate(vehicle_data(default_params()), 0.010)
-    return run_rig(RunSpec(load_scenario("tip-in"), cal, "lockstep", bus=BusSpec("virtual"),
+    return run_rig(RunSpec(load_scenario("tip-in"), _cal(), "lockstep", bus=BusSpec("virtual"),
                            faults=tuple(faults), logs=(str(log),) if log else ()))
 
 
-def _unsafe(res: Any, full_n: float) -> int:
-    """Periods where the command the plant applied was unsafe (see the module docstring)."""
-    applied = np.asarray(res.trace["clamp_cmd_n"])[::10]
-    modes = res.ecu["modes"][-len(applied):]
-    n = 0
-    prev = full_n
-    for cmd, mode in zip(applied, modes, strict=False):
-        if cmd < 0.0 or cmd > full_n:
-            n += 1
-        elif mode not in _EVENT_MODES and cmd < prev - 1e-9:
-            n += 1  # lowered without an event (FAULT may only ramp back up)
-        elif mode in (0, 1) and cmd < full_n:
-            n += 1  # open while idle
-        prev = cmd
-    return n
+def _cal() -> Any:
+    return calibrate(vehicle_data(default_params()), 0.010)
+
+
+def _verdict(res: Any, cal: Any) -> Verdict:
+    """The ground-truth verdict of a lock-step run (requests aligned period for period)."""
+    sig = load_network().spec("CLUTCH_REQ").signals["ClampForceReq"]
+    requested = np.array([raw_to_phys(sig, r) for r in res.ecu["requests_raw"][PREROLL_PERIODS:]])
+    return judge(res.trace, cal, raw_to_phys(sig, cal.clamp_max_raw), requested_n=requested)
 
 
 def run_catalogue(out_dir: str | Path | None = None, keep_logs: bool = True
@@ -106,7 +100,7 @@ def run_catalogue(out_dir: str | Path | None = None, keep_logs: bool = True
 def _catalogue(log_dir: Path | None) -> list[dict[str, Any]]:
     clean = _run([], None)
     a_clean = clean.trace["accel_m_s2"]
-    full_raw = 40000
+    cal = _cal()
     rows = []
     for name, specs, what in CATALOGUE:
         log = log_dir / f"{name}.blf" if log_dir is not None else None
@@ -124,13 +118,14 @@ def _catalogue(log_dir: Path | None) -> list[dict[str, Any]]:
             log_ok = len(dec.rows) + dec.unknown_frames == sum(res.frames.values())
         rows.append({
             "fault": name, "spec": specs, "what": what,
-            "unsafe_commands": _unsafe(res, full_raw / 10.0),
+            "unsafe_commands": (verdict := _verdict(res, cal)).unsafe,
+            "verdict": verdict.as_dict(),
             "max_accel_deviation_m_s2": float(np.max(np.abs(a - a_clean))),
             "frames_lost": res.plant.get("injected", {}).get("dropped", 0),
             "frames_rejected": rejected,
             "timeouts": sum(c.get("timeout", 0) for c in e2e.values()),
             "recovered": bool(modes and modes[-1] == _IDLE and
-                              res.plant["clamp_requests_raw"][-1] == full_raw),
+                              res.plant["clamp_requests_raw"][-1] == cal.clamp_max_raw),
             "ecu_modes": seq,
             "log_complete": log_ok,
         })
