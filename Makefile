@@ -45,6 +45,7 @@ docs: $(BIN)/python
 	$(BIN)/hil report --out docs/measured
 	$(BIN)/hil paper --out docs/paper
 	$(BIN)/hil faults --out docs/faults --no-logs
+	$(BIN)/hil attacks --out docs/attacks
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -8,6 +8,7 @@
     hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--jobs N] [--json]
     hil paper --out DIR [--bus] [--jobs N]
     hil faults [--out DIR] [--json]
+    hil attacks [--out DIR] [--json] [--scenario S] [--attack NAME]
     hil report [--out DIR] [--page NAME ...]        the docs' measured pages
     hil decode LOG [--csv OUT] [--json]
     hil plot LOG|RUN_DIR [--out PNG]
@@ -30,6 +31,7 @@ import sys
 from collections.abc import Sequence
 
 from hil.cli import (
+    attacks,
     bus,
     busload,
     calibrate,
@@ -49,7 +51,8 @@ from hil.errors import HilError
 __all__ = ["build_parser", "main"]
 
 #: the sub-commands, in the order ``hil --help`` lists them
-COMMANDS = (model, busload, run, sweep, paper, faults, report, decode, plot, bus, node, calibrate)
+COMMANDS = (model, busload, run, sweep, paper, faults, attacks, report, decode, plot, bus, node,
+            calibrate)
 
 
 def build_parser() -> argparse.ArgumentParser:

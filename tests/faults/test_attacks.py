@@ -1,0 +1,51 @@
+"""The attack catalogue, run for real: a third python-can client on the relay, knowing the
+DBC and what it sniffs but not the key, attacks S1 while plant and ECU run as processes. No
+attack may move the applied clamp below what a correct ECU would command (ground truth), and
+every attack is detected or without effect."""
+
+import pytest
+
+from hil.studies.attacks import ATTACKS, run_attack
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def rows():
+    return {name: run_attack(name, "tip-in") for name in ATTACKS}
+
+
+@pytest.mark.parametrize("name", sorted(ATTACKS))
+def test_no_attack_moves_the_clamp(rows, name):
+    row = rows[name]
+    assert row["frames_injected"] > 0, "the attacker never acted"
+    assert not row["successful"], row["verdict"]
+
+
+@pytest.mark.parametrize("name", sorted(ATTACKS))
+def test_every_attack_is_detected(rows, name):
+    assert rows[name]["detected"], rows[name]
+
+
+def test_forged_sensor_frames_send_the_ecu_to_fault_fast(rows):
+    """The keyless forger's frames are intrusion events: the ECU drops any intervention."""
+    for name in ("forged-pedal", "forged-wheels"):
+        row = rows[name]
+        assert row["counters"].get("ecu.intrusion_events", 0) > 0
+        assert row["detection_s"] is not None and row["detection_s"] <= 0.35  # window 0.3 s
+        assert row["recovered"]
+
+
+def test_a_forged_end_of_run_never_ends_the_run_quietly(rows):
+    """The ECU rejects it (its MAC frame does not verify); if the forger's MAC frames then lock
+    the ECU's sync verification out, the run stops with an error, never as a success."""
+    row = rows["forged-end-of-run"]
+    assert row["counters"].get("ecu.secoc.mac_failures", 0) > 0 or row["run_error"]
+    assert "ECU stopped" not in (row["run_error"] or "")
+
+
+def test_request_attacks_leave_the_plant_at_its_safe_default(rows):
+    for name in ("forged-request", "replay-live", "replay-after-lockout", "mac-flood"):
+        row = rows[name]
+        assert row["counters"].get("plant.requests_rejected", 0) + \
+            row["counters"].get("plant.request_e2e_errors", 0) > 0, name
