@@ -36,3 +36,13 @@ def test_lockstep_through_the_one_entry_point_is_bit_identical_to_mil():
 def test_mil_refuses_what_only_a_bus_can_do(extra):
     with pytest.raises(RigError, match="--mil has no bus"):
         run(RunSpec(SHORT, CAL, mode="mil", **extra))
+
+
+def test_a_run_whose_ecu_stopped_early_says_so():
+    """An ECU that stops stepping well before the plant's last period (an end of run the
+    plant did not send, or a quiet exit) makes the run an error with its cause named."""
+    res = run(RunSpec(SHORT, CAL, mode="lockstep", bus=BusSpec("virtual")))
+    assert res.early_end() is None  # it stepped through
+    assert res.plant["periods"] == res.ecu["steps"]
+    stopped = type(res)(**{**vars(res), "ecu": {**res.ecu, "steps": 20}})
+    assert "ECU stopped after 20 of the plant's" in stopped.early_end()
