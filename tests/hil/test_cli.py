@@ -229,7 +229,9 @@ def test_every_mode_shows_progress_on_stderr_and_ends_the_line(mode):
 def test_the_fault_catalogue_shuts_every_bus_down():
     r = hil("faults", "--json")
     assert r.returncode == 0, r.stderr
-    assert len(json.loads(r.stdout)) >= 14
+    from hil.studies.fault_report import CATALOGUE
+
+    assert [row["fault"] for row in json.loads(r.stdout)] == [c[0] for c in CATALOGUE]
     assert "not properly shut down" not in r.stderr
 
 
