@@ -6,7 +6,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test test-fast lint bench docs clean
+.PHONY: demo test test-fast lint bench docs mutation clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -47,5 +47,12 @@ docs: $(BIN)/python
 	$(BIN)/hil faults --out docs/faults --no-logs
 	$(BIN)/hil attacks --out docs/attacks
 
+# Mutation score of the ECU core and the E2E/SecOC checks (mutmut; ~15 min on 2 cores, so not in
+# CI). `mutmut results` lists the survivors afterwards.
+mutation: $(BIN)/python
+	$(BIN)/python -m pip install -q '.[dev]'
+	$(BIN)/mutmut run --max-children 2
+	$(BIN)/mutmut results
+
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info mutants

@@ -60,10 +60,14 @@ class EcuStats:
     modes: list[int] = field(default_factory=list)
     rt_priority: bool = False  # ran with SCHED_FIFO
     sample_age_ms: list[float] = field(default_factory=list)  # real time: EMS_1 age at a step
+    #: the longest silence between two frames heard (s, E2E time): a hole in the bus's
+    #: traffic (the relay or this process kept off the CPU) shows here, not in our jitter
+    rx_gap_max_s: float = 0.0
 
     def as_dict(self, e2e: dict[str, dict[str, int]], unknown: int) -> dict[str, Any]:
         return {"steps": self.steps, "overruns": self.overruns, "overrun_at": self.overrun_at,
                 "sample_age_ms": percentiles(self.sample_age_ms),
+                "rx_gap_max_ms": round(self.rx_gap_max_s * 1e3, 3),
                 "sent": self.sent,
                 "rt_priority": self.rt_priority,
                 "received": self.received, "e2e": e2e, "unknown_frames": unknown,
@@ -89,6 +93,8 @@ class EcuNode:
         self.stats = EcuStats()
         self.last: EcuOutputs | None = None
         self._engine_rx_s: float | None = None  # E2E time of the latest EMS_1 (sample age)
+        self._last_rx_s: float | None = None  # E2E time of the latest frame heard, stepping
+        self._markers = 0  # period markers heard: the plant's run has begun
         self._sim_sig = network.spec("HARNESS_SYNC").signals["SimTime"]
         self._marker = (-1, 0.0)  # real time: (index, monotonic arrival) of the latest sync
         self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
@@ -103,6 +109,10 @@ class EcuNode:
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             self.rx.unknown_frames += 1
             return None
+        if self._markers:  # the run proper: before it the plant probes and waits
+            last, self._last_rx_s = self._last_rx_s, now_s
+            if last is not None and now_s - last > self.stats.rx_gap_max_s:
+                self.stats.rx_gap_max_s = now_s - last
         res = self.rx.receive(msg.arbitration_id, bytes(msg.data), now_s)
         if res.name is None or res.pending:
             return None
@@ -110,7 +120,9 @@ class EcuNode:
         if res.accepted and res.name == "EMS_1":
             self._engine_rx_s = now_s
         if res.name == "HARNESS_SYNC" and res.accepted:
-            return self.rx.raw("HARNESS_SYNC")["SyncStep"]
+            sync = self.rx.raw("HARNESS_SYNC")["SyncStep"]
+            self._markers += sync not in (PROBE, END_OF_RUN)
+            return sync
         return None
 
     def report(self) -> dict[str, Any]:

@@ -83,10 +83,16 @@ class RunResult:
         """The longest a node was kept off the CPU (ms): the plant's latest step, the ECU's
         latest step after its marker, and the ECU's slowest answer as the plant saw it (an
         ECU descheduled before it read its marker shows only there). Near the E2E timeout
-        (3 cycles: 30 ms) it is a stall of the machine, not of the rig."""
+        (3 cycles: 30 ms) it is a stall of the machine, not of the rig. Also the longest
+        silence on the bus as the ECU heard it, beyond the 10 ms between the plant's bursts
+        (the relay is a process too)."""
         ecu_late = (self.ecu.get("jitter_ms") or {}).get("max") or 0.0
+        # a hole in the traffic the ECU heard, beyond the 10 ms between the plant's bursts:
+        # the relay (or the ECU's read) kept off the CPU, which neither node's lateness shows
+        hole = float(self.ecu.get("rx_gap_max_ms", 0.0)) - 10.0 if self.mode == "realtime" \
+            else 0.0
         return max(float(self.plant.get("max_lateness_ms", 0.0)), float(ecu_late),
-                   self.reply_max_ms())
+                   self.reply_max_ms(), hole)
 
     def reply_max_ms(self) -> float:
         """Real time: the longest the ECU took to answer a period marker, measured by the
