@@ -52,7 +52,7 @@ docs: $(BIN)/python
 mutation: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[dev]'
 	$(BIN)/mutmut run --max-children 2
-	$(BIN)/mutmut results
+	PATH=$(BIN):$$PATH $(BIN)/python bench/mutation_score.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info mutants
