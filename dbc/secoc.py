@@ -276,10 +276,10 @@ class SecOCReceiver:
             self.stats.replays += 1
             return self._fail(layout, now_s, SecOCStatus.REPLAY)
         self.last[layout.data_id] = fresh
+        if resync:  # adopted the sender's hint (a restarted sender), locked out or not
+            self.stats.resyncs += 1
         if locked:
             return self._locked()
-        if resync:
-            self.stats.resyncs += 1
         self.stats.accepted += 1
         return SecOCStatus.AUTHENTIC
 

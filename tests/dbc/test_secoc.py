@@ -342,3 +342,18 @@ def test_a_first_frame_from_the_block_after_the_hint_verifies():
     crypto = s.authenticate(lay, frame, tx.counters["EMS_1"])  # ...16: the next block
     assert r.check_crypto(lay, frame, crypto, tx.counters["EMS_1"], 0.0) is \
         SecOCStatus.AUTHENTIC
+
+
+def test_a_restarted_sender_is_adopted_even_while_locked_out():
+    """The receiver is locked out (its restarted sender's first frames failed before the
+    new hint got through); the hint is adopted during the lockout and counted as a resync,
+    and after the lockout the new stream verifies from its own freshness."""
+    tx, s, r = pair(start=5_000_000)
+    assert r.verify(LAY, s.secure(LAY, request(tx)), 0.0)
+    restarted = SecOCSender(KEY, start=9_000_000)
+    for k in range(10):
+        r.verify(LAY, restarted.secure(LAY, request(tx)), 0.01 + 0.001 * k)  # no hint yet
+    r.sync(LAY.sync_message, restarted.sync_value(LAY))
+    assert r.check(LAY, restarted.secure(LAY, request(tx)), 0.1) is SecOCStatus.LOCKED_OUT
+    assert r.stats.resyncs == 1
+    assert r.verify(LAY, restarted.secure(LAY, request(tx)), 1.2)
