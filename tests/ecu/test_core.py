@@ -222,3 +222,56 @@ class TestPlausibility:
             st, out = step(st, x, cal)
             modes.append(out.mode)
         assert set(modes) == {IDLE}
+
+
+class TestInvalidInputsNeverEnter:
+    """An invalid input is neither used nor remembered: its history holds the last valid
+    value, so a garbage reading during a fault leaves no trace once the input is good."""
+
+    def test_garbage_wheel_speeds_during_a_fault_leave_no_acceleration_behind(self, cal):
+        st, out0 = settle(cal, BASE, steps=40)
+        garbage = replace(BASE, wheel_fl_raw=60000, wheel_fr_raw=60000, wheels_ok=False)
+        for _ in range(3):
+            st, out = step(st, garbage, cal)
+            assert out.mode == FAULT
+        st, out = step(st, BASE, cal)
+        assert abs(out.accel_measured_raw - out0.accel_measured_raw) <= 1
+
+    def test_a_garbage_pedal_during_a_fault_is_no_pedal_event_after_it(self, cal):
+        st, _ = settle(cal, BASE, steps=40)
+        for _ in range(3):
+            st, _ = step(st, replace(BASE, pedal_raw=250, pedal_ok=False), cal)
+        modes = []
+        for _ in range(cal.recover_steps + 20):
+            st, out = step(st, BASE, cal)
+            modes.append(out.mode)
+        assert modes[-1] == IDLE and not {TIP_IN, TIP_IN_BACKLASH, TIP_OUT} & set(modes)
+
+    def test_without_a_valid_gear_there_is_no_desired_acceleration(self, cal):
+        st, out = settle(cal, BASE, steps=40)
+        assert out.accel_desired_raw != 0
+        st, out = step(st, replace(BASE, trans_ok=False), cal)
+        assert out.accel_desired_raw == 0 and out.mode == FAULT
+
+
+class TestFaultDuringAnEvent:
+    def test_a_fault_mid_event_drops_the_intervention_and_ramps_back_to_full(self, cal):
+        st, _ = settle(cal, replace(accelerating(0), pedal_raw=31), steps=20)
+        k = 0
+        for k, p in enumerate([31 + 25 * i for i in range(1, 6)] + [156] * 5, start=1):
+            st, out = step(st, replace(accelerating(k), pedal_raw=p,
+                                       engine_torque_raw=torque_for(p)), cal)
+        assert out.mode in (TIP_IN, TIP_IN_BACKLASH) and out.clamp_force_req_raw < \
+            cal.clamp_max_raw
+        low = out.clamp_force_req_raw
+        seen = []
+        for j in range(1, 40):
+            st, out = step(st, replace(accelerating(k + j), pedal_raw=156,
+                                       engine_torque_raw=torque_for(156), engine_ok=False), cal)
+            seen.append(out)
+        assert all(o.mode == FAULT and o.gain_raw == 0 and o.clutch_torque_cmd_raw == 0
+                   for o in seen)
+        clamps = [low] + [o.clamp_force_req_raw for o in seen]
+        assert all(0 <= b - a <= cal.clamp_ramp_raw for a, b in zip(clamps, clamps[1:]))
+        assert clamps[-1] == cal.clamp_max_raw
+        assert st.integ == 0 and st.tc_unm == 0 and not st.ramping and not st.feedforward
