@@ -272,6 +272,7 @@ class TestFaultDuringAnEvent:
         assert all(o.mode == FAULT and o.gain_raw == 0 and o.clutch_torque_cmd_raw == 0
                    for o in seen)
         clamps = [low] + [o.clamp_force_req_raw for o in seen]
-        assert all(0 <= b - a <= cal.clamp_ramp_raw for a, b in zip(clamps, clamps[1:], strict=False))
+        rises = [b - a for a, b in zip(clamps, clamps[1:], strict=False)]
+        assert all(0 <= r <= cal.clamp_ramp_raw for r in rises)
         assert clamps[-1] == cal.clamp_max_raw
         assert st.integ == 0 and st.tc_unm == 0 and not st.ramping and not st.feedforward
