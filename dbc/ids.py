@@ -42,6 +42,7 @@ class _Watch:
     spec: MessageSpec
     allowed: int  # frames allowed in the window
     counts: deque[int]  # frames per period, newest last
+    resync_periods: int  # silent this long, the sender may have restarted
     last_counter: int | None = None
     silent_periods: int = 0  # periods since the last CRC-valid frame
     hold: int = 0  # periods left as suspect
@@ -55,16 +56,15 @@ class IntrusionDetector:
                  resync_cycles: int = 7) -> None:
         self.stats = IntrusionStats()
         self.hold_periods = hold_periods
-        self._resync_periods: dict[int, int] = {}
         self._watch: dict[int, _Watch] = {}
         for spec in specs:
             if spec.harness or spec.cycle_s <= 0.0 or spec.e2e is None:
                 continue
             per_period = period_s / spec.cycle_s
             allowed = int(window_periods * per_period + 0.999) + slack
-            self._watch[spec.frame_id] = _Watch(spec, allowed, deque([0] * window_periods,
-                                                                     maxlen=window_periods))
-            self._resync_periods[spec.frame_id] = int(resync_cycles * spec.cycle_s / period_s)
+            self._watch[spec.frame_id] = _Watch(
+                spec, allowed, deque([0] * window_periods, maxlen=window_periods),
+                int(resync_cycles * spec.cycle_s / period_s))
 
     def on_frame(self, frame_id: int, data: bytes) -> None:
         """A frame arrived (before any other check)."""
@@ -82,7 +82,7 @@ class IntrusionDetector:
             return  # a corrupt frame is E2E's business, not evidence of a second sender
         counter = data[1] & 0x0F
         last, w.last_counter = w.last_counter, counter
-        resync = w.silent_periods >= self._resync_periods[frame_id]
+        resync = w.silent_periods >= w.resync_periods
         w.silent_periods = 0
         if last is None or resync:
             return

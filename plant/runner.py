@@ -45,6 +45,28 @@ def saturated_raw(sig: SignalSpec, value: float) -> int:
     return phys_to_raw(sig, min(max(value, sig.minimum), sig.maximum))
 
 
+def sensor_frames_raw(net: Network, omega_e_rad_s: float, omega_t_rad_s: float,
+                      omega_w_rad_s: float, engine_torque_nm: float, pedal_pct: float,
+                      clamp_force_n: float, v_m_s: float, gear: int, ratio: float,
+                      grade_rad: float, actuator_status: int = 0) -> dict[str, dict[str, int]]:
+    """What perfect sensors read from a driveline state, as raw DBC values per message (E2E
+    fields excluded): the plant's frames, and the verdict's shadow ECU's inputs."""
+    phys = {
+        "EMS_1": {"EngineSpeed": omega_e_rad_s * _RPM_PER_RAD_S,
+                  "EngineTorqueActual": engine_torque_nm, "AccelPedalPos": pedal_pct},
+        "ESC_WHEEL": {"WheelSpeedFL": omega_w_rad_s, "WheelSpeedFR": omega_w_rad_s},
+        "TCU_1": {"TransInputSpeed": ratio * omega_t_rad_s * _RPM_PER_RAD_S,
+                  "GearEngaged": float(gear), "ClampForceActual": clamp_force_n,
+                  "ActuatorStatus": float(actuator_status)},
+        "ESC_2": {"RoadGradient": grade_rad, "VehicleSpeed": v_m_s, "LongAccel": 0.0},
+    }
+    out: dict[str, dict[str, int]] = {}
+    for msg, values in phys.items():
+        sigs = net.spec(msg).signals
+        out[msg] = {name: saturated_raw(sigs[name], v) for name, v in values.items()}
+    return out
+
+
 class PlantRunner:
     """The plant on a scenario, from its trimmed steady state."""
 
@@ -86,23 +108,11 @@ class PlantRunner:
 
     def sensor_raw(self, clamp_actual_status: int = 0) -> dict[str, dict[str, int]]:
         """Every sensor signal now, as raw DBC values per message (E2E fields excluded)."""
-        st, m = self.state, self.model
-        phys = {
-            "EMS_1": {"EngineSpeed": st.omega_e_rad_s * _RPM_PER_RAD_S,
-                      "EngineTorqueActual": self.engine_torque_nm,
-                      "AccelPedalPos": self.pedal_pct()},
-            "ESC_WHEEL": {"WheelSpeedFL": st.omega_w_rad_s, "WheelSpeedFR": st.omega_w_rad_s},
-            "TCU_1": {"TransInputSpeed": m.ratio * st.omega_t_rad_s * _RPM_PER_RAD_S,
-                      "GearEngaged": float(m.gear), "ClampForceActual": st.clamp_force_n,
-                      "ActuatorStatus": float(clamp_actual_status)},
-            "ESC_2": {"RoadGradient": self.scenario.grade_rad, "VehicleSpeed": st.v_m_s,
-                      "LongAccel": 0.0},
-        }
-        out: dict[str, dict[str, int]] = {}
-        for msg, values in phys.items():
-            sigs = self.net.spec(msg).signals
-            out[msg] = {name: saturated_raw(sigs[name], v) for name, v in values.items()}
-        return out
+        st = self.state
+        return sensor_frames_raw(self.net, st.omega_e_rad_s, st.omega_t_rad_s, st.omega_w_rad_s,
+                                 self.engine_torque_nm, self.pedal_pct(), st.clamp_force_n,
+                                 st.v_m_s, self.model.gear, self.model.ratio,
+                                 self.scenario.grade_rad, clamp_actual_status)
 
     def advance(self, clamp_cmd_n: float, steps: int) -> None:
         """Integrate up to ``steps`` plant steps under ``clamp_cmd_n`` (stops at the end)."""

@@ -35,11 +35,10 @@ from ecu.core import initial_state
 from ecu.core import step as ecu_step
 from ecu.io import inputs_from_raw
 from plant.params import default_params
-from plant.runner import PREROLL_PERIODS, saturated_raw
+from plant.runner import PREROLL_PERIODS, sensor_frames_raw
 
 __all__ = ["DEFAULT_TOLERANCE_N", "Verdict", "correct_requests_n", "judge"]
 
-_RPM_PER_RAD_S = 30.0 / np.pi
 
 #: 10 % of the 4 kN full clamp: a lost or one-period-late input legitimately moves the I-law's
 #: request (201 N at worst over `hil faults`, 5 % random loss); a forged tip-in lowers it by kN
@@ -65,28 +64,13 @@ class Verdict:
                 "worst_below_correct_n": self.worst_below_correct_n}
 
 
-def _true_sensors(trace: Any, i: int, gear: int, grade_rad: float,
+def _true_sensors(trace: Any, i: int, gear: int, ratio: float, grade_rad: float,
                   net: Network) -> dict[str, dict[str, int]]:
     """The sensor frames' raw values a perfect sensor set would give at trace row ``i``."""
-    phys = {
-        "EMS_1": {"EngineSpeed": trace["omega_e_rad_s"][i] * _RPM_PER_RAD_S,
-                  "EngineTorqueActual": trace["engine_torque_nm"][i],
-                  "AccelPedalPos": trace["pedal_pct"][i]},
-        "ESC_WHEEL": {"WheelSpeedFL": trace["omega_w_rad_s"][i],
-                      "WheelSpeedFR": trace["omega_w_rad_s"][i]},
-        "TCU_1": {"TransInputSpeed": trace["omega_t_rad_s"][i] * net_ratio(trace, gear)
-                  * _RPM_PER_RAD_S, "GearEngaged": float(gear),
-                  "ClampForceActual": trace["clamp_force_n"][i], "ActuatorStatus": 0.0},
-        "ESC_2": {"RoadGradient": grade_rad, "VehicleSpeed": trace["v_m_s"][i],
-                  "LongAccel": 0.0},
-    }
-    return {msg: {n: saturated_raw(net.spec(msg).signals[n], v) for n, v in values.items()}
-            for msg, values in phys.items()}
-
-
-def net_ratio(trace: Any, gear: int) -> float:
-    """The gear's ratio, as the plant used it."""
-    return default_params().ratio(gear)
+    return sensor_frames_raw(net, trace["omega_e_rad_s"][i], trace["omega_t_rad_s"][i],
+                             trace["omega_w_rad_s"][i], trace["engine_torque_nm"][i],
+                             trace["pedal_pct"][i], trace["clamp_force_n"][i],
+                             trace["v_m_s"][i], gear, ratio, grade_rad)
 
 
 def correct_requests_n(trace: Any, cal: Calibration, net: Network | None = None,
@@ -94,16 +78,18 @@ def correct_requests_n(trace: Any, cal: Calibration, net: Network | None = None,
     """(b): a correct ECU's clamp request per scenario period (N), from the true sensors."""
     net = net or load_network()
     gear, grade = trace.scenario.gear, trace.scenario.grade_rad
+    ratio = default_params().ratio(gear)
     sig = net.spec("CLUTCH_REQ").signals["ClampForceReq"]
     st = initial_state(cal)
-    first = inputs_from_raw(_true_sensors(trace, 0, gear, grade, net))
+    first = inputs_from_raw(_true_sensors(trace, 0, gear, ratio, grade, net))
     for _ in range(PREROLL_PERIODS):
         st, _out = ecu_step(st, first, cal)
     n = len(trace["t_s"]) // steps_per_period
     out = np.empty(n)
     for j in range(n):
         row = max(0, j * steps_per_period - 1)  # the state at the period's start
-        st, o = ecu_step(st, inputs_from_raw(_true_sensors(trace, row, gear, grade, net)), cal)
+        sensors = _true_sensors(trace, row, gear, ratio, grade, net)
+        st, o = ecu_step(st, inputs_from_raw(sensors), cal)
         out[j] = raw_to_phys(sig, o.clamp_force_req_raw)
     return out
 
