@@ -169,7 +169,13 @@ class SecOCSender:
 
     def sync_value(self, layout: SecOCConfig) -> int:
         """The upper bits for ``layout.sync_message``: the next frame's freshness without the
-        bits that frame transmits itself."""
+        bits that frame transmits itself.
+
+        The next frame first moves to the start of a new block of ``2**tx_bits`` values: every
+        frame sent before a hint is then older than any freshness that hint lets a receiver
+        accept, so a receiver that restarted (and has only the hint) cannot be fed a frame
+        recorded before it. Repeated calls before the next frame return the same value."""
+        self.freshness |= (1 << layout.tx_bits) - 1
         return ((self.freshness + 1) >> layout.tx_bits) & ((1 << layout.sync_bits) - 1)
 
 

@@ -9,6 +9,7 @@ any node: it exists so the tests can show the fixed-point code implements the de
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from ecu.calibration import (
     ACCEL_LSB,
@@ -21,15 +22,28 @@ from ecu.calibration import (
 )
 from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
+from ecu.signals import ACCEL_LIMIT
 
-__all__ = ["ReferenceEcu"]
+__all__ = ["ReferenceEcu", "ReferenceOutputs"]
 
 _WHEEL_LSB = 0.0025
 
 
+class ReferenceOutputs(NamedTuple):
+    """One period of the float twin, in physical units (compare with ``EcuOutputs``)."""
+
+    mode: int
+    clamp_n: float
+    gain: float  # N m s/rad (0 outside an event, as the core reports it)
+    torque_nm: float  # clutch torque capacity commanded
+    accel_desired: float  # rad/s^2
+    accel_measured: float  # rad/s^2
+    slip_raw: int  # engine minus transmission input speed, 0.25 rpm
+
+
 @dataclass
 class ReferenceEcu:
-    """Float twin of the core; ``step`` returns (mode, clamp force in N)."""
+    """Float twin of the core; ``step`` returns what the core's outputs report, in SI units."""
 
     cal: Calibration
     mode: int = INIT
@@ -50,6 +64,7 @@ class ReferenceEcu:
     tf_prev: float = 0.0
     feedforward: bool = False
     torque: list[float] = field(default_factory=list)  # N m over the event window
+    gain: float = 0.0  # N m s/rad applied this period
 
     def __post_init__(self) -> None:
         c = self.cal
@@ -135,8 +150,9 @@ class ReferenceEcu:
         self.event_steps += 1
         return y, y_pre, tf, u, slip_raw
 
-    def step(self, x: EcuInputs) -> tuple[int, float]:
+    def step(self, x: EcuInputs) -> ReferenceOutputs:
         c = self.cal
+        self.gain = 0.0
         full = c.clamp_max_raw * CLAMP_LSB_N
         ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
         g = self._gains(x.gear_raw) if x.trans_ok else None
@@ -163,7 +179,11 @@ class ReferenceEcu:
         elif self.mode == REENGAGE:
             self._reengage(y, u, slip_raw, full)
         self.tf_prev = tf
-        return self.mode, self.clamp_n
+        if self.mode in (IDLE, INIT, FAULT):
+            self.gain = self.tc_nm = 0.0
+        limit = ACCEL_LIMIT * ACCEL_LSB  # what the frame's signal can carry
+        return ReferenceOutputs(self.mode, self.clamp_n, self.gain, self.tc_nm,
+                                min(max(u, -limit), limit), min(max(y, -limit), limit), slip_raw)
 
     def _idle(self, g: tuple[float, float, float] | None, y: float, y_pre: float, tf: float,
               u: float, full: float) -> None:
@@ -183,7 +203,7 @@ class ReferenceEcu:
         if (change > -follow + 1e-9) if event == TIP_OUT else (change < follow - 1e-9):
             return
         self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
-        k = self._gain(event, 0)
+        k = self.gain = self._gain(event, 0)
         self.feedforward = event == TIP_OUT
         tc = self._feedforward(tf, u, g) if event == TIP_OUT else max(0.0, tf - g[2] * y)
         self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
@@ -194,7 +214,7 @@ class ReferenceEcu:
     def _control(self, g: tuple[float, float, float] | None, y: float, tf: float, u: float,
                  full: float) -> None:
         c = self.cal
-        k = self._gain(self.mode, self.steps)
+        k = self.gain = self._gain(self.mode, self.steps)
         if self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
                                  or self.steps <= c.debounce_steps):
             tc = self._feedforward(tf, u, g) if g else 0.0
@@ -210,7 +230,7 @@ class ReferenceEcu:
 
     def _reengage(self, y: float, u: float, slip_raw: int, full: float) -> None:
         c = self.cal
-        k = self._gain(self.event_mode, self.event_steps)
+        k = self.gain = self._gain(self.event_mode, self.event_steps)
         if self.ramping:
             self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
             if self.clamp_n >= full:

@@ -9,15 +9,19 @@ than a correct ECU would have (:mod:`hil.analysis.verdict`: *successful*), wheth
 noticed (the ECU's intrusion and SecOC counters, FAULT, the plant's rejections), when the ECU
 first went to FAULT, and whether it recovered (IDLE at full clamp by the end).
 
-Not here: replays after an ECU or plant restart (``tests/faults/test_spoofing.py`` and the
-rig's restart test cover the ECU's), and arbitration: the relay, like python-can's virtual
-bus, has none, so the low-ID flood tests the nodes' load, not starvation of higher IDs.
+The ECU-restart replay is the one attack on the real-time rig: the ECU process is killed
+mid-event (what a reset does) and the rig restarts it; the attacker replays what it recorded
+before. Not here: a plant restart (the plant process *is* the simulation; its receiver's
+restart is tested on the receiver, ``tests/dbc/test_secoc_edges.py``), and arbitration: the
+relay, like python-can's virtual bus, has none, so the low-ID flood tests the nodes' load, not
+starvation of higher IDs.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -74,6 +78,7 @@ class Attacker:
     window: tuple[float, float] = WINDOW_S
     sim_s: float = 0.0
     sent: int = 0
+    reset_ecu: Callable[[], None] = lambda: None  # what a reset of the ECU does (a kill)
     memory: dict[str, Any] = field(default_factory=dict)
     stop: threading.Event = field(default_factory=threading.Event)
 
@@ -143,6 +148,26 @@ def _replay_after_lockout(a: Attacker, msg: can.Message) -> None:
                            is_extended_id=False))
 
 
+RESET_S = 1.0  # the ECU's reset: in the re-engagement of S1 and S2
+
+
+def _replay_after_ecu_restart(a: Attacker, msg: can.Message) -> None:
+    """The last 0.5 s of genuine requests before an ECU reset at 1.0 s, replayed in order,
+    one per harness period, through the restart gap and after the new ECU has started."""
+    m = a.memory
+    if a.sim_s < RESET_S:
+        if a.is_(msg, "CLUTCH_REQ"):
+            m.setdefault("recorded", []).append(bytes(msg.data))
+            del m["recorded"][:-50]
+        return
+    if not m.get("reset"):
+        m["reset"] = True
+        a.reset_ecu()
+    if a.is_(msg, "HARNESS_SYNC") and m.get("recorded"):
+        a.send(can.Message(arbitration_id=a.net.spec("CLUTCH_REQ").frame_id,
+                           data=m["recorded"].pop(0), is_extended_id=False))
+
+
 def _forged_freshness(a: Attacker, msg: can.Message) -> None:
     """Both freshness hints, forged far ahead, after each genuine one."""
     for name, sig in (("CLUTCH_FRESHNESS", "FreshnessHigh"),
@@ -191,6 +216,8 @@ ATTACKS: dict[str, tuple[str, Callable[[Attacker, can.Message], None]]] = {
     "replay-live": ("genuine requests replayed 0.3 s later", _replay_live),
     "replay-after-lockout": ("10 bad MACs, then the requests ignored during the lockout",
                              _replay_after_lockout),
+    "replay-after-ecu-restart": ("the requests before an ECU reset, replayed after it "
+                                 "(real-time rig)", _replay_after_ecu_restart),
     "forged-freshness": ("both freshness hints forged far ahead", _forged_freshness),
     "forged-end-of-run": ("HARNESS_SYNC end of run with a guessed MAC frame",
                           _forged_end_of_run),
@@ -211,23 +238,40 @@ def run_attack(name: str, scenario: str = "tip-in") -> dict[str, Any]:
         attacker = Attacker(can.Bus(interface=broker.interface, channel=broker.channel), net,
                             react)
         thread = threading.Thread(target=attacker.run, daemon=True)
-        thread.start()
+        restart = react is _replay_after_ecu_restart
+        pids: dict[str, int] = {}
+        if restart:
+            attacker.reset_ecu = lambda: os.kill(pids["ecu"], signal.SIGKILL)
         error = None
         res: RunResult | None = None
         try:
-            res = run_rig(RunSpec(load_scenario(scenario), cal, "lockstep",
-                                  bus=BusSpec(broker.interface, broker.channel)))
+            res = run_rig(RunSpec(load_scenario(scenario), cal,
+                                  "realtime" if restart else "lockstep",
+                                  bus=BusSpec(broker.interface, broker.channel),
+                                  restart_ecu=restart),
+                          on_started=lambda p: _started(p, pids, thread))
         except RigError as exc:
             error, res = str(exc), exc.result
         finally:
             attacker.stop.set()
-            thread.join(5.0)
+            if thread.is_alive():
+                thread.join(5.0)
             attacker.bus.shutdown()
-    return _row(name, what, scenario, res, error, attacker.sent, cal, net)
+    return _row(name, what, scenario, res, error, attacker.sent, cal, net,
+                lockstep=not restart)
+
+
+def _started(started: dict[str, int], pids: dict[str, int], thread: threading.Thread) -> None:
+    """The nodes are up: the attacker joins the bus (once, whatever restarts follow)."""
+    pids.update(started)
+    if not thread.is_alive():
+        thread.start()
 
 
 def _row(name: str, what: str, scenario: str, res: Any, error: str | None, sent: int,
-         cal: Calibration, net: Network) -> dict[str, Any]:
+         cal: Calibration, net: Network, lockstep: bool = True) -> dict[str, Any]:
+    """The catalogue's row. The ECU's own requests are a reference only in lock-step (aligned
+    period by period; in real time, and across a restart, only the correct ECU's are)."""
     row: dict[str, Any] = {"attack": name, "what": what, "scenario": scenario,
                            "frames_injected": sent, "run_error": error}
     if res is None:
@@ -236,7 +280,7 @@ def _row(name: str, what: str, scenario: str, res: Any, error: str | None, sent:
     sig = net.spec("CLUTCH_REQ").signals["ClampForceReq"]
     requested = [raw_to_phys(sig, r) for r in res.ecu.get("requests_raw", [])[PREROLL_PERIODS:]]
     verdict = judge(res.trace, cal, raw_to_phys(sig, cal.clamp_max_raw),
-                    requested_n=np.asarray(requested) if requested else None)
+                    requested_n=np.asarray(requested) if requested and lockstep else None)
     errors = {k: n for k, n in res.error_counts().items() if n}
     modes = res.ecu.get("modes", [])
     faults = [i for i, m in enumerate(modes) if m == _FAULT]

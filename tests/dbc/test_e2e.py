@@ -2,6 +2,7 @@
 receive checker against constructed frame sequences (time passed in, no sleeping)."""
 
 import e2e.p01 as reference_p01
+import pytest
 from crccheck.crc import Crc8SaeJ1850
 from hypothesis import given, seed, settings
 from hypothesis import strategies as st
@@ -148,3 +149,71 @@ class TestSequences:
         checker = E2EChecker(CFG)
         assert checker.check(frame(0)[:7], 0.0) is E2EStatus.WRONG_LENGTH
         assert checker.counts[E2EStatus.WRONG_LENGTH] == 1
+
+
+def test_protect_overwrites_the_counter_nibble_and_keeps_the_upper_one():
+    data = bytearray(b"\x00\xaf\x11\x22\x33\x44\x55\x66")  # garbage in the counter nibble
+    protect(data, CFG.data_id, 3)
+    assert data[1] == 0xA3
+    protect(data, CFG.data_id, 16)  # mod 15
+    assert data[1] == 0xA1
+
+
+class TestCountsAndRecovery:
+    """The checker's numbers exactly: each frame counted once under its status, the error
+    bucket filling by its step, draining by one, saturating at 255."""
+
+    def feed(self, checker, counters, t0=0.0):
+        return [checker.check(frame(c % 15), t0 + 0.01 * k) for k, c in enumerate(counters)]
+
+    def good_frames_until_valid(self, checker, first, t0):
+        for n in range(1, 400):
+            checker.check(frame((first + n - 1) % 15), t0 + 0.01 * n)
+            if checker.valid:
+                return n
+        raise AssertionError("never valid again")
+
+    def test_every_frame_is_counted_once_under_its_status(self):
+        checker = E2EChecker(CFG)
+        self.feed(checker, [0, 1, 2, 4, 4, 10, 11])
+        c = checker.counts
+        assert c[E2EStatus.OK] == 4 and c[E2EStatus.OK_SOME_LOST] == 1
+        assert c[E2EStatus.REPEATED] == 1 and c[E2EStatus.WRONG_SEQUENCE] == 1
+        assert checker.errors == 2
+
+    def test_after_a_wrong_sequence_the_checker_follows_the_new_sequence(self):
+        checker = E2EChecker(CFG)
+        out = self.feed(checker, [0, 1, 9, 9, 10])
+        assert out[2:] == [E2EStatus.WRONG_SEQUENCE, E2EStatus.REPEATED, E2EStatus.OK]
+
+    def test_after_one_error_two_good_frames_are_needed_again(self):
+        checker = E2EChecker(CFG)
+        self.feed(checker, [0, 1, 2, 3])
+        assert checker.valid
+        assert checker.check(frame(3), 0.05) is E2EStatus.REPEATED
+        assert checker.poll(0.05) is E2EStatus.REPEATED  # the status is the last verdict
+        assert self.good_frames_until_valid(checker, 4, 0.05) == CFG.ok_to_valid
+
+    @pytest.mark.parametrize(("errors", "frames"), [(5, 3), (10, 13)])
+    def test_a_drained_bucket_refills_from_zero(self, errors, frames):
+        """``errors`` repeats fill the bucket to 2 * errors; it drains one per good frame
+        and the message is valid again once it is below 8."""
+        checker = E2EChecker(CFG)
+        self.feed(checker, list(range(40)))  # long good run: the bucket is empty
+        assert checker.bucket == 0
+        self.feed(checker, [39] * errors, t0=0.4)
+        assert checker.bucket == 2 * errors
+        assert self.good_frames_until_valid(checker, 40, 0.5) == frames
+
+    def test_the_bucket_saturates_at_255(self):
+        checker = E2EChecker(CFG)
+        self.feed(checker, [0, 1] + [1] * 200)
+        assert checker.bucket == 255
+        assert self.good_frames_until_valid(checker, 2, 2.1) == 255 - CFG.bucket_max + 1
+
+    def test_a_timeout_is_counted_once_however_often_it_is_polled(self):
+        checker = E2EChecker(CFG)
+        self.feed(checker, [0, 1])
+        for k in range(5):
+            assert checker.poll(0.1 + 0.01 * k) is E2EStatus.TIMEOUT
+        assert checker.counts[E2EStatus.TIMEOUT] == 1 and not checker.valid

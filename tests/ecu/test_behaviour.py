@@ -23,7 +23,9 @@ def ecu_log(scenario, **cal_options):
     return cal, [out for _, out in log]
 
 
-@pytest.fixture(scope="module", params=[("tip-in", "after"), ("tip-in-backlash", "after"),
+# Function scope on purpose: mutmut picks the tests to run against a mutant by the functions
+# each test calls, so a module-scoped run would credit only the first test that used it.
+@pytest.fixture(params=[("tip-in", "after"), ("tip-in-backlash", "after"),
                                         ("tip-out", "after"), ("tip-in", "inside")],
                 ids=lambda p: f"{p[0]}-{p[1]}")
 def event(request):

@@ -3,7 +3,15 @@
 import pytest
 
 from ecu.calibration import calibrate
-from ecu.controller import clamp_command, gain, integrate, reengage_accel_offset
+from ecu.controller import (
+    INTEG_AFTER_LIMIT,
+    TC_MAX_UNM,
+    clamp_command,
+    gain,
+    integrate,
+    reengage_accel_offset,
+    torque_from_integrator,
+)
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 
@@ -55,3 +63,62 @@ def test_reengage_offset_slews_and_drops_on_the_final_approach(cal):
     assert reengage_accel_offset(cal.reengage_du_max, 10, False, cal) == \
         cal.reengage_du_max - cal.reengage_du_rate
     assert reengage_accel_offset(5000, 0, True, cal) == 5000 + cal.reengage_du_rate
+
+
+# -- the boundaries of each law, as the design states them ---------------------------------
+
+def test_the_gain_programme_holds_k0_up_to_the_knee_and_rises_right_after(cal_paper):
+    c = cal_paper
+    assert gain(TIP_IN, c.sched_nobl_steps, cal_paper) == c.sched_nobl_k0
+    assert gain(TIP_IN, c.sched_nobl_steps + 1, cal_paper) > c.sched_nobl_k0
+    assert gain(TIP_IN, -5, cal_paper) == c.sched_nobl_k0  # before the event: as at it
+
+
+@pytest.mark.parametrize("mode", [0, 1, 5, 6, 99])  # INIT, IDLE, REENGAGE, FAULT, unknown
+def test_outside_a_pedal_event_the_gain_is_zero(cal, cal_paper, mode):
+    assert gain(mode, 10, cal) == 0 and gain(mode, 10, cal_paper) == 0
+
+
+@pytest.mark.parametrize("form", ["after", "inside"])
+def test_an_empty_or_negative_integrator_commands_no_torque(vehicle, form):
+    c = calibrate(vehicle, 0.010, gain_form=form)
+    assert torque_from_integrator(0, 2500, c) == 0
+    assert torque_from_integrator(-1000, 2500, c) == 0
+    assert torque_from_integrator(10**12, 2500, c) == TC_MAX_UNM
+
+
+def test_the_integrator_holds_even_against_the_smallest_error_when_saturated(cal):
+    assert integrate(1000, 1, 2500, True, False, cal) == 1000
+    assert integrate(1000, -1, 2500, False, True, cal) == 1000
+    assert integrate(1000, 1, 2500, False, True, cal) > 1000  # the other way it integrates
+    assert integrate(1000, -1, 2500, True, False, cal) < 1000
+
+
+def test_gain_inside_the_integrator_integrates_k_times_e_times_t(vehicle):
+    """Gain inside: I += K*e*T, uNm (K in 0.1 N m s/rad, e in mrad/s^2, T = 10 ms)."""
+    c = calibrate(vehicle, 0.010, gain_form="inside")
+    # K = 250 N m s/rad, e = 2 rad/s^2, T = 0.01 s -> 5 N m = 5e6 uNm
+    assert integrate(0, 2000, 2500, False, False, c) == 5_000_000
+    assert integrate(7_000_000, -2000, 2500, False, False, c) == 2_000_000
+    assert integrate(-TC_MAX_UNM + 10, -2000, 2500, False, False, c) == -TC_MAX_UNM
+
+
+def test_gain_after_the_integrator_integrates_e_times_t(cal):
+    # e = 2 rad/s^2 for 10 ms = 0.02 rad/s = 2000 LSB of 1e-5 rad/s
+    assert integrate(0, 2000, 2500, False, False, cal) == 2000
+    assert integrate(INTEG_AFTER_LIMIT, 2000, 2500, False, False, cal) == INTEG_AFTER_LIMIT
+
+
+def test_the_reengage_offset_targets_du_min_from_the_low_slip_threshold_both_ways(cal):
+    low = cal.reengage_slip_low_raw
+    start = (cal.reengage_du_max + cal.reengage_du_min) // 2
+    up, down = start + cal.reengage_du_rate, start - cal.reengage_du_rate
+    assert cal.reengage_du_max > cal.reengage_du_min
+    for slip in (low, -low, 0):
+        assert reengage_accel_offset(start, slip, False, cal) == down, slip
+    for slip in (low + 1, -low - 1, -5000):
+        assert reengage_accel_offset(start, slip, False, cal) == up, slip
+
+
+def test_the_escalating_offset_saturates(cal):
+    assert reengage_accel_offset(32767, 0, True, cal) == 32767

@@ -45,7 +45,18 @@ def test_a_forged_end_of_run_never_ends_the_run_quietly(rows):
 
 
 def test_request_attacks_leave_the_plant_at_its_safe_default(rows):
-    for name in ("forged-request", "replay-live", "replay-after-lockout", "mac-flood"):
+    for name in ("forged-request", "replay-live", "replay-after-lockout", "mac-flood",
+                 "replay-after-ecu-restart"):
         row = rows[name]
         assert row["counters"].get("plant.requests_rejected", 0) + \
             row["counters"].get("plant.request_e2e_errors", 0) > 0, name
+
+
+def test_requests_recorded_before_an_ecu_reset_are_rejected_after_it(rows):
+    """The new ECU starts from a later freshness (its clock): everything recorded before the
+    reset is older than what the plant accepted (a replay, or a MAC that does not verify at
+    any freshness the plant would accept), and the run goes on with the new ECU."""
+    row = rows["replay-after-ecu-restart"]
+    c = row["counters"]
+    assert c.get("plant.secoc.replays", 0) + c.get("plant.secoc.mac_failures", 0) > 0
+    assert row["run_error"] is None and row["recovered"]

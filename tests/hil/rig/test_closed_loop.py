@@ -6,7 +6,6 @@ from functools import cache
 import pytest
 
 from ecu.calibration import calibrate
-from ecu.reference import ReferenceEcu
 from hil.analysis.kpi import trace_kpis
 from hil.rig.mil import run
 from hil.vehicle import vehicle_data
@@ -79,24 +78,3 @@ def test_the_ecu_picks_the_scenarios_mode(name):
     assert expected in modes and not ({2, 3, 4} - {expected}) & modes
 
 
-#: integer core vs float reference on the same inputs: clamp requests within this many LSB
-#: (0.1 N each) and identical mode sequences
-BACK_TO_BACK_LSB = 20  # measured worst: 10 LSB (S2, gain programs)
-
-
-@pytest.mark.parametrize("name", ["tip-in", "tip-in-backlash", "tip-out"])
-@pytest.mark.parametrize("schedule", ["constant", "paper"])
-def test_back_to_back_with_the_float_reference(name, schedule):
-    cal = calibrate(VEHICLE, 0.010, schedule=schedule)
-    log = []
-    run(load_scenario(name), cal, ecu_log=log)
-    ref = ReferenceEcu(cal)
-    for _ in range(64):  # the same power-up the MIL run gives the core
-        ref.step(log[0][0])
-    worst = 0.0
-    for x, out in log:
-        mode, clamp_n = ref.step(x)
-        assert mode == out.mode
-        worst = max(worst, abs(clamp_n * 10 - out.clamp_force_req_raw))
-    print(f"{name} {schedule}: worst clamp difference {worst:.1f} LSB")
-    assert worst <= BACK_TO_BACK_LSB
