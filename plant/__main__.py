@@ -25,7 +25,7 @@ from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender
 from plant.node import NodeError, PlantNode
-from plant.options import MODEL_PARAMS, PLANT_PARAMS, SCENARIO_PARAMS, parse_items
+from plant.options import MODEL_PARAMS, PLANT_PARAMS, SCENARIO_PARAMS, ParamError, parse_items
 from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 
@@ -53,6 +53,9 @@ def _scenario(args: argparse.Namespace, model_over: dict[str, Any]
 def _overrides(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
     """(scenario, model) overrides from --param items, read with the plant's one table."""
     values = parse_items(items, PLANT_PARAMS)
+    if values.get("input_delay_s"):
+        raise ParamError("--param input_delay_s: expected an in-process run (hil run --mil); "
+                         "the plant node's delay is the bus's")
     return ({k: v for k, v in values.items() if k in SCENARIO_PARAMS},
             {k: v for k, v in values.items() if k in MODEL_PARAMS})
 

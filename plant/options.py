@@ -90,6 +90,14 @@ MODEL_PARAMS: dict[str, Param] = {p.name: p for p in (
     Param("actuator_tau_s", float, "s", 0.0, 0.5, help="clamp actuator lag"),
     # +-50 % friction: worn or glazed facings; beyond it is another clutch
     Param("mu_scale", float, "", 0.5, 1.5, help="friction coefficient factor"),
+    # the paper's 1400 kg Jetta from an empty small car to a loaded estate
+    Param("mass_kg", float, "kg", 900.0, 2500.0, help="vehicle mass (the ECU keeps its "
+          "nominal calibration)"),
+    # the slip stiffness (Pacejka B) of worn, cold or winter tyres to a stiff summer tyre
+    Param("tyre_stiffness_scale", float, "", 0.5, 1.5, help="tyre slip stiffness factor"),
+    # sensing and transport delay of the ECU's inputs, up to two 10 ms periods; the in-process
+    # loop only (on the rig the delay is the rig's own)
+    Param("input_delay_s", float, "s", 0.0, 0.02, help="ECU input delay (--mil)"),
 )}
 PLANT_PARAMS: dict[str, Param] = {**SCENARIO_PARAMS, **MODEL_PARAMS}
 

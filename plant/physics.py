@@ -44,6 +44,7 @@ length; the lock test uses the step-end slip, so a lock-up is resolved to one st
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import NamedTuple
 
 from plant.params import DrivelineParams
@@ -106,7 +107,11 @@ class PlantModel:
     """Parameters for one gear, with the constants the step needs precomputed."""
 
     def __init__(self, params: DrivelineParams, gear: int, *, backlash: bool = True,
-                 mu_scale: float = 1.0, actuator_tau_s: float | None = None) -> None:
+                 mu_scale: float = 1.0, actuator_tau_s: float | None = None,
+                 mass_kg: float | None = None, tyre_stiffness_scale: float = 1.0) -> None:
+        if mass_kg is not None or tyre_stiffness_scale != 1.0:  # the car, not the nominal one
+            params = replace(params, mass_kg=params.mass_kg if mass_kg is None else mass_kg,
+                             tyre_b=params.tyre_b * tyre_stiffness_scale)  # B scales BCD
         self.params = params
         self.gear = gear
         self.ratio = params.ratio(gear)

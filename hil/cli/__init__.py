@@ -5,8 +5,11 @@
     hil busload [--json]                            worst-case CAN bus load of the DBC
     hil run SCENARIO [--no-control] [--mil|--lockstep|--realtime] [-i I -c C] [--gear N]
             [--param NAME=VALUE ...] [--log FILE] [--out DIR] [--json]
-    hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--jobs N] [--json]
-    hil paper --out DIR [--bus] [--jobs N]
+    hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--out DIR] [--jobs N]
+              [--scheduler tcp://HOST:PORT] [--dashboard] [--json]
+    hil paper --out DIR [--bus] [--jobs N] [--scheduler tcp://HOST:PORT] [--dashboard]
+    hil montecarlo SCENARIO --n N [--seed S] [--dist NAME=DIST ...] [--out DIR] [--json]
+              [--jobs N] [--scheduler tcp://HOST:PORT] [--dashboard]
     hil faults [--out DIR] [--json]
     hil attacks [--out DIR] [--json] [--scenario S] [--attack NAME]
     hil report [--out DIR] [--page NAME ...]        the docs' measured pages
@@ -38,6 +41,7 @@ from hil.cli import (
     decode,
     faults,
     model,
+    montecarlo,
     node,
     paper,
     plot,
@@ -51,8 +55,8 @@ from hil.errors import HilError
 __all__ = ["build_parser", "main"]
 
 #: the sub-commands, in the order ``hil --help`` lists them
-COMMANDS = (model, busload, run, sweep, paper, faults, attacks, report, decode, plot, bus, node,
-            calibrate)
+COMMANDS = (model, busload, run, sweep, paper, montecarlo, faults, attacks, report, decode, plot,
+            bus, node, calibrate)
 
 
 def build_parser() -> argparse.ArgumentParser:

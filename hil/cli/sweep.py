@@ -1,12 +1,16 @@
-"""``hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--jobs N] [--json]``: the
-KPIs of a scenario over values of one parameter."""
+"""``hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--out DIR] [--jobs N]
+[--scheduler ADDR] [--dashboard] [--json]``: the KPIs of a scenario over values of one
+parameter, on Dask; with ``--out`` the results stream to ``DIR/results.jsonl`` and a second
+run with the same ``--out`` runs only what is missing."""
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
+from hil.cli.cluster import add_cluster_args, cluster_from
 from hil.studies.sweep import Case, expand_sweep, run_cases
 
 _COLUMNS = ("overshoot_pct", "shunt_pct", "t_shunt_s", "settling_s", "slip_area_rad",
@@ -19,7 +23,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--param", action="append", metavar="NAME=V1,V2,...",
                    help="the swept parameter (one), and fixed NAME=VALUE ones")
     p.add_argument("--no-control", action="store_true")
-    p.add_argument("--jobs", type=int, help="worker processes (default: every core)")
+    p.add_argument("--out", metavar="DIR", help="stream results to DIR/results.jsonl; resume")
+    add_cluster_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
@@ -28,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
     name, values, fixed = expand_sweep(args.param or [])
     cases = [Case(args.scenario, (f"{name}={v}", *fixed), not args.no_control,
                   label=f"{name}={v}") for v in values]
-    results = run_cases(cases, args.jobs)
+    results = run_cases(cases, cluster=cluster_from(args),
+                        results=None if args.out is None else Path(args.out) / "results.jsonl")
     if args.json:
         print(json.dumps(results, indent=2))
         return 0

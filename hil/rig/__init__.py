@@ -54,6 +54,9 @@ def run_rig(spec: RunSpec, *, on_started: Callable[[dict[str, int]], None] | Non
         raise RigError("the rig needs the ECU: use --mil for --no-control runs")
     if spec.mode not in ("lockstep", "realtime"):
         raise RigError(f"mode {spec.mode!r}: expected lockstep or realtime")
+    if spec.model_options.get("input_delay_s"):
+        raise RigError("--param input_delay_s: expected --mil (the rig's delay is its own: "
+                       "the bus and the nodes' scheduling)")
     net = load_network()
     faults = [parse_fault(f) for f in spec.faults]
     if faults and not (bus.interface == "virtual" and spec.mode == "lockstep"):

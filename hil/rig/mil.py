@@ -45,6 +45,7 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
     if given, receives every ECU step's raw inputs and outputs (pre-roll excluded);
     ``progress(sim_s, duration_s)`` is called every simulated second."""
     net = load_network()
+    delay_s = float(model_options.pop("input_delay_s", 0.0))
     runner = PlantRunner(scenario, params, net, **model_options)
     full = runner.params.clamp_force_max_n
     clamp_sig = net.spec("CLUTCH_REQ").signals["ClampForceReq"]
@@ -60,18 +61,19 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
         every = runner.total_steps
     else:
         every = runner.steps_per(cal.task_period_us * 1e-6)
+        delay = _InputDelay(runner, every, delay_s)
         ecu_state = initial_state(cal)
         for _ in range(PREROLL_PERIODS):
             ecu_state, out = ecu_step(ecu_state, inputs_from_raw(runner.sensor_raw()), cal)
         while not runner.done:
-            x = inputs_from_raw(runner.sensor_raw())
+            x = inputs_from_raw(delay.sensors())
             ecu_state, out = ecu_step(ecu_state, x, cal)
             if ecu_log is not None:
                 ecu_log.append((x, out))
             n0 = runner.k
             if progress is not None and n0 % 1000 == 0:
                 progress(runner.t_s, scenario.duration_s)
-            runner.advance(raw_to_phys(clamp_sig, out.clamp_force_req_raw), every)
+            delay.advance(raw_to_phys(clamp_sig, out.clamp_force_req_raw))
             for _ in range(runner.k - n0):
                 extra["ecu_mode"].append(out.mode)
                 extra["gain_raw"].append(out.gain_raw)
@@ -82,6 +84,41 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
     for key, vals in extra.items():
         series[key] = np.asarray(vals) if vals else np.zeros(n)
     return Trace(scenario=scenario, gear=scenario.gear, series=series)
+
+
+class _InputDelay:
+    """The ECU's inputs as the sensors read them ``delay_s`` ago (a whole number of plant
+    steps): the plant is advanced in two parts around the step the next period's inputs are
+    sampled at, so a delay costs no extra plant steps and no interpolation."""
+
+    def __init__(self, runner: PlantRunner, every: int, delay_s: float) -> None:
+        self.runner, self.every = runner, every
+        self.delay = int(round(delay_s / runner.model.step_s))
+        if delay_s < 0.0 or abs(self.delay * runner.model.step_s - delay_s) > 1e-9:
+            raise ValueError(f"input_delay_s {delay_s:g}: expected a multiple of the plant "
+                             f"step ({runner.model.step_s:g} s), >= 0")
+        self.offset = (-self.delay) % every  # sampling step within each period
+        self.samples: dict[int, dict[str, dict[str, int]]] = {}
+        self.first = runner.sensor_raw()
+
+    def sensors(self) -> dict[str, dict[str, int]]:
+        if self.delay == 0:
+            return self.runner.sensor_raw()
+        k = self.runner.k - self.delay
+        for old in [j for j in self.samples if j < k]:
+            del self.samples[old]
+        return self.samples.get(k, self.first)  # before the first sample: the trimmed start
+
+    def advance(self, clamp_n: float) -> None:
+        r = self.runner
+        if self.delay and self.offset == 0:
+            self.samples[r.k] = r.sensor_raw()
+        if self.delay and self.offset:
+            r.advance(clamp_n, self.offset)
+            self.samples[r.k] = r.sensor_raw()
+            r.advance(clamp_n, self.every - self.offset)
+        else:
+            r.advance(clamp_n, self.every)
 
 
 def run_mil(spec: RunSpec, progress: Callable[[float, float], None] | None = None) -> RunResult:

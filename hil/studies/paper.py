@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hil.errors import HilError  # noqa: E402
+from hil.studies.engine import ClusterSpec  # noqa: E402
 from hil.studies.provenance import header  # noqa: E402
 from hil.studies.sweep import Case, run_cases  # noqa: E402
 from plant.design_model import design_model  # noqa: E402
@@ -102,7 +103,8 @@ def _fig(path: Path, panels: list[tuple[str, list[tuple[dict[str, Any], str, str
 
 
 def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = None,
-                reduced: bool = False, progress: Any = None) -> dict[str, Any]:
+                reduced: bool = False, progress: Any = None,
+                cluster: ClusterSpec | None = None) -> dict[str, Any]:
     """Run everything and write the report; returns the numbers (also in results.json)."""
     out = Path(out_dir)
     try:
@@ -112,7 +114,7 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
     t0 = time.perf_counter()
     cases = paper_cases(bus, reduced)
     kwargs = {} if progress is None else {"progress": progress}
-    results = run_cases(cases, jobs, **kwargs)
+    results = run_cases(cases, jobs, cluster=cluster, **kwargs)
     wall = time.perf_counter() - t0
     r = {res["label"]: res for res in results}
     where = "over the lock-step rig (virtual)" if bus else "in-process"

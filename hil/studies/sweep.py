@@ -1,18 +1,16 @@
-"""Runs of one scenario with parameters varied, in parallel over the machine's cores.
+"""Runs of one scenario with parameters varied, on Dask (:mod:`hil.studies.engine`).
 
 A :class:`Case` is a scenario reference and ``NAME=VALUE`` parameters (the ``--param`` names of
 ``hil run``); :func:`run_case` runs it in-process (or over the lock-step rig on ``virtual``
 with ``bus=True``) and returns its KPIs and, if asked, some of its series for plots.
-:func:`run_cases` fans cases out to worker processes with a progress bar on stderr.
+:func:`run_cases` sends cases to Dask workers with progress on stderr.
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -23,6 +21,7 @@ from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig import run_rig
 from hil.rig.mil import run
 from hil.spec import BusSpec, RunSpec
+from hil.studies.engine import ClusterSpec, Progress, run_study
 
 __all__ = ["Case", "expand_sweep", "run_case", "run_cases"]
 
@@ -58,33 +57,16 @@ def run_case(case: Case) -> dict[str, Any]:
     return out
 
 
-def _progress(done: int, total: int) -> None:
-    width = 30
-    filled = width * done // total
-    sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
 def run_cases(cases: Sequence[Case], jobs: int | None = None,
-              progress: Callable[[int, int], None] | None = _progress) -> list[dict[str, Any]]:
-    """All cases, in order, on ``jobs`` worker processes (default: every core)."""
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(cases)))
-    results: list[dict[str, Any]] = []
-    if jobs == 1:
-        for i, case in enumerate(cases):
-            results.append(run_case(case))
-            if progress:
-                progress(i + 1, len(cases))
-        return results
-    ctx = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads
-    with ctx.Pool(jobs) as pool:
-        for i, res in enumerate(pool.imap(run_case, cases)):
-            results.append(res)
-            if progress:
-                progress(i + 1, len(cases))
-    return results
+              progress: Callable[[int, int], None] | None = None, *,
+              cluster: ClusterSpec | None = None,
+              results: str | Path | None = None) -> list[dict[str, Any]]:
+    """All cases, in order, on Dask: ``cluster`` (default a local cluster of ``jobs``
+    workers, every core if ``None``); ``progress(done, fresh)`` defaults to a line on stderr;
+    ``results``: stream to (and resume from) this JSON-lines file."""
+    cluster = cluster or ClusterSpec(workers=jobs)
+    return run_study(run_case, list(cases), cluster, results,
+                     Progress(len(cases)) if progress is None else progress)
 
 
 def expand_sweep(items: Sequence[str]) -> tuple[str, list[str], list[str]]:

@@ -1,0 +1,194 @@
+"""Where a study's runs go: Dask distributed, on this machine or on a cluster a user has.
+
+A study is a list of items (serialisable data: a sweep's :class:`~hil.studies.sweep.Case`, a
+Monte Carlo draw) and one module-level function that runs an item and returns plain data. By
+default the runs go to a ``LocalCluster`` on 127.0.0.1 (one single-threaded worker process per
+core: the plant and the ECU core are pure Python, so threads would only share the GIL);
+``scheduler="tcp://HOST:PORT"`` (or Dask's own configuration, e.g. ``DASK_SCHEDULER_ADDRESS``)
+sends them to a running scheduler instead. Nothing here schedules, queues or retries by itself:
+Dask re-runs the tasks of a worker that dies.
+
+Each run has a key derived from its item's content, so results are the same whatever worker
+ran them and in whatever order, and a study that streams its results to a JSON-lines file
+(``results``) skips, when run again with the same file, the runs already in it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, is_dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hil.errors import HilError
+
+__all__ = ["ClusterSpec", "Progress", "dask_client", "run_key", "run_study"]
+
+@dataclass(frozen=True)
+class ClusterSpec:
+    """Where the runs go. ``scheduler``: a running Dask scheduler's address (``None``: Dask's
+    configuration, else a local cluster of ``workers`` processes, default one per core)."""
+
+    scheduler: str | None = None
+    workers: int | None = None
+    dashboard: bool = False  # serve Dask's dashboard on 127.0.0.1 and print its link
+
+
+def _configured_scheduler() -> str | None:
+    import dask
+
+    address = dask.config.get("scheduler-address", None)  # DASK_SCHEDULER_ADDRESS included
+    return str(address) if address else None
+
+
+@contextmanager
+def dask_client(spec: ClusterSpec, n_runs: int | None = None) -> Iterator[Any]:
+    """A ``distributed.Client`` for ``spec``, closed (with its local cluster) on exit."""
+    from distributed import Client, LocalCluster
+
+    address = spec.scheduler or _configured_scheduler()
+    if address:
+        try:
+            client = Client(address, timeout="10s")
+        except OSError as exc:
+            raise HilError(f"--scheduler {address}: cannot connect ({exc})") from None
+        with client:
+            _announce(client, spec)
+            yield client
+        return
+    workers = spec.workers or os.cpu_count() or 1
+    if n_runs is not None:
+        workers = max(1, min(workers, n_runs))
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0" if spec.dashboard else None,
+                      silence_logs=logging.CRITICAL,  # a run's error reaches the caller
+                      ) as cluster, Client(cluster) as client:
+        _announce(client, spec)
+        yield client
+
+
+def _announce(client: Any, spec: ClusterSpec) -> None:
+    if spec.dashboard:
+        print(f"Dask dashboard: {client.dashboard_link}", file=sys.stderr)
+
+
+def run_key(item: Any) -> str:
+    """A run's identity from its content: the same item always has the same key."""
+    data = asdict(item) if is_dataclass(item) and not isinstance(item, type) else item
+    text = json.dumps(data, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+class Progress:
+    """``done/total``, runs per second and the time left, on one stderr line."""
+
+    def __init__(self, total: int, label: str = "runs", stream: Any = None) -> None:
+        self.total, self.label, self.stream = total, label, stream or sys.stderr
+        self.start = time.monotonic()
+        self.done = 0
+
+    def __call__(self, done: int, fresh: int) -> None:
+        """``done`` runs of ``total`` finished, ``fresh`` of them in this process's run."""
+        self.done = done
+        elapsed = max(time.monotonic() - self.start, 1e-9)
+        rate = fresh / elapsed
+        left = (self.total - done) / rate if rate > 0 else float("nan")
+        eta = "-" if left != left else f"{left:.0f} s"
+        self.stream.write(f"\r  {done}/{self.total} {self.label}, {rate:.1f}/s, "
+                          f"{eta} left   ")
+        if done == self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def _read_done(path: Path) -> dict[str, Any]:
+    """The results already streamed to ``path`` (a torn last line, from a killed study, is
+    ignored: that run is simply done again)."""
+    done: dict[str, Any] = {}
+    if not path.exists():
+        return done
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(row, dict) and "key" in row and "result" in row:
+            done[row["key"]] = row["result"]
+    return done
+
+
+def run_study(fn: Callable[[Any], Any], items: Sequence[Any], cluster: ClusterSpec,
+              results: str | Path | None = None,
+              progress: Callable[[int, int], None] | None = None) -> list[Any]:
+    """``fn(item)`` for every item, on Dask; the results in the items' order.
+
+    With ``results`` each result is appended to that JSON-lines file as it arrives, and
+    items whose key is already there are not run again."""
+    keys = [run_key(item) for item in items]
+    path = Path(results) if results is not None else None
+    done = _read_done(path) if path is not None else {}
+    todo = {k: item for k, item in zip(keys, items, strict=True) if k not in done}
+    if progress:
+        progress(len(set(keys)) - len(todo), 0)
+    if todo:
+        _run_on_dask(fn, todo, cluster, done, path, progress, len(set(keys)))
+    return [done[k] for k in keys]
+
+
+def _run_on_dask(fn: Callable[[Any], Any], todo: dict[str, Any], cluster: ClusterSpec,
+                 done: dict[str, Any], path: Path | None,
+                 progress: Callable[[int, int], None] | None, total: int) -> None:
+    from distributed import as_completed
+
+    sink = None
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            torn = path.exists() and path.stat().st_size > 0 and \
+                not path.read_bytes().endswith(b"\n")
+            sink = path.open("a", encoding="utf-8")
+            if torn:  # a study killed mid-line: start on a line of our own
+                sink.write("\n")
+        except OSError as exc:
+            raise HilError(f"--out {path.parent}: {exc.strerror}") from None
+    try:
+        with dask_client(cluster, len(todo)) as client:
+            # no retries: a run that raises is an error to report, not to repeat; a run whose
+            # worker dies is re-run by the scheduler (distributed.scheduler.allowed-failures)
+            futures = client.map(fn, list(todo.values()), key=list(todo), pure=False)
+            fresh = 0
+            for future in as_completed(futures):
+                result = future.result()
+                done[future.key] = result
+                fresh += 1
+                if sink is not None:  # arrays as lists: a resumed study reads them back so
+                    sink.write(json.dumps({"key": future.key,
+                                           "result": _jsonable(result)}) + "\n")
+                    sink.flush()
+                if progress:
+                    progress(total - len(todo) + fresh, fresh)
+    finally:
+        if sink is not None:
+            sink.close()
