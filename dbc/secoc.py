@@ -68,7 +68,6 @@ class SecOCKey:
     def __init__(self, key: bytes) -> None:
         if len(key) != 16:
             raise SecOCError("SecOC key: expected 16 bytes (AES-128)")
-        self._key = key
         self._base = CMAC(algorithms.AES(key))  # keyed once; each MAC starts from a copy
 
     def __repr__(self) -> str:
@@ -239,7 +238,7 @@ class SecOCReceiver:
         whatever state the receiver is in."""
         n = layout.payload_len
         if len(frame) * 8 != n * 8 + layout.tx_bits + layout.mac_bits:
-            return self._verdict(layout, b"", -1, b"", now_s)  # malformed: a failure
+            return self._malformed(layout, now_s)
         tail = int.from_bytes(frame[n:], "big")
         mac = (tail & ((1 << layout.mac_bits) - 1)).to_bytes((layout.mac_bits + 7) // 8, "big")
         return self._verdict(layout, frame[:n], tail >> layout.mac_bits, mac, now_s)
@@ -252,7 +251,7 @@ class SecOCReceiver:
         tail = int.from_bytes(crypto, "big")
         sent_link = tail >> (layout.tx_bits + layout.mac_bits)
         if len(crypto) != (bits + 7) // 8:
-            return self._verdict(layout, b"", -1, b"", now_s)  # malformed: a failure
+            return self._malformed(layout, now_s)
         if authentic is None or sent_link != link:  # its authentic PDU was lost or late
             self.stats.unpaired += 1
             return SecOCStatus.UNPAIRED
@@ -260,13 +259,18 @@ class SecOCReceiver:
         low = (tail >> layout.mac_bits) & ((1 << layout.tx_bits) - 1)
         return self._verdict(layout, authentic[:layout.payload_len], low, mac, now_s)
 
+    def _is_locked(self, layout: SecOCConfig, now_s: float) -> bool:
+        return now_s < self._locked_until.get(layout.data_id, -1.0)
+
+    def _malformed(self, layout: SecOCConfig, now_s: float) -> SecOCStatus:
+        """A frame of the wrong length: a failure, with no MAC to check."""
+        if self._is_locked(layout, now_s):
+            return self._locked()
+        return self._fail(layout, now_s, SecOCStatus.MAC_FAILURE)
+
     def _verdict(self, layout: SecOCConfig, payload: bytes, low: int, mac: bytes,
                  now_s: float) -> SecOCStatus:
-        """``low`` < 0: the frame is malformed (a failure without a MAC to check)."""
-        locked = now_s < self._locked_until.get(layout.data_id, -1.0)
-        if low < 0:
-            return self._locked() if locked else self._fail(layout, now_s,
-                                                            SecOCStatus.MAC_FAILURE)
+        locked = self._is_locked(layout, now_s)
         if not self.synchronised(layout):
             self.stats.unsynchronised += 1
             return SecOCStatus.UNSYNCHRONISED

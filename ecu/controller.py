@@ -25,7 +25,7 @@ from ecu.fixed import clamp, mul_shift_round, sat_s32
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "TC_MAX_UNM", "clamp_command", "gain", "integrate",
-           "reengage_accel_offset", "torque_from_integrator"]
+           "integrator_for", "reengage_accel_offset", "torque_from_integrator"]
 
 TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
 INTEG_AFTER_LIMIT = 1 << 20  # 10.5 rad/s of integrated error: 1000 N m at K = 95
@@ -69,6 +69,26 @@ def integrate(integ: int, error: int, k: int, saturated_high: bool, saturated_lo
         return clamp(new, -INTEG_AFTER_LIMIT, INTEG_AFTER_LIMIT)
     inc = mul_shift_round(error * k, cal.dt_q8, 8)  # |error*k| < 2**30: int64 only after *dt
     return clamp(sat_s32(integ + inc), -TC_MAX_UNM, TC_MAX_UNM)
+
+
+def integrator_for(tc_unm: int, k: int, cal: Calibration) -> int:
+    """Integrator state that makes gain ``k`` produce ``tc_unm`` (bumpless start).
+
+    For the *after* form that is the largest I with K*I <= Tc, at most ``INTEG_AFTER_LIMIT``:
+    found by bisection so the step needs no divide (21 multiply-compare rounds, once per
+    event)."""
+    if cal.gain_form != FORM_GAIN_AFTER:
+        return tc_unm
+    if k <= 0:
+        return 0
+    lo, hi = 0, INTEG_AFTER_LIMIT
+    while lo < hi:
+        mid = (lo + hi + 1) >> 1
+        if mid * k <= tc_unm:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
 
 
 def clamp_command(tc_unm: int, cal: Calibration) -> int:

@@ -26,12 +26,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from ecu.calibration import FORM_GAIN_AFTER, Calibration, GearCal
+from ecu.calibration import Calibration, GearCal
 from ecu.controller import (
     TC_MAX_UNM,
     clamp_command,
     gain,
     integrate,
+    integrator_for,
     reengage_accel_offset,
     torque_from_integrator,
 )
@@ -242,7 +243,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     """Full clamp; a debounced pedal event starts an intervention, bumplessly."""
     w = w._replace(clamp_raw=cal.clamp_max_raw)
     gear = s.gear
-    event = classify_event(s.debounce, s.y_pre, cal) if gear is not None else IDLE
+    event = classify_event(s.debounce, s.y_pre, cal)
     if event == IDLE or gear is None:
         return w
     if not _torque_follows(event, s.torque_hist, cal):
@@ -255,11 +256,11 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     else:  # bumpless: the torque the locked clutch carries now, Tf - If*n*y
         tc = clamp(sat_s32(s.tf_cnm * 10_000 - mul_shift_round(s.y, gear.ifn_q8, 8)),
                    0, TC_MAX_UNM)
-    integ = _integrator_for(tc, k, cal)
+    integ = integrator_for(tc, k, cal)
     tc = torque_from_integrator(integ, k, cal)
     return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,
                       feedforward=event == TIP_OUT, integ=integ, tc_unm=tc,
-                      clamp_raw=clamp_command(tc, cal), ramping=False, reengage_du=0)
+                      clamp_raw=clamp_command(tc, cal))  # ramping, du: cleared on the way in
 
 
 def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
@@ -271,7 +272,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         # tip-out, engine torque still falling: capacity just below the locked torque, so
         # the clutch slips forward and the wheels see a smooth positive torque
         tc = _tip_out_feedforward(s.tf_cnm, s.u, s.gear, cal) if s.gear is not None else 0
-        integ = _integrator_for(tc, k, cal)
+        integ = integrator_for(tc, k, cal)
     else:
         feedforward = False
         integ = integrate(w.integ, s.u - s.y, k, w.clamp_raw >= cal.clamp_max_raw,
@@ -291,9 +292,9 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     k = gain(w.event_mode, w.event_steps, cal)
     if w.ramping:
         clamp_raw = _ramp_up(w.clamp_raw, cal)
-        if clamp_raw == full:
-            return w._replace(mode=IDLE, steps=0, gain=0, integ=0, tc_unm=0, reengage_du=0,
-                              ramping=False, clamp_raw=clamp_raw)
+        if clamp_raw == full:  # (gain and torque: step() reports 0 in IDLE)
+            return w._replace(mode=IDLE, steps=0, integ=0, reengage_du=0, ramping=False,
+                              clamp_raw=clamp_raw)
         return w._replace(gain=k, clamp_raw=clamp_raw)
     du = reengage_accel_offset(w.reengage_du, s.slip,
                                w.steps >= cal.reengage_escalate_steps, cal)
@@ -340,22 +341,3 @@ def _tip_out_feedforward(tf_cnm: int, u: int, gear: GearCal, cal: Calibration) -
     """Capacity (uNm) a margin below the locked clutch torque Tf - If*n*u."""
     locked = sat_s32(tf_cnm * 10_000 - mul_shift_round(u, gear.ifn_q8, 8))
     return clamp(mul_shift_round(locked, cal.tip_out_margin_q8, 8), 0, TC_MAX_UNM)
-
-
-def _integrator_for(tc_unm: int, k: int, cal: Calibration) -> int:
-    """Integrator state that makes the current gain produce ``tc_unm`` (bumpless start).
-
-    For the *after* form that is tc/k: found by bisection over the integrator's range so the
-    step needs no divide (at most 21 multiply-compare rounds, once per event)."""
-    if cal.gain_form != FORM_GAIN_AFTER:
-        return tc_unm
-    if k <= 0:
-        return 0
-    lo, hi = 0, 1 << 20
-    while lo < hi:
-        mid = (lo + hi + 1) >> 1
-        if mid * k <= tc_unm:
-            lo = mid
-        else:
-            hi = mid - 1
-    return lo

@@ -153,8 +153,8 @@ class TestSequences:
 
 def test_protect_overwrites_the_counter_nibble_and_keeps_the_upper_one():
     data = bytearray(b"\x00\xaf\x11\x22\x33\x44\x55\x66")  # garbage in the counter nibble
-    protect(data, CFG.data_id, 3)
-    assert data[1] == 0xA3
+    protect(data, CFG.data_id, 2)
+    assert data[1] == 0xA2
     protect(data, CFG.data_id, 16)  # mod 15
     assert data[1] == 0xA1
 
@@ -175,11 +175,11 @@ class TestCountsAndRecovery:
 
     def test_every_frame_is_counted_once_under_its_status(self):
         checker = E2EChecker(CFG)
-        self.feed(checker, [0, 1, 2, 4, 4, 10, 11])
+        self.feed(checker, [0, 1, 2, 4, 4, 4, 10, 11, 3, 4])
         c = checker.counts
-        assert c[E2EStatus.OK] == 4 and c[E2EStatus.OK_SOME_LOST] == 1
-        assert c[E2EStatus.REPEATED] == 1 and c[E2EStatus.WRONG_SEQUENCE] == 1
-        assert checker.errors == 2
+        assert c[E2EStatus.OK] == 5 and c[E2EStatus.OK_SOME_LOST] == 1
+        assert c[E2EStatus.REPEATED] == 2 and c[E2EStatus.WRONG_SEQUENCE] == 2
+        assert checker.errors == 4
 
     def test_after_a_wrong_sequence_the_checker_follows_the_new_sequence(self):
         checker = E2EChecker(CFG)
@@ -217,3 +217,13 @@ class TestCountsAndRecovery:
         for k in range(5):
             assert checker.poll(0.1 + 0.01 * k) is E2EStatus.TIMEOUT
         assert checker.counts[E2EStatus.TIMEOUT] == 1 and not checker.valid
+        self.feed(checker, [2, 3], t0=0.2)  # back, then silent again: a second timeout
+        assert checker.poll(0.3) is E2EStatus.TIMEOUT
+        assert checker.counts[E2EStatus.TIMEOUT] == 2
+
+    def test_errors_before_the_first_good_frame_fill_the_bucket_from_zero(self):
+        checker = E2EChecker(CFG)
+        for k in range(5):
+            assert checker.check(bytes(8), 0.01 * k) is E2EStatus.WRONG_CRC
+        assert checker.bucket == 10
+        assert self.good_frames_until_valid(checker, 0, 0.05) == 3

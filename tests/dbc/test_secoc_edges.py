@@ -231,3 +231,42 @@ def test_a_restarted_receiver_never_accepts_a_frame_sent_before_the_hint_it_sync
     for k, frame in enumerate(recorded):
         assert check(restarted, frame, 0.01 * k) is SecOCStatus.MAC_FAILURE
     assert check(restarted, send(), 0.05) is SecOCStatus.AUTHENTIC
+
+
+def test_bad_macs_during_a_lockout_neither_count_nor_extend_it():
+    lay = in_payload()
+    s, r = synced(lay)
+    for _ in range(10):
+        r.check(lay, bytes(8), 2.0)
+    forged = bytearray(s.secure(lay, bytes(8)))
+    forged[7] ^= 1
+    for k in range(20):
+        assert r.check(lay, bytes(forged), 2.1 + 0.01 * k) is SecOCStatus.LOCKED_OUT
+    assert r.stats.mac_failures == 10 and r.stats.locked_out == 20
+    assert r.check(lay, s.secure(lay, bytes(8)), 3.0) is SecOCStatus.AUTHENTIC
+
+
+def test_every_adopted_restart_counts_as_a_resync():
+    lay = in_payload()
+    s, r = synced(lay)
+    assert r.check(lay, s.secure(lay, bytes(8)), 0.0) is SecOCStatus.AUTHENTIC
+    for n, start in enumerate((9_000_000, 20_000_000, 31_000_000), start=1):
+        restarted = SecOCSender(SecOCKey(RAW_KEY), start=start)
+        r.sync(lay.sync_message, restarted.sync_value(lay))
+        assert r.check(lay, restarted.secure(lay, bytes(8)), float(n)) is SecOCStatus.AUTHENTIC
+        assert r.stats.resyncs == n
+
+
+def test_the_receiver_follows_its_sender_across_blocks_without_hints():
+    """Hints stale by several blocks (none sent since), and 255 frames lost: the next frame,
+    whose transmitted bits equal the last accepted one's, is the next block's and verifies."""
+    lay = in_payload()
+    s, r = synced(lay, start=0x10000)
+    for k in range(3 * 256):  # three blocks of genuine frames, no hint
+        assert r.check(lay, s.secure(lay, bytes(8)), 0.01 * k) is SecOCStatus.AUTHENTIC
+    last = s.freshness
+    for _ in range(255):
+        s.secure(lay, bytes(8))  # lost
+    frame = s.secure(lay, bytes(8))
+    assert s.freshness & 0xFF == last & 0xFF
+    assert r.check(lay, frame, 8.0) is SecOCStatus.AUTHENTIC

@@ -1,6 +1,8 @@
 """Gain programs to the LSB (Eqs. 35-36), clamp command (Eq. 20), anti-windup, re-engagement."""
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from ecu.calibration import calibrate
 from ecu.controller import (
@@ -9,6 +11,7 @@ from ecu.controller import (
     clamp_command,
     gain,
     integrate,
+    integrator_for,
     reengage_accel_offset,
     torque_from_integrator,
 )
@@ -122,3 +125,26 @@ def test_the_reengage_offset_targets_du_min_from_the_low_slip_threshold_both_way
 
 def test_the_escalating_offset_saturates(cal):
     assert reengage_accel_offset(32767, 0, True, cal) == 32767
+
+
+@given(tc=st.integers(0, TC_MAX_UNM), k=st.integers(1, 5000))
+@settings(max_examples=300, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # cal is immutable
+def test_the_bumpless_integrator_is_the_largest_one_the_torque_allows(cal, tc, k):
+    """Gain after the integrator: the largest I with K*I <= Tc, capped at the integrator's
+    limit, so the first step commands the torque the locked clutch carries (to one K)."""
+    i = integrator_for(tc, k, cal)
+    assert 0 <= i <= INTEG_AFTER_LIMIT and i * k <= tc
+    assert i == INTEG_AFTER_LIMIT or (i + 1) * k > tc
+
+
+@pytest.mark.parametrize(("tc", "k", "expected"), [
+    (0, 2500, 0), (2499, 2500, 0), (2500, 2500, 1), (7500, 2500, 3), (7499, 2500, 2),
+    (5, 1, 5), (TC_MAX_UNM, 1, INTEG_AFTER_LIMIT), (1000, 0, 0), (1000, -3, 0)])
+def test_the_bumpless_integrator_at_its_edges(cal, tc, k, expected):
+    assert integrator_for(tc, k, cal) == expected
+
+
+def test_with_the_gain_inside_the_integrator_is_the_torque_itself(vehicle):
+    c = calibrate(vehicle, 0.010, gain_form="inside")
+    assert integrator_for(123_456, 2500, c) == 123_456

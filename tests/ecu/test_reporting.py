@@ -69,6 +69,13 @@ RANGES = {
 }
 
 
+#: the other speed beside each speed limit, so that the slip does not saturate instead
+BESIDE = {("engine_speed_raw", 0): {"trans_speed_raw": 0},
+          ("engine_speed_raw", 65535): {"trans_speed_raw": 65535},
+          ("trans_speed_raw", 0): {"engine_speed_raw": 0},
+          ("trans_speed_raw", 65535): {"engine_speed_raw": 65535}}
+
+
 def run_from(cal, st, xs):
     outs = []
     for x in xs:
@@ -82,16 +89,10 @@ def test_a_value_beyond_the_range_reads_as_the_range_limit(cal, name):
     lo, hi = RANGES[name]
     st, _ = settle(cal)
     for limit, beyond in ((lo, lo - 1), (hi, hi + 1)):
-        a = run_from(cal, st, [replace(BASE, **{name: limit})] * 3)
-        b = run_from(cal, st, [replace(BASE, **{name: beyond})] * 3)
+        other = BESIDE.get((name, limit), {})
+        a = run_from(cal, st, [replace(BASE, **{name: limit}, **other)] * 3)
+        b = run_from(cal, st, [replace(BASE, **{name: beyond}, **other)] * 3)
         assert a == b, (name, beyond)
-
-
-#: the other speed beside each speed limit, so that the slip does not saturate instead
-BESIDE = {("engine_speed_raw", 0): {"trans_speed_raw": 0},
-          ("engine_speed_raw", 65535): {"trans_speed_raw": 65535},
-          ("trans_speed_raw", 0): {"engine_speed_raw": 0},
-          ("trans_speed_raw", 65535): {"engine_speed_raw": 65535}}
 
 
 @pytest.mark.parametrize("name", sorted(set(RANGES) - {"grade_raw"}))  # 1e-4 rad: below the

@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import pytest
 
+from ecu.calibration import calibrate
 from ecu.core import EcuInputs, initial_state, step
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
@@ -44,10 +45,14 @@ def whole_event(cal, press=True):
 
 
 @pytest.mark.parametrize("press", [True, False])
-def test_steps_count_the_periods_since_the_mode_changed(cal, press):
-    states = trace(cal, whole_event(cal, press))
+@pytest.mark.parametrize("faults", [(), (80, 200, 201, 250)])
+def test_steps_count_the_periods_since_the_mode_changed(cal, press, faults):
+    inputs = [replace(x, wheels_ok=False) if k in faults else x
+              for k, x in enumerate(whole_event(cal, press))]
+    states = trace(cal, inputs)
     modes = [out.mode for _, out in states]
-    assert {IDLE, REENGAGE} <= set(modes) and set(modes) & set(EVENT_MODES)
+    assert {IDLE} <= set(modes) and set(modes) & set(EVENT_MODES)
+    assert (FAULT in modes) == bool(faults)
     since = 0
     for k, (st, _) in enumerate(states):
         since = 0 if k == 0 or modes[k] != modes[k - 1] else since + 1
@@ -75,11 +80,16 @@ def test_back_in_idle_nothing_of_the_event_is_left(cal, press):
         assert st.clamp_raw == cal.clamp_max_raw
 
 
-def test_a_fault_ends_the_event_and_leaves_nothing_of_it(cal):
-    inputs = whole_event(cal)
+@pytest.mark.parametrize("press", [True, False])
+def test_a_fault_ends_the_event_and_leaves_nothing_of_it(cal, press):
+    """Whatever period of the event (I-law, feed-forward, re-engagement, ramp) it hits."""
+    inputs = whole_event(cal, press)
     states = trace(cal, inputs)
-    start = next(k for k, (_, out) in enumerate(states) if out.mode in EVENT_MODES)
-    for at in (start + 2, next(k for k, (_, o) in enumerate(states) if o.mode == REENGAGE) + 1):
+    active = [k for k, (_, out) in enumerate(states) if out.mode in EVENT_MODES + (REENGAGE,)]
+    assert any(states[k][0].feedforward for k in active) != press
+    assert any(states[k][0].reengage_du for k in active)
+    assert any(states[k][0].ramping for k in active)
+    for at in active:
         faulty = list(inputs)
         faulty[at] = replace(faulty[at], wheels_ok=False)
         st, out = trace(cal, faulty)[at]
@@ -98,7 +108,7 @@ def test_the_lock_counter_counts_periods_inside_the_lock_band(cal):
 
 def test_good_and_filled_count_valid_periods(cal):
     rng = random.Random(5)
-    ok = [rng.random() < 0.8 for _ in range(200)]
+    ok = [False] * 3 + [rng.random() < 0.8 for _ in range(200)]  # invalid from power-up
     states = trace(cal, [replace(BASE, engine_ok=o) for o in ok])
     run = 0
     for k, (st, _) in enumerate(states):
@@ -145,3 +155,12 @@ def test_the_pedal_debounce_saturates(cal):
     st = st._replace(debounce=-255)
     st, _ = step(st, replace(BASE, pedal_raw=0), cal)
     assert st.debounce == -255
+
+
+@pytest.mark.parametrize("period_s", [0.010, 0.005])
+def test_recovery_from_a_fault_outlasts_every_input_window(vehicle, period_s):
+    """What the histories held while an input was invalid is gone before the ECU can act on
+    it again: the recovery (``recover_steps`` valid periods) refills every window."""
+    c = calibrate(vehicle, period_s)
+    st = initial_state(c)
+    assert c.recover_steps > max(len(st.pedal_hist), len(st.torque_hist)) + c.debounce_steps
