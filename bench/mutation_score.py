@@ -32,6 +32,11 @@ def main() -> int:
     if not counts:
         print("no mutmut results here: run `make mutation` first", file=sys.stderr)
         return 1
+    unchecked = sum(c["not checked"] for c in counts.values())
+    if unchecked:
+        print(f"{unchecked} mutants not checked since the code or the tests changed: run "
+              "`make mutation` first", file=sys.stderr)
+        return 1
     equivalent, unexplained = _classify(mutmut, survivors)
     print("| scope | mutants | killed | survived | of which listed equivalent | score |")
     print("|---|---|---|---|---|---|")

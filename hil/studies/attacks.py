@@ -306,8 +306,8 @@ def run_attacks(out_dir: str | Path | None = None, scenarios: tuple[str, ...] = 
         except OSError as exc:
             raise HilError(f"--out {out}: {exc.strerror}") from None
         (out / "attacks.json").write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
-        lines = header("Attack catalogue (lock-step rig, processes over the relay, a third "
-                       "node)", "hil attacks") + [
+        lines = header("Attack catalogue (processes over the relay, a third node; lock-step, "
+                       "the ECU reset in real time)", "hil attacks") + [
             "| attack | scenario | what | injected | successful | detected | FAULT at s | "
             "recovered | counters |", "|---|---|---|---|---|---|---|---|---|"]
         for r in rows:

@@ -329,17 +329,21 @@ def test_a_lockout_of_one_message_leaves_the_others_verified():
 
 
 def test_a_first_frame_from_the_block_after_the_hint_verifies():
-    """The hint carries the next frame's upper freshness bits; one sender secures several
-    messages, so a message's first frame may come from the next block (it used to fail
-    until the next hint, locking the message out at start-up in ~1 run in 13)."""
+    """The hint carries the next frame's upper freshness bits (the block the sender starts);
+    one sender secures several messages, so by a message's first frame the others may have
+    used the whole block (it used to fail until the next hint, locking the message out at
+    start-up in ~1 run in 13)."""
     lay = NET.spec("EMS_1").secoc
-    s = SecOCSender(KEY, start=16 * 1000 + 14)  # the next frame is the block's last
+    s = SecOCSender(KEY, start=16 * 1000 + 5)
     r = SecOCReceiver(KEY)
-    r.sync(lay.sync_message, s.sync_value(lay))
+    hint = s.sync_value(lay)
+    r.sync(lay.sync_message, hint)
     tx = Transmitter(NET)
-    s.authenticate(lay, tx.encode("ESC_WHEEL", {}, raw=True), 0)  # another message: ...15
+    for _ in range(16):  # ESC_WHEEL and the harness: the block the hint announced
+        s.authenticate(lay, tx.encode("ESC_WHEEL", {}, raw=True), 0)
     frame = tx.encode("EMS_1", {}, raw=True)
-    crypto = s.authenticate(lay, frame, tx.counters["EMS_1"])  # ...16: the next block
+    crypto = s.authenticate(lay, frame, tx.counters["EMS_1"])
+    assert s.freshness >> lay.tx_bits == hint + 1  # the block after the hint
     assert r.check_crypto(lay, frame, crypto, tx.counters["EMS_1"], 0.0) is \
         SecOCStatus.AUTHENTIC
 

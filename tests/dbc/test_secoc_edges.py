@@ -80,6 +80,7 @@ def test_the_hint_is_the_upper_bits_of_the_next_frames_freshness(start):
     s.secure(lay, bytes(8))
     assert hint == (s.freshness >> lay.tx_bits) & ((1 << lay.sync_bits) - 1)
     assert 0 <= hint < 1 << lay.sync_bits
+    assert s.freshness & ((1 << lay.tx_bits) - 1) == 0  # the first frame of a new block
 
 
 def test_a_sender_without_a_start_counts_from_the_microsecond_clock():
@@ -208,8 +209,10 @@ def test_key_file_errors_name_the_file(tmp_path):
         SecOCKey.generate(path)
 
 
+@pytest.mark.parametrize("recorded_n", [1, 2, 3, 4])
 @pytest.mark.parametrize("layout", [in_payload, crypto_pdu], ids=["in-payload", "crypto-pdu"])
-def test_a_restarted_receiver_never_accepts_a_frame_sent_before_the_hint_it_syncs_on(layout):
+def test_a_restarted_receiver_never_accepts_a_frame_sent_before_the_hint_it_syncs_on(
+        layout, recorded_n):
     """A receiver reset loses its freshness; the frames an attacker recorded before the first
     hint the new receiver hears are rejected, the genuine ones after it verify."""
     lay, payload = layout(), bytes(range(8))
@@ -224,7 +227,7 @@ def test_a_restarted_receiver_never_accepts_a_frame_sent_before_the_hint_it_sync
                 else r.check_crypto(lay, payload, frame, 0, t))
 
     hint = s.sync_value(lay)
-    recorded = [send() for _ in range(3)]  # all in the block the hint announced
+    recorded = [send() for _ in range(recorded_n)]  # in the block the hint announced
     restarted = SecOCReceiver(SecOCKey(RAW_KEY))
     restarted.sync(lay.sync_message, s.sync_value(lay))  # the next hint: a new block
     assert s.sync_value(lay) == restarted.hints[lay.sync_message] > hint  # idempotent

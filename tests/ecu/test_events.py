@@ -41,16 +41,19 @@ def first(rows, mode):
     return next(k for k, (_, o) in enumerate(rows) if o.mode == mode)
 
 
-@pytest.mark.parametrize("locked_from", [None, 30, 34, 36, 37, 38, 39, 40])
-def test_the_ramp_back_starts_with_reengagement_iff_the_lock_was_confirmed(cal, locked_from):
-    """Slip outside the lock band until ``locked_from`` (None: locked throughout): at the end
-    of the I-law the clamp ramps back at once exactly if the slip has been inside the band for
-    ``lock_confirm_steps`` periods; otherwise the re-engagement's I-law runs first."""
-    xs = [tip(k, slip=0 if locked_from is None or k >= locked_from else 200)
-          for k in range(120)]
-    rows = trace(cal, xs)
+@pytest.mark.parametrize("locked_for", [None, 1, 2, 3, 4, 8])
+def test_the_ramp_back_starts_with_reengagement_iff_the_lock_was_confirmed(cal, locked_for):
+    """The slip inside the lock band for the last ``locked_for`` periods of the I-law (None:
+    throughout): the clamp ramps back at once exactly if that is ``lock_confirm_steps`` or
+    more; otherwise the re-engagement's I-law runs first. It starts from no extra
+    acceleration."""
+    end = first(trace(cal, [tip(k) for k in range(120)]), REENGAGE)
+    since = 0 if locked_for is None else end - locked_for + 1
+    rows = trace(cal, [tip(k, slip=0 if k >= since else 200) for k in range(120)])
     r = first(rows, REENGAGE)
     st, out = rows[r]
+    assert r == end and st.reengage_du == 0
+    assert st.lock_count == (locked_for or st.lock_count)
     assert st.ramping == (st.lock_count >= cal.lock_confirm_steps)
     if st.ramping:
         assert out.clamp_force_req_raw == min(rows[r - 1][1].clamp_force_req_raw +
@@ -113,8 +116,10 @@ def test_the_torque_must_move_by_the_stated_amount_within_the_window(cal, press,
     sign, start = (1, 1100) if press else (-1, 2350)
     xs = [replace(tip(k, press), engine_torque_raw=start + sign * rise_raw * (k >= jump_at))
           for k in range(40)]
-    modes = {o.mode for _, o in trace(cal, xs)}
-    assert bool(modes & set(EVENT)) == follows
+    rows = trace(cal, xs)
+    detected = [k for k, (_, o) in enumerate(rows) if o.mode in EVENT]
+    assert bool(detected) == follows
+    assert not detected or detected[0] == k_det  # in the same period, not a later one
 
 
 def test_the_pre_event_acceleration_is_measured_over_the_whole_window_before_the_pedal(cal):
@@ -164,3 +169,41 @@ def test_the_torque_report_saturates_below_the_signals_invalid_value(cal):
     _, out = step(st, tip(k + 1), cal)
     assert out.mode == TIP_IN and out.clutch_torque_cmd_raw == 65534
     assert IDLE not in {out.mode}
+
+
+@pytest.mark.parametrize(("rate_raw", "event"), [(4, True), (3, False)])
+def test_the_pedal_rate_is_taken_over_the_whole_window(cal, rate_raw, event):
+    """``pedal_rate_threshold_raw`` (8 LSB) over ``pedal_window_steps`` (2) periods: a pedal
+    rising 4 LSB a period is a press, 3 is not."""
+    assert cal.pedal_rate_threshold_raw == 2 * 4 and cal.pedal_window_steps == 2
+    xs = [replace(BASE, pedal_raw=31 + rate_raw * max(k - 4, 0),
+                  engine_torque_raw=1100 + 10 * rate_raw * max(k - 4, 0),
+                  wheel_fl_raw=BASE.wheel_fl_raw + k, wheel_fr_raw=BASE.wheel_fr_raw + k)
+          for k in range(30)]
+    assert bool({o.mode for _, o in trace(cal, xs)} & set(EVENT)) == event
+
+
+@pytest.mark.parametrize(("fall_raw", "held"), [(0, "debounce"), (5, "debounce"),
+                                                (6, "whole fall")])
+def test_the_tip_out_feed_forward_lasts_while_the_engine_torque_still_falls(cal, fall_raw,
+                                                                             held):
+    """After a tip-out the capacity follows the falling engine torque for at least
+    ``debounce_steps`` periods, and on while the torque falls faster than
+    ``torque_settled_cnm`` (50 cN m, 5 LSB) a period: exactly 5 LSB is settled."""
+    k_det = detection_period(cal, press=False)
+    xs = [tip(k, press=False) for k in range(60)]
+    t0 = xs[k_det].engine_torque_raw
+    xs = [replace(x, engine_torque_raw=max(t0 - fall_raw * (k - k_det), 1000))
+          if k > k_det else x for k, x in enumerate(xs)]
+    rows = trace(cal, xs)
+    ff = [st.feedforward for st, o in rows[k_det:] if o.mode == TIP_OUT]
+    assert len(ff) == cal.control_steps and (t0 - 1000) // 6 > len(ff)  # still falling
+    expected = cal.debounce_steps + 1 if held == "debounce" else len(ff)
+    assert ff[:expected] == [True] * expected and not any(ff[expected:])
+
+
+def test_a_gain_beyond_the_signals_range_reports_its_ceiling(cal):
+    """GainActual's 65535 means "not available": 65534 at most, whatever the calibration."""
+    c = replace(cal, gain_tip_in=70_000, gain_max=70_000)
+    rows = trace(c, [tip(k) for k in range(20)])
+    assert max(o.gain_raw for _, o in rows) == 65534
