@@ -47,12 +47,13 @@ docs: $(BIN)/python
 	$(BIN)/hil faults --out docs/faults --no-logs
 	$(BIN)/hil attacks --out docs/attacks
 
-# Mutation score of the ECU core and the E2E/SecOC checks (mutmut; ~15 min on 2 cores, so not in
-# CI). `mutmut results` lists the survivors afterwards.
+# Mutation score of the ECU core and the E2E/SecOC checks (mutmut; ~30 min on 2 cores, so not in
+# CI), written to docs/measured/mutation.md; fails if a survivor is neither killed nor listed in
+# bench/mutation_equivalents.toml. `mutmut results` lists the survivors afterwards.
 mutation: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[dev]'
 	$(BIN)/mutmut run --max-children 2
-	PATH=$(BIN):$$PATH $(BIN)/python bench/mutation_score.py
+	PATH=$(BIN):$$PATH $(BIN)/python bench/mutation_score.py --out docs/measured/mutation.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info mutants
