@@ -70,7 +70,9 @@ def dask_client(spec: ClusterSpec, n_runs: int | None = None) -> Iterator[Any]:
         workers = max(1, min(workers, n_runs))
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0" if spec.dashboard else None,
+                      # a free loopback port: its HTTP server (the dashboard when bokeh is
+                      # installed) runs anyway, and 8787 may be another cluster's
+                      dashboard_address="127.0.0.1:0",
                       silence_logs=logging.CRITICAL,  # a run's error reaches the caller
                       ) as cluster, Client(cluster) as client:
         _announce(client, spec)

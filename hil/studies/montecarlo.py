@@ -153,7 +153,7 @@ def summarise(cases: list[Case], results: list[dict[str, Any]], worst: int = 5
             row |= {f"p{q}": float(np.percentile(ok, q)) for q in (5, 50, 95, 99)}
             row["max"] = float(ok.max())
             rho = {n: spearmanr(p[~np.isnan(v)], ok).statistic for n, p in params.items()
-                   if np.ptp(p) > 0}
+                   if np.ptp(p) > 0 and np.ptp(ok) > 0}  # constant: no rank correlation
             rho = {n: float(r) for n, r in rho.items() if r == r}
             if rho:
                 top = max(rho, key=lambda n: abs(rho[n]))

@@ -25,7 +25,8 @@ QUIET = {"progress": lambda *_: None}
 def scheduler():
     """A Dask scheduler and two single-threaded workers, as separate processes."""
     sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
-                              "--host", "127.0.0.1", "--port", "0", "--no-dashboard"],
+                              "--host", "127.0.0.1", "--port", "0",
+                              "--dashboard-address", "127.0.0.1:0"],
                              stderr=subprocess.PIPE, text=True)
     address = None
     for line in sched.stderr:  # the scheduler says where it listens, then keeps logging
