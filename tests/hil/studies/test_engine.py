@@ -125,7 +125,7 @@ def test_progress_reports_every_run(tmp_path):
     seen = []
     run_study(_pid_of_worker(), list(range(5)), ClusterSpec(workers=2),
               progress=lambda done, fresh: seen.append(done))
-    assert seen[0] == 0 and seen[-1] == 5 and seen == sorted(seen)
+    assert seen == [1, 2, 3, 4, 5]
 
 
 def test_the_dashboard_is_served_on_loopback_only_when_asked(capsys):
