@@ -57,8 +57,10 @@ def dask_client(spec: ClusterSpec, n_runs: int | None = None) -> Iterator[Any]:
 
     address = spec.scheduler or _configured_scheduler()
     if address:
-        try:
-            client = Client(address, timeout="10s")
+        import dask
+
+        try:  # Dask's own connect timeout (distributed.comm.timeouts.connect, 30 s)
+            client = Client(address, timeout=dask.config.get("distributed.comm.timeouts.connect"))
         except OSError as exc:
             raise HilError(f"--scheduler {address}: cannot connect ({exc})") from None
         with client:

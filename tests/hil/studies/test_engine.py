@@ -135,3 +135,19 @@ def test_the_dashboard_is_served_on_loopback_only_when_asked(capsys):
         link = client.dashboard_link
     assert link.startswith("http://127.0.0.1:")
     assert f"Dask dashboard: {link}" in capsys.readouterr().err
+
+
+def test_an_unreachable_scheduler_is_one_clear_error():
+    import socket
+
+    import dask
+
+    from hil.errors import HilError
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}), \
+            pytest.raises(HilError, match=f"--scheduler tcp://127.0.0.1:{port}: cannot connect"):
+        run_study(_pid_of_worker(), [1], ClusterSpec(scheduler=f"tcp://127.0.0.1:{port}"),
+                  **QUIET)
