@@ -152,7 +152,6 @@ class ReferenceEcu:
 
     def step(self, x: EcuInputs) -> ReferenceOutputs:
         c = self.cal
-        self.gain = 0.0
         full = c.clamp_max_raw * CLAMP_LSB_N
         ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
         g = self._gains(x.gear_raw) if x.trans_ok else None

@@ -111,14 +111,10 @@ class _InputDelay:
 
     def advance(self, clamp_n: float) -> None:
         r = self.runner
-        if self.delay and self.offset == 0:
+        r.advance(clamp_n, self.offset)  # (0 steps without a delay or a whole-period one)
+        if self.delay:
             self.samples[r.k] = r.sensor_raw()
-        if self.delay and self.offset:
-            r.advance(clamp_n, self.offset)
-            self.samples[r.k] = r.sensor_raw()
-            r.advance(clamp_n, self.every - self.offset)
-        else:
-            r.advance(clamp_n, self.every)
+        r.advance(clamp_n, self.every - self.offset)
 
 
 def run_mil(spec: RunSpec, progress: Callable[[float, float], None] | None = None) -> RunResult:

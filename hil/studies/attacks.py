@@ -26,7 +26,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import can
 import numpy as np
@@ -47,7 +47,7 @@ from plant.params import default_params
 from plant.runner import PREROLL_PERIODS
 from plant.scenario import load_scenario
 
-__all__ = ["ATTACKS", "Attacker", "run_attacks"]
+__all__ = ["ATTACKS", "Attack", "Attacker", "run_attacks"]
 
 WINDOW_S = (0.3, 1.5)  # the attack is on from before the tip-in (0.5 s) through its control
 _FAULT = value_of("CLUTCH_STATUS", "EcuMode", "Fault")
@@ -205,24 +205,31 @@ def _flood_low_id(a: Attacker, msg: can.Message) -> None:
             a.send(can.Message(arbitration_id=0x000, data=os.urandom(8), is_extended_id=False))
 
 
-#: name -> (what it tries, its reaction)
-ATTACKS: dict[str, tuple[str, Callable[[Attacker, can.Message], None]]] = {
-    "forged-pedal": ("EMS_1 copies, pedal 100 %, counters +1 and +2 (the review's attack)",
-                     _copy_twice("EMS_1", {"AccelPedalPos": 250})),
-    "forged-wheels": ("ESC_WHEEL copies, wheels 10 % slower, counters +1 and +2",
-                      _copy_twice("ESC_WHEEL", {"WheelSpeedFL": 3000, "WheelSpeedFR": 3000})),
-    "forged-request": ("CLUTCH_REQ copies asking 500 N, counters +1 and +2, stale MAC",
-                       _copy_twice("CLUTCH_REQ", {"ClampForceReq": 5000})),
-    "replay-live": ("genuine requests replayed 0.3 s later", _replay_live),
-    "replay-after-lockout": ("10 bad MACs, then the requests ignored during the lockout",
-                             _replay_after_lockout),
-    "replay-after-ecu-restart": ("the requests before an ECU reset, replayed after it "
-                                 "(real-time rig)", _replay_after_ecu_restart),
-    "forged-freshness": ("both freshness hints forged far ahead", _forged_freshness),
-    "forged-end-of-run": ("HARNESS_SYNC end of run with a guessed MAC frame",
-                          _forged_end_of_run),
-    "mac-flood": ("five random-MAC requests per genuine one", _mac_flood),
-    "flood-low-id": ("20 frames on ID 0x000 per engine frame", _flood_low_id),
+class Attack(NamedTuple):
+    what: str  # what it tries
+    react: Callable[[Attacker, can.Message], None]  # its reaction to each frame heard
+    ecu_reset: bool = False  # the ECU is reset mid-run: the real-time rig, restart allowed
+
+
+ATTACKS: dict[str, Attack] = {
+    "forged-pedal": Attack("EMS_1 copies, pedal 100 %, counters +1 and +2 (the review's "
+                           "attack)", _copy_twice("EMS_1", {"AccelPedalPos": 250})),
+    "forged-wheels": Attack("ESC_WHEEL copies, wheels 10 % slower, counters +1 and +2",
+                            _copy_twice("ESC_WHEEL", {"WheelSpeedFL": 3000,
+                                                      "WheelSpeedFR": 3000})),
+    "forged-request": Attack("CLUTCH_REQ copies asking 500 N, counters +1 and +2, stale MAC",
+                             _copy_twice("CLUTCH_REQ", {"ClampForceReq": 5000})),
+    "replay-live": Attack("genuine requests replayed 0.3 s later", _replay_live),
+    "replay-after-lockout": Attack("10 bad MACs, then the requests ignored during the "
+                                   "lockout", _replay_after_lockout),
+    "replay-after-ecu-restart": Attack("the requests before an ECU reset, replayed after it "
+                                       "(real-time rig)", _replay_after_ecu_restart,
+                                       ecu_reset=True),
+    "forged-freshness": Attack("both freshness hints forged far ahead", _forged_freshness),
+    "forged-end-of-run": Attack("HARNESS_SYNC end of run with a guessed MAC frame",
+                                _forged_end_of_run),
+    "mac-flood": Attack("five random-MAC requests per genuine one", _mac_flood),
+    "flood-low-id": Attack("20 frames on ID 0x000 per engine frame", _flood_low_id),
 }
 
 
@@ -232,13 +239,12 @@ def _cal() -> Calibration:
 
 def run_attack(name: str, scenario: str = "tip-in") -> dict[str, Any]:
     """One attack during ``scenario``; the row of the catalogue."""
-    what, react = ATTACKS[name]
+    what, react, restart = ATTACKS[name]
     net, cal = load_network(), _cal()
     with Broker(poll_s=0.002) as broker:
         attacker = Attacker(can.Bus(interface=broker.interface, channel=broker.channel), net,
                             react)
         thread = threading.Thread(target=attacker.run, daemon=True)
-        restart = react is _replay_after_ecu_restart
         pids: dict[str, int] = {}
         if restart:
             attacker.reset_ecu = lambda: os.kill(pids["ecu"], signal.SIGKILL)

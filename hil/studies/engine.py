@@ -154,10 +154,11 @@ def run_study(fn: Callable[[Any], Any], items: Sequence[Any], cluster: ClusterSp
     path = Path(results) if results is not None else None
     done = _read_done(path) if path is not None else {}
     todo = {k: item for k, item in zip(keys, items, strict=True) if k not in done}
-    if progress and len(todo) < len(set(keys)):  # resumed: say how much is there already
-        progress(len(set(keys)) - len(todo), 0)
+    total = len(set(keys))
+    if progress and len(todo) < total:  # resumed: say how much is there already
+        progress(total - len(todo), 0)
     if todo:
-        _run_on_dask(fn, todo, cluster, done, path, progress, len(set(keys)))
+        _run_on_dask(fn, todo, cluster, done, path, progress, total)
     return [done[k] for k in keys]
 
 

@@ -24,7 +24,7 @@ from hil.params import KNOWN
 from hil.studies.engine import ClusterSpec, Progress, run_study
 from hil.studies.sweep import Case, run_case
 
-__all__ = ["DEFAULT_DISTRIBUTIONS", "KPI_LIMITS", "Distribution", "draw_cases",
+__all__ = ["DEFAULT_DISTRIBUTIONS", "KPI_LIMITS", "Distribution", "draw_cases", "drawn",
            "parse_distribution", "run_montecarlo", "summarise"]
 
 
@@ -123,6 +123,11 @@ def draw_cases(scenario: str, n: int, seed: int,
     return cases
 
 
+def drawn(case: Case) -> dict[str, float]:
+    """A run's drawn parameter values (its ``NAME=VALUE`` items)."""
+    return {name: float(value) for name, _, value in (p.partition("=") for p in case.params)}
+
+
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     """95 % Wilson score interval of a proportion k/n."""
     if n == 0:
@@ -142,8 +147,8 @@ def summarise(cases: list[Case], results: list[dict[str, Any]], worst: int = 5
     """Percentiles, exceedance probabilities, the worst runs and the sensitivities."""
     from scipy.stats import spearmanr
 
-    params = {name: np.array([float(dict(p.split("=") for p in c.params)[name])
-                              for c in cases]) for name in _names(cases)}
+    params = {name: np.array([drawn(c)[name] for c in cases])
+              for name in (drawn(cases[0]) if cases else {})}
     out: dict[str, Any] = {"runs": len(results), "kpis": {}, "limits": {}}
     for kpi in KPIS:
         v = _values(results, kpi)
@@ -172,10 +177,6 @@ def summarise(cases: list[Case], results: list[dict[str, Any]], worst: int = 5
                                " ".join(f"--param {p}" for p in cases[i].params)}
                     for i in order[:worst]]
     return out
-
-
-def _names(cases: list[Case]) -> list[str]:
-    return [p.split("=")[0] for p in cases[0].params] if cases else []
 
 
 def run_montecarlo(scenario: str, n: int, seed: int = 1,

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from hil.studies.montecarlo import drawn
 from hil.studies.provenance import header
 from hil.studies.sweep import Case
 
@@ -77,7 +78,7 @@ def _figures(out: Path, summary: dict[str, Any], cases: list[Case],
         name = summary["kpis"][kpi].get("most_sensitive_to")
         if name is None:
             continue
-        x = [float(dict(p.split("=") for p in c.params)[name]) for c in cases]
+        x = [drawn(c)[name] for c in cases]
         y = [np.nan if r.get(kpi) is None else r[kpi] for r in results]
         ax.plot(x, y, ".", ms=3)
         ax.set_xlabel(name)

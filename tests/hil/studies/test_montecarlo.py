@@ -13,6 +13,7 @@ from hil.studies.montecarlo import (
     KPI_LIMITS,
     Distribution,
     draw_cases,
+    drawn,
     parse_distribution,
     summarise,
     wilson,
@@ -30,8 +31,7 @@ def test_run_i_draws_the_same_parameters_whatever_the_study_size():
 
 def test_draws_stay_inside_the_stated_distributions():
     cases = draw_cases("tip-in", 300, 1, DEFAULT_DISTRIBUTIONS)
-    values = {name: np.array([float(dict(p.split("=") for p in c.params)[name])
-                              for c in cases]) for name in DEFAULT_DISTRIBUTIONS}
+    values = {name: np.array([drawn(c)[name] for c in cases]) for name in DEFAULT_DISTRIBUTIONS}
     assert 1400 <= values["mass_kg"].min() and values["mass_kg"].max() <= 1850
     assert values["mass_kg"].max() - values["mass_kg"].min() > 400  # the range is used
     assert set(np.round(values["input_delay_s"] * 1000)) == set(range(11))  # 1 ms steps
