@@ -36,7 +36,7 @@ from dbc.packing import Packer
 from dbc.secoc import SecOCReceiver, SecOCSender, SecOCStatus
 
 __all__ = ["CodecError", "EncodeError", "FrameData", "Receiver", "RxResult", "Transmitter",
-           "phys_to_raw", "raw_to_phys"]
+           "phys_to_raw", "raw_to_phys", "rounded_raw"]
 
 
 _HALF_TOLERANCE_LSB = 1e-9
@@ -55,9 +55,14 @@ def phys_to_raw(sig: SignalSpec, value: float) -> int:
     if not (sig.minimum - 1e-9 <= value <= sig.maximum + 1e-9) or math.isnan(value):
         raise EncodeError(f"signal {sig.name} = {value} {sig.unit}: expected "
                           f"{sig.minimum} to {sig.maximum}")
+    return rounded_raw(value, sig.offset, sig.scale)
+
+
+def rounded_raw(value: float, offset: float, scale: float) -> int:
+    """The rounding rule itself, on a value already known to be in range: round half up."""
     # +1e-9 LSB: a decimal half such as -99.95 Nm is 0.49999999999997 LSB in binary floating
     # point; it is meant as a half and rounds up like every other half.
-    return math.floor((value - sig.offset) / sig.scale + 0.5 + _HALF_TOLERANCE_LSB)
+    return math.floor((value - offset) / scale + 0.5 + _HALF_TOLERANCE_LSB)
 
 
 def raw_to_phys(sig: SignalSpec, raw: int) -> float:

@@ -6,11 +6,12 @@ integers. Signal and message names are the DBC's.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 from ecu.core import EcuInputs, EcuOutputs
 
-__all__ = ["ECU_RX", "ECU_TX", "inputs_from_raw", "outputs_to_raw"]
+__all__ = ["ECU_RX", "ECU_TX", "INPUT_SIGNALS", "inputs_from_raw", "inputs_from_values",
+           "outputs_to_raw"]
 
 #: messages the ECU acts on, and what it sends (names from the DBC)
 ECU_RX = ("EMS_1", "ESC_WHEEL", "TCU_1", "ESC_2")
@@ -30,6 +31,17 @@ def _ok(valid: Valid | None, msg: str, *signals: str) -> bool:
     return True
 
 
+#: the DBC signal of each raw field of :class:`~ecu.core.EcuInputs`, in field order
+INPUT_SIGNALS = {
+    "pedal_raw": ("EMS_1", "AccelPedalPos"), "engine_speed_raw": ("EMS_1", "EngineSpeed"),
+    "engine_torque_raw": ("EMS_1", "EngineTorqueActual"),
+    "wheel_fl_raw": ("ESC_WHEEL", "WheelSpeedFL"), "wheel_fr_raw": ("ESC_WHEEL", "WheelSpeedFR"),
+    "trans_speed_raw": ("TCU_1", "TransInputSpeed"), "gear_raw": ("TCU_1", "GearEngaged"),
+    "grade_raw": ("ESC_2", "RoadGradient"), "clamp_actual_raw": ("TCU_1", "ClampForceActual"),
+    "actuator_status_raw": ("TCU_1", "ActuatorStatus"),
+}
+
+
 def inputs_from_raw(raw: Raw, valid: Valid | None = None) -> EcuInputs:
     """Core inputs from raw values per message; ``valid`` None means everything valid."""
     ems, esc, tcu, esc2 = (raw.get(m, {}) for m in ECU_RX)
@@ -47,6 +59,13 @@ def inputs_from_raw(raw: Raw, valid: Valid | None = None) -> EcuInputs:
         grade_ok=_ok(valid, "ESC_2", "RoadGradient"),
         actuator_ok=_ok(valid, "TCU_1", "ClampForceActual", "ActuatorStatus"),
     )
+
+
+def inputs_from_values(v: Sequence[int]) -> EcuInputs:
+    """Core inputs from raw values in :data:`INPUT_SIGNALS` order, every signal valid: what
+    :func:`inputs_from_raw` makes of the same values as frames, without building the frames
+    (the in-process loop, once per period)."""
+    return EcuInputs(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9])
 
 
 def outputs_to_raw(out: EcuOutputs) -> dict[str, dict[str, int]]:

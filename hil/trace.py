@@ -18,6 +18,7 @@ class Trace:
     scenario: Scenario
     gear: int
     series: dict[str, np.ndarray] = field(default_factory=dict)
+    plant_backend: str = ""  # which plant made it (plant.compiled.backend_name), if known
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.series[key]

@@ -8,12 +8,14 @@ torque ramp (paper: 10 -> 90 Nm in 0.1 s) is exactly a pedal ramp, which is what
 from __future__ import annotations
 
 from plant.params import DrivelineParams
+from plant.physics import StepConstants
 
 __all__ = ["pedal_for_torque_pct", "torque_from_pedal_nm"]
 
 
-def torque_from_pedal_nm(pedal_pct: float, p: DrivelineParams) -> float:
-    """Engine torque (N m) for a pedal position in % (clamped to 0-100)."""
+def torque_from_pedal_nm(pedal_pct: float, p: DrivelineParams | StepConstants) -> float:
+    """Engine torque (N m) for a pedal position in % (clamped to 0-100); ``p`` either record
+    (the compiled plant calls it with the flat constants)."""
     pedal = min(max(pedal_pct, 0.0), 100.0)
     return p.engine_drag_torque_nm + pedal / 100.0 * (p.engine_torque_max_nm
                                                       - p.engine_drag_torque_nm)

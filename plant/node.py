@@ -120,7 +120,8 @@ class PlantNode:
     def report(self) -> dict[str, Any]:
         """Everything the node counted, for the harness (JSON-ready)."""
         out = self.stats.as_dict() | {"clamp_requests_raw": self.stats.clamp_requests_raw,
-                                      "completed": self.runner.done}
+                                      "completed": self.runner.done,
+                                      "backend": self.runner.backend}
         if self.secoc is not None:
             out["secoc"] = vars(self.secoc.stats)
         return out

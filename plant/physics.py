@@ -44,19 +44,21 @@ length; the lock test uses the step-end slip, so a lock-up is resolved to one st
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from typing import NamedTuple
 
+from plant.model import PlantModel, StepConstants
 from plant.params import DrivelineParams
 
 __all__ = [
     "PlantInputs",
     "PlantModel",
     "PlantState",
+    "StepConstants",
     "Truth",
     "magic_formula_force_n",
     "stribeck_mu",
     "step",
+    "step_flat",
     "tyre_slip",
 ]
 
@@ -103,58 +105,31 @@ class Truth(NamedTuple):
     tyre_loss_w: float  # power dissipated by tyre slip
 
 
-class PlantModel:
-    """Parameters for one gear, with the constants the step needs precomputed."""
-
-    def __init__(self, params: DrivelineParams, gear: int, *, backlash: bool = True,
-                 mu_scale: float = 1.0, actuator_tau_s: float | None = None,
-                 mass_kg: float | None = None, tyre_stiffness_scale: float = 1.0) -> None:
-        if mass_kg is not None or tyre_stiffness_scale != 1.0:  # the car, not the nominal one
-            params = replace(params, mass_kg=params.mass_kg if mass_kg is None else mass_kg,
-                             tyre_b=params.tyre_b * tyre_stiffness_scale)  # B scales BCD
-        self.params = params
-        self.gear = gear
-        self.ratio = params.ratio(gear)
-        self.step_s = params.step_s
-        self.alpha_rad = params.backlash_half_rad if backlash else 0.0
-        self.mu_scale = mu_scale
-        self.actuator_tau_s = params.actuator_tau_s if actuator_tau_s is None else actuator_tau_s
-        if self.actuator_tau_s < 0.0:
-            raise ValueError(f"actuator_tau_s {self.actuator_tau_s}: expected >= 0")
-        h = self.step_s
-        self.lag_factor = 1.0 if self.actuator_tau_s == 0.0 else (
-            1.0 - math.exp(-h / self.actuator_tau_s))
-        self.rate_step_n = params.actuator_rate_n_s * h
-        self.locked_inertia = params.flywheel_inertia_kg_m2 * self.ratio**2 + \
-            params.transmission_inertia_kg_m2
-        self.wheel_inertia = 2.0 * params.wheel_inertia_kg_m2
-        self.aero_k = 0.5 * params.drag_coefficient * params.frontal_area_m2 * \
-            params.air_density_kg_m3
-        self.rolling_n = params.rolling_coefficient * params.mass_kg * params.gravity_m_s2
-        self.fz_n = params.driven_axle_load_n
+#: what the public formulas read their coefficients from (the same field names in both)
+Params = DrivelineParams | StepConstants
 
 
-def stribeck_mu(slip_speed_rad_s: float, p: DrivelineParams, mu_scale: float = 1.0) -> float:
+def stribeck_mu(slip_speed_rad_s: float, p: Params, mu_scale: float = 1.0) -> float:
     """Kinetic friction coefficient at |slip| (Eq. 10); equals mu_stick at zero slip."""
     s = abs(slip_speed_rad_s)
     return mu_scale * (p.mu_slip + (p.mu_stick - p.mu_slip) *
                        math.exp(-3.0 * s / p.stribeck_speed_rad_s) + p.mu_viscous_s_rad * s)
 
 
-def tyre_slip(omega_w_rad_s: float, v_m_s: float, p: DrivelineParams) -> float:
+def tyre_slip(omega_w_rad_s: float, v_m_s: float, p: Params) -> float:
     """Longitudinal slip S (Eq. 8), signed: positive in traction. The denominator is the larger
     of the two speeds, floored so S stays finite at standstill."""
     vw = p.wheel_radius_m * omega_w_rad_s
     return (vw - v_m_s) / max(abs(vw), abs(v_m_s), p.tyre_slip_speed_floor_m_s)
 
 
-def magic_formula_force_n(slip: float, fz_n: float, p: DrivelineParams) -> float:
+def magic_formula_force_n(slip: float, fz_n: float, p: Params) -> float:
     """Pacejka magic formula Ft = D sin(C atan(B S - E (B S - atan(B S)))), D = mu*Fz."""
     bs = p.tyre_b * slip
     return p.tyre_mu * fz_n * math.sin(p.tyre_c * math.atan(bs - p.tyre_e * (bs - math.atan(bs))))
 
 
-def _magic_formula_slope(slip: float, fz_n: float, p: DrivelineParams) -> float:
+def _magic_formula_slope(slip: float, fz_n: float, p: Params) -> float:
     """dFt/dS, analytic."""
     b, c, e = p.tyre_b, p.tyre_c, p.tyre_e
     bs = b * slip
@@ -163,7 +138,7 @@ def _magic_formula_slope(slip: float, fz_n: float, p: DrivelineParams) -> float:
     return p.tyre_mu * fz_n * math.cos(c * math.atan(phi)) * c * dphi / (1.0 + phi * phi)
 
 
-def _solve(jt: float, rt: float, dd: float, td0: float, st: PlantState, model: PlantModel,
+def _solve(jt: float, rt: float, dd: float, td0: float, st: PlantState, c: StepConstants,
            ft0: float, aw: float, av: float, fres: float) -> tuple[float, float, float]:
     """Backward/midpoint step of (transmission, wheel, vehicle): the 3x3 tridiagonal system
 
@@ -173,20 +148,19 @@ def _solve(jt: float, rt: float, dd: float, td0: float, st: PlantState, model: P
 
     solved in closed form (Thomas algorithm). Returns the speed changes.
     """
-    p = model.params
-    h = model.step_s
-    rw = p.wheel_radius_m
-    bt = p.transmission_damping_nms_rad
+    h = c.step_s
+    rw = c.wheel_radius_m
+    bt = c.transmission_damping_nms_rad
     wrel = st.omega_t_rad_s - st.omega_w_rad_s
     a11 = jt / h + bt + dd
     a12 = -dd
     b1 = rt - bt * st.omega_t_rad_s - td0 - dd * wrel
     a21 = -dd
-    a22 = model.wheel_inertia / h + dd + rw * aw
+    a22 = c.wheel_inertia / h + dd + rw * aw
     a23 = rw * av
     b2 = td0 + dd * wrel - rw * ft0
     a32 = -aw
-    a33 = p.mass_kg / h - av
+    a33 = c.mass_kg / h - av
     b3 = ft0 - fres
     # forward elimination
     m2 = a21 / a11
@@ -210,27 +184,27 @@ class _Tyre(NamedTuple):
     per_vehicle_speed: float  # dFt/dv, N s/m
 
 
-def _actuator_force_n(force_n: float, cmd_n: float, model: PlantModel) -> float:
+def _actuator_force_n(force_n: float, cmd_n: float, c: StepConstants) -> float:
     """Exact first-order lag towards the command, then rate and range limits."""
-    full = model.params.clamp_force_max_n
+    full = c.clamp_force_max_n
     cmd = min(max(cmd_n, 0.0), full)
-    dfn = (cmd - force_n) * model.lag_factor
-    dfn = min(max(dfn, -model.rate_step_n), model.rate_step_n)
+    dfn = (cmd - force_n) * c.lag_factor
+    dfn = min(max(dfn, -c.rate_step_n), c.rate_step_n)
     return min(max(force_n + dfn, 0.0), full)
 
 
-def _engine_torque_nm(omega_e_rad_s: float, demand_nm: float, p: DrivelineParams) -> float:
+def _engine_torque_nm(omega_e_rad_s: float, demand_nm: float, c: StepConstants) -> float:
     """Fuel cut above the rev limit (drag only)."""
-    if omega_e_rad_s > p.engine_rev_limit_rad_s and demand_nm > p.engine_drag_torque_nm:
-        return p.engine_drag_torque_nm
+    if omega_e_rad_s > c.engine_rev_limit_rad_s and demand_nm > c.engine_drag_torque_nm:
+        return c.engine_drag_torque_nm
     return demand_nm
 
 
-def _shaft_contact(st: PlantState, model: PlantModel) -> tuple[int, float, float]:
+def _shaft_contact(st: PlantState, c: StepConstants) -> tuple[int, float, float]:
     """Contact (+1 drive, -1 coast, 0 in the gap) decided on the predicted mid-step twist
     (dead zone, Eq. 11), and the shaft torque's damping term and start value in contact."""
-    h = model.step_s
-    alpha = model.alpha_rad
+    h = c.step_s
+    alpha = c.alpha_rad
     wrel0 = st.omega_t_rad_s - st.omega_w_rad_s
     phi = st.shaft_twist_rad
     phi_mid_pred = phi + 0.5 * h * wrel0
@@ -241,30 +215,28 @@ def _shaft_contact(st: PlantState, model: PlantModel) -> tuple[int, float, float
     else:
         return 0, 0.0, 0.0
     # spring at the midpoint twist: ks*(phi + h/4*(wrel0 + wrel1) -+ alpha) + cs*wrel1
-    ks = model.params.shaft_stiffness_nm_rad
-    dd = ks * h * 0.25 + model.params.shaft_damping_nms_rad
+    ks = c.shaft_stiffness_nm_rad
+    dd = ks * h * 0.25 + c.shaft_damping_nms_rad
     return contact, dd, ks * (phi + 0.25 * h * wrel0 - contact * alpha)
 
 
-def _tyre(st: PlantState, model: PlantModel) -> _Tyre:
-    p = model.params
-    rw = p.wheel_radius_m
-    fz = model.fz_n
+def _tyre(st: PlantState, c: StepConstants) -> _Tyre:
+    rw = c.wheel_radius_m
+    fz = c.fz_n
     vw = rw * st.omega_w_rad_s
     v = st.v_m_s
-    den = max(abs(vw), abs(v), p.tyre_slip_speed_floor_m_s)
+    den = max(abs(vw), abs(v), c.tyre_slip_speed_floor_m_s)
     slip_s = (vw - v) / den
-    dft_ds = _magic_formula_slope(slip_s, fz, p)
+    dft_ds = _magic_formula_slope(slip_s, fz, c)
     # dS/dvw and dS/dv with the denominator held (exact when den is the floor, near-exact else)
-    return _Tyre(slip_s, magic_formula_force_n(slip_s, fz, p), dft_ds * rw / den, -dft_ds / den)
+    return _Tyre(slip_s, magic_formula_force_n(slip_s, fz, c), dft_ds * rw / den, -dft_ds / den)
 
 
-def _resistance_n(v_m_s: float, grade_rad: float, model: PlantModel) -> float:
+def _resistance_n(v_m_s: float, grade_rad: float, c: StepConstants) -> float:
     """Aero, rolling and grade forces, explicit (slow and smooth)."""
-    p = model.params
-    rolling = model.rolling_n * math.tanh(v_m_s / p.rolling_speed_smoothing_m_s)
-    return (model.aero_k * v_m_s * abs(v_m_s) + rolling +
-            p.mass_kg * p.gravity_m_s2 * math.sin(grade_rad))
+    rolling = c.rolling_n * math.tanh(v_m_s / c.rolling_speed_smoothing_m_s)
+    return (c.aero_k * v_m_s * abs(v_m_s) + rolling +
+            c.mass_kg * c.gravity_m_s2 * math.sin(grade_rad))
 
 
 class _Bodies(NamedTuple):
@@ -280,23 +252,22 @@ class _Bodies(NamedTuple):
     slip_dir: int
 
 
-def _bodies(st: PlantState, model: PlantModel, tf: float, fn: float, shaft: tuple[int, float,
+def _bodies(st: PlantState, c: StepConstants, tf: float, fn: float, shaft: tuple[int, float,
             float], ty: _Tyre, fres: float) -> _Bodies:
     """The clutch locked (one body with the engine, unlocking if the torque it must carry
     exceeds its static capacity) or slipping (Stribeck torque), the shaft reopened if the
     damper would pull the flanks apart."""
-    p = model.params
-    h = model.step_s
-    n = model.ratio
+    h = c.step_s
+    n = c.ratio
     contact, dd, td0 = shaft
     ft0, aw, av = ty.force_n, ty.per_wheel_speed, ty.per_vehicle_speed
     locked = st.locked
     slip_dir = st.slip_dir
-    capacity_static = model.mu_scale * p.mu_stick * fn * p.clutch_radius_m
+    capacity_static = c.mu_scale * c.mu_stick * fn * c.clutch_radius_m
     tc = 0.0
     if locked:
-        dwt, dww, dv = _solve(model.locked_inertia, n * tf, dd, td0, st, model, ft0, aw, av, fres)
-        tc_req = tf - p.flywheel_inertia_kg_m2 * n * dwt / h
+        dwt, dww, dv = _solve(c.locked_inertia, n * tf, dd, td0, st, c, ft0, aw, av, fres)
+        tc_req = tf - c.flywheel_inertia_kg_m2 * n * dwt / h
         if abs(tc_req) > capacity_static:
             locked = False
             slip_dir = 1 if tc_req > 0.0 else -1
@@ -304,9 +275,9 @@ def _bodies(st: PlantState, model: PlantModel, tf: float, fn: float, shaft: tupl
             tc = tc_req
     if not locked:
         slip0 = st.omega_e_rad_s - n * st.omega_t_rad_s
-        mu = stribeck_mu(slip0, p, model.mu_scale)
-        tc = slip_dir * mu * fn * p.clutch_radius_m
-        dwt, dww, dv = _solve(p.transmission_inertia_kg_m2, n * tc, dd, td0, st, model,
+        mu = stribeck_mu(slip0, c, c.mu_scale)
+        tc = slip_dir * mu * fn * c.clutch_radius_m
+        dwt, dww, dv = _solve(c.transmission_inertia_kg_m2, n * tc, dd, td0, st, c,
                               ft0, aw, av, fres)
     if not contact:
         return _Bodies(dwt, dww, dv, tc, 0.0, 0, locked, slip_dir)
@@ -315,26 +286,30 @@ def _bodies(st: PlantState, model: PlantModel, tf: float, fn: float, shaft: tupl
         return _Bodies(dwt, dww, dv, tc, td, contact, locked, slip_dir)
     # the damper would pull the flanks apart: shaft open this step
     if locked:
-        dwt, dww, dv = _solve(model.locked_inertia, n * tf, 0.0, 0.0, st, model,
+        dwt, dww, dv = _solve(c.locked_inertia, n * tf, 0.0, 0.0, st, c,
                               ft0, aw, av, fres)
-        tc = tf - p.flywheel_inertia_kg_m2 * n * dwt / h
+        tc = tf - c.flywheel_inertia_kg_m2 * n * dwt / h
     else:
-        dwt, dww, dv = _solve(p.transmission_inertia_kg_m2, n * tc, 0.0, 0.0, st, model,
+        dwt, dww, dv = _solve(c.transmission_inertia_kg_m2, n * tc, 0.0, 0.0, st, c,
                               ft0, aw, av, fres)
     return _Bodies(dwt, dww, dv, tc, 0.0, 0, locked, slip_dir)
 
 
 def step(st: PlantState, u: PlantInputs, model: PlantModel) -> tuple[PlantState, Truth]:
     """Advance the plant by ``model.step_s`` seconds."""
-    p = model.params
-    h = model.step_s
-    n = model.ratio
-    rw = p.wheel_radius_m
-    fn = _actuator_force_n(st.clamp_force_n, u.clamp_force_cmd_n, model)
-    tf = _engine_torque_nm(st.omega_e_rad_s, u.engine_torque_nm, p)
-    ty = _tyre(st, model)
-    b = _bodies(st, model, tf, fn, _shaft_contact(st, model), ty,
-                _resistance_n(st.v_m_s, u.grade_rad, model))
+    return step_flat(st, u, model.constants)
+
+
+def step_flat(st: PlantState, u: PlantInputs, c: StepConstants) -> tuple[PlantState, Truth]:
+    """:func:`step` on the flat constants: the function :mod:`plant.compiled` compiles."""
+    h = c.step_s
+    n = c.ratio
+    rw = c.wheel_radius_m
+    fn = _actuator_force_n(st.clamp_force_n, u.clamp_force_cmd_n, c)
+    tf = _engine_torque_nm(st.omega_e_rad_s, u.engine_torque_nm, c)
+    ty = _tyre(st, c)
+    b = _bodies(st, c, tf, fn, _shaft_contact(st, c), ty,
+                _resistance_n(st.v_m_s, u.grade_rad, c))
     tc, locked = b.tc, b.locked
     wt1 = st.omega_t_rad_s + b.dwt
     ww1 = st.omega_w_rad_s + b.dww
@@ -343,12 +318,12 @@ def step(st: PlantState, u: PlantInputs, model: PlantModel) -> tuple[PlantState,
     if locked:
         we1 = n * wt1
     else:
-        we1 = st.omega_e_rad_s + h * (tf - tc) / p.flywheel_inertia_kg_m2
+        we1 = st.omega_e_rad_s + h * (tf - tc) / c.flywheel_inertia_kg_m2
         slip1 = we1 - n * wt1
         if slip1 * b.slip_dir <= 0.0:
             # Slip changed sign within the step: lock, merging the two bodies' momentum.
-            jf = p.flywheel_inertia_kg_m2
-            jt = p.transmission_inertia_kg_m2
+            jf = c.flywheel_inertia_kg_m2
+            jt = c.transmission_inertia_kg_m2
             wt1 = (jf * n * we1 + jt * wt1) / (jf * n * n + jt)
             we1 = n * wt1
             locked = True

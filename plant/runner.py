@@ -11,79 +11,82 @@ records every step (:meth:`PlantRunner.arrays` gives the run so far, one array p
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from dbc.codec import phys_to_raw
-from dbc.network import Network, SignalSpec, load_network
+from dbc.network import Network, load_network
+from plant.compiled import advance_kernel, backend_name, sensors_kernel, use_compiled
 from plant.engine import torque_from_pedal_nm
 from plant.params import DrivelineParams, default_params
-from plant.physics import PlantInputs, PlantModel, step
+from plant.physics import PlantInputs, PlantModel, PlantState, step
+from plant.record import SERIES, step_row
 from plant.scenario import Scenario
+from plant.sensors import (
+    frames_from_values,
+    sensor_phys,
+    sensor_table,
+    sensor_values_raw,
+)
 from plant.trim import trimmed_state
 
-__all__ = ["PREROLL_PERIODS", "SERIES", "PlantRunner", "saturated_raw"]
+__all__ = ["PREROLL_PERIODS", "SERIES", "PlantRunner"]
 
 #: ECU periods on the trimmed state before a run, in every mode (the in-process loop and the
 #: lock-step plant node both do them): 64 x 10 ms fill the ECU's 40 ms acceleration window,
 #: its 20 ms pedal window and the E2E checkers' "valid after 2 good frames" many times over
 PREROLL_PERIODS = 64
 
-_RPM_PER_RAD_S = 30.0 / math.pi
-
-#: the per-step record of a run
-SERIES = ("t_s", "accel_m_s2", "v_m_s", "omega_e_rad_s", "omega_t_rad_s", "omega_w_rad_s",
-          "engine_torque_nm", "pedal_pct", "clutch_torque_nm", "shaft_torque_nm",
-          "clamp_force_n", "clamp_cmd_n", "slip_rad_s", "clutch_loss_w", "locked",
-          "backlash_contact")
-
-
-def saturated_raw(sig: SignalSpec, value: float) -> int:
-    """Raw value of a sensor reading; a sensor saturates at its signal's DBC range."""
-    return phys_to_raw(sig, min(max(value, sig.minimum), sig.maximum))
-
-
-def sensor_frames_raw(net: Network, omega_e_rad_s: float, omega_t_rad_s: float,
-                      omega_w_rad_s: float, engine_torque_nm: float, pedal_pct: float,
-                      clamp_force_n: float, v_m_s: float, gear: int, ratio: float,
-                      grade_rad: float, actuator_status: int = 0) -> dict[str, dict[str, int]]:
-    """What perfect sensors read from a driveline state, as raw DBC values per message (E2E
-    fields excluded): the plant's frames, and the verdict's shadow ECU's inputs."""
-    phys = {
-        "EMS_1": {"EngineSpeed": omega_e_rad_s * _RPM_PER_RAD_S,
-                  "EngineTorqueActual": engine_torque_nm, "AccelPedalPos": pedal_pct},
-        "ESC_WHEEL": {"WheelSpeedFL": omega_w_rad_s, "WheelSpeedFR": omega_w_rad_s},
-        "TCU_1": {"TransInputSpeed": ratio * omega_t_rad_s * _RPM_PER_RAD_S,
-                  "GearEngaged": float(gear), "ClampForceActual": clamp_force_n,
-                  "ActuatorStatus": float(actuator_status)},
-        "ESC_2": {"RoadGradient": grade_rad, "VehicleSpeed": v_m_s, "LongAccel": 0.0},
-    }
-    out: dict[str, dict[str, int]] = {}
-    for msg, values in phys.items():
-        sigs = net.spec(msg).signals
-        out[msg] = {name: saturated_raw(sigs[name], v) for name, v in values.items()}
-    return out
-
 
 class PlantRunner:
     """The plant on a scenario, from its trimmed steady state."""
 
     def __init__(self, scenario: Scenario, params: DrivelineParams | None = None,
-                 network: Network | None = None, **model_options: Any) -> None:
+                 network: Network | None = None, *, compiled: bool | None = None,
+                 **model_options: Any) -> None:
         self.scenario = scenario
         self.model = PlantModel(params or default_params(), scenario.gear,
                                 backlash=scenario.backlash, **model_options)
         self.params = self.model.params
         self.net = network or load_network()
-        self.state = trimmed_state(self.model, scenario.engine_speed_rpm,
-                                   scenario.engine_torque_nm(0.0), scenario.grade_rad)
         self.k = 0  # plant steps done
         self.total_steps = int(round(scenario.duration_s / self.model.step_s))
-        self.engine_torque_nm = torque_from_pedal_nm(scenario.pedal_pct(0.0, self.params),
-                                                     self.params)
+        #: the plant is the compiled one (default: :func:`plant.compiled.use_compiled`'s choice)
+        self.compiled = use_compiled(self.total_steps) if compiled is None else compiled
+        self._pedal = scenario.pedal_trace_pct(self.model.step_s, self.total_steps + 1,
+                                               self.params)
+        state = trimmed_state(self.model, scenario.engine_speed_rpm,
+                              scenario.engine_torque_nm(0.0), scenario.grade_rad)
+        if self.compiled:
+            self._kernel = advance_kernel()
+            self._sensors = sensors_kernel()
+            self._sensor_table = sensor_table(self.net)
+            self._raw = np.zeros(len(self._sensor_table), dtype=np.int64)
+            self._sensed_k = -1  # the step count _raw holds the sensors of (status 0)
+            self._constants = np.array(self.model.constants, dtype=float)
+            self._x = np.array(state, dtype=float)
+            self._table = np.empty((self.total_steps, len(SERIES)))
+        self._state = state
         self._rows: list[tuple[float, ...]] = []
+
+    @property
+    def state(self) -> PlantState:
+        """The plant's state now."""
+        if self.compiled:
+            x = self._x
+            return PlantState(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(x[4]),
+                              float(x[5]), float(x[6]), bool(x[7]), int(x[8]), float(x[9]))
+        return self._state
+
+    @property
+    def engine_torque_nm(self) -> float:
+        """The engine torque demanded over the last step (before the first: at the start)."""
+        return torque_from_pedal_nm(float(self._pedal[max(self.k - 1, 0)]), self.params)
+
+    @property
+    def backend(self) -> str:
+        """Which plant runs: what a run records."""
+        return backend_name(self.compiled)
 
     @property
     def t_s(self) -> float:
@@ -104,39 +107,50 @@ class PlantRunner:
         return self.k >= self.total_steps
 
     def pedal_pct(self) -> float:
-        return self.scenario.pedal_pct(self.t_s, self.params)
+        return float(self._pedal[self.k])
 
     def sensor_raw(self, clamp_actual_status: int = 0) -> dict[str, dict[str, int]]:
         """Every sensor signal now, as raw DBC values per message (E2E fields excluded)."""
-        st = self.state
-        return sensor_frames_raw(self.net, st.omega_e_rad_s, st.omega_t_rad_s, st.omega_w_rad_s,
-                                 self.engine_torque_nm, self.pedal_pct(), st.clamp_force_n,
-                                 st.v_m_s, self.model.gear, self.model.ratio,
-                                 self.scenario.grade_rad, clamp_actual_status)
+        return frames_from_values(self.sensor_values(clamp_actual_status))
+
+    def sensor_values(self, clamp_actual_status: int = 0) -> list[int]:
+        """Every sensor signal now, as raw DBC values in
+        :data:`plant.sensors.SENSOR_SIGNALS` order."""
+        if self.compiled:
+            if clamp_actual_status or self._sensed_k != self.k:
+                self._sensors(self._x, self._constants, self._pedal, self.k, self.model.gear,
+                              self.scenario.grade_rad, clamp_actual_status, self._sensor_table,
+                              self._raw)
+                self._sensed_k = -1 if clamp_actual_status else self.k
+            return self._raw.tolist()
+        st = self._state
+        return sensor_values_raw(self.net, sensor_phys(
+            st.omega_e_rad_s, st.omega_t_rad_s, st.omega_w_rad_s, self.engine_torque_nm,
+            self.pedal_pct(), st.clamp_force_n, st.v_m_s, self.model.gear, self.model.ratio,
+            self.scenario.grade_rad, clamp_actual_status))
 
     def advance(self, clamp_cmd_n: float, steps: int) -> None:
         """Integrate up to ``steps`` plant steps under ``clamp_cmd_n`` (stops at the end)."""
-        p, rows = self.params, self._rows
-        lock_force_n = 0.99 * p.clamp_force_max_n
+        lock_force_n = 0.99 * self.params.clamp_force_max_n
         grade = self.scenario.grade_rad
-        for _ in range(steps):
-            if self.done:
-                return
-            pedal = self.pedal_pct()
-            tf = torque_from_pedal_nm(pedal, p)
-            self.engine_torque_nm = tf
-            st, tr = step(self.state, PlantInputs(tf, clamp_cmd_n, grade), self.model)
-            self.state = st
+        if self.compiled:
+            self.k += self._kernel(self._x, self._constants, float(clamp_cmd_n), grade,
+                                   self._pedal, self.k, steps, lock_force_n, self._table,
+                                   self.model.gear, self._sensor_table, self._raw)
+            self._sensed_k = self.k
+            return
+        p, rows = self.params, self._rows
+        for _ in range(min(steps, self.total_steps - self.k)):
+            pedal = float(self._pedal[self.k])
+            self._state, tr = step(self._state, PlantInputs(torque_from_pedal_nm(pedal, p),
+                                                            clamp_cmd_n, grade), self.model)
             self.k += 1
-            # one tuple per step, in SERIES order (16 list appends per step cost more than
-            # the step's physics)
-            rows.append((st.t_s, tr.accel_m_s2, st.v_m_s, st.omega_e_rad_s, st.omega_t_rad_s,
-                         st.omega_w_rad_s, tr.engine_torque_nm, pedal, tr.clutch_torque_nm,
-                         tr.shaft_torque_nm, st.clamp_force_n, clamp_cmd_n, tr.slip_rad_s,
-                         tr.clutch_loss_w, float(st.locked and st.clamp_force_n >= lock_force_n),
-                         float(tr.backlash_contact)))
+            rows.append(step_row(self._state, tr, pedal, clamp_cmd_n, lock_force_n))
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every step so far, one array per :data:`SERIES` name."""
-        table = np.asarray(self._rows, dtype=float).reshape(-1, len(SERIES))
+        if self.compiled:
+            table = self._table[:self.k]
+        else:
+            table = np.asarray(self._rows, dtype=float).reshape(-1, len(SERIES))
         return {key: table[:, i].copy() for i, key in enumerate(SERIES)}

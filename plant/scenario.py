@@ -17,6 +17,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from plant.engine import pedal_for_torque_pct
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "scenario_from_dict", "scenario_names"]
@@ -54,6 +56,19 @@ class Scenario:
     def pedal_pct(self, t_s: float, params: Any) -> float:
         """Accelerator pedal (%) that makes :meth:`engine_torque_nm` through the engine map."""
         return pedal_for_torque_pct(self.engine_torque_nm(t_s), params)
+
+    def pedal_trace_pct(self, step_s: float, steps: int, params: Any) -> np.ndarray:
+        """:meth:`pedal_pct` at ``k * step_s`` for ``k`` in ``range(steps)``, the same floats,
+        each computed once: constant before the event and after the ramp, so only the ramp's
+        steps call :meth:`pedal_pct` (a 60 s run has 60 000 steps and a 0.1 s ramp)."""
+        t = np.arange(steps) * step_s  # k * step_s, as a Python int times a float
+        before = t <= self.event_s
+        after = ~before & ((self.ramp_s <= 0.0) | (t >= self.event_s + self.ramp_s))
+        out = np.where(before, pedal_for_torque_pct(self.torque_from_nm, params),
+                       pedal_for_torque_pct(self.torque_to_nm, params))
+        for k in np.flatnonzero(~before & ~after):
+            out[k] = self.pedal_pct(float(t[k]), params)
+        return out
 
     def as_dict(self) -> dict[str, Any]:
         """Every field, JSON-ready: what :func:`scenario_from_dict` reads back (a run's

@@ -35,7 +35,8 @@ from ecu.core import initial_state
 from ecu.core import step as ecu_step
 from ecu.io import inputs_from_raw
 from plant.params import default_params
-from plant.runner import PREROLL_PERIODS, sensor_frames_raw
+from plant.runner import PREROLL_PERIODS
+from plant.sensors import sensor_frames_raw
 
 __all__ = ["DEFAULT_TOLERANCE_N", "Verdict", "correct_requests_n", "judge"]
 

@@ -100,7 +100,8 @@ def main(args: argparse.Namespace) -> int:
     end_progress()
     kpis = trace_kpis(res.trace)
     result: dict[str, Any] = {"scenario": spec.scenario.name, "gear": spec.scenario.gear,
-                              "control": spec.calibration is not None, "mode": spec.mode, **kpis}
+                              "control": spec.calibration is not None, "mode": spec.mode,
+                              "plant": res.plant_backend, **kpis}
     if res.on_bus:
         result["bus"] = res.bus_figures()
     if out_dir is not None:
@@ -117,6 +118,8 @@ def main(args: argparse.Namespace) -> int:
         f"ECU {cal.task_period_us / 1000:g} ms, "
         f"{'paper gain programs' if cal.schedule else 'constant gain'}")
     print_table(f"{spec.scenario.title} (gear {spec.scenario.gear}, {what}, {spec.mode})", kpis)
+    print(f"plant: {res.plant_backend}; {res.wall_s:.2f} s wall "
+          f"({spec.scenario.duration_s / res.wall_s:.0f}x real time)")
     if res.on_bus:
         _print_bus(res)
     if out_dir is not None:

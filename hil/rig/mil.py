@@ -20,13 +20,14 @@ from dbc.network import load_network
 from ecu.calibration import Calibration
 from ecu.core import EcuInputs, EcuOutputs, initial_state
 from ecu.core import step as ecu_step
-from ecu.io import inputs_from_raw
+from ecu.io import INPUT_SIGNALS, inputs_from_values
 from hil.rig.result import RigError, RunResult
 from hil.spec import RunSpec
 from hil.trace import Trace
 from plant.params import DrivelineParams
 from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario
+from plant.sensors import SENSOR_SIGNALS
 
 __all__ = ["Trace", "run", "run_mil", "run_open_loop"]
 
@@ -40,18 +41,18 @@ def run_open_loop(scenario: Scenario, params: DrivelineParams | None = None,
 def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | None = None,
         *, ecu_log: list[tuple[EcuInputs, EcuOutputs]] | None = None,
         progress: Callable[[float, float], None] | None = None,
-        **model_options: Any) -> Trace:
+        compiled: bool | None = None, **model_options: Any) -> Trace:
     """Run ``scenario`` with the ECU calibrated by ``cal`` (None: no control). ``ecu_log``,
     if given, receives every ECU step's raw inputs and outputs (pre-roll excluded);
-    ``progress(sim_s, duration_s)`` is called every simulated second."""
+    ``progress(sim_s, duration_s)`` is called every simulated second; ``compiled``: the plant
+    (``PlantRunner``'s default if None)."""
     net = load_network()
     delay_s = float(model_options.pop("input_delay_s", 0.0))
-    runner = PlantRunner(scenario, params, net, **model_options)
+    runner = PlantRunner(scenario, params, net, compiled=compiled, **model_options)
     full = runner.params.clamp_force_max_n
     clamp_sig = net.spec("CLUTCH_REQ").signals["ClampForceReq"]
-    extra: dict[str, list[float]] = {k: [] for k in ("ecu_mode", "gain_raw",
-                                                      "accel_desired_raw",
-                                                      "accel_measured_raw")}
+    outputs: list[EcuOutputs] = []  # the ECU's outputs of each period
+    held: list[int] = []  # the plant steps each was held for
     if cal is None:
         while not runner.done:  # a second at a time, for the progress line
             runner.advance(full, int(round(1.0 / runner.model.step_s)))
@@ -64,9 +65,9 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
         delay = _InputDelay(runner, every, delay_s)
         ecu_state = initial_state(cal)
         for _ in range(PREROLL_PERIODS):
-            ecu_state, out = ecu_step(ecu_state, inputs_from_raw(runner.sensor_raw()), cal)
+            ecu_state, out = ecu_step(ecu_state, _inputs(runner.sensor_values()), cal)
         while not runner.done:
-            x = inputs_from_raw(delay.sensors())
+            x = _inputs(delay.sensors())
             ecu_state, out = ecu_step(ecu_state, x, cal)
             if ecu_log is not None:
                 ecu_log.append((x, out))
@@ -74,16 +75,30 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
             if progress is not None and n0 % 1000 == 0:
                 progress(runner.t_s, scenario.duration_s)
             delay.advance(raw_to_phys(clamp_sig, out.clamp_force_req_raw))
-            for _ in range(runner.k - n0):
-                extra["ecu_mode"].append(out.mode)
-                extra["gain_raw"].append(out.gain_raw)
-                extra["accel_desired_raw"].append(out.accel_desired_raw)
-                extra["accel_measured_raw"].append(out.accel_measured_raw)
+            outputs.append(out)
+            held.append(runner.k - n0)
     series = runner.arrays()
     n = len(series["t_s"])
-    for key, vals in extra.items():
-        series[key] = np.asarray(vals) if vals else np.zeros(n)
-    return Trace(scenario=scenario, gear=scenario.gear, series=series)
+    for key, field in _ECU_SERIES.items():
+        series[key] = (np.repeat([getattr(o, field) for o in outputs], held) if outputs
+                       else np.zeros(n))
+    return Trace(scenario=scenario, gear=scenario.gear, series=series,
+                 plant_backend=runner.backend)
+
+
+#: the ECU's outputs a trace records, held over the plant steps of their period
+_ECU_SERIES = {"ecu_mode": "mode", "gain_raw": "gain_raw",
+               "accel_desired_raw": "accel_desired_raw",
+               "accel_measured_raw": "accel_measured_raw"}
+
+
+#: where each raw field of EcuInputs is among the plant's sensor values
+_INPUT_INDEX = tuple(SENSOR_SIGNALS.index(sig) for sig in INPUT_SIGNALS.values())
+
+
+def _inputs(values: list[int]) -> EcuInputs:
+    """The ECU's inputs from the plant's raw sensor values (every signal valid)."""
+    return inputs_from_values([values[i] for i in _INPUT_INDEX])
 
 
 class _InputDelay:
@@ -98,12 +113,12 @@ class _InputDelay:
             raise ValueError(f"input_delay_s {delay_s:g}: expected a multiple of the plant "
                              f"step ({runner.model.step_s:g} s), >= 0")
         self.offset = (-self.delay) % every  # sampling step within each period
-        self.samples: dict[int, dict[str, dict[str, int]]] = {}
-        self.first = runner.sensor_raw()
+        self.samples: dict[int, list[int]] = {}
+        self.first = runner.sensor_values()
 
-    def sensors(self) -> dict[str, dict[str, int]]:
+    def sensors(self) -> list[int]:
         if self.delay == 0:
-            return self.runner.sensor_raw()
+            return self.runner.sensor_values()
         k = self.runner.k - self.delay
         for old in [j for j in self.samples if j < k]:
             del self.samples[old]
@@ -111,9 +126,10 @@ class _InputDelay:
 
     def advance(self, clamp_n: float) -> None:
         r = self.runner
-        r.advance(clamp_n, self.offset)  # (0 steps without a delay or a whole-period one)
+        if self.offset:  # (0 without a delay or with a whole-period one)
+            r.advance(clamp_n, self.offset)
         if self.delay:
-            self.samples[r.k] = r.sensor_raw()
+            self.samples[r.k] = r.sensor_values()
         r.advance(clamp_n, self.every - self.offset)
 
 
@@ -129,4 +145,5 @@ def run_mil(spec: RunSpec, progress: Callable[[float, float], None] | None = Non
         trace = run(spec.scenario, spec.calibration, progress=progress, **options)
     except ValueError as exc:
         raise RigError(str(exc)) from None
-    return RunResult(trace, "mil", "none", time.monotonic() - t0, {}, {}, {})
+    return RunResult(trace, "mil", "none", time.monotonic() - t0, {},
+                     {"backend": trace.plant_backend}, {})

@@ -39,6 +39,11 @@ class RunResult:
     broker: dict[str, Any] = field(default_factory=dict)  # cpu_s, cpu_pct (a rig-run broker)
 
     @property
+    def plant_backend(self) -> str:
+        """Which plant ran: ``compiled (numba)`` or ``python`` (:mod:`plant.compiled`)."""
+        return str(self.plant.get("backend", "unknown"))
+
+    @property
     def on_bus(self) -> bool:
         """The nodes talked over CAN (lock-step or real time), so there are bus figures."""
         return self.mode != "mil"

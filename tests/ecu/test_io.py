@@ -85,3 +85,18 @@ def test_outputs_go_to_their_frames_and_signals():
     assert {(m, s) for m, sigs in frames.items() for s in sigs} == set(SENT)
     for (msg, sig), field in SENT.items():
         assert frames[msg][sig] == getattr(out, field), (msg, sig)
+
+
+def test_inputs_from_values_in_signal_order_equal_inputs_from_the_frames():
+    import dataclasses
+
+    from ecu.core import EcuInputs
+    from ecu.io import INPUT_SIGNALS, inputs_from_values
+
+    assert INPUT_SIGNALS == FIELDS
+    assert list(INPUT_SIGNALS) == [f.name for f in dataclasses.fields(EcuInputs)][:10]
+    values = [11 * (i + 1) for i in range(len(INPUT_SIGNALS))]
+    frames: dict[str, dict[str, int]] = {}
+    for (msg, sig), v in zip(INPUT_SIGNALS.values(), values, strict=True):
+        frames.setdefault(msg, {})[sig] = v
+    assert inputs_from_values(values) == inputs_from_raw(frames)
