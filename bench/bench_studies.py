@@ -1,6 +1,7 @@
 """Benchmark: studies on Dask. Monte Carlo runs per second on 1 and 2 local workers (the
 parallel efficiency, start-up of the cluster included and excluded), and Dask's per-run
-overhead against a plain process pool on the same runs.
+overhead against a plain process pool on the same runs (Dask sends up to 50 runs per task,
+the pool one). The whole 10 000-run study: ``time hil montecarlo tip-in --n 10000 --out D``.
 
     python bench/bench_studies.py [--runs N] [--duration S]
 """
@@ -44,10 +45,11 @@ def main() -> None:
     args = ap.parse_args()
     cases = [c.__class__(c.scenario, (*c.params, f"duration_s={args.duration}"), label=c.label)
              for c in draw_cases("tip-in", args.runs, 1, DEFAULT_DISTRIBUTIONS)]
+    run_case(cases[0])  # the compiled plant loaded
     t0 = time.perf_counter()
-    for c in cases[:5]:
+    for c in cases[1:21]:
         run_case(c)
-    serial = (time.perf_counter() - t0) / 5
+    serial = (time.perf_counter() - t0) / 20
     print(f"one run of S1 ({args.duration:g} s simulated), in this process: "
           f"{serial * 1e3:.0f} ms ({args.duration / serial:.0f}x real time)")
     rates = {}

@@ -1,6 +1,7 @@
 """``hil``: the command line of the rig, one module per command (each with its own
 ``add_parser``, as cantools' ``subparsers/`` are).
 
+    hil [--plant auto|python|compiled] COMMAND ...   (which plant runs: plant.compiled)
     hil model --gear N [--json]                     the design model's numbers
     hil busload [--json]                            worst-case CAN bus load of the DBC
     hil run SCENARIO [--no-control] [--mil|--lockstep|--realtime] [-i I -c C] [--gear N]
@@ -63,6 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description="Anti-shuffle clutch ECU rig.")
     parser.add_argument("--version", action="version",
                         version=f"%(prog)s {importlib.metadata.version('antishuffle-hil')}")
+    parser.add_argument("--plant", choices=("auto", "python", "compiled"),
+                        help="which plant runs, in this process and every one it starts "
+                             "(default: ANTISHUFFLE_PLANT, else auto: compiled for studies and "
+                             "runs of 40 s or more)")
     sub = parser.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.add_parser(sub)
@@ -74,6 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args_list and args_list[0] in node.NODES:  # the nodes parse their own options
         return node.run(args_list[0], args_list[1:])
     args = build_parser().parse_args(args_list)
+    if args.plant:
+        os.environ["ANTISHUFFLE_PLANT"] = args.plant  # (plant.compiled.ENV_VAR) children too
     for sig in (signal.SIGTERM, signal.SIGHUP):  # stop as Ctrl-C does: every child, every file
         signal.signal(sig, _interrupt)
     try:

@@ -31,7 +31,8 @@ import numpy as np
 
 from hil.errors import HilError
 
-__all__ = ["ClusterSpec", "Progress", "dask_client", "run_key", "run_study"]
+__all__ = ["MAX_BATCH", "ClusterSpec", "Progress", "batch_size", "dask_client", "run_key",
+           "run_study"]
 
 @dataclass(frozen=True)
 class ClusterSpec:
@@ -162,6 +163,23 @@ def run_study(fn: Callable[[Any], Any], items: Sequence[Any], cluster: ClusterSp
     return [done[k] for k in keys]
 
 
+#: the most runs one Dask task carries: ~0.6 s of 12 ms runs, so progress and a lost worker's
+#: re-run stay fine-grained while Dask's own cost per task (~20 ms, `bench/bench_studies.py`)
+#: is spread over many runs
+MAX_BATCH = 50
+
+
+def batch_size(runs: int, workers: int) -> int:
+    """Runs per Dask task: one where there are few runs, so every worker gets at least 8
+    tasks (load balance), at most :data:`MAX_BATCH`."""
+    return max(1, min(MAX_BATCH, runs // (8 * max(workers, 1))))
+
+
+def _run_batch(fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
+    """One Dask task: ``fn`` over a few items, in order."""
+    return [fn(item) for item in items]
+
+
 def _run_on_dask(fn: Callable[[Any], Any], todo: dict[str, Any], cluster: ClusterSpec,
                  done: dict[str, Any], path: Path | None,
                  progress: Callable[[int, int], None] | None, total: int) -> None:
@@ -182,15 +200,21 @@ def _run_on_dask(fn: Callable[[Any], Any], todo: dict[str, Any], cluster: Cluste
         with dask_client(cluster, len(todo)) as client:
             # no retries: a run that raises is an error to report, not to repeat; a run whose
             # worker dies is re-run by the scheduler (distributed.scheduler.allowed-failures)
-            futures = client.map(fn, list(todo.values()), key=list(todo), pure=False)
+            keys = list(todo)
+            size = batch_size(len(keys), len(client.scheduler_info().get("workers", {})))
+            batches = {f"batch-{keys[i]}-{len(keys[i:i + size])}": keys[i:i + size]
+                       for i in range(0, len(keys), size)}
+            futures = [client.submit(_run_batch, fn, [todo[k] for k in batch], key=name,
+                                     pure=False) for name, batch in batches.items()]
             fresh = 0
             for future in as_completed(futures):
-                result = future.result()
-                done[future.key] = result
-                fresh += 1
-                if sink is not None:  # arrays as lists: a resumed study reads them back so
-                    sink.write(json.dumps({"key": future.key,
-                                           "result": _jsonable(result)}) + "\n")
+                for key, result in zip(batches[future.key], future.result(), strict=True):
+                    done[key] = result
+                    fresh += 1
+                    if sink is not None:  # arrays as lists: a resumed study reads them so
+                        sink.write(json.dumps({"key": key,
+                                               "result": _jsonable(result)}) + "\n")
+                if sink is not None:
                     sink.flush()
                 if progress:
                     progress(total - len(todo) + fresh, fresh)

@@ -13,10 +13,12 @@ its plot and its decoded log).
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -185,6 +187,26 @@ def _timed(fn: Callable[[], Any], repeat: int = 3) -> float:
     return best
 
 
+@contextlib.contextmanager
+def _plant(choice: str) -> Iterator[None]:
+    """Every run inside on the ``choice`` plant (``ANTISHUFFLE_PLANT``)."""
+    from plant.compiled import ENV_VAR
+
+    saved = os.environ.get(ENV_VAR)
+    os.environ[ENV_VAR] = choice
+    try:
+        yield
+    finally:
+        if saved is None:
+            del os.environ[ENV_VAR]
+        else:
+            os.environ[ENV_VAR] = saved
+
+
+def _plant_step_s(runner: Any, n: int = 5000) -> float:
+    return _timed(lambda: runner.advance(4000.0, n), 1) / n
+
+
 def _performance_page() -> list[str]:
     from ecu.core import initial_state, step
     from ecu.io import inputs_from_raw
@@ -193,13 +215,23 @@ def _performance_page() -> list[str]:
     lines = _header("Performance, measured", "hil report")
     cal = _cal()
     s1 = scenario_with("tip-in", {"duration_s": 60.0})
-    mil = _timed(lambda: run(RunSpec(s1, cal, mode="mil")), 2)
     short = scenario_with("tip-in", {"duration_s": 10.0})
-    virt = _timed(lambda: run(RunSpec(short, cal, mode="lockstep", bus=BusSpec("virtual"))), 2)
-    runner = PlantRunner(short)
+    rows = []
+    for choice in ("python", "compiled"):
+        with _plant(choice):
+            run(RunSpec(short, cal, mode="mil"))  # the compiled plant loaded
+            mil = _timed(lambda: run(RunSpec(s1, cal, mode="mil")), 3)
+            virt = _timed(lambda: run(RunSpec(short, cal, mode="lockstep",
+                                              bus=BusSpec("virtual"))), 2)
+        t_plant = _plant_step_s(PlantRunner(short, compiled=choice == "compiled"))
+        rows += [f"| in-process loop (`--mil`), S1 60 s simulated, {choice} plant | "
+                 f"{mil:.2f} s wall, {60.0 / mil:.0f}x real time |",
+                 f"| lock-step over python-can `virtual`, S1 10 s, {choice} plant | "
+                 f"{virt:.2f} s wall, {10.0 / virt:.1f}x real time |",
+                 f"| plant step (1 ms of driveline, its record included), {choice} | "
+                 f"{t_plant * 1e6:.2f} us |"]
+    raw = inputs_from_raw(PlantRunner(short).sensor_raw())
     n = 5000
-    t_plant = _timed(lambda: runner.advance(4000.0, n), 1) / n
-    raw = inputs_from_raw(runner.sensor_raw())
 
     def ecu_steps() -> None:
         st = initial_state(cal)
@@ -207,14 +239,12 @@ def _performance_page() -> list[str]:
             st, _o = step(st, raw, cal)
 
     t_ecu = _timed(ecu_steps) / n
-    lines += ["Best of 2-3 runs each, in this process.", "",
-              "| figure | value |", "|---|---|",
-              f"| in-process loop (`--mil`), S1 60 s simulated | {mil:.2f} s wall, "
-              f"{60.0 / mil:.0f}x real time |",
-              f"| lock-step over python-can `virtual`, S1 10 s | {virt:.2f} s wall, "
-              f"{10.0 / virt:.1f}x real time |",
-              f"| plant step (1 ms of driveline) | {t_plant * 1e6:.1f} us |",
-              f"| ECU core step (one 10 ms period) | {t_ecu * 1e6:.1f} us |", "",
+    lines += ["Best of 2-3 runs each, in this process, start-up excluded (the compiled plant's "
+              "machine code already loaded; `python bench/bench_mil.py` also times whole "
+              "commands).", "", "| figure | value |", "|---|---|", *rows,
+              f"| ECU core step (one 10 ms period, in IDLE) | {t_ecu * 1e6:.1f} us |", "",
+              "Which plant a run gets: `ANTISHUFFLE_PLANT` = `auto` (default: compiled for "
+              "studies' workers and runs of 40 s or more), `python` or `compiled`.", "",
               "Benchmarks with more detail (run on demand): `make bench`."]
     return lines
 

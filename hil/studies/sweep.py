@@ -22,6 +22,7 @@ from hil.rig import run_rig
 from hil.rig.mil import run
 from hil.spec import BusSpec, RunSpec
 from hil.studies.engine import ClusterSpec, Progress, run_study
+from plant.compiled import use_compiled
 
 __all__ = ["Case", "expand_sweep", "run_case", "run_cases"]
 
@@ -47,7 +48,8 @@ def run_case(case: Case) -> dict[str, Any]:
         trace = run_rig(RunSpec(scenario, cal, "lockstep", model_over,
                                 BusSpec("virtual"))).trace
     else:
-        trace = run(scenario, cal, **model_over)
+        # a study's worker runs many runs: the compiled plant's start-up is paid once
+        trace = run(scenario, cal, compiled=use_compiled(0, many_runs=True), **model_over)
     out: dict[str, Any] = {"label": case.label, "scenario": scenario.name,
                            "params": list(case.params), "control": case.control,
                            "bus": case.bus and cal is not None, **trace_kpis(trace)}

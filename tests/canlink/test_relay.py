@@ -1,6 +1,8 @@
 """The frame relay: every frame to every other client, in order, flags intact; a clear error
 for a relay that is not there."""
 
+import time
+
 import can
 import pytest
 
@@ -156,6 +158,19 @@ def test_clients_that_vanish_mid_stream_never_crash_the_relay(relay):
         b.shutdown()
 
 
+def _connect_within(channel: str, seconds: float) -> can.BusABC:
+    """A relay client, retrying while the relay (another process) has yet to notice that a
+    client closed: its close and our connect race."""
+    deadline = time.monotonic() + seconds
+    while True:
+        try:
+            return can.Bus(interface="relay", channel=channel)
+        except can.CanInitializationError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.01)  # polling an outcome, with a deadline
+
+
 def test_connections_past_the_limit_are_refused_in_one_clear_error(relay):
     from canlink.relay import MAX_CLIENTS
 
@@ -163,8 +178,8 @@ def test_connections_past_the_limit_are_refused_in_one_clear_error(relay):
     try:
         with pytest.raises(can.CanInitializationError, match="refused the connection"):
             can.Bus(interface="relay", channel=relay.channel)
-        buses.pop().shutdown()  # a free place is taken again
-        buses.append(can.Bus(interface="relay", channel=relay.channel))
+        buses.pop().shutdown()  # a free place is taken again, once the relay saw it close
+        buses.append(_connect_within(relay.channel, 5.0))
         buses[0].send(frame(7))
         assert int.from_bytes(buses[-1].recv(5.0).data, "little") == 7
     finally:

@@ -239,3 +239,16 @@ def test_the_plant_node_wants_a_scenario_or_a_run_description():
     r = subprocess.run([sys.executable, "-m", "plant", "-i", "virtual", "-c", "x"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "expected a SCENARIO or --run FILE" in r.stderr
+
+
+def test_a_run_says_which_plant_ran_and_plant_chooses_it_for_every_process():
+    import json
+
+    runs = {choice: json.loads(hil("--plant", choice, "run", "tip-in", "--mil", "--param",
+                                   "duration_s=1.5", "--json").stdout)
+            for choice in ("python", "compiled")}
+    assert runs["python"]["plant"] == "python"
+    assert runs["compiled"]["plant"] == "compiled (numba)"
+    assert runs["python"]["overshoot_pct"] == runs["compiled"]["overshoot_pct"]
+    text = hil("--plant", "auto", "run", "tip-in", "--mil", "--param", "duration_s=1.5").stdout
+    assert "plant: python;" in text  # auto: a short single run is not worth compiling
