@@ -33,6 +33,8 @@ lint: $(BIN)/python
 bench: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[dev]'
 	$(BIN)/python bench/bench_plant.py
+	$(BIN)/python bench/bench_mil.py
+	$(BIN)/python bench/bench_studies.py
 	$(BIN)/python bench/bench_codec.py
 	$(BIN)/python bench/bench_ecu.py
 	$(BIN)/python bench/bench_rig.py
