@@ -48,6 +48,8 @@ docs: $(BIN)/python
 	$(BIN)/hil paper --out docs/paper
 	$(BIN)/hil faults --out docs/faults --no-logs
 	$(BIN)/hil attacks --out docs/attacks
+	$(BIN)/hil robust --out docs/robust
+	$(BIN)/hil robust --out docs/robust-paper-law --param law=paper
 
 # Mutation score of the ECU core and the E2E/SecOC checks (mutmut; ~30 min on 2 cores, so not in
 # CI), written to docs/measured/mutation.md; fails if a survivor is neither killed nor listed in

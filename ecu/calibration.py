@@ -39,6 +39,8 @@ SCHEDULE_CONSTANT = 0
 SCHEDULE_PAPER = 1
 FORM_GAIN_INSIDE = 0  # Tc = integral of K(t)*e dt
 FORM_GAIN_AFTER = 1  # Tc = K(t) * integral of e dt
+LAW_PAPER = 0  # Tc from the I-law alone, started at the torque the locked clutch carries
+LAW_FEEDFORWARD = 1  # Tc = the torque that gives the desired acceleration + an I-correction
 
 WHEEL_SUM_LSB_RAD_S = 0.0025 / 2  # WheelSpeedFL + WheelSpeedFR raw, as one sum
 ACCEL_LSB = 1e-3  # rad/s^2
@@ -95,6 +97,13 @@ class GearCal:
     gf_q16: int  # desired accel per engine torque: mrad/s^2 per cNm, Q16
     gt_q16: int  # desired accel per load torque (positive; subtracted): mrad/s^2 per cNm, Q16
     ifn_q8: int  # flywheel inertia torque If*n*y: uNm per mrad/s^2, Q8 (bumpless start)
+    # the gains' factor in this gear, Q8: while the clutch slips, the wheels see n*Tc over
+    # the same inertia in every gear, so the loop gain K*n/(Ic+It) is the same as in the
+    # lowest gear (where the paper tuned its gains) with K scaled by n_lowest/n (1.0 there)
+    gain_scale_q8: int = 256
+    # the clutch torque per wheel acceleration while it slips, Ic/n: uNm per mrad/s^2, Q8
+    # (the feed-forward law's extra torque for a raised desired acceleration)
+    jwn_q8: int = 0
 
 
 @dataclass(frozen=True)
@@ -149,6 +158,29 @@ class Calibration:
     # fault handling
     recover_steps: int
     vehicle: dict[str, Any] = field(default_factory=dict)  # the physical data, for the record
+    # the control law: LAW_PAPER (the paper's I-law from the torque the clutch carries) or
+    # LAW_FEEDFORWARD (the torque that gives the desired acceleration, plus an I-correction)
+    law: int = 0
+    # idle clamp: 0 = full clamp (the paper); else the locked clutch's torque times this
+    # factor (Q8) plus idle_offset_unm, so a release needs no long travel with a slow actuator
+    idle_margin_q8: int = 0
+    idle_offset_unm: int = 0
+    # feed-forward law: at the event the clutch torque drops to ff_start_q8 (Q8) of what it
+    # carries, so it slips at once (no shaft wind-up while locked), then moves to the
+    # desired acceleration's torque along a ramp of 1/ff_ramp_q16 steps (Q16 per step)
+    ff_start_q8: int = 256
+    ff_ramp_q16: int = 65536
+    # ... and for a tip-out: 0 opens the clutch as the torque falls, so the shaft unwinds
+    # without crossing its backlash (12.5 -> 3.9 % with the paper's I-law, measured)
+    ff_start_tip_out_q8: int = 256
+    ff_ramp_tip_out_q16: int = 65536
+    # feed-forward law, micro-slip: the clutch torque falls by slip_kp_unm per slip LSB
+    # below slip_target_raw (and rises above it), so the clutch slips through the event as a
+    # torque source (no locked shuffle) with little slip; in REENGAGE the target falls to 0
+    # by slip_release_q16 of itself per step (Q16)
+    slip_target_raw: int = 0
+    slip_kp_unm: int = 0
+    slip_release_q16: int = 65536
 
     def gear(self, gear_raw: int) -> GearCal | None:
         for g in self.gears:
@@ -203,15 +235,20 @@ SUPPORTED_PERIODS_US = (5000, 10000)
 
 def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.30,
               schedule: str = "paper", gain_form: str = "after",
-              gain: float | None = None) -> Calibration:
+              gain: float | None = None, law: str = "paper") -> Calibration:
     """Integer constants for task period ``task_period_s`` (10 ms default; 5 ms supported).
 
     ``gain`` (N m s/rad) overrides the three constant gains at once (a sweep's knob);
     ``schedule`` is ``paper`` (Eqs. 35-36 for the tip-ins) or ``constant``; ``gain_form`` is
     ``after`` (Tc = K(t)*integral e, the default: it is the one that cuts slip area, see the
-    README) or ``inside`` (Tc = integral K(t)*e).
+    README) or ``inside`` (Tc = integral K(t)*e). ``law`` is ``paper`` (the paper's
+    controller: full clamp at idle, the I-law alone, one gain table for every gear) or
+    ``feedforward`` (:func:`_feedforward_law`).
     """
     _check_choices(task_period_s, schedule, gain_form)
+    if law not in ("paper", "feedforward"):
+        raise CalibrationError(f"law {law!r}: expected paper or feedforward")
+    robust = law == "feedforward"
 
     steps_per_s = 1.0 / task_period_s
 
@@ -224,9 +261,9 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
     k_const = None if gain is None else int(round(gain / GAIN_LSB))
     if k_const is not None and not 0 <= k_const <= 20000:
         raise CalibrationError(f"gain {gain}: expected 0 to 2000 N m s/rad")
-    return Calibration(
+    cal = Calibration(
         task_period_us=int(round(task_period_s * 1e6)),
-        gears=_gear_table(v),
+        gears=_gear_table(v, gear_scaling=robust),
         accel_window_steps=window,
         accel_gain_q8=_q(WHEEL_SUM_LSB_RAD_S / (window * task_period_s) / ACCEL_LSB, 8),
         rolling_torque_cnm=int(round(rw * v.rolling_coefficient * v.mass_kg * v.gravity_m_s2
@@ -253,6 +290,35 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
         vehicle={k: ({str(g): r for g, r in val.items()} if isinstance(val, dict) else val)
                  for k, val in asdict(v).items()},
     )
+    return _feedforward_law(cal, k_const) if robust else cal
+
+
+def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
+    """The feed-forward law's choices, each with its reason.
+
+    The clutch torque is the one that gives the desired (quasi-static) acceleration while the
+    clutch slips, so the I-law only corrects the model's errors (mass, grade, friction) and
+    its gain can stay low enough for the delays in the loop: the 40 ms window (~20 ms), the
+    sampling (10 ms) and up to 0.1 s of actuator lag."""
+    return replace(
+        cal, law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
+        # correction gain, 1st gear: K*n/Ic = 4.5 /s crosses over with 35 deg of margin
+        # left after 0.135 s of delay (40 ms window, sampling, a 0.1 s actuator)
+        gain_tip_in=500 if k_const is None else k_const,
+        gain_backlash=500 if k_const is None else k_const,
+        gain_tip_out=500 if k_const is None else k_const,
+        # idle: 1.3x the locked clutch's torque + 15 N m: a 0.1 s tip-in ramp of 800 N m/s
+        # reaches it within ~20 ms, and so does hard braking's flywheel torque in 1st gear
+        idle_margin_q8=_q(1.3, 8), idle_offset_unm=15_000_000,
+        ff_start_q8=_q(0.8, 8), ff_ramp_q16=_q(1.0 / 15.0, 16), ff_start_tip_out_q8=0,
+        ff_ramp_tip_out_q16=_q(1.0 / 30.0, 16),
+        # 5 rad/s (48 rpm) of slip: a clutch that surely slips, at ~1/4 of the paper's
+        slip_target_raw=int(round(5.0 / SLIP_LSB_RAD_S)),
+        # 1 N m per rad/s: with the ~0.14 kg m^2 the slip's dynamics see (If with the car
+        # reflected) a 0.14 s time constant, slower than a 0.1 s actuator
+        slip_kp_unm=int(round(1.0 * SLIP_LSB_RAD_S / UNM)),
+        slip_release_q16=_q(1.0 / 30.0, 16),  # the target to 0 in 0.3 s
+    )
 
 
 def _check_choices(task_period_s: float, schedule: str, gain_form: str) -> None:
@@ -266,9 +332,11 @@ def _check_choices(task_period_s: float, schedule: str, gain_form: str) -> None:
         raise CalibrationError(f"gain_form {gain_form!r}: expected after or inside")
 
 
-def _gear_table(v: VehicleData) -> tuple[GearCal, ...]:
-    """Each gear's desired-acceleration gains (Eq. 25) and If*n for the bumpless start."""
+def _gear_table(v: VehicleData, gear_scaling: bool = False) -> tuple[GearCal, ...]:
+    """Each gear's desired-acceleration gains (Eq. 25), If*n for the bumpless start and its
+    gain factor (1.0 in every gear without ``gear_scaling``: the paper's single table)."""
     gears = []
+    n_low = v.gear_ratios[min(v.gear_ratios)]
     for g in sorted(v.gear_ratios):
         gf, gt = desired_accel_gains(v, g)
         gears.append(GearCal(
@@ -276,6 +344,8 @@ def _gear_table(v: VehicleData) -> tuple[GearCal, ...]:
             gf_q16=_q(gf * CNM / ACCEL_LSB, 16),
             gt_q16=_q(-gt * CNM / ACCEL_LSB, 16),
             ifn_q8=_q(v.flywheel_inertia_kg_m2 * v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
+            gain_scale_q8=_q(n_low / v.gear_ratios[g], 8) if gear_scaling else 256,
+            jwn_q8=_q(v.vehicle_inertia_kg_m2 / v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
         ))
     return tuple(gears)
 

@@ -20,19 +20,22 @@
 
 from __future__ import annotations
 
-from ecu.calibration import FORM_GAIN_AFTER, SCHEDULE_PAPER, Calibration
+from ecu.calibration import FORM_GAIN_AFTER, SCHEDULE_PAPER, Calibration, GearCal
 from ecu.fixed import clamp, mul_shift_round, sat_s32
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
-__all__ = ["INTEG_AFTER_LIMIT", "TC_MAX_UNM", "clamp_command", "gain", "integrate",
-           "integrator_for", "reengage_accel_offset", "torque_from_integrator"]
+__all__ = ["INTEG_AFTER_LIMIT", "TC_MAX_UNM", "clamp_command", "corrected_torque",
+           "feedforward_torque", "gain", "idle_clamp", "integrate", "integrator_for",
+           "locked_torque", "reengage_accel_offset", "slip_error", "slip_torque",
+           "torque_from_integrator"]
 
 TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
 INTEG_AFTER_LIMIT = 1 << 20  # 10.5 rad/s of integrated error: 1000 N m at K = 95
 
 
-def gain(mode: int, steps_since_event: int, cal: Calibration) -> int:
-    """K for ``mode`` at ``steps_since_event`` (0 at the event)."""
+def gain(mode: int, steps_since_event: int, cal: Calibration, scale_q8: int = 256) -> int:
+    """K for ``mode`` at ``steps_since_event`` (0 at the event), capped, times the gear's
+    factor ``scale_q8`` (Q8, :attr:`GearCal.gain_scale_q8`)."""
     if cal.schedule == SCHEDULE_PAPER and mode in (TIP_IN, TIP_IN_BACKLASH):
         if mode == TIP_IN:
             k0, knee, slope_q8 = cal.sched_nobl_k0, cal.sched_nobl_steps, cal.sched_nobl_slope_q8
@@ -48,7 +51,7 @@ def gain(mode: int, steps_since_event: int, cal: Calibration) -> int:
         k = cal.gain_tip_out
     else:
         k = 0
-    return clamp(k, 0, cal.gain_max)
+    return mul_shift_round(clamp(k, 0, cal.gain_max), clamp(scale_q8, 0, 4096), 8)
 
 
 def torque_from_integrator(integ: int, k: int, cal: Calibration) -> int:
@@ -107,3 +110,51 @@ def reengage_accel_offset(previous: int, slip_raw: int, escalate: bool,
     mag = slip_raw if slip_raw >= 0 else -slip_raw
     target = cal.reengage_du_max if mag > cal.reengage_slip_low_raw else cal.reengage_du_min
     return clamp(target, previous - rate, previous + rate)
+
+
+def locked_torque(tf_cnm: int, accel: int, gear: GearCal) -> int:
+    """The torque the locked clutch carries while the wheels accelerate at ``accel``
+    (mrad/s^2): the engine's, less what accelerates the flywheel, Tf - If*n*a (uNm)."""
+    return sat_s32(tf_cnm * 10_000 - mul_shift_round(accel, gear.ifn_q8, 8))
+
+
+def feedforward_torque(tf_cnm: int, u: int, du: int, gear: GearCal) -> int:
+    """The feed-forward law's clutch torque (uNm): what the locked clutch would carry at the
+    desired acceleration ``u``, so the slipping clutch gives the wheels exactly ``u``, plus
+    Ic/n per mrad/s^2 of the re-engagement's extra ``du``."""
+    return clamp(sat_s32(locked_torque(tf_cnm, u, gear) + mul_shift_round(du, gear.jwn_q8, 8)),
+                 0, TC_MAX_UNM)
+
+
+def corrected_torque(feedforward_unm: int, integ: int, k: int, cal: Calibration) -> int:
+    """The feed-forward plus the I-law's correction (either sign), uNm."""
+    correction = integ * k if cal.gain_form == FORM_GAIN_AFTER else integ
+    return clamp(feedforward_unm + correction, 0, TC_MAX_UNM)
+
+
+def idle_clamp(tf_cnm: int, y: int, gear: GearCal | None, cal: Calibration) -> int:
+    """The clamp (raw) while no event runs: full (the paper), or with ``idle_margin_q8`` the
+    torque the locked clutch carries times the margin plus ``idle_offset_unm``."""
+    if cal.idle_margin_q8 <= 0 or gear is None:
+        return cal.clamp_max_raw
+    carried = locked_torque(tf_cnm, y, gear)
+    carried = carried if carried >= 0 else -carried
+    return clamp_command(clamp(mul_shift_round(carried, cal.idle_margin_q8, 8)
+                               + cal.idle_offset_unm, 0, TC_MAX_UNM), cal)
+
+
+def slip_error(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> int:
+    """How far the slip's magnitude is above the micro-slip target (slip LSB, either sign);
+    the target falls to 0 over the re-engagement (``reengage_steps`` into it; None before).
+    More capacity closes a slip of either sign, so both count by magnitude."""
+    target = cal.slip_target_raw
+    if reengage_steps is not None:
+        left = clamp(65536 - reengage_steps * cal.slip_release_q16, 0, 65536)
+        target = mul_shift_round(target, left, 16)
+    magnitude = slip_raw if slip_raw >= 0 else -slip_raw
+    return clamp(magnitude - target, -32767, 32767)
+
+
+def slip_torque(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> int:
+    """The micro-slip term (uNm, either sign): ``slip_kp_unm`` per LSB of :func:`slip_error`."""
+    return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal.slip_kp_unm)

@@ -26,14 +26,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from ecu.calibration import Calibration, GearCal
+from ecu.calibration import LAW_FEEDFORWARD, Calibration, GearCal
 from ecu.controller import (
     TC_MAX_UNM,
     clamp_command,
+    corrected_torque,
+    feedforward_torque,
     gain,
+    idle_clamp,
     integrate,
     integrator_for,
+    locked_torque,
     reengage_accel_offset,
+    slip_error,
+    slip_torque,
     torque_from_integrator,
 )
 from ecu.fixed import clamp, mul_shift_round, sat_s32
@@ -124,6 +130,7 @@ class EcuState(NamedTuple):
     feedforward: bool = False  # tip-out: capacity still follows the falling engine torque
     torque_hist: tuple[int, ...] = ()  # engine torque (cN m) over the event window, newest last
     implausible: int = 0  # pedal events the engine torque did not follow (saturating)
+    ff_start_unm: int = 0  # feed-forward law: the clutch torque its ramp starts from
 
 
 def _history_lengths(cal: Calibration) -> tuple[int, int, int]:
@@ -240,8 +247,8 @@ def _fault(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 
 
 def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
-    """Full clamp; a debounced pedal event starts an intervention, bumplessly."""
-    w = w._replace(clamp_raw=cal.clamp_max_raw)
+    """The idle clamp; a debounced pedal event starts an intervention, bumplessly."""
+    w = w._replace(clamp_raw=idle_clamp(s.tf_cnm, s.y, s.gear, cal))
     gear = s.gear
     event = classify_event(s.debounce, s.y_pre, cal)
     if event == IDLE or gear is None:
@@ -250,7 +257,13 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         if abs(s.debounce) == cal.debounce_steps:  # counted once per pedal event
             return w._replace(implausible=clamp(w.implausible + 1, 0, 255))
         return w
-    k = gain(event, 0, cal)
+    k = gain(event, 0, cal, gear.gain_scale_q8)
+    if cal.law == LAW_FEEDFORWARD:  # from below the carried torque; the correction from 0
+        start = cal.ff_start_tip_out_q8 if event == TIP_OUT else cal.ff_start_q8
+        tc = clamp(mul_shift_round(locked_torque(s.tf_cnm, s.y, gear), start, 8), 0, TC_MAX_UNM)
+        return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,
+                          feedforward=False, integ=0, tc_unm=tc, ff_start_unm=tc,
+                          clamp_raw=clamp_command(tc, cal))
     if event == TIP_OUT:
         tc = _tip_out_feedforward(s.tf_cnm, s.u, gear, cal)
     else:  # bumpless: the torque the locked clutch carries now, Tf - If*n*y
@@ -265,9 +278,15 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 
 def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     """TIP_IN, TIP_IN_BACKLASH, TIP_OUT: the I-law for ``control_steps``, then REENGAGE."""
-    k = gain(w.mode, w.steps, cal)
+    k = gain(w.mode, w.steps, cal, _scale(s.gear))
     feedforward = w.feedforward
-    if feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
+    if cal.law == LAW_FEEDFORWARD:  # the correction waits for the ramp and the window
+        settled = (w.event_steps - cal.accel_window_steps) * _ramp_q16(w, cal) >= 65536
+        integ = integrate(w.integ, s.u - s.y if settled else 0, k,
+                          w.clamp_raw >= cal.clamp_max_raw, w.tc_unm <= 0, cal)
+        tc = corrected_torque(_feedforward(w, s, 0, cal)
+                              + slip_torque(s.slip, None, cal), integ, k, cal)
+    elif feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
                         or w.steps <= cal.debounce_steps):
         # tip-out, engine torque still falling: capacity just below the locked torque, so
         # the clutch slips forward and the wheels see a smooth positive torque
@@ -277,7 +296,8 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         feedforward = False
         integ = integrate(w.integ, s.u - s.y, k, w.clamp_raw >= cal.clamp_max_raw,
                           w.tc_unm <= 0, cal)
-    tc = torque_from_integrator(integ, k, cal)
+    if cal.law != LAW_FEEDFORWARD:
+        tc = torque_from_integrator(integ, k, cal)
     w = w._replace(gain=k, integ=integ, tc_unm=tc, clamp_raw=clamp_command(tc, cal),
                    feedforward=feedforward)
     if w.steps >= cal.control_steps:
@@ -287,22 +307,50 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 
 
 def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
-    """Close the slip at the event's gain, then ramp the clamp to full and go IDLE."""
+    """Close the slip at the event's gain, then ramp the clamp to the idle clamp and go
+    IDLE."""
     full = cal.clamp_max_raw
-    k = gain(w.event_mode, w.event_steps, cal)
+    k = gain(w.event_mode, w.event_steps, cal, _scale(s.gear))
     if w.ramping:
-        clamp_raw = _ramp_up(w.clamp_raw, cal)
-        if clamp_raw == full:  # (gain and torque: step() reports 0 in IDLE)
+        target = idle_clamp(s.tf_cnm, s.y, s.gear, cal)
+        clamp_raw = min(_ramp_up(w.clamp_raw, cal), max(target, w.clamp_raw))
+        if clamp_raw >= target:  # (gain and torque: step() reports 0 in IDLE)
             return w._replace(mode=IDLE, steps=0, integ=0, reengage_du=0, ramping=False,
                               clamp_raw=clamp_raw)
         return w._replace(gain=k, clamp_raw=clamp_raw)
     du = reengage_accel_offset(w.reengage_du, s.slip,
                                w.steps >= cal.reengage_escalate_steps, cal)
-    integ = integrate(w.integ, s.u + du - s.y, k, w.clamp_raw >= full, w.tc_unm <= 0, cal)
-    tc = torque_from_integrator(integ, k, cal)
+    # the feed-forward law's correction integrates the slip now: the slip surely closes
+    error = slip_error(s.slip, w.steps, cal) if cal.law == LAW_FEEDFORWARD else s.u + du - s.y
+    integ = integrate(w.integ, error, k, w.clamp_raw >= full, w.tc_unm <= 0, cal)
+    if cal.law == LAW_FEEDFORWARD:
+        tc = corrected_torque(_feedforward(w, s, du, cal) + slip_torque(s.slip, w.steps, cal),
+                              integ, k, cal)
+    else:
+        tc = torque_from_integrator(integ, k, cal)
     clamp_raw = clamp_command(tc, cal)
     return w._replace(gain=k, reengage_du=du, integ=integ, tc_unm=tc, clamp_raw=clamp_raw,
                       ramping=s.lock_count >= cal.lock_confirm_steps or clamp_raw >= full)
+
+
+def _feedforward(w: EcuState, s: _Signals, du: int, cal: Calibration) -> int:
+    """The feed-forward law's torque this period: from where the event started it to the
+    desired acceleration's along the ramp (none without a calibrated gear)."""
+    if s.gear is None:
+        return 0
+    target = feedforward_torque(s.tf_cnm, s.u, du, s.gear)
+    frac = clamp(w.event_steps * _ramp_q16(w, cal), 0, 65536)
+    return w.ff_start_unm + mul_shift_round(target - w.ff_start_unm, frac, 16)
+
+
+def _ramp_q16(w: EcuState, cal: Calibration) -> int:
+    """The feed-forward ramp's rate for the event being handled."""
+    return cal.ff_ramp_tip_out_q16 if w.event_mode == TIP_OUT else cal.ff_ramp_q16
+
+
+def _scale(gear: GearCal | None) -> int:
+    """The engaged gear's gain factor (1.0 without a valid gear)."""
+    return gear.gain_scale_q8 if gear is not None else 256
 
 
 _MODE_STEPS = {INIT: _init, FAULT: _fault, IDLE: _idle, REENGAGE: _reengage}
@@ -312,7 +360,9 @@ def _outputs(new: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuO
     """The frames' raw values from the new state."""
     return EcuOutputs(
         clamp_force_req_raw=new.clamp_raw,
-        intervention=1 if new.clamp_raw < cal.clamp_max_raw else 0,
+        # below full clamp for an event or a fault's ramp (not the idle clamp of a law that
+        # holds the clutch just above what it carries)
+        intervention=1 if new.clamp_raw < cal.clamp_max_raw and new.mode != IDLE else 0,
         mode=new.mode,
         fault_pedal=0 if x.pedal_ok else 1,
         fault_engine=0 if x.engine_ok else 1,

@@ -16,6 +16,7 @@ from ecu.calibration import (
     CLAMP_LSB_N,
     FORM_GAIN_AFTER,
     GAIN_LSB,
+    LAW_FEEDFORWARD,
     SCHEDULE_PAPER,
     UNM,
     Calibration,
@@ -65,6 +66,10 @@ class ReferenceEcu:
     feedforward: bool = False
     torque: list[float] = field(default_factory=list)  # N m over the event window
     gain: float = 0.0  # N m s/rad applied this period
+    gear_scale: float = 1.0  # the engaged gear's gain factor
+    ff_start: float = 0.0  # feed-forward law: N m its ramp starts from
+    gear_raw: int = 0
+    slip_raw: int = 0  # this period's
 
     def __post_init__(self) -> None:
         c = self.cal
@@ -83,6 +88,28 @@ class ReferenceEcu:
         per_cnm = ACCEL_LSB / 0.01 / 65536.0  # (rad/s^2 per N m) per Q16 LSB
         return g.gf_q16 * per_cnm, g.gt_q16 * per_cnm, g.ifn_q8 / 256.0 * UNM / ACCEL_LSB
 
+    def _jwn(self, gear: int) -> float:
+        """Ic/n of ``gear``, N m per rad/s^2."""
+        g = self.cal.gear(gear)
+        return 0.0 if g is None else g.jwn_q8 / 256.0 * UNM / ACCEL_LSB
+
+    def _idle_clamp(self, g: tuple[float, float, float] | None, tf: float, y: float,
+                    full: float) -> float:
+        c = self.cal
+        if c.idle_margin_q8 <= 0 or g is None:
+            return full
+        carried = abs(tf - g[2] * y)
+        return self._clamp_for(carried * c.idle_margin_q8 / 256.0 + c.idle_offset_unm * UNM,
+                               full)
+
+    def _ff(self, g: tuple[float, float, float] | None, tf: float, u: float, du: float) -> float:
+        """The feed-forward law's torque: from its start to the desired acceleration's."""
+        if g is None:
+            return 0.0
+        target = max(0.0, tf - g[2] * u + self._jwn(self.gear_raw) * du)
+        frac = min(max(self.event_steps * self._ramp_q16() / 65536.0, 0.0), 1.0)
+        return self.ff_start + (target - self.ff_start) * frac
+
     def _gain(self, mode: int, t_steps: int) -> float:
         c = self.cal
         if c.schedule == SCHEDULE_PAPER and mode in (TIP_IN, TIP_IN_BACKLASH):
@@ -94,12 +121,32 @@ class ReferenceEcu:
         else:
             k = {TIP_IN: c.gain_tip_in, TIP_IN_BACKLASH: c.gain_backlash,
                  TIP_OUT: c.gain_tip_out}.get(mode, 0)
-        return min(max(k, 0.0), c.gain_max) * GAIN_LSB
+        return min(max(k, 0.0), c.gain_max) * GAIN_LSB * self.gear_scale
 
     def _torque(self, k: float) -> float:
         if self.cal.gain_form == FORM_GAIN_AFTER:
             return max(0.0, k * self.integ)
         return max(0.0, self.integ)
+
+    def _slip_error(self, slip_raw: int, reengaging: bool) -> float:
+        """|slip| above the micro-slip target, in slip LSB (the target falls to 0 in
+        re-engagement)."""
+        c = self.cal
+        target = float(c.slip_target_raw)
+        if reengaging:
+            target *= min(max(1.0 - self.steps * c.slip_release_q16 / 65536.0, 0.0), 1.0)
+        return abs(slip_raw) - target
+
+    def _slip_torque(self, slip_raw: int, reengaging: bool) -> float:
+        return self._slip_error(slip_raw, reengaging) * self.cal.slip_kp_unm * UNM
+
+    def _ramp_q16(self) -> int:
+        c = self.cal
+        return c.ff_ramp_tip_out_q16 if self.event_mode == TIP_OUT else c.ff_ramp_q16
+
+    def _correction(self, k: float) -> float:
+        """The feed-forward law's I-correction, either sign (N m)."""
+        return k * self.integ if self.cal.gain_form == FORM_GAIN_AFTER else self.integ
 
     def _integrate(self, e: float, k: float, full: float) -> None:
         if (self.clamp_n >= full and e > 0) or (self.tc_nm <= 0 and e < 0):
@@ -135,6 +182,7 @@ class ReferenceEcu:
                    + vehicle["mass_kg"] * vehicle["gravity_m_s2"] * grade)
         u = g[0] * tf - g[1] * tt if g else 0.0
         slip_raw = x.engine_speed_raw - x.trans_speed_raw
+        self.slip_raw = slip_raw
         self.lock_count = self.lock_count + 1 if abs(slip_raw) <= c.lock_slip_raw else 0
         dp = (self.pedal[-1] - self.pedal[0]) / 0.4
         th = c.pedal_rate_threshold_raw
@@ -155,6 +203,9 @@ class ReferenceEcu:
         full = c.clamp_max_raw * CLAMP_LSB_N
         ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
         g = self._gains(x.gear_raw) if x.trans_ok else None
+        gear = c.gear(x.gear_raw) if x.trans_ok else None
+        self.gear_scale = gear.gain_scale_q8 / 256.0 if gear is not None else 1.0
+        self.gear_raw = x.gear_raw
         y, y_pre, tf, u, slip_raw = self._signals(x, ok)
         ramp_n = c.clamp_ramp_raw * CLAMP_LSB_N
         if not ok and self.mode != INIT:
@@ -176,7 +227,7 @@ class ReferenceEcu:
         elif self.mode in (TIP_IN, TIP_IN_BACKLASH, TIP_OUT):
             self._control(g, y, tf, u, full)
         elif self.mode == REENGAGE:
-            self._reengage(y, u, slip_raw, full)
+            self._reengage(g, y, tf, u, slip_raw, full)
         self.tf_prev = tf
         if self.mode in (IDLE, INIT, FAULT):
             self.gain = self.tc_nm = 0.0
@@ -187,7 +238,7 @@ class ReferenceEcu:
     def _idle(self, g: tuple[float, float, float] | None, y: float, y_pre: float, tf: float,
               u: float, full: float) -> None:
         c = self.cal
-        self.clamp_n = full
+        self.clamp_n = self._idle_clamp(g, tf, y, full)
         if g is None:
             return
         if self.debounce >= c.debounce_steps:
@@ -203,6 +254,12 @@ class ReferenceEcu:
             return
         self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
         k = self.gain = self._gain(event, 0)
+        if c.law == LAW_FEEDFORWARD:
+            start = c.ff_start_tip_out_q8 if event == TIP_OUT else c.ff_start_q8
+            self.tc_nm = self.ff_start = max(0.0, tf - g[2] * y) * start / 256.0
+            self.integ, self.feedforward, self.ramping, self.du = 0.0, False, False, 0.0
+            self.clamp_n = self._clamp_for(self.tc_nm, full)
+            return
         self.feedforward = event == TIP_OUT
         tc = self._feedforward(tf, u, g) if event == TIP_OUT else max(0.0, tf - g[2] * y)
         self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
@@ -214,25 +271,34 @@ class ReferenceEcu:
                  full: float) -> None:
         c = self.cal
         k = self.gain = self._gain(self.mode, self.steps)
-        if self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
+        if c.law == LAW_FEEDFORWARD:
+            settled = (self.event_steps - c.accel_window_steps) * self._ramp_q16() >= 65536
+            self._integrate(u - y if settled else 0.0, k, full)
+            self.tc_nm = max(0.0, self._ff(g, tf, u, 0.0) + self._slip_torque(self.slip_raw, False)
+                             + self._correction(k))
+        elif self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
                                  or self.steps <= c.debounce_steps):
             tc = self._feedforward(tf, u, g) if g else 0.0
             self.integ = tc / k if self.cal.gain_form == FORM_GAIN_AFTER and k > 0 else tc
         else:
             self.feedforward = False
             self._integrate(u - y, k, full)
-        self.tc_nm = self._torque(k)
+        if c.law != LAW_FEEDFORWARD:
+            self.tc_nm = self._torque(k)
         self.clamp_n = self._clamp_for(self.tc_nm, full)
         if self.steps >= c.control_steps:
             self.mode, self.steps, self.du = REENGAGE, 0, 0.0
             self.ramping = self.lock_count >= c.lock_confirm_steps
 
-    def _reengage(self, y: float, u: float, slip_raw: int, full: float) -> None:
+    def _reengage(self, g: tuple[float, float, float] | None, y: float, tf: float, u: float,
+                  slip_raw: int, full: float) -> None:
         c = self.cal
         k = self.gain = self._gain(self.event_mode, self.event_steps)
         if self.ramping:
-            self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N, full)
-            if self.clamp_n >= full:
+            target = self._idle_clamp(g, tf, y, full)
+            self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N,
+                               max(target, self.clamp_n))
+            if self.clamp_n >= target - 1e-9:
                 self.mode, self.steps, self.integ, self.tc_nm = IDLE, 0, 0.0, 0.0
                 self.ramping = False
             return
@@ -243,8 +309,13 @@ class ReferenceEcu:
             low = abs(slip_raw) <= c.reengage_slip_low_raw
             target = (c.reengage_du_min if low else c.reengage_du_max) * ACCEL_LSB
             self.du = min(max(target, self.du - rate), self.du + rate)
-        self._integrate(u + self.du - y, k, full)
-        self.tc_nm = self._torque(k)
+        self._integrate(self._slip_error(slip_raw, True) * ACCEL_LSB if c.law == LAW_FEEDFORWARD
+                        else u + self.du - y, k, full)
+        if c.law == LAW_FEEDFORWARD:
+            self.tc_nm = max(0.0, self._ff(g, tf, u, self.du) + self._slip_torque(slip_raw, True)
+                             + self._correction(k))
+        else:
+            self.tc_nm = self._torque(k)
         self.clamp_n = self._clamp_for(self.tc_nm, full)
         if self.lock_count >= c.lock_confirm_steps or self.clamp_n >= full:
             self.ramping = True

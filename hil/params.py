@@ -31,6 +31,7 @@ ECU_PARAMS: dict[str, Param] = {p.name: p for p in (
     Param("gain", float, "N m s/rad", 20.0, 2000.0,
           help="all three constant gains (with schedule=constant)"),
     Param("schedule", str, choices=("paper", "constant"), help="gain programme"),
+    Param("law", str, choices=("paper", "feedforward"), help="control law"),
     Param("gain_form", str, choices=("after", "inside"), help="where the gain sits"),
     Param("task_period_ms", float, "ms", choices=(5.0, 10.0), help="ECU task period"),
 )}
@@ -82,6 +83,7 @@ def build_calibration(ecu: dict[str, Any], calibration_file: str | None = None) 
     try:
         return calibrate(vehicle_data(default_params()), period_ms / 1000.0,
                          schedule=ecu.get("schedule", "paper"),
-                         gain_form=ecu.get("gain_form", "after"), gain=ecu.get("gain"))
+                         gain_form=ecu.get("gain_form", "after"), gain=ecu.get("gain"),
+                         law=ecu.get("law", "paper"))
     except CalibrationError as exc:
         raise UsageError(f"--param: {exc}") from None

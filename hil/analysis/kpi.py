@@ -21,8 +21,19 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
 * ``slip_energy_j`` = integral of the clutch's friction power |Tc*slip| dt.
 * ``peak_jerk_m_s3``: the largest |da/dt| after the event, with a over 10 ms windows (a finer
   derivative of a 1 ms plant measures the integrator, not the ride).
-* ``relock_s``: time from which the clutch stays locked at >= 99 % of full clamp to the end;
-  null if it never does.
+* ``hump_pct``: the re-engagement hump, the largest excess of a over its quasi-static trend
+  (below) after the first-peak window (0.5 s after the event), % of the step: the extra
+  acceleration while the clutch closes, a separate thing from the shunt (against a_final it
+  would count the aero drag the car gains meanwhile). 0.0 when a never rises above it.
+* ``residual_shuffle_pct``: half the peak-to-peak swing of a about the straight line fitted
+  from 1 s after the event to the end, % of the step: what shuffle is left.
+* ``overshoot_qs_pct``: the overshoot against the quasi-static acceleration at the peak's
+  instant (the straight line fitted to the second half of the run, extrapolated back): the
+  run's final value is lower than the peak's quasi-static value, by the aero drag the car
+  gained meanwhile, so ``overshoot_pct`` overstates a late peak.
+* ``relock_s``: time from which the clutch stays locked to the end (the plant's ``locked``
+  state without regard to clamp: a torque-following clamp never returns to full); null if it
+  never does.
 * ``lockup_jerk_m_s3``: the largest |da/dt| (10 ms windows) within 0.1 s of the last instant
   the clutch went from slipping to locked; null if it never slipped.
 
@@ -39,9 +50,9 @@ import numpy as np
 
 __all__ = ["KPI_KEYS", "compute_kpis", "trace_kpis"]
 
-KPI_KEYS = ("overshoot_pct", "t_peak_s", "shunt_pct", "t_shunt_s", "oscillation_hz",
-            "settling_s", "slip_area_rad", "slip_energy_j", "peak_jerk_m_s3", "relock_s",
-            "lockup_jerk_m_s3")
+KPI_KEYS = ("overshoot_pct", "t_peak_s", "shunt_pct", "t_shunt_s", "hump_pct",
+            "residual_shuffle_pct", "overshoot_qs_pct", "oscillation_hz", "settling_s",
+            "slip_area_rad", "slip_energy_j", "peak_jerk_m_s3", "relock_s", "lockup_jerk_m_s3")
 
 _NO_OVERSHOOT_PCT = 0.5
 _JERK_WINDOW_S = 0.010
@@ -54,7 +65,7 @@ def _opt(x: float | None) -> float | None:
 def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
                  slip_rad_s: np.ndarray | None = None,
                  clutch_loss_w: np.ndarray | None = None,
-                 locked_full: np.ndarray | None = None) -> dict[str, Any]:
+                 locked: np.ndarray | None = None) -> dict[str, Any]:
     """KPIs of one run sampled at ``t_s`` (uniform step). Missing optional series give null."""
     t = np.asarray(t_s, dtype=float)
     a = np.asarray(accel_m_s2, dtype=float)
@@ -88,13 +99,17 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
                                np.asarray(slip_rad_s, dtype=float)[after])
     slip_area = float(np.sum(np.abs(slip_rad_s)) * dt) if slip_rad_s is not None else None
     slip_energy = float(np.sum(clutch_loss_w) * dt) if clutch_loss_w is not None else None
-    relock = None if locked_full is None else _relock_s(
-        np.asarray(locked_full, dtype=bool)[after], ta - event_s)
+    relock = None if locked is None else _relock_s(
+        np.asarray(locked, dtype=bool)[after], ta - event_s)
+    hump, residual, overshoot_qs = _against_the_trend(ta - event_s, aa, a0, step, sign, k)
     return {
         "overshoot_pct": float(overshoot),
         "t_peak_s": _opt(t_peak),
         "shunt_pct": shunt,
         "t_shunt_s": t_shunt,
+        "hump_pct": max(hump, 0.0),
+        "residual_shuffle_pct": residual,
+        "overshoot_qs_pct": float(overshoot_qs) if overshoot > 0.0 else 0.0,
         "oscillation_hz": _opt(freq),
         "settling_s": settling,
         "slip_area_rad": slip_area,
@@ -108,6 +123,25 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
 
 
 _SHUNT_WINDOW_S = 0.5
+
+
+def _against_the_trend(tau: np.ndarray, a: np.ndarray, a0: float, step: float, sign: float,
+                       k_peak: int) -> tuple[float, float, float]:
+    """(hump %, residual shuffle %, overshoot against the quasi-static value %): see the
+    module's docstring. The quasi-static trend is the line fitted to the run's second half."""
+    late_half = tau >= 0.5 * tau[-1]
+    trend = np.polyfit(tau[late_half], a[late_half], 1)
+    late = tau > _SHUNT_WINDOW_S
+    hump = 100.0 * float(np.max(sign * (a[late] - np.polyval(trend, tau[late])))) / abs(
+        step) if (late.any() and step != 0.0) else 0.0
+    resid = tau >= 1.0
+    residual = 0.0
+    if resid.sum() > 2 and step != 0.0:  # about the straight line of that window itself
+        dev = a[resid] - np.polyval(np.polyfit(tau[resid], a[resid], 1), tau[resid])
+        residual = 50.0 * float(np.ptp(dev)) / abs(step)
+    qs = float(np.polyval(trend, tau[k_peak]))
+    overshoot_qs = 100.0 * (a[k_peak] - qs) / (qs - a0) if qs != a0 else 0.0
+    return hump, residual, overshoot_qs
 
 
 def _oscillation_hz(tau: np.ndarray, a: np.ndarray, step: float) -> float | None:
@@ -148,12 +182,12 @@ def _jerks(a: np.ndarray, dt: float, slip: np.ndarray | None
     return jerk, (float(np.max(jerk_series[lo:hi])) if hi > lo else None)
 
 
-def _relock_s(locked_full: np.ndarray, tau: np.ndarray) -> float | None:
-    """Time after the event from which the clutch stays locked at full clamp (None: not by
-    the end of the run)."""
-    if not locked_full[-1]:
+def _relock_s(locked: np.ndarray, tau: np.ndarray) -> float | None:
+    """Time after the event from which the clutch stays locked (None: not by the end of the
+    run)."""
+    if not locked[-1]:
         return None
-    not_ok = np.nonzero(~locked_full)[0]
+    not_ok = np.nonzero(~locked)[0]
     return 0.0 if not not_ok.size else float(tau[not_ok[-1] + 1])
 
 
@@ -175,4 +209,4 @@ def trace_kpis(trace: Any) -> dict[str, Any]:
     """KPIs of a recorded run (a :class:`hil.rig.mil.Trace` or anything with the same series)."""
     return compute_kpis(trace["t_s"], trace["accel_m_s2"], trace.scenario.event_s,
                         slip_rad_s=trace["slip_rad_s"], clutch_loss_w=trace["clutch_loss_w"],
-                        locked_full=np.asarray(trace["locked"]).astype(bool))
+                        locked=np.asarray(trace["slip_rad_s"]) == 0.0)

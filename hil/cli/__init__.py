@@ -11,6 +11,9 @@
     hil paper --out DIR [--bus] [--jobs N] [--scheduler tcp://HOST:PORT] [--dashboard]
     hil montecarlo SCENARIO --n N [--seed S] [--dist NAME=DIST ...] [--out DIR] [--json]
               [--jobs N] [--scheduler tcp://HOST:PORT] [--dashboard]
+    hil robust [--out DIR] [--json] [--calibration FILE] [--scenario S] [--gear N]
+               [--perturbation P] [--jobs N] [--scheduler tcp://HOST:PORT] [--dashboard]
+    hil tune --out FILE [--seed S] [--budget N] [--report DIR] [--jobs N] ...
     hil faults [--out DIR] [--json]
     hil attacks [--out DIR] [--json] [--scenario S] [--attack NAME]
     hil report [--out DIR] [--page NAME ...]        the docs' measured pages
@@ -47,8 +50,10 @@ from hil.cli import (
     paper,
     plot,
     report,
+    robust,
     run,
     sweep,
+    tune,
 )
 from hil.cli.output import end_progress
 from hil.errors import HilError
@@ -56,8 +61,8 @@ from hil.errors import HilError
 __all__ = ["build_parser", "main"]
 
 #: the sub-commands, in the order ``hil --help`` lists them
-COMMANDS = (model, busload, run, sweep, paper, montecarlo, faults, attacks, report, decode, plot,
-            bus, node, calibrate)
+COMMANDS = (model, busload, run, sweep, paper, montecarlo, robust, tune, faults, attacks,
+            report, decode, plot, bus, node, calibrate)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -71,7 +71,19 @@ def paper_cases(bus: bool = False, reduced: bool = False) -> list[Case]:
     if not reduced:
         add("g2-k250", "tip-in", _CONST, "gear=2")
         add("g3-k250", "tip-in", _CONST, "gear=3")
+    for label, scenario, *extra in _ROBUST_CASES:  # the same cases, the robust controller
+        add(f"ff-{label}", scenario, _FF, *extra)
     return cases
+
+
+_FF = "law=feedforward"
+#: (label, scenario, params): the paper's cases again with the feed-forward law
+_ROBUST_CASES = (("s1", "tip-in"), ("s2", "tip-in-backlash"), ("s3", "tip-out"),
+                 ("lag-s1", "tip-in", "actuator_tau_s=0.1"), ("mu-down", "tip-in", "mu_scale=0.9"),
+                 ("g2", "tip-in", "gear=2"), ("g3", "tip-in", "gear=3"))
+#: the paper-law run each robust case is compared with
+_PAPER_TWIN = {"s1": "s1-k250", "s2": "s2-k150", "s3": "s3-k20", "lag-s1": "lag-s1",
+               "mu-down": "mu-down", "g2": "g2-k250", "g3": "g3-k250"}
 
 
 def _fmt(x: float | None, nd: int = 3) -> str:
@@ -133,6 +145,7 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
     summary["gain_programme_factor"] = factors
     lines += section
     lines += _sensitivity_section(r, out)
+    lines += _robust_section(r)
     lines += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in sorted(out.glob("fig*.png"))]
     (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     (out / "results.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
@@ -206,6 +219,25 @@ def _controlled_section(r: Runs, out: Path) -> list[str]:
             ("clutch torque [N m]", [(c, "clutch_torque_nm", "transmitted")]),
             ("clamp force [N]", [(c, "clamp_cmd_n", "request"), (c, "clamp_force_n", "actual")]),
             ("slip [rad/s]", [(c, "slip_rad_s", "slip")])], f"{name}: {claim}")
+    return lines + [""]
+
+
+def _robust_section(r: Runs) -> list[str]:
+    """The paper's cases with the feed-forward law (``--param law=feedforward``) beside the
+    paper's controller: the reproduction above stays the paper's."""
+    lines = ["## The same cases with the feed-forward law", "",
+             "The paper's constant-gain runs above against the feed-forward law "
+             "(`--param law=feedforward`; `hil robust` measures it over the whole matrix).", "",
+             "| case | controller | first-peak shunt % | hump % | relock s | slip energy J | "
+             "lock-up jerk m/s³ |", "|---|---|---|---|---|---|---|"]
+    for label, *_ in _ROBUST_CASES:
+        for name, key in (("paper", _PAPER_TWIN[label]), ("feed-forward", f"ff-{label}")):
+            if key not in r:
+                continue
+            k = r[key]
+            lines.append(f"| {label} | {name} | {_fmt(k['shunt_pct'])} | {_fmt(k['hump_pct'])} "
+                         f"| {_fmt(k['relock_s'])} | {_fmt(k['slip_energy_j'])} | "
+                         f"{_fmt(k['lockup_jerk_m_s3'])} |")
     return lines + [""]
 
 

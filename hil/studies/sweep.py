@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ecu.calibration import Calibration
 from hil.analysis.kpi import trace_kpis
 from hil.errors import UsageError
 from hil.params import build_calibration, parse_params, scenario_with
@@ -37,13 +38,19 @@ class Case:
     bus: bool = False
     keep: tuple[str, ...] = field(default=(), compare=False)
     label: str = ""
+    calibration: str = ""  # a whole calibration as JSON (Calibration.to_json); "" = computed
 
 
 def run_case(case: Case) -> dict[str, Any]:
     """KPIs (and the ``keep`` series) of one case."""
     scen_over, model_over, ecu_over = parse_params(case.params)
     scenario = scenario_with(case.scenario, scen_over)
-    cal = build_calibration(ecu_over) if case.control else None
+    if not case.control:
+        cal = None
+    elif case.calibration:
+        cal = Calibration.from_json(case.calibration)
+    else:
+        cal = build_calibration(ecu_over)
     if case.bus and cal is not None:
         trace = run_rig(RunSpec(scenario, cal, "lockstep", model_over,
                                 BusSpec("virtual"))).trace

@@ -27,12 +27,12 @@ ACCEL_LSB = 1  # 1e-3 rad/s^2  [0.92]
 
 
 @cache  # the comparisons still run the core in every test (mutmut selects tests by that)
-def closed_loop(scenario, schedule="paper", form="after"):
+def closed_loop(scenario, schedule="paper", form="after", law="paper", gear=1):
     """The calibration, and the ECU's inputs period by period of a MIL run with the modes it
     produced."""
-    cal = calibrate(VEHICLE, 0.010, schedule=schedule, gain_form=form)
+    cal = calibrate(VEHICLE, 0.010, schedule=schedule, gain_form=form, law=law)
     log = []
-    run(load_scenario(scenario), cal, ecu_log=log)
+    run(load_scenario(scenario).with_overrides(gear=gear), cal, ecu_log=log)
     xs = [x for x, _ in log]
     return (cal, [xs[0]] * POWER_UP_STEPS + xs,
             [IDLE] * POWER_UP_STEPS + [o.mode for _, o in log])
@@ -51,7 +51,8 @@ def assert_back_to_back(cal, inputs):
         assert abs(out.accel_desired_raw - r.accel_desired * 1000) <= ACCEL_LSB, where
         assert abs(out.accel_measured_raw - r.accel_measured * 1000) <= ACCEL_LSB, where
         assert out.slip_raw == r.slip_raw, where
-        assert out.intervention == (out.clamp_force_req_raw < cal.clamp_max_raw), where
+        assert out.intervention == (out.clamp_force_req_raw < cal.clamp_max_raw
+                                    and out.mode != IDLE), where
 
 
 SCENARIOS = ["tip-in", "tip-in-backlash", "tip-out"]
@@ -63,6 +64,15 @@ SCENARIOS = ["tip-in", "tip-in-backlash", "tip-out"]
 def test_every_period_of_a_closed_loop_event(scenario, schedule, form):
     cal, inputs, modes = closed_loop(scenario, schedule, form)
     assert REENGAGE in modes  # the run goes through a whole event
+    assert_back_to_back(cal, inputs)
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("gear", [1, 3])
+@pytest.mark.parametrize("form", ["after", "inside"])
+def test_every_period_of_a_feedforward_law_event(scenario, gear, form):
+    cal, inputs, modes = closed_loop(scenario, "constant", form, "feedforward", gear)
+    assert REENGAGE in modes
     assert_back_to_back(cal, inputs)
 
 

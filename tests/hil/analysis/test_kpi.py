@@ -51,17 +51,51 @@ def test_slip_area_energy_and_relock():
     slip = np.where((T > 0.6) & (T < 1.1), 10.0, 0.0)  # 10 rad/s for 0.5 s
     locked = slip == 0.0
     k = compute_kpis(T, damped_step(), EVENT, slip_rad_s=slip, clutch_loss_w=slip * 50.0,
-                     locked_full=locked)
+                     locked=locked)
     assert k["slip_area_rad"] == pytest.approx(5.0, abs=0.02)
     assert k["slip_energy_j"] == pytest.approx(250.0, rel=0.01)
     assert k["relock_s"] == pytest.approx(0.6, abs=2 * DT)
 
 
 def test_never_relocked_is_null():
-    k = compute_kpis(T, damped_step(), EVENT, locked_full=T < 1.0)
+    k = compute_kpis(T, damped_step(), EVENT, locked=T < 1.0)
     assert k["relock_s"] is None
 
 
 def test_bad_arrays_are_rejected():
     with pytest.raises(ValueError, match="equal"):
         compute_kpis(T, T[:-1], EVENT)
+
+
+def _with_trend(a: np.ndarray, slope: float) -> np.ndarray:
+    """``a`` on a falling quasi-static line after the event (aero drag as the car speeds up)."""
+    return a + slope * np.clip(T - EVENT, 0.0, None)
+
+
+def test_a_hump_after_the_first_peak_window_is_its_own_kpi_against_the_trend():
+    base = _with_trend(2.0 * (1 - np.exp(-np.clip(T - EVENT, 0, None) / 0.05)), -0.1)
+    hump = base + 0.1 * np.exp(-(((T - EVENT - 0.9) / 0.1) ** 2))  # +5 % of the step at 0.9 s
+    k0, k1 = compute_kpis(T, base, EVENT), compute_kpis(T, hump, EVENT)
+    assert k0["hump_pct"] == pytest.approx(0.0, abs=0.3)  # the trend alone is no hump
+    assert k1["hump_pct"] == pytest.approx(5.0 * 2.0 / (k1["a_final_m_s2"] - k1["a_initial_m_s2"]),
+                                           abs=0.3)
+    assert k1["shunt_pct"] == pytest.approx(k0["shunt_pct"], abs=0.1)  # not a first peak
+
+
+def test_residual_shuffle_is_half_the_swing_about_the_trend_after_one_second():
+    a = _with_trend(np.where(T > EVENT, 2.0, 0.0), -0.1) + np.where(
+        T > EVENT + 1.0, 0.04 * np.sin(2 * math.pi * 2.5 * T), 0.0)
+    k = compute_kpis(T, a, EVENT)
+    step = k["a_final_m_s2"] - k["a_initial_m_s2"]
+    # (the line fitted over 3.75 cycles tilts a little with the sine: ~10 %)
+    assert k["residual_shuffle_pct"] == pytest.approx(100 * 0.04 / step, rel=0.15)
+    assert compute_kpis(T, _with_trend(np.where(T > EVENT, 2.0, 0.0), -0.1),
+                        EVENT)["residual_shuffle_pct"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_overshoot_against_the_quasi_static_value_does_not_count_the_drag_gained_since():
+    a = _with_trend(damped_step(0.3, 2.5), -0.2)
+    k = compute_kpis(T, a, EVENT)
+    assert k["overshoot_qs_pct"] < k["overshoot_pct"]
+    expected = 100 * math.exp(-math.pi * 0.3 / math.sqrt(1 - 0.09))
+    assert k["overshoot_qs_pct"] == pytest.approx(expected, abs=1.5)

@@ -1,0 +1,57 @@
+"""``hil tune [--out FILE] [--seed S] [--budget N] [--report DIR] [--jobs N]
+[--scheduler ADDR] [--dashboard]``: tune the feed-forward law's calibration on the robustness
+benchmark's training cases (differential evolution on Dask) and write it as a calibration
+file ``hil run --calibration FILE`` takes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from hil.cli.cluster import add_cluster_args, cluster_from
+from hil.errors import UsageError
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("tune", help="tune the calibration on the robustness benchmark")
+    p.add_argument("--out", metavar="FILE", required=True, help="the tuned calibration (JSON)")
+    p.add_argument("--seed", type=int, default=1, help="the search's seed (default 1)")
+    p.add_argument("--budget", type=int, default=480,
+                   help="candidate calibrations evaluated (default 480: 10 generations)")
+    p.add_argument("--report", metavar="DIR", help="the search's page: trade-off plot, "
+                                                   "training and held-out results")
+    add_cluster_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil.cli.output import end_progress
+    from hil.params import build_calibration
+    from hil.studies.tune import tune
+
+    if args.budget < 1:
+        raise UsageError(f"--budget {args.budget}: expected at least 1")
+    out = Path(args.out)
+    if out.parent and not out.parent.exists():
+        raise UsageError(f"--out {out}: folder {out.parent} does not exist")
+
+    def progress(done: int, total: int, best: float) -> None:
+        sys.stderr.write(f"\r  {done}/{total} candidates, best score {best:.4g}   ")
+        sys.stderr.flush()
+
+    base = build_calibration({"law": "feedforward"})
+    best, evaluated = tune(base, args.seed, args.budget, cluster_from(args), progress)
+    end_progress()
+    sys.stderr.write("\n")
+    best.save(out)
+    print(f"wrote {out} (best score {min(r['score'] for r in evaluated):.4g} of "
+          f"{len(evaluated)} candidates)")
+    if args.report:
+        from hil.studies.tune_report import write_report
+
+        write_report(Path(args.report), best, evaluated, cluster_from(args),
+                     "hil " + " ".join(sys.argv[1:]))
+        print(f"wrote {args.report}/README.md")
+    return 0

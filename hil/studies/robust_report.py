@@ -1,0 +1,95 @@
+"""The robustness benchmark's page: the targets met or missed, the worst case per KPI with
+the command that replays it, every case's KPIs, and a heat-map per KPI (matplotlib)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hil.studies.provenance import header
+from hil.studies.robust import GEARS, KPIS, LIMITS, PERTURBATIONS, SCENARIOS
+
+__all__ = ["write_report"]
+
+
+def _fmt(value: float | None) -> str:
+    return "never" if value is None else f"{value:.3g}"
+
+
+def write_report(out: Path, summary: dict[str, Any], command: str) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "robust.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    _heatmap(out / "heatmap.png", summary)
+    misses = summary["misses"]
+    lines = header(f"Robustness benchmark (matrix version {summary['matrix_version']})",
+                   command)
+    lines += [f"{len(summary['cases'])} cases: scenarios {', '.join(SCENARIOS)}; gears "
+              f"{', '.join(map(str, GEARS))}; perturbations {', '.join(PERTURBATIONS)} "
+              "(`hil/studies/robust.py` says what each is and why). In-process loop, the "
+              "compiled plant.", "", "## Targets", "",
+              "| KPI | target | cases | misses | worst miss |", "|---|---|---|---|---|"]
+    for lim in LIMITS:
+        mine = [m for m in misses if m["kpi"] == lim.kpi and m["what"] == lim.why]
+        bound = f"<= {lim.worst:g}" + (f" (nominal <= {lim.nominal:g})"
+                                       if lim.nominal is not None else "")
+        where = ", ".join([*lim.scenarios, *lim.perturbations]) or "all"
+        top = max(mine, key=lambda m: float("inf") if m["value"] is None else m["value"],
+                  default=None)
+        lines.append(f"| {lim.why} (`{lim.kpi}`) | {bound} | {where} | {len(mine)} | "
+                     + (f"{_fmt(top['value'])} in {top['case']} |" if top else "- |"))
+    lines += ["", "## The worst case per KPI", "", "| KPI | worst | case | replay |",
+              "|---|---|---|---|"]
+    for kpi, w in summary["worst"].items():
+        lines.append(f"| `{kpi}` | {_fmt(w['value'])} | {w['case']} | `{w['replay']}` |")
+    lines += ["", "![heat-map](heatmap.png)", "", "## Every case", "",
+              "| case | " + " | ".join(f"`{k}`" for k in KPIS) + " |",
+              "|---|" + "---|" * len(KPIS)]
+    for row in summary["cases"]:
+        lines.append(f"| {row['case']} | " + " | ".join(_fmt(row[k]) for k in KPIS) + " |")
+    (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _limit_of(kpi: str) -> float | None:
+    for lim in LIMITS:
+        if lim.kpi == kpi and not lim.scenarios and not lim.perturbations:
+            return lim.worst
+    return None
+
+
+def _heatmap(path: Path, summary: dict[str, Any]) -> None:
+    """One panel per KPI: scenario/gear x perturbation, coloured by value over its limit
+    (green below 1, red at 2 and beyond; a KPI without a matrix-wide limit is scaled to its
+    largest value)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [f"{s}/g{g}" for s in SCENARIOS for g in GEARS]
+    cols = list(PERTURBATIONS)
+    fig, axes = plt.subplots(2, (len(KPIS) + 1) // 2, figsize=(22, 11), sharey=True)
+    for ax, kpi in zip(axes.flat, KPIS, strict=False):
+        grid = np.full((len(rows), len(cols)), np.nan)
+        for row in summary["cases"]:
+            value = row[kpi]
+            if value is None:
+                value = np.inf if kpi == "relock_s" else np.nan
+            grid[rows.index(f"{row['scenario']}/g{row['gear']}"),
+                 cols.index(row["perturbation"])] = value
+        limit = _limit_of(kpi) or (np.nanmax(grid[np.isfinite(grid)]) if
+                                  np.isfinite(grid).any() else 1.0) or 1.0
+        ratio = np.where(np.isinf(grid), 2.0, grid / limit)
+        ax.imshow(np.clip(ratio, 0.0, 2.0), cmap="RdYlGn_r", vmin=0.0, vmax=2.0,
+                  aspect="auto")
+        ax.set_title(f"{kpi}" + (f" (limit {limit:g})" if _limit_of(kpi) else " (of max)"),
+                     fontsize=9)
+        ax.set_xticks(range(len(cols)), cols, rotation=90, fontsize=7)
+        ax.set_yticks(range(len(rows)), rows, fontsize=7)
+    for ax in list(axes.flat)[len(KPIS):]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)

@@ -1,0 +1,156 @@
+"""Calibration by optimisation (``hil tune``): scipy's differential evolution over the
+feed-forward law's calibration values, each candidate scored on the robustness benchmark's
+training cases, the population evaluated on Dask.
+
+The score is the sum over the training cases of every benchmark limit's squared excess
+(value / limit - 1, 0 when met; a never-relocking case counts 4), plus a small pull towards
+less clutch wear (mean slip energy over 1410 J, the paper's S1) and smaller lock-up jerk, so
+among calibrations that meet the limits the one that wears the clutch least wins. The
+held-out cases (:data:`HELD_OUT`) are never scored during the search and are reported
+separately: a calibration that only fits its training cases shows there.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ecu.calibration import GAIN_LSB, SLIP_LSB_RAD_S, UNM, Calibration
+from hil.studies import robust
+from hil.studies.engine import ClusterSpec, dask_client
+from hil.studies.sweep import run_case
+
+__all__ = ["HELD_OUT", "PARAMETERS", "TRAINING", "Knob", "apply", "score", "tune"]
+
+
+@dataclass(frozen=True)
+class Knob:
+    """One tuned value: its range in physical units and where it goes in the calibration."""
+
+    name: str
+    low: float
+    high: float
+    unit: str
+    why: str
+
+
+#: what the optimiser may change, with the range it searches
+PARAMETERS: tuple[Knob, ...] = (
+    Knob("ff_start", 0.3, 1.0, "", "fraction of the carried torque the clutch drops to"),
+    Knob("ff_ramp_s", 0.02, 0.4, "s", "the feed-forward's ramp to the desired torque"),
+    Knob("ff_start_tip_out", 0.0, 1.0, "", "... at a tip-out"),
+    Knob("ff_ramp_tip_out_s", 0.02, 0.6, "s", "... at a tip-out"),
+    Knob("gain", 10.0, 150.0, "N m s/rad", "the I-correction's gain (1st gear)"),
+    Knob("idle_margin", 1.05, 2.0, "", "idle clamp over the carried torque"),
+    Knob("idle_offset_nm", 2.0, 40.0, "N m", "idle clamp above that"),
+    Knob("du_max", 0.05, 1.5, "rad/s^2", "re-engagement's extra acceleration, large slip"),
+    Knob("du_min", 0.02, 0.8, "rad/s^2", "... on the final approach"),
+    Knob("control_s", 0.15, 0.8, "s", "I-control before re-engagement"),
+    Knob("slip_target", 1.0, 10.0, "rad/s", "the micro-slip held through the event"),
+    Knob("slip_kp", 0.0, 2.0, "N m s/rad", "clutch torque per rad/s of slip above it"),
+    Knob("slip_release_s", 0.05, 1.0, "s", "the micro-slip target's fall to 0 when closing"),
+)
+
+#: the scenarios and perturbations the search scores (all gears); the rest is held out
+TRAINING = (("S1", "S2", "S3", "T50"),
+            ("nominal", "lag-100ms", "delay-10ms", "mu-15%", "gross", "tyre+20%"))
+
+
+def training_cases() -> list[robust.RobustCase]:
+    return robust.cases(TRAINING[0], None, TRAINING[1])
+
+
+def held_out_cases() -> list[robust.RobustCase]:
+    train = {c.label for c in training_cases()}
+    return [c for c in robust.cases() if c.label not in train]
+
+
+HELD_OUT = "every benchmark case not in TRAINING (T130, and the other perturbations)"
+
+
+def apply(base: Calibration, x: Sequence[float]) -> Calibration:
+    """``base`` (a feed-forward law calibration) with the knobs' values ``x`` (physical)."""
+    v = dict(zip((k.name for k in PARAMETERS), x, strict=True))
+    steps = 1.0 / (base.task_period_us * 1e-6)
+    k = int(round(v["gain"] / GAIN_LSB))
+    return replace(
+        base, ff_start_q8=int(round(v["ff_start"] * 256)),
+        ff_ramp_q16=max(1, int(round(65536 / max(1.0, v["ff_ramp_s"] * steps)))),
+        ff_start_tip_out_q8=int(round(v["ff_start_tip_out"] * 256)),
+        ff_ramp_tip_out_q16=max(1, int(round(65536 / max(1.0, v["ff_ramp_tip_out_s"] * steps)))),
+        gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
+        idle_margin_q8=int(round(v["idle_margin"] * 256)),
+        idle_offset_unm=int(round(v["idle_offset_nm"] / UNM)),
+        reengage_du_max=int(round(v["du_max"] * 1000)),
+        reengage_du_min=int(round(min(v["du_min"], v["du_max"]) * 1000)),
+        control_steps=max(1, int(round(v["control_s"] * steps))),
+        slip_target_raw=int(round(v["slip_target"] / SLIP_LSB_RAD_S)),
+        slip_kp_unm=int(round(v["slip_kp"] * SLIP_LSB_RAD_S / UNM)),
+        slip_release_q16=max(1, int(round(65536 / max(1.0, v["slip_release_s"] * steps)))))
+
+
+def score(results: Sequence[tuple[robust.RobustCase, dict[str, Any]]]) -> float:
+    """Lower is better: the limits' squared excesses, then clutch wear and lock-up jerk."""
+    total = 0.0
+    for lim, _case, value in robust.violations(results):
+        bound = lim.worst
+        total += 4.0 if value is None else (value / bound - 1.0) ** 2 + 0.05
+    wear = float(np.mean([k.get("slip_energy_j") or 0.0 for _, k in results]))
+    jerk = float(np.mean([k.get("lockup_jerk_m_s3") or 0.0 for _, k in results]))
+    return total + 0.05 * wear / 1410.0 + 0.02 * jerk
+
+
+def evaluate(base_json: str, cases: Sequence[robust.RobustCase],
+             x: Sequence[float]) -> dict[str, Any]:
+    """One candidate, on one worker: its score and the figures the trade-off plot needs."""
+    cal = apply(Calibration.from_json(base_json), x)
+    cal_json = cal.to_json()
+    results = [(c, run_case(c.case(cal_json))) for c in cases]
+    worst = robust.worst(results)
+    return {"x": list(x), "score": score(results),
+            "worst_shunt_pct": worst["shunt_pct"][1],
+            "mean_slip_energy_j": float(np.mean([k.get("slip_energy_j") or 0.0
+                                                 for _, k in results])),
+            "misses": len(robust.violations(results))}
+
+
+def tune(base: Calibration, seed: int = 1, budget: int = 400,
+         cluster: ClusterSpec | None = None,
+         progress: Callable[[int, int, float], None] | None = None,
+         cases: Sequence[robust.RobustCase] | None = None
+         ) -> tuple[Calibration, list[dict[str, Any]]]:
+    """The best calibration found within ``budget`` candidate evaluations (scored on
+    ``cases``, default :func:`training_cases`), and every candidate's figures (for the
+    trade-off plot). Deterministic for a seed and budget."""
+    from scipy.optimize import differential_evolution
+
+    bounds = [(k.low, k.high) for k in PARAMETERS]
+    popsize = 4  # x 13 knobs = 52 candidates per generation
+    per_generation = popsize * len(PARAMETERS)
+    maxiter = max(1, budget // per_generation - 1)
+    evaluated: list[dict[str, Any]] = []
+    fn = functools.partial(evaluate, base.to_json(), list(cases or training_cases()))
+    total = per_generation * (maxiter + 1)
+    with dask_client(cluster or ClusterSpec()) as client:
+        def parallel_map(func: Callable[[Any], float], xs: Any) -> list[float]:
+            rows = client.gather(client.map(fn, [list(map(float, x)) for x in xs],
+                                            pure=False))
+            evaluated.extend(rows)
+            if progress is not None:
+                progress(len(evaluated), total, min(r["score"] for r in evaluated))
+            return [r["score"] for r in rows]
+
+        result = differential_evolution(
+            _unused, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=0.0,
+            polish=False, updating="deferred", workers=parallel_map)
+    best = apply(base, result.x)
+    return best, evaluated
+
+
+def _unused(x: Any) -> float:  # the map above evaluates; scipy wants a function to hand it
+    return math.nan

@@ -1,0 +1,105 @@
+"""The tuner's page: the trade-off between shunt and clutch wear over every candidate it
+tried, with the paper's calibration, the untuned feed-forward law and the tuned one on it, and
+each on the training cases and on the held-out cases."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ecu.calibration import Calibration
+from hil.params import build_calibration
+from hil.studies import robust, tune
+from hil.studies.engine import ClusterSpec
+from hil.studies.provenance import header
+
+__all__ = ["compare", "write_report"]
+
+
+def compare(cals: dict[str, Calibration], cluster: ClusterSpec | None = None
+            ) -> dict[str, dict[str, Any]]:
+    """Each calibration on the training and the held-out cases: misses, worst shunt, mean
+    slip energy, worst relock (one Dask study for all)."""
+    parts = {"training": tune.training_cases(), "held-out": tune.held_out_cases()}
+    selected = [c for cases in parts.values() for c in cases]
+    out: dict[str, dict[str, Any]] = {}
+    for name, cal in cals.items():
+        results = dict((c.label, k) for c, k in robust.run_matrix(selected, cal.to_json(),
+                                                                  cluster))
+        row: dict[str, Any] = {}
+        for part, cases in parts.items():
+            mine = [(c, results[c.label]) for c in cases]
+            worst = robust.worst(mine)
+            row[part] = {"cases": len(mine), "misses": len(robust.violations(mine)),
+                         "score": tune.score(mine),
+                         "worst_shunt_pct": worst["shunt_pct"][1],
+                         "worst_relock_s": worst["relock_s"][1],
+                         "mean_slip_energy_j": float(np.mean(
+                             [k.get("slip_energy_j") or 0.0 for _, k in mine]))}
+        out[name] = row
+    return out
+
+
+def _fmt(v: float | None) -> str:
+    return "never" if v is None else f"{v:.3g}"
+
+
+def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
+                 cluster: ClusterSpec | None, command: str) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    cals = {"paper (today's default)": build_calibration({}),
+            "feed-forward, untuned": build_calibration({"law": "feedforward"}),
+            "feed-forward, tuned": best}
+    table = compare(cals, cluster)
+    (out / "tune.json").write_text(json.dumps({"comparison": table, "candidates": evaluated},
+                                              indent=2) + "\n", encoding="utf-8")
+    _pareto(out / "pareto.png", evaluated, table)
+    lines = header("Calibration by optimisation", command)
+    lines += [f"Differential evolution (scipy) over {len(tune.PARAMETERS)} values of the "
+              f"feed-forward law, {len(evaluated)} candidates, each scored on the "
+              f"{len(tune.training_cases())} training cases (`hil/studies/tune.py`: "
+              "scenarios " + ", ".join(tune.TRAINING[0]) + "; perturbations "
+              + ", ".join(tune.TRAINING[1]) + f"; every gear). The {len(tune.held_out_cases())}"
+              " held-out cases were never scored during the search.", "",
+              "| calibration | part | cases | misses | score | worst shunt % | worst relock s "
+              "| mean slip energy J |", "|---|---|---|---|---|---|---|---|"]
+    for name, row in table.items():
+        for part, r in row.items():
+            lines.append(f"| {name} | {part} | {r['cases']} | {r['misses']} | "
+                         f"{r['score']:.4g} | {_fmt(r['worst_shunt_pct'])} | "
+                         f"{_fmt(r['worst_relock_s'])} | {r['mean_slip_energy_j']:.0f} |")
+    lines += ["", "The tuned values:", ""]
+    x = evaluated[int(np.argmin([r["score"] for r in evaluated]))]["x"]
+    lines += [f"* `{k.name}` = {v:.4g} {k.unit} ({k.why}; searched {k.low:g} to {k.high:g})"
+              for k, v in zip(tune.PARAMETERS, x, strict=True)]
+    lines += ["", "![trade-off](pareto.png)", ""]
+    (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _pareto(path: Path, evaluated: list[dict[str, Any]], table: dict[str, Any]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shunt = np.array([r["worst_shunt_pct"] or 0.0 for r in evaluated])
+    wear = np.array([r["mean_slip_energy_j"] for r in evaluated])
+    order = np.argsort(shunt)
+    front = [i for k, i in enumerate(order) if wear[i] <= wear[order[:k + 1]].min()]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ax.scatter(shunt, wear, s=8, alpha=0.4, label="candidates")
+    ax.plot(shunt[front], wear[front], "k-", lw=1, label="trade-off front")
+    for name, row in table.items():
+        r = row["training"]
+        ax.scatter([r["worst_shunt_pct"] or 0.0], [r["mean_slip_energy_j"]], s=60,
+                   marker="*", label=name)
+    ax.set_xlabel("worst first-peak shunt over the training cases, %")
+    ax.set_ylabel("mean slip energy over the training cases, J")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -1,0 +1,95 @@
+"""The robustness benchmark: a fixed matrix, limits that say which case misses what, a
+replay command per case that reproduces it, and a tuner that is deterministic for its seed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hil.params import build_calibration
+from hil.studies import robust, tune
+from hil.studies.engine import ClusterSpec
+from hil.studies.sweep import run_case
+
+
+def test_the_matrix_is_every_scenario_gear_and_perturbation_once():
+    cases = robust.cases()
+    assert len(cases) == len(robust.SCENARIOS) * len(robust.GEARS) * len(robust.PERTURBATIONS)
+    assert len({c.label for c in cases}) == len(cases)
+    assert robust.cases(["S1"], [2], ["lag-100ms"]) == [robust.RobustCase("S1", 2, "lag-100ms")]
+
+
+def _case(label: str) -> robust.RobustCase:
+    s, g, p = label.split("/")
+    return robust.RobustCase(s, int(g[1:]), p)
+
+
+def test_a_miss_is_a_value_beyond_its_limit_and_the_nominal_limit_is_stricter():
+    ok = {"shunt_pct": 2.0, "hump_pct": 1.0, "relock_s": 1.0, "lockup_jerk_m_s3": 0.5,
+          "overshoot_pct": 2.0, "slip_energy_j": 500.0}
+    assert robust.violations([(_case("S1/g1/nominal"), ok)]) == []
+    nominal_shunt = {**ok, "shunt_pct": 5.0}  # > 3 % nominal, < 8 % worst
+    assert [m[0].kpi for m in robust.violations([(_case("S1/g1/nominal"), nominal_shunt)])] \
+        == ["shunt_pct"]
+    assert robust.violations([(_case("S1/g1/gross"), nominal_shunt)]) == []
+    never = {**ok, "relock_s": None, "lockup_jerk_m_s3": None}  # null relock: a miss
+    assert [m[0].kpi for m in robust.violations([(_case("S2/g3/gross"), never)])] \
+        == ["relock_s"]
+    tip_out = {**ok, "overshoot_pct": 6.0}  # the tip-out limit applies to S3 only
+    assert len(robust.violations([(_case("S3/g1/gross"), tip_out)])) == 1
+    assert robust.violations([(_case("S2/g1/gross"), tip_out)]) == []
+
+
+def test_the_replay_command_reproduces_the_case(tmp_path):
+    case = robust.RobustCase("T50", 2, "lag-100ms")
+    cal = build_calibration({"law": "feedforward"})
+    path = tmp_path / "cal.json"
+    cal.save(path)
+    kpis = run_case(case.case(cal.to_json()))
+    cmd = robust.replay_command(case, str(path)).split()
+    assert cmd[:2] == ["hil", "run"]
+    out = subprocess.run([sys.executable, "-m", "hil", *cmd[1:], "--json"],
+                         capture_output=True, text=True, timeout=120, check=True)
+    replay = json.loads(out.stdout)
+    for kpi in ("shunt_pct", "hump_pct", "relock_s", "slip_energy_j"):
+        assert replay[kpi] == pytest.approx(kpis[kpi], rel=1e-9), kpi
+
+
+def test_the_worst_case_per_kpi_and_a_summary_that_names_the_misses():
+    results = [(_case("S1/g1/nominal"), {"shunt_pct": 2.0, "relock_s": 1.0}),
+               (_case("S1/g2/gross"), {"shunt_pct": 9.0, "relock_s": None})]
+    worst = robust.worst(results)
+    assert worst["shunt_pct"] == (_case("S1/g2/gross"), 9.0)
+    assert worst["relock_s"] == (_case("S1/g2/gross"), None)  # never relocked is the worst
+    summary = robust.summary(results)
+    assert summary["matrix_version"] == robust.MATRIX_VERSION
+    assert {(m["kpi"], m["case"]) for m in summary["misses"]} >= {
+        ("shunt_pct", "S1/g2/gross"), ("relock_s", "S1/g2/gross")}
+    assert summary["worst"]["shunt_pct"]["replay"].startswith("hil run tip-in --mil")
+
+
+def test_the_knobs_land_in_the_calibration_in_its_units():
+    base = build_calibration({"law": "feedforward"})
+    x = [0.5, 0.2, 0.0, 0.3, 40.0, 1.5, 10.0, 0.3, 0.1, 0.5, 5.0, 1.0, 0.3]
+    cal = tune.apply(base, x)
+    assert cal.ff_start_q8 == 128 and cal.ff_ramp_q16 == round(65536 / 20)
+    assert cal.ff_start_tip_out_q8 == 0 and cal.ff_ramp_tip_out_q16 == round(65536 / 30)
+    assert cal.gain_tip_in == cal.gain_tip_out == 400
+    assert cal.idle_margin_q8 == 384 and cal.idle_offset_unm == 10_000_000
+    assert (cal.reengage_du_max, cal.reengage_du_min, cal.control_steps) == (300, 100, 50)
+    assert cal.slip_target_raw == 191 and cal.slip_kp_unm == 26180  # 5 rad/s, 1 N m s/rad
+    assert cal.slip_release_q16 == round(65536 / 30)
+    assert len(x) == len(tune.PARAMETERS)
+
+
+def test_the_tuner_is_deterministic_for_its_seed():
+    base = build_calibration({"law": "feedforward"})
+    cases = robust.cases(["S1"], [1], ["nominal"])
+    spec = ClusterSpec(workers=1)
+    a, ra = tune.tune(base, seed=3, budget=104, cluster=spec, cases=cases)
+    b, rb = tune.tune(base, seed=3, budget=104, cluster=spec, cases=cases)
+    assert a == b and [r["x"] for r in ra] == [r["x"] for r in rb]
+    assert min(r["score"] for r in ra) <= ra[0]["score"]
