@@ -294,30 +294,32 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
 
 
 def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
-    """The feed-forward law's choices, each with its reason.
+    """The feed-forward law's choices.
 
     The clutch torque is the one that gives the desired (quasi-static) acceleration while the
     clutch slips, so the I-law only corrects the model's errors (mass, grade, friction) and
     its gain can stay low enough for the delays in the loop: the 40 ms window (~20 ms), the
-    sampling (10 ms) and up to 0.1 s of actuator lag."""
+    sampling (10 ms) and up to 0.1 s of actuator lag. The values below were found by
+    ``hil tune --seed 1 --budget 780`` (differential evolution on the robustness benchmark's
+    training cases; docs/tune/README.md) and are kept as the integers it wrote, so the same
+    command reproduces them; the comments give their physical values (at 10 ms; the per-step
+    values scale with another task period)."""
+    k = 107 if k_const is None else k_const  # 10.7 N m s/rad, 1st gear (x n1/n per gear)
+    per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at
+
+    def rate(q16: int) -> int:  # a fraction per step
+        return max(1, int(round(q16 * per)))
+
     return replace(
         cal, law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
-        # correction gain, 1st gear: K*n/Ic = 4.5 /s crosses over with 35 deg of margin
-        # left after 0.135 s of delay (40 ms window, sampling, a 0.1 s actuator)
-        gain_tip_in=500 if k_const is None else k_const,
-        gain_backlash=500 if k_const is None else k_const,
-        gain_tip_out=500 if k_const is None else k_const,
-        # idle: 1.3x the locked clutch's torque + 15 N m: a 0.1 s tip-in ramp of 800 N m/s
-        # reaches it within ~20 ms, and so does hard braking's flywheel torque in 1st gear
-        idle_margin_q8=_q(1.3, 8), idle_offset_unm=15_000_000,
-        ff_start_q8=_q(0.8, 8), ff_ramp_q16=_q(1.0 / 15.0, 16), ff_start_tip_out_q8=0,
-        ff_ramp_tip_out_q16=_q(1.0 / 30.0, 16),
-        # 5 rad/s (48 rpm) of slip: a clutch that surely slips, at ~1/4 of the paper's
-        slip_target_raw=int(round(5.0 / SLIP_LSB_RAD_S)),
-        # 1 N m per rad/s: with the ~0.14 kg m^2 the slip's dynamics see (If with the car
-        # reflected) a 0.14 s time constant, slower than a 0.1 s actuator
-        slip_kp_unm=int(round(1.0 * SLIP_LSB_RAD_S / UNM)),
-        slip_release_q16=_q(1.0 / 30.0, 16),  # the target to 0 in 0.3 s
+        gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
+        idle_margin_q8=354, idle_offset_unm=27_483_497,  # 1.38 x the carried torque + 27.5 N m
+        ff_start_q8=202, ff_ramp_q16=rate(10_299),  # tip-in: from 0.79 x carried, 64 ms ramp
+        ff_start_tip_out_q8=46, ff_ramp_tip_out_q16=rate(2_129),  # tip-out: 0.18 x, 0.31 s
+        reengage_du_max=136, reengage_du_min=124,  # 0.136 / 0.124 rad/s^2 while closing
+        control_steps=max(1, int(round(78 / per))),  # 0.78 s of control before re-engaging
+        slip_target_raw=108, slip_kp_unm=10_573,  # 2.8 rad/s micro-slip, 0.40 N m per rad/s
+        slip_release_q16=rate(663),  # the micro-slip target falls to 0 over 0.99 s
     )
 
 

@@ -23,6 +23,11 @@ from plant.scenario import Scenario, ScenarioError, load_scenario
 __all__ = ["ECU_PARAMS", "KNOWN", "MODEL_PARAMS", "SCENARIO_PARAMS", "build_calibration",
            "describe_params", "parse_params", "scenario_with"]
 
+#: the shipped control law: the feed-forward law wins the robustness benchmark (195 misses of
+#: the targets over its 225 cases against the paper's law's 444; docs/robust); the paper's
+#: law stays one --param away (law=paper) and is what `hil paper` reproduces
+DEFAULT_LAW = "feedforward"
+
 #: --param names that change the ECU calibration; why each range, in the comment
 ECU_PARAMS: dict[str, Param] = {p.name: p for p in (
     # Below ~19.5 the I-law cannot close a persistent slip and the ECU stays in
@@ -54,7 +59,12 @@ def parse_params(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any],
     scen = {k: v for k, v in values.items() if k in SCENARIO_PARAMS}
     model = {k: v for k, v in values.items() if k in MODEL_PARAMS}
     ecu = {k: v for k, v in values.items() if k in ECU_PARAMS}
-    if "gain" in ecu and ecu.get("schedule", "paper") != "constant":
+    if "schedule" in ecu:  # a gain programme is the paper's law's
+        if ecu.setdefault("law", "paper") != "paper":
+            raise UsageError(f"--param schedule={ecu['schedule']}: a choice of the paper's "
+                             "law; expected law=paper with it")
+    if "gain" in ecu and ecu.get("law", DEFAULT_LAW) == "paper" and \
+            ecu.get("schedule", "paper") != "constant":
         raise UsageError(f"--param gain={ecu['gain']:g}: has no effect with the paper's gain "
                          "programmes; add --param schedule=constant")
     return scen, model, ecu
@@ -84,6 +94,6 @@ def build_calibration(ecu: dict[str, Any], calibration_file: str | None = None) 
         return calibrate(vehicle_data(default_params()), period_ms / 1000.0,
                          schedule=ecu.get("schedule", "paper"),
                          gain_form=ecu.get("gain_form", "after"), gain=ecu.get("gain"),
-                         law=ecu.get("law", "paper"))
+                         law=ecu.get("law", DEFAULT_LAW))
     except CalibrationError as exc:
         raise UsageError(f"--param: {exc}") from None

@@ -50,9 +50,10 @@ def run(args: argparse.Namespace) -> int:
                          "(the matrix sets the scenario's and the plant's)")
     cal = build_calibration(ecu, args.calibration)
     selected = robust.cases(args.scenario, args.gear, args.perturbation)
-    results = robust.run_matrix(selected, cal.to_json(), cluster_from(args),
-                                Path(args.out) / "results.jsonl" if args.out else None)
-    summary = robust.summary(results)
+    # (no results file to resume from: 225 runs take seconds, and a fresh run is what the
+    # page says it is)
+    results = robust.run_matrix(selected, cal.to_json(), cluster_from(args))
+    summary = robust.summary(results, args.calibration, args.param)
     if args.out:
         write_report(Path(args.out), summary, "hil " + " ".join(sys.argv[1:]))
     if args.json:

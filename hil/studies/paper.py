@@ -48,7 +48,9 @@ def paper_cases(bus: bool = False, reduced: bool = False) -> list[Case]:
     cases = []
 
     def add(label: str, scenario: str, *params: str, control: bool = True) -> None:
-        cases.append(Case(scenario, tuple(params), control, bus, _PLOT, label))
+        # the reproduction is the paper's controller, whatever the shipped default
+        law = () if not control or any(p.startswith("law=") for p in params) else (_PAPER,)
+        cases.append(Case(scenario, (*law, *params), control, bus, _PLOT, label))
 
     gears = (1,) if reduced else (1, 2, 3)
     for g in gears:
@@ -77,6 +79,7 @@ def paper_cases(bus: bool = False, reduced: bool = False) -> list[Case]:
 
 
 _FF = "law=feedforward"
+_PAPER = "law=paper"
 #: (label, scenario, params): the paper's cases again with the feed-forward law
 _ROBUST_CASES = (("s1", "tip-in"), ("s2", "tip-in-backlash"), ("s3", "tip-out"),
                  ("lag-s1", "tip-in", "actuator_tau_s=0.1"), ("mu-down", "tip-in", "mu_scale=0.9"),

@@ -132,10 +132,12 @@ def cases(scenarios: Sequence[str] | None = None, gears: Sequence[int] | None = 
             for p in perturbations or PERTURBATIONS]
 
 
-def replay_command(case: RobustCase, calibration: str | None = None) -> str:
-    """The ``hil run`` command that replays ``case``."""
+def replay_command(case: RobustCase, calibration: str | None = None,
+                   ecu_params: Sequence[str] = ()) -> str:
+    """The ``hil run`` command that replays ``case`` (with the calibration file or the ECU
+    ``--param`` items the benchmark ran with)."""
     cal = f" --calibration {calibration}" if calibration else ""
-    items = " ".join(f"--param {p}" for p in case.params())
+    items = " ".join(f"--param {p}" for p in (*case.params(), *ecu_params))
     return f"hil run {SCENARIOS[case.scenario][0]} --mil {items}{cal}"
 
 
@@ -191,14 +193,18 @@ def worst(results: Sequence[tuple[RobustCase, dict[str, Any]]]
     return out
 
 
-def summary(results: Sequence[tuple[RobustCase, dict[str, Any]]]) -> dict[str, Any]:
-    """JSON-ready: the matrix version, every case's KPIs, the worst per KPI, the misses."""
+def summary(results: Sequence[tuple[RobustCase, dict[str, Any]]],
+            calibration: str | None = None, ecu_params: Sequence[str] = ()) -> dict[str, Any]:
+    """JSON-ready: the matrix version, every case's KPIs, the worst per KPI (with the
+    command that replays it, ``calibration`` and ``ecu_params`` as the benchmark ran), the
+    misses."""
     return {
         "matrix_version": MATRIX_VERSION,
         "cases": [{"case": c.label, "scenario": c.scenario, "gear": c.gear,
                    "perturbation": c.perturbation,
                    **{k: kpis.get(k) for k in KPIS}} for c, kpis in results],
-        "worst": {k: {"case": c.label, "value": v, "replay": replay_command(c)}
+        "worst": {k: {"case": c.label, "value": v,
+                      "replay": replay_command(c, calibration, ecu_params)}
                   for k, (c, v) in worst(results).items()},
         "misses": [{"kpi": lim.kpi, "limit": lim.nominal if lim.nominal is not None and
                     c.perturbation == "nominal" else lim.worst, "what": lim.why,

@@ -50,9 +50,9 @@ def _fmt(v: float | None) -> str:
 def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
                  cluster: ClusterSpec | None, command: str) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    cals = {"paper (today's default)": build_calibration({}),
-            "feed-forward, untuned": build_calibration({"law": "feedforward"}),
-            "feed-forward, tuned": best}
+    cals = {"the paper's law (law=paper)": build_calibration({"law": "paper"}),
+            "shipped (feed-forward law)": build_calibration({}),
+            "this search's best": best}
     table = compare(cals, cluster)
     (out / "tune.json").write_text(json.dumps({"comparison": table, "candidates": evaluated},
                                               indent=2) + "\n", encoding="utf-8")

@@ -35,8 +35,8 @@ def test_the_law_is_a_choice_of_the_calibration_and_the_paper_law_is_unchanged()
 
 def test_at_idle_the_clamp_follows_the_carried_torque_with_its_margin():
     g1 = FF.gear(1)
-    # 50 N m carried, not accelerating: ~1.3 x 50 + 15 = ~80 N m of capacity
-    capacity_nm = 50.0 * FF.idle_margin_q8 / 256 + 15.0
+    # 50 N m carried, not accelerating: the margin times 50 N m plus the offset
+    capacity_nm = 50.0 * FF.idle_margin_q8 / 256 + FF.idle_offset_unm * 1e-6
     expected = int(round(capacity_nm / (0.30 * VEHICLE.clutch_radius_m) / 0.1))
     assert abs(idle_clamp(5000, 0, g1, FF) - expected) <= 1
     assert idle_clamp(-5000, 0, g1, FF) == idle_clamp(5000, 0, g1, FF)  # coasting: |torque|

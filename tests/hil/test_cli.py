@@ -129,7 +129,8 @@ def test_bus_prints_one_line_to_attach_with_and_serves_it():
 @pytest.mark.parametrize(("args", "needle"), [
     (("--param", "task_period_ms=0"), "--param task_period_ms=0: expected one of 5, 10"),
     (("--param", "task_period_ms=7"), "--param task_period_ms=7: expected one of 5, 10"),
-    (("--param", "gain=235"), "add --param schedule=constant"),
+    (("--param", "law=paper", "--param", "gain=235"), "add --param schedule=constant"),
+    (("--param", "law=feedforward", "--param", "schedule=paper"), "expected law=paper with it"),
     (("--param", "gain=0", "--param", "schedule=constant"), "gain=0: expected 20 to 2000"),
     (("--param", "mu_scale=-1"), "mu_scale=-1: expected 0.5 to 1.5"),
     (("--param", "mu_scale=0"), "mu_scale=0: expected 0.5 to 1.5"),
