@@ -1,7 +1,7 @@
 """Real time against lock-step on S1: the spread of the KPIs over N real-time runs, every
 error counter, the ECU's sampling delay and the host's stalls.
 
-    python bench/bench_realtime_kpis.py [--runs 10]
+    python bench/bench_realtime_kpis.py [--runs 10] [--param law=paper]
 
 Prints one line per run and a summary; the figures the README and the real-time test's
 tolerance cite come from this command.
@@ -11,26 +11,27 @@ from __future__ import annotations
 
 import argparse
 
-from ecu.calibration import calibrate
 from hil.analysis.kpi import trace_kpis
+from hil.params import build_calibration, parse_params
 from hil.rig import run_rig
 from hil.rig.mil import run
 from hil.spec import RunSpec
-from hil.vehicle import vehicle_data
-from plant.params import default_params
 from plant.scenario import load_scenario
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--param", action="append", default=[], help="ECU choices (law=paper)")
     args = ap.parse_args()
     scen = load_scenario("tip-in")
-    cal = calibrate(vehicle_data(default_params()), 0.010)
+    cal = build_calibration(parse_params(args.param)[2])
     lock = trace_kpis(run(scen, cal))
-    print(f"lock-step (= in-process loop): overshoot {lock['overshoot_pct']:.2f} %, slip area "
-          f"{lock['slip_area_rad']:.1f} rad, relock {lock['relock_s']:.3f} s")
-    overs, slips = [], []
+    print(f"calibration: {' '.join(args.param) or 'shipped'}")
+    print(f"lock-step (= in-process loop): overshoot {lock['overshoot_pct']:.2f} %, first peak "
+          f"{lock['shunt_pct']:.2f} %, slip area {lock['slip_area_rad']:.1f} rad, relock "
+          f"{lock['relock_s']:.3f} s")
+    overs, slips, shunts = [], [], []
     for i in range(args.runs):
         res = run_rig(RunSpec(scen, cal, "realtime"))
         k = trace_kpis(res.trace)
@@ -38,7 +39,9 @@ def main() -> None:
         age = res.ecu["sample_age_ms"]
         overs.append(k["overshoot_pct"])
         slips.append(k["slip_area_rad"])
-        print(f"run {i + 1:2d}: overshoot {k['overshoot_pct']:6.2f} %, slip area "
+        shunts.append(k["shunt_pct"])
+        print(f"run {i + 1:2d}: overshoot {k['overshoot_pct']:6.2f} %, first peak "
+              f"{k['shunt_pct']:5.2f} %, slip area "
               f"{k['slip_area_rad']:5.1f} rad, relock {k['relock_s'] or float('nan'):.3f} s; "
               f"errors {errors or 'none'}; sampling delay p50 {age['p50']:.3f} ms p99 "
               f"{age['p99']:.3f} ms; plant paused {res.plant['paused_ms']:.1f} ms in "
@@ -46,8 +49,9 @@ def main() -> None:
               f"reply p50 {res.plant['reply_ms']['p50']:.2f} ms, max "
               f"{res.reply_max_ms():.2f} ms")
     print(f"real time, {args.runs} runs: overshoot {min(overs):.2f}-{max(overs):.2f} % "
-          f"(lock-step {lock['overshoot_pct']:.2f} %), slip area {min(slips):.1f}-"
-          f"{max(slips):.1f} rad (lock-step {lock['slip_area_rad']:.1f})")
+          f"(lock-step {lock['overshoot_pct']:.2f} %), first peak {min(shunts):.2f}-"
+          f"{max(shunts):.2f} % (lock-step {lock['shunt_pct']:.2f} %), slip area "
+          f"{min(slips):.1f}-{max(slips):.1f} rad (lock-step {lock['slip_area_rad']:.1f})")
 
 
 if __name__ == "__main__":

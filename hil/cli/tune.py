@@ -1,7 +1,7 @@
-"""``hil tune [--out FILE] [--seed S] [--budget N] [--report DIR] [--jobs N]
-[--scheduler ADDR] [--dashboard]``: tune the feed-forward law's calibration on the robustness
-benchmark's training cases (differential evolution on Dask) and write it as a calibration
-file ``hil run --calibration FILE`` takes."""
+"""``hil tune --out FILE [--seed S] [--budget N] [--gear N ...] [--scenario S ...]
+[--report DIR] [--jobs N] [--scheduler ADDR] [--dashboard]``: tune the feed-forward law's
+calibration on the robustness benchmark's training cases (differential evolution on Dask)
+and write it as a calibration file ``hil run --calibration FILE`` takes."""
 
 from __future__ import annotations
 
@@ -22,6 +22,10 @@ def add_parser(sub: Any) -> None:
                    help="candidate calibrations evaluated (default 480: 10 generations)")
     p.add_argument("--report", metavar="DIR", help="the search's page: trade-off plot, "
                                                    "training and held-out results")
+    p.add_argument("--gear", action="append", type=int, default=[],
+                   help="train on these gears only (default: every gear)")
+    p.add_argument("--scenario", action="append", default=[],
+                   help="train on these benchmark scenarios only (default: S1 S2 S3 T50)")
     add_cluster_args(p)
     p.set_defaults(func=run)
 
@@ -29,8 +33,16 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from hil.cli.output import end_progress
     from hil.params import build_calibration
-    from hil.studies.tune import tune
+    from hil.studies import robust
+    from hil.studies.tune import TRAINING, tune
 
+    for name, given, known in (("--scenario", args.scenario, robust.SCENARIOS),
+                               ("--gear", args.gear, robust.GEARS)):
+        bad = [g for g in given if g not in known]
+        if bad:
+            raise UsageError(f"{name} {bad[0]}: expected one of "
+                             f"{', '.join(map(str, known))}")
+    cases = robust.cases(args.scenario or TRAINING[0], args.gear or None, TRAINING[1])
     if args.budget < 1:
         raise UsageError(f"--budget {args.budget}: expected at least 1")
     out = Path(args.out)
@@ -42,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.flush()
 
     base = build_calibration({"law": "feedforward"})
-    best, evaluated = tune(base, args.seed, args.budget, cluster_from(args), progress)
+    best, evaluated = tune(base, args.seed, args.budget, cluster_from(args), progress, cases)
     end_progress()
     sys.stderr.write("\n")
     best.save(out)

@@ -93,3 +93,17 @@ def test_the_tuner_is_deterministic_for_its_seed():
     b, rb = tune.tune(base, seed=3, budget=104, cluster=spec, cases=cases)
     assert a == b and [r["x"] for r in ra] == [r["x"] for r in rb]
     assert min(r["score"] for r in ra) <= ra[0]["score"]
+
+
+@pytest.mark.parametrize("args, expected", [
+    (("robust", "--scenario", "S9"), "--scenario S9: expected one of S1, S2, S3, T50, T130"),
+    (("robust", "--param", "mass_kg=1500"), "--param mass_kg: expected an ECU parameter (the "
+     "matrix sets the scenario's and the plant's)"),
+    (("tune", "--out", "x.json", "--gear", "7"), "--gear 7: expected one of 1, 2, 3"),
+    (("tune", "--out", "x.json", "--budget", "0"), "--budget 0: expected at least 1"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, expected):
+    r = subprocess.run([sys.executable, "-m", "hil", *args], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [f"hil: error: {expected}"]
