@@ -101,6 +101,11 @@ class GearCal:
     # the same inertia in every gear, so the loop gain K*n/(Ic+It) is the same as in the
     # lowest gear (where the paper tuned its gains) with K scaled by n_lowest/n (1.0 there)
     gain_scale_q8: int = 256
+    # the slip-closing integral's factor, n/n_lowest (Q8), undoing gain_scale_q8 there: the
+    # slip's dynamics see the flywheel (If, the same in every gear), and an extra torque
+    # dTc lifts the car's acceleration by dTc/Tc of the step in any gear, so closing the
+    # slip wants the same torque, not the gear's gain
+    slip_scale_q8: int = 256
     # the clutch torque per wheel acceleration while it slips, Ic/n: uNm per mrad/s^2, Q8
     # (the feed-forward law's extra torque for a raised desired acceleration)
     jwn_q8: int = 0
@@ -304,7 +309,7 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     training cases; docs/tune/README.md) and are kept as the integers it wrote, so the same
     command reproduces them; the comments give their physical values (at 10 ms; the per-step
     values scale with another task period)."""
-    k = 107 if k_const is None else k_const  # 10.7 N m s/rad, 1st gear (x n1/n per gear)
+    k = 155 if k_const is None else k_const  # 15.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at
 
     def rate(q16: int) -> int:  # a fraction per step
@@ -313,13 +318,13 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     return replace(
         cal, law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
         gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
-        idle_margin_q8=354, idle_offset_unm=27_483_497,  # 1.38 x the carried torque + 27.5 N m
-        ff_start_q8=202, ff_ramp_q16=rate(10_299),  # tip-in: from 0.79 x carried, 64 ms ramp
-        ff_start_tip_out_q8=46, ff_ramp_tip_out_q16=rate(2_129),  # tip-out: 0.18 x, 0.31 s
-        reengage_du_max=136, reengage_du_min=124,  # 0.136 / 0.124 rad/s^2 while closing
-        control_steps=max(1, int(round(78 / per))),  # 0.78 s of control before re-engaging
-        slip_target_raw=108, slip_kp_unm=10_573,  # 2.8 rad/s micro-slip, 0.40 N m per rad/s
-        slip_release_q16=rate(663),  # the micro-slip target falls to 0 over 0.99 s
+        idle_margin_q8=305, idle_offset_unm=24_602_864,  # 1.19 x the carried torque + 24.6 N m
+        ff_start_q8=164, ff_ramp_q16=rate(8_697),  # tip-in: from 0.64 x carried, 75 ms ramp
+        ff_start_tip_out_q8=23, ff_ramp_tip_out_q16=rate(1_250),  # tip-out: 0.09 x, 0.52 s
+        reengage_du_max=55, reengage_du_min=55,  # 0.055 rad/s^2 while closing
+        control_steps=max(1, int(round(72 / per))),  # 0.72 s of control before re-engaging
+        slip_target_raw=352, slip_kp_unm=10_653,  # 9.2 rad/s micro-slip, 0.41 N m per rad/s
+        slip_release_q16=rate(1_349),  # the micro-slip target falls to 0 over 0.49 s
     )
 
 
@@ -347,6 +352,7 @@ def _gear_table(v: VehicleData, gear_scaling: bool = False) -> tuple[GearCal, ..
             gt_q16=_q(-gt * CNM / ACCEL_LSB, 16),
             ifn_q8=_q(v.flywheel_inertia_kg_m2 * v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
             gain_scale_q8=_q(n_low / v.gear_ratios[g], 8) if gear_scaling else 256,
+            slip_scale_q8=_q(v.gear_ratios[g] / n_low, 8) if gear_scaling else 256,
             jwn_q8=_q(v.vehicle_inertia_kg_m2 / v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
         ))
     return tuple(gears)

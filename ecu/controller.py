@@ -26,7 +26,8 @@ from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "TC_MAX_UNM", "clamp_command", "corrected_torque",
            "feedforward_torque", "gain", "idle_clamp", "integrate", "integrator_for",
-           "locked_torque", "reengage_accel_offset", "slip_error", "slip_torque",
+           "locked_torque", "reengage_accel_offset", "slip_closing", "slip_error",
+           "slip_torque",
            "torque_from_integrator"]
 
 TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
@@ -158,3 +159,11 @@ def slip_error(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> i
 def slip_torque(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> int:
     """The micro-slip term (uNm, either sign): ``slip_kp_unm`` per LSB of :func:`slip_error`."""
     return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal.slip_kp_unm)
+
+
+def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,
+                 cal: Calibration) -> int:
+    """What the feed-forward law's re-engagement integrates: :func:`slip_error` times the
+    gear's ``slip_scale_q8``, so the closing torque does not scale with the gear's gain."""
+    scale = gear.slip_scale_q8 if gear is not None else 256
+    return mul_shift_round(slip_error(slip_raw, reengage_steps, cal), scale, 8)

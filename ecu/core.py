@@ -38,7 +38,7 @@ from ecu.controller import (
     integrator_for,
     locked_torque,
     reengage_accel_offset,
-    slip_error,
+    slip_closing,
     slip_torque,
     torque_from_integrator,
 )
@@ -321,7 +321,8 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     du = reengage_accel_offset(w.reengage_du, s.slip,
                                w.steps >= cal.reengage_escalate_steps, cal)
     # the feed-forward law's correction integrates the slip now: the slip surely closes
-    error = slip_error(s.slip, w.steps, cal) if cal.law == LAW_FEEDFORWARD else s.u + du - s.y
+    error = (slip_closing(s.slip, w.steps, s.gear, cal) if cal.law == LAW_FEEDFORWARD
+             else s.u + du - s.y)
     integ = integrate(w.integ, error, k, w.clamp_raw >= full, w.tc_unm <= 0, cal)
     if cal.law == LAW_FEEDFORWARD:
         tc = corrected_torque(_feedforward(w, s, du, cal) + slip_torque(s.slip, w.steps, cal),

@@ -67,6 +67,7 @@ class ReferenceEcu:
     torque: list[float] = field(default_factory=list)  # N m over the event window
     gain: float = 0.0  # N m s/rad applied this period
     gear_scale: float = 1.0  # the engaged gear's gain factor
+    slip_scale: float = 1.0  # ... and its slip-closing factor
     ff_start: float = 0.0  # feed-forward law: N m its ramp starts from
     gear_raw: int = 0
     slip_raw: int = 0  # this period's
@@ -205,6 +206,7 @@ class ReferenceEcu:
         g = self._gains(x.gear_raw) if x.trans_ok else None
         gear = c.gear(x.gear_raw) if x.trans_ok else None
         self.gear_scale = gear.gain_scale_q8 / 256.0 if gear is not None else 1.0
+        self.slip_scale = gear.slip_scale_q8 / 256.0 if gear is not None else 1.0
         self.gear_raw = x.gear_raw
         y, y_pre, tf, u, slip_raw = self._signals(x, ok)
         ramp_n = c.clamp_ramp_raw * CLAMP_LSB_N
@@ -309,8 +311,8 @@ class ReferenceEcu:
             low = abs(slip_raw) <= c.reengage_slip_low_raw
             target = (c.reengage_du_min if low else c.reengage_du_max) * ACCEL_LSB
             self.du = min(max(target, self.du - rate), self.du + rate)
-        self._integrate(self._slip_error(slip_raw, True) * ACCEL_LSB if c.law == LAW_FEEDFORWARD
-                        else u + self.du - y, k, full)
+        self._integrate(self._slip_error(slip_raw, True) * ACCEL_LSB * self.slip_scale
+                        if c.law == LAW_FEEDFORWARD else u + self.du - y, k, full)
         if c.law == LAW_FEEDFORWARD:
             self.tc_nm = max(0.0, self._ff(g, tf, u, self.du) + self._slip_torque(slip_raw, True)
                              + self._correction(k))

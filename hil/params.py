@@ -23,7 +23,7 @@ from plant.scenario import Scenario, ScenarioError, load_scenario
 __all__ = ["ECU_PARAMS", "KNOWN", "MODEL_PARAMS", "SCENARIO_PARAMS", "build_calibration",
            "describe_params", "parse_params", "scenario_with"]
 
-#: the shipped control law: the feed-forward law wins the robustness benchmark (195 misses of
+#: the shipped control law: the feed-forward law wins the robustness benchmark (181 misses of
 #: the targets over its 225 cases against the paper's law's 444; docs/robust); the paper's
 #: law stays one --param away (law=paper) and is what `hil paper` reproduces
 DEFAULT_LAW = "feedforward"

@@ -24,6 +24,7 @@ from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_opt
 from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender
+from plant.compiled import use_compiled
 from plant.node import NodeError, PlantNode
 from plant.options import MODEL_PARAMS, PLANT_PARAMS, SCENARIO_PARAMS, ParamError, parse_items
 from plant.runner import PREROLL_PERIODS, PlantRunner
@@ -121,7 +122,8 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
         if scen_over:
             scenario = scenario.with_overrides(**scen_over)
         net = load_network()
-        runner = PlantRunner(scenario, network=net, **model_over)
+        runner = PlantRunner(scenario, network=net, compiled=use_compiled(0, node=True),
+                             **model_over)
         key = SecOCKey.load(args.key) if args.key else None
         bus = open_bus(args.interface, args.channel,
                        **parse_bus_options(args.bus_option))

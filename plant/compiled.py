@@ -64,17 +64,19 @@ def available() -> bool:
     return True
 
 
-def use_compiled(steps: int, many_runs: bool = False) -> bool:
+def use_compiled(steps: int, many_runs: bool = False, node: bool = False) -> bool:
     """Whether a run of ``steps`` plant steps gets the compiled plant: always with
     ``ANTISHUFFLE_PLANT=compiled`` (an error without numba), never with ``python``, and by
     default where it pays: in a process that runs many runs (a study's worker), or a run of at
-    least :data:`AUTO_MIN_STEPS`."""
+    least :data:`AUTO_MIN_STEPS` -- but not in a plant *node* (a rig's process): compiling
+    its machine code the first time takes seconds in LLVM, during which the node would not
+    answer the signals that stop it (Python runs signal handlers between bytecodes)."""
     choice = _choice()
     if choice == "compiled" and not available():
         raise ValueError(f"{ENV_VAR}=compiled: numba is not installed (pip install numba)")
     if choice == "python" or not available():
         return False
-    return choice == "compiled" or many_runs or steps >= AUTO_MIN_STEPS
+    return choice == "compiled" or (not node and (many_runs or steps >= AUTO_MIN_STEPS))
 
 
 def backend_name(compiled: bool) -> str:

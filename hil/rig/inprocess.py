@@ -18,11 +18,18 @@ from ecu.node import EcuNode
 from hil.rig.faults import Fault, FaultyBus
 from hil.rig.listen import FrameCounter, listen, log_writers
 from hil.rig.result import RigError, RunResult, sent_frames, trace_of
+from plant.compiled import use_compiled
 from plant.node import NodeError, PlantNode
 from plant.runner import PREROLL_PERIODS, PlantRunner
 from plant.scenario import Scenario
 
 __all__ = ["WAIT_ECU_S", "run_virtual"]
+
+
+def _node_runner(scenario: Scenario, net: Network, options: dict[str, Any]) -> PlantRunner:
+    """The plant node's runner: a rig's node runs the Python plant unless asked
+    (``plant.compiled.use_compiled``)."""
+    return PlantRunner(scenario, network=net, compiled=use_compiled(0, node=True), **options)
 
 # Real time: the plant starts its clock only once our ECU answers its probe (at most this
 # long: a slow machine starting two Python processes), so the pre-roll is the ECU's too.
@@ -45,7 +52,7 @@ def run_virtual(scenario: Scenario, cal: Calibration, mode: str, channel: str, n
     # real time: the ECU in a thread of its own, a listener counts (and logs) the frames
     log_bus = can.Bus(interface="virtual", channel=channel)
     notifier, counter, _ = listen(log_bus, net, logs)
-    runner = PlantRunner(scenario, network=net, **model_options)
+    runner = _node_runner(scenario, net, model_options)
     period = runner.steps_per(cal.task_period_us * 1e-6)
     key = SecOCKey(secrets.token_bytes(16))
     plant = PlantNode(runner, plant_bus, net, period, secoc=SecOCReceiver(key),
@@ -98,7 +105,7 @@ def _run_one_thread(scenario: Scenario, cal: Calibration, net: Network, logs: Se
         for b in open_buses:
             b.shutdown()
         raise
-    runner = PlantRunner(scenario, network=net, **model_options)
+    runner = _node_runner(scenario, net, model_options)
     period = runner.steps_per(cal.task_period_us * 1e-6)
     key = SecOCKey(secrets.token_bytes(16))
     injectors = _injectors(plant_bus, ecu_bus, faults, runner, net)

@@ -29,6 +29,9 @@ def test_the_law_is_a_choice_of_the_calibration_and_the_paper_law_is_unchanged()
     assert (FF.law, PAPER.law) == (LAW_FEEDFORWARD, LAW_PAPER)
     assert PAPER.idle_margin_q8 == 0 and all(g.gain_scale_q8 == 256 for g in PAPER.gears)
     assert [g.gain_scale_q8 for g in FF.gears] == [256, 434, 644]  # n1/n: 12.98/7.65, /5.16
+    assert [g.slip_scale_q8 for g in FF.gears] == [256, 151, 102]  # n/n1: closing undoes it
+    for g in FF.gears:  # the slip closes with the same torque per rad/s in every gear
+        assert g.gain_scale_q8 * g.slip_scale_q8 == pytest.approx(65536, rel=0.01)
     with pytest.raises(CalibrationError, match="law 'fast': expected paper or feedforward"):
         calibrate(VEHICLE, law="fast")
 

@@ -89,6 +89,9 @@ def test_the_environment_chooses_the_plant(monkeypatch: pytest.MonkeyPatch) -> N
     assert not compiled.use_compiled(compiled.AUTO_MIN_STEPS - 1)
     assert compiled.use_compiled(compiled.AUTO_MIN_STEPS)
     assert compiled.use_compiled(1, many_runs=True)
+    assert not compiled.use_compiled(10**9, many_runs=True, node=True)  # a rig's node
+    monkeypatch.setenv(compiled.ENV_VAR, "compiled")
+    assert compiled.use_compiled(1, node=True)  # ... unless asked
     monkeypatch.setenv(compiled.ENV_VAR, "fast")
     with pytest.raises(ValueError, match="ANTISHUFFLE_PLANT=fast: expected auto, python or"):
         compiled.use_compiled(1)

@@ -28,7 +28,10 @@ WHY = {
     "shunt_pct": "the first peak: the clutch is still locked while the event is detected "
                  "(40 ms), so the shaft winds up before it slips; worst with a slow actuator",
     "hump_pct": "closing the slip against a mass the ECU does not know (gross) or a high gear",
-    "relock_s": "nominal relock in 1.5-1.9 s: the tuner traded it for clutch wear (<= 1253 J)",
+    "relock_s": "nominal relock in 1.5-1.7 s: the tuner traded it for a gentler lock-up",
+    "slip_energy_j": "S1 nominal in 1st and 2nd gear, 1446 and 1451 J against 1410: 3 % more "
+                     "wear than the paper's programme, for a first peak of 4.3 % instead of "
+                     "its 9.8 % overshoot",
     "lockup_jerk_m_s3": "low friction: the I-correction is still high when the clutch locks",
     "overshoot_pct": "tip-out with a slow or late actuator: the clutch opens after the shaft "
                      "has unwound into its backlash",
