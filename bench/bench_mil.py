@@ -1,6 +1,6 @@
 """Benchmark: the in-process loop (``--mil``) with the Python and the compiled plant.
 
-    python bench/bench_mil.py [--repeats N]
+    python bench/bench_mil.py [--repeats N] [--param law=paper]
 
 Prints, for S1 closed loop with 60 s simulated:
 * x real time of the loop alone (best and median of N runs in one process, the compiled
@@ -22,7 +22,7 @@ import subprocess
 import sys
 import time
 
-from hil.params import build_calibration
+from hil.params import build_calibration, parse_params
 from hil.rig import mil
 from plant import physics
 from plant.params import default_params
@@ -38,9 +38,12 @@ LOCKED_STEP = ("step_flat", "_actuator_force_n", "_engine_torque_nm", "_tyre",
                "_resistance_n", "_bodies", "_solve")
 
 
+_ECU: dict[str, object] = {}  # the ECU --param choices (main sets them)
+
+
 def _loop_s(compiled: bool, repeats: int) -> list[float]:
     scenario = load_scenario("tip-in").with_overrides(duration_s=DURATION_S)
-    cal = build_calibration({})
+    cal = build_calibration(dict(_ECU))
     mil.run(scenario.with_overrides(duration_s=1.0), cal, compiled=compiled)  # warm
     walls = []
     for _ in range(repeats):
@@ -53,8 +56,9 @@ def _loop_s(compiled: bool, repeats: int) -> list[float]:
 def _command_s(plant: str) -> float:
     env = dict(os.environ, ANTISHUFFLE_PLANT=plant)
     t0 = time.perf_counter()
+    ecu = [a for p in _ECU.items() for a in ("--param", f"{p[0]}={p[1]}")]
     subprocess.run([sys.executable, "-m", "hil", "run", "tip-in", "--mil", "--param",
-                    f"duration_s={DURATION_S:g}"], env=env, check=True,
+                    f"duration_s={DURATION_S:g}", *ecu], env=env, check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return time.perf_counter() - t0
 
@@ -74,7 +78,7 @@ def _ecu_share(compiled: bool) -> tuple[float, int]:
     mil.ecu_step = timed
     try:
         mil.run(load_scenario("tip-in").with_overrides(duration_s=DURATION_S),
-                build_calibration({}), compiled=compiled)
+                build_calibration(dict(_ECU)), compiled=compiled)
     finally:
         mil.ecu_step = real
     return spent[0], spent[1]
@@ -121,9 +125,11 @@ def _plant_step_s(compiled: bool, steps: int = 60_000) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--param", action="append", default=[], help="ECU choices (law=paper)")
     args = ap.parse_args()
-    print(f"S1 closed loop, {DURATION_S:g} s simulated, in one process (--mil); "
-          f"{args.repeats} runs each")
+    _ECU.update(parse_params(args.param)[2])
+    print(f"S1 closed loop, {DURATION_S:g} s simulated, in one process (--mil), "
+          f"{' '.join(args.param) or 'shipped'} calibration; {args.repeats} runs each")
     for label, flag in (("python", False), ("compiled", True)):
         walls = _loop_s(flag, args.repeats)
         best, med = min(walls), statistics.median(walls)
