@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ecu.calibration import Calibration, CalibrationError, calibrate
+from ecu.calibration import GAIN_LSB, Calibration, CalibrationError, calibrate
 from hil.errors import UsageError
 from hil.vehicle import vehicle_data
 from plant.options import (
@@ -37,6 +37,8 @@ ECU_PARAMS: dict[str, Param] = {p.name: p for p in (
           help="all three constant gains (with schedule=constant)"),
     Param("schedule", str, choices=("paper", "constant"), help="gain programme"),
     Param("law", str, choices=("paper", "feedforward"), help="control law"),
+    # the paper's law's cap on a gain programme (500 shipped): 5000 is "uncapped" for S1-S3
+    Param("gain_max", float, "N m s/rad", 50.0, 5000.0, help="the gain programmes' cap"),
     Param("gain_form", str, choices=("after", "inside"), help="where the gain sits"),
     Param("task_period_ms", float, "ms", choices=(5.0, 10.0), help="ECU task period"),
 )}
@@ -91,9 +93,12 @@ def build_calibration(ecu: dict[str, Any], calibration_file: str | None = None) 
             raise UsageError(f"--calibration {calibration_file}: {exc}") from None
     period_ms = ecu.get("task_period_ms", 10.0)
     try:
-        return calibrate(vehicle_data(default_params()), period_ms / 1000.0,
-                         schedule=ecu.get("schedule", "paper"),
-                         gain_form=ecu.get("gain_form", "after"), gain=ecu.get("gain"),
-                         law=ecu.get("law", DEFAULT_LAW))
+        cal = calibrate(vehicle_data(default_params()), period_ms / 1000.0,
+                        schedule=ecu.get("schedule", "paper"),
+                        gain_form=ecu.get("gain_form", "after"), gain=ecu.get("gain"),
+                        law=ecu.get("law", DEFAULT_LAW))
+        if "gain_max" in ecu:
+            cal = cal.with_changes(gain_max=int(round(ecu["gain_max"] / GAIN_LSB)))
+        return cal
     except CalibrationError as exc:
         raise UsageError(f"--param: {exc}") from None

@@ -64,9 +64,12 @@ def paper_cases(bus: bool = False, reduced: bool = False) -> list[Case]:
     gains = (500, 290, 235) if reduced else tuple(PAPER_TABLE3)
     for k in gains:
         add(f"t3-k{k}", "tip-in", _CONST, f"gain={k}")
+        # the same with a 1.5x stiffer tyre: less slip lead against the ECU's 40 ms window
+        add(f"t3-k{k}-stiff", "tip-in", _CONST, f"gain={k}", "tyre_stiffness_scale=1.5")
     add("gp-s1", "tip-in", "schedule=paper")
     add("gp-s2", "tip-in-backlash", "schedule=paper")
     add("gp-s1-inside", "tip-in", "schedule=paper", "gain_form=inside")
+    add("gp-s1-uncapped", "tip-in", "schedule=paper", "gain_max=5000")
     add("lag-s1", "tip-in", _CONST, "actuator_tau_s=0.1")
     add("mu-up", "tip-in", _CONST, "mu_scale=1.1")
     add("mu-down", "tip-in", _CONST, "mu_scale=0.9")
@@ -246,8 +249,8 @@ def _robust_section(r: Runs) -> list[str]:
 
 def _table3_section(r: Runs, out: Path) -> list[str]:
     lines = ["## Table 3: S1 with constant gains (Figs. 28-29)", "",
-             "| K | paper overshoot % | ours (first peak) % | paper t s | ours t s |",
-             "|---|---|---|---|---|"]
+             "| K | paper overshoot % | ours (first peak) % | paper t s | ours t s | "
+             "ours, 1.5x stiffer tyre % |", "|---|---|---|---|---|---|"]
     gains = [gain for gain in PAPER_TABLE3 if f"t3-k{gain}" in r]
     shunts, earlier = [], []
     for gain in gains:
@@ -256,8 +259,10 @@ def _table3_section(r: Runs, out: Path) -> list[str]:
         shunts.append(res["shunt_pct"])
         if pt is not None and res["t_shunt_s"] is not None:
             earlier.append(pt - res["t_shunt_s"])
+        stiff = r.get(f"t3-k{gain}-stiff")
         lines.append(f"| {gain} | {_fmt(po)} | {_fmt(res['shunt_pct'])} | {_fmt(pt)} | "
-                     f"{_fmt(res['t_shunt_s'])} |")
+                     f"{_fmt(res['t_shunt_s'])} | "
+                     f"{_fmt(stiff['shunt_pct']) if stiff else '-'} |")
     rising = all(a >= b for a, b in zip(shunts, shunts[1:], strict=False))
     none_low = shunts[-1] == 0.0
     timing = (f"{min(earlier):.2f} to {max(earlier):.2f} s earlier" if earlier else
@@ -266,7 +271,10 @@ def _table3_section(r: Runs, out: Path) -> list[str]:
               "overshoot rises with K and is absent at K = 235. Our peaks come "
               f"{timing} than the paper's: its full model (unpublished tyre data, clutch "
               "radius, clamp range) differs, and our ECU measures acceleration through a 40 ms "
-              "wheel-speed difference at 10 ms.", ""]
+              "wheel-speed difference at 10 ms. The controlled shunt depends on the tyre: its "
+              "slip leads the wheel speed ahead of the car and offsets part of that 40 ms lag; "
+              "with a 1.5x stiffer tyre (last column) the lead shrinks and the shunt grows.",
+              ""]
     _fig(out / "fig28_29_gains.png", [
         ("accel [m/s²]", [(r[f"t3-k{k}"], "accel_m_s2", f"K = {k}") for k in gains]),
         ("slip [rad/s]", [(r[f"t3-k{k}"], "slip_rad_s", f"K = {k}") for k in gains])],
@@ -279,7 +287,8 @@ def _gain_programme_section(r: Runs, out: Path) -> tuple[dict[str, float], list[
              "| case | slip area rad | friction J | overshoot % | relock s |",
              "|---|---|---|---|---|"]
     rows = [("S1 K = 250", "s1-k250"), ("S1 K = 235", "t3-k235"), ("S1 Eq. 35 (gain after)",
-            "gp-s1"), ("S1 Eq. 35 (gain inside)", "gp-s1-inside"), ("S2 K = 150", "s2-k150"),
+            "gp-s1"), ("S1 Eq. 35 (gain inside)", "gp-s1-inside"),
+            ("S1 Eq. 35 uncapped (gain_max 5000)", "gp-s1-uncapped"), ("S2 K = 150", "s2-k150"),
             ("S2 Eq. 36 (gain after)", "gp-s2")]
     for name, key in rows:
         if key in r:
@@ -292,7 +301,7 @@ def _gain_programme_section(r: Runs, out: Path) -> tuple[dict[str, float], list[
     lines += ["", f"Verdict: slip area cut {f1:.1f}x on S1 and {f2:.1f}x on S2 (paper: ~10x): "
               "smaller than claimed. Only the gain *after* the integrator cuts it; closing the "
               "slip needs If*slip of torque impulse, which the car feels as a "
-              f"{humps[0]:.1f}-{humps[1]:.1f} % hump.", ""]
+              f"{humps[0]:.1f}-{humps[1]:.1f} % hump." + _uncapped_sentence(r), ""]
     _fig(out / "fig30_35_gain_programs.png", [
         ("accel [m/s²]", [(r["gp-s1"], "accel_m_s2", "S1 Eq. 35"),
                           (r["gp-s2"], "accel_m_s2", "S2 Eq. 36")]),
@@ -303,6 +312,15 @@ def _gain_programme_section(r: Runs, out: Path) -> tuple[dict[str, float], list[
                           (r["gp-s2"], "slip_rad_s", "S2 Eq. 36")])],
         "Figs. 30-35: gain programmes")
     return {"s1_vs_k250": f1, "s2_vs_k150": f2}, lines
+
+
+def _uncapped_sentence(r: Runs) -> str:
+    """How much of the programme's slip cut the 500 N m s/rad cap costs."""
+    if "gp-s1-uncapped" not in r:
+        return ""
+    f = r["s1-k250"]["slip_area_rad"] / r["gp-s1-uncapped"]["slip_area_rad"]
+    return (f" The cap of 500 N m s/rad is not what holds it back: without it (gain_max 5000) "
+            f"the S1 cut is {f:.1f}x.")
 
 
 def _sensitivity_section(r: Runs, out: Path) -> list[str]:
