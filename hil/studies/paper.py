@@ -81,6 +81,7 @@ def paper_cases(bus: bool = False, reduced: bool = False) -> list[Case]:
     return cases
 
 
+EVENT_S = 0.5  # the shipped scenarios' event time
 _FF = "law=feedforward"
 _PAPER = "law=paper"
 #: (label, scenario, params): the paper's cases again with the feed-forward law
@@ -314,6 +315,19 @@ def _gain_programme_section(r: Runs, out: Path) -> tuple[dict[str, float], list[
     return {"s1_vs_k250": f1, "s2_vs_k150": f2}, lines
 
 
+def _lag_sentence(lag: dict[str, Any]) -> str:
+    """Why the lag's overshoot grows: the actuator's clamp at the first peak."""
+    series, t_peak = lag.get("series", {}), lag.get("t_shunt_s") or lag.get("t_peak_s")
+    if t_peak is None or "clamp_force_n" not in series:
+        return ""
+    t = np.asarray(series["t_s"])
+    k = int(np.argmin(np.abs(t - (EVENT_S + t_peak))))
+    return (f" It is the slowed release from full clamp: at the first peak ({t_peak:.2f} s "
+            f"after the event) the actuator still applies {series['clamp_force_n'][k]:.0f} N "
+            f"against a request of {series['clamp_cmd_n'][k]:.0f} N, so the clutch stays "
+            "locked through the shunt.")
+
+
 def _uncapped_sentence(r: Runs) -> str:
     """How much of the programme's slip cut the 500 N m s/rad cap costs."""
     if "gp-s1-uncapped" not in r:
@@ -345,7 +359,7 @@ def _sensitivity_section(r: Runs, out: Path) -> list[str]:
               f" (slip area {base['slip_area_rad']:.1f} -> {lag['slip_area_rad']:.1f} rad, "
               f"overshoot {base['overshoot_pct']:.1f} -> {lag['overshoot_pct']:.1f} %); "
               f"friction +-10 %: overshoot {down['overshoot_pct']:.1f} / {up['overshoot_pct']:.1f} "
-              f"% against {base['overshoot_pct']:.1f} %.", ""]
+              f"% against {base['overshoot_pct']:.1f} %." + _lag_sentence(lag), ""]
     _fig(out / "fig36_37_actuator_lag.png", [
         ("accel [m/s²]", [(base, "accel_m_s2", "no lag"), (lag, "accel_m_s2", "T = 0.1 s")]),
         ("slip [rad/s]", [(base, "slip_rad_s", "no lag"), (lag, "slip_rad_s", "T = 0.1 s")])],
