@@ -188,9 +188,13 @@ def _cached(numba: Any, fn: Callable[..., Any]) -> Any:
     """``numba.njit(fn, cache=True)`` with the cache in :func:`cache_dir`. The one place we
     set numba's configuration (``numba.config.CACHE_DIR``, the setting behind its documented
     ``NUMBA_CACHE_DIR``) from code; restored at once, so other numba users see theirs.
-    ``tests/plant/test_compiled.py`` fails if numba stops writing there."""
+    ``tests/plant/test_compiled.py`` fails if numba stops writing there. Where the folder
+    cannot be made (a read-only home), the kernels compile in memory, once per process."""
     folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return numba.njit(fn)
     saved = numba.config.CACHE_DIR
     numba.config.CACHE_DIR = str(folder)
     try:

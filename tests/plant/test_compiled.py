@@ -133,3 +133,14 @@ def test_the_plant_record_is_one_row_per_step_in_series_order() -> None:
     arrays = r.arrays()
     assert list(arrays) == list(SERIES)
     assert arrays["t_s"].tolist() == pytest.approx([0.001, 0.002, 0.003])
+
+
+def test_a_home_that_cannot_hold_the_cache_compiles_in_memory(tmp_path, monkeypatch):
+    import numba
+
+    blocked = tmp_path / "file"
+    blocked.write_text("not a folder")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocked))  # the cache folder cannot be made
+    kernel = compiled._cached(numba, compiled.constants_from_array)
+    c = PlantModel(default_params(), 1).constants
+    assert kernel(np.array(c, dtype=float)) == c
