@@ -32,15 +32,20 @@ SENSOR_SIGNALS = tuple((msg, name) for msg, names in SENSOR_LAYOUT for name in n
 _tables: dict[int, tuple[Network, np.ndarray, list[list[float]]]] = {}
 
 
-def sensor_table(net: Network) -> np.ndarray:
-    """Each sensor signal's (minimum, maximum, offset, scale), one row per
-    :data:`SENSOR_SIGNALS` entry, looked up once per network."""
+def _entry(net: Network) -> tuple[Network, np.ndarray, list[list[float]]]:
+    """The network's sensor table, as an array and as lists, looked up once per network."""
     hit = _tables.get(id(net))
     if hit is None or hit[0] is not net:
         sigs = [net.spec(msg).signals[name] for msg, name in SENSOR_SIGNALS]
         table = np.array([(s.minimum, s.maximum, s.offset, s.scale) for s in sigs])
         hit = _tables[id(net)] = (net, table, table.tolist())
-    return hit[1]
+    return hit
+
+
+def sensor_table(net: Network) -> np.ndarray:
+    """Each sensor signal's (minimum, maximum, offset, scale), one row per
+    :data:`SENSOR_SIGNALS` entry."""
+    return _entry(net)[1]
 
 
 def sensor_phys(omega_e_rad_s: float, omega_t_rad_s: float, omega_w_rad_s: float,
@@ -65,10 +70,8 @@ def frames_from_values(raw: list[int]) -> dict[str, dict[str, int]]:
 def sensor_values_raw(net: Network, phys: tuple[float, ...]) -> list[int]:
     """:func:`sensor_phys`'s values as raw DBC values, each saturated at its signal's DBC
     range (a sensor reads its full scale beyond it), then rounded half up."""
-    sensor_table(net)
-    rows = _tables[id(net)][2]
     return [rounded_raw(min(max(v, lo), hi), offset, scale)
-            for v, (lo, hi, offset, scale) in zip(phys, rows, strict=True)]
+            for v, (lo, hi, offset, scale) in zip(phys, _entry(net)[2], strict=True)]
 
 
 def sensor_frames_raw(net: Network, omega_e_rad_s: float, omega_t_rad_s: float,

@@ -32,18 +32,22 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def check_names(args: argparse.Namespace, *options: tuple[str, Any]) -> None:
+    """Each ``--OPTION`` value among the matrix's names, or one clear error."""
+    for option, known in options:
+        bad = [v for v in getattr(args, option) if v not in known]
+        if bad:
+            raise UsageError(f"--{option} {bad[0]}: expected one of "
+                             f"{', '.join(map(str, known))}")
+
+
 def run(args: argparse.Namespace) -> int:
     from hil.params import build_calibration, parse_params
     from hil.studies import robust
     from hil.studies.robust_report import write_report
 
-    for name, given, known in (("--scenario", args.scenario, robust.SCENARIOS),
-                               ("--gear", args.gear, robust.GEARS),
-                               ("--perturbation", args.perturbation, robust.PERTURBATIONS)):
-        bad = [g for g in given if g not in known]
-        if bad:
-            raise UsageError(f"{name} {bad[0]}: expected one of "
-                             f"{', '.join(map(str, known))}")
+    check_names(args, ("scenario", robust.SCENARIOS), ("gear", robust.GEARS),
+                ("perturbation", robust.PERTURBATIONS))
     scen, model, ecu = parse_params(args.param)
     if scen or model:
         raise UsageError(f"--param {next(iter({**scen, **model}))}: expected an ECU parameter "

@@ -32,16 +32,12 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hil.cli.output import end_progress
+    from hil.cli.robust import check_names
     from hil.params import build_calibration
     from hil.studies import robust
     from hil.studies.tune import TRAINING, tune
 
-    for name, given, known in (("--scenario", args.scenario, robust.SCENARIOS),
-                               ("--gear", args.gear, robust.GEARS)):
-        bad = [g for g in given if g not in known]
-        if bad:
-            raise UsageError(f"{name} {bad[0]}: expected one of "
-                             f"{', '.join(map(str, known))}")
+    check_names(args, ("scenario", robust.SCENARIOS), ("gear", robust.GEARS))
     cases = robust.cases(args.scenario or TRAINING[0], args.gear or None, TRAINING[1])
     if args.budget < 1:
         raise UsageError(f"--budget {args.budget}: expected at least 1")
