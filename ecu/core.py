@@ -9,8 +9,9 @@ Sequence of one event (modes are the DBC's ``EcuMode``):
 IDLE (full clamp) -> TIP_IN / TIP_IN_BACKLASH / TIP_OUT on a debounced pedal rate: the I-law
 runs for ``control_steps`` -> REENGAGE: the I-law goes on, at the gain it ended with, towards
 a slightly higher acceleration that closes the slip (escalating without a cap after
-``reengage_escalate_steps``, which bounds the time); once the slip stays under
-``lock_slip_raw`` for ``lock_confirm_steps`` the clamp ramps back to full -> IDLE.
+``reengage_escalate_steps``); once the slip stays under ``lock_slip_raw`` for
+``lock_confirm_steps`` the clamp ramps back to full -> IDLE. After ``reengage_timeout_steps``
+the clamp ramps to full whatever the slip: the bound on relock for any calibration.
 
 Faults: if the pedal, engine, wheel-speed or transmission inputs are invalid (the receiver's
 E2E, timeout and range checks) the ECU drops any intervention, ramps the clamp back to full
@@ -311,10 +312,14 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     IDLE."""
     full = cal.clamp_max_raw
     k = gain(w.event_mode, w.event_steps, cal, _scale(s.gear))
+    overdue = w.steps >= cal.reengage_timeout_steps  # for good: to full clamp, and IDLE
+    if overdue:  # only once the clutch is locked there
+        w = w._replace(ramping=True)
     if w.ramping:
-        target = idle_clamp(s.tf_cnm, s.y, s.gear, cal)
+        target = full if overdue else idle_clamp(s.tf_cnm, s.y, s.gear, cal)
         clamp_raw = min(_ramp_up(w.clamp_raw, cal), max(target, w.clamp_raw))
-        if clamp_raw >= target:  # (gain and torque: step() reports 0 in IDLE)
+        if clamp_raw >= target and (not overdue or s.lock_count >= cal.lock_confirm_steps):
+            # (gain and torque: step() reports 0 in IDLE)
             return w._replace(mode=IDLE, steps=0, integ=0, reengage_du=0, ramping=False,
                               clamp_raw=clamp_raw)
         return w._replace(gain=k, clamp_raw=clamp_raw)

@@ -296,11 +296,14 @@ class ReferenceEcu:
                   slip_raw: int, full: float) -> None:
         c = self.cal
         k = self.gain = self._gain(self.event_mode, self.event_steps)
+        overdue = self.steps >= c.reengage_timeout_steps
+        self.ramping = self.ramping or overdue
         if self.ramping:
-            target = self._idle_clamp(g, tf, y, full)
+            target = full if overdue else self._idle_clamp(g, tf, y, full)
             self.clamp_n = min(self.clamp_n + c.clamp_ramp_raw * CLAMP_LSB_N,
                                max(target, self.clamp_n))
-            if self.clamp_n >= target - 1e-9:
+            if self.clamp_n >= target - 1e-9 and (
+                    not overdue or self.lock_count >= c.lock_confirm_steps):
                 self.mode, self.steps, self.integ, self.tc_nm = IDLE, 0, 0.0, 0.0
                 self.ramping = False
             return

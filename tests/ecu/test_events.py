@@ -204,6 +204,8 @@ def test_the_tip_out_feed_forward_lasts_while_the_engine_torque_still_falls(cal,
 
 def test_a_gain_beyond_the_signals_range_reports_its_ceiling(cal):
     """GainActual's 65535 means "not available": 65534 at most, whatever the calibration."""
-    c = replace(cal, gain_tip_in=70_000, gain_max=70_000)
+    # the largest accepted gain, four times over in a gear scaled by 4.0: 80 000 LSB
+    c = replace(cal, gain_tip_in=20_000, gain_max=65_534, schedule=0,
+                gears=tuple(replace(g, gain_scale_q8=1024) for g in cal.gears))
     rows = trace(c, [tip(k) for k in range(20)])
     assert max(o.gain_raw for _, o in rows) == 65534

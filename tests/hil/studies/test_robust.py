@@ -95,6 +95,18 @@ def test_the_tuner_is_deterministic_for_its_seed():
     assert min(r["score"] for r in ra) <= ra[0]["score"]
 
 
+def test_the_shipped_default_is_the_file_the_tuner_wrote():
+    """docs/tune/calibration.json is what `hil tune --seed 1 --budget 780` wrote (make docs);
+    the feed-forward law's defaults must be exactly it, or the tuning and the shipped
+    calibration have drifted apart."""
+    from pathlib import Path
+
+    from ecu.calibration import Calibration
+
+    written = Calibration.load(Path(__file__).parents[3] / "docs" / "tune" / "calibration.json")
+    assert written == build_calibration({"law": "feedforward"})
+
+
 @pytest.mark.parametrize("args, expected", [
     (("robust", "--scenario", "S9"), "--scenario S9: expected one of S1, S2, S3, T50, T130"),
     (("robust", "--param", "mass_kg=1500"), "--param mass_kg: expected an ECU parameter (the "
