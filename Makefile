@@ -6,7 +6,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test test-fast lint bench docs mutation clean
+.PHONY: demo test test-fast ccore-b2b lint bench docs mutation clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -16,14 +16,25 @@ demo: $(BIN)/python
 	$(BIN)/python -m pip install -q .
 	$(BIN)/hil run tip-in --out out/demo
 
-# The project is installed (not editable) so the tests run against what `pip install .` ships.
+# The project is installed (not editable) so the tests run against what `pip install .` ships;
+# the C core is also built in place (ecu/_ecu_c*.so, git-ignored) for the checkout the tests
+# import. The C core's checks skip what a missing gcc or cppcheck cannot do, and say so;
+# under CI=true (.ci/run) they fail instead.
 test: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[test]'
+	$(BIN)/python ecu/c/build_ffi.py > /dev/null || echo "make: the C core did not build in place: its tests skip"
 	$(BIN)/python -m pytest -q
 
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[test]'
+	$(BIN)/python ecu/c/build_ffi.py > /dev/null || echo "make: the C core did not build in place: its tests skip"
 	$(BIN)/python -m pytest -q -m "not slow"
+
+# The C core against the Python core on 100 000 random traces (~10 min), not in CI
+ccore-b2b: $(BIN)/python
+	$(BIN)/python -m pip install -q '.[test]'
+	$(BIN)/python ecu/c/build_ffi.py > /dev/null
+	ANTISHUFFLE_B2B_EXAMPLES=100000 $(BIN)/python -m pytest -q tests/ecu/c -k random
 
 lint: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[dev]'

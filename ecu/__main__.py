@@ -2,7 +2,7 @@
 
     python -m ecu --calibration FILE [--lockstep|--realtime] [-i INTERFACE] [-c CHANNEL]
                   [--bus-option NAME=VALUE ...]
-                  [--max-s S] [--stats FILE.json]
+                  [--max-s S] [--stats FILE.json] [--core python|c]
 
 ``hil calibrate --out FILE`` writes a calibration. Stops on the plant's end-of-run sync (or
 after ``--max-s``, or on SIGTERM/Ctrl-C) and writes its counters to ``--stats``. Exit status:
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 
@@ -21,6 +22,7 @@ from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network
 from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration, CalibrationError
+from ecu.cores import CORES, ENV_VAR
 from ecu.node import EcuNode
 
 
@@ -43,8 +45,13 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     ap.add_argument("--stats", help="write the node's counters here (.json)")
     ap.add_argument("--key", help="SecOC key file: authenticate the frames the DBC "
                     "declares secured")
+    ap.add_argument("--core", choices=CORES, help="which ECU core steps: python (the "
+                    "specification) or c (its C twin, ecu/c/); default ANTISHUFFLE_ECU_CORE, "
+                    "else python")
     ap.set_defaults(mode="realtime")
     args = ap.parse_args(argv)
+    if args.core:
+        os.environ[ENV_VAR] = args.core
     try:
         cal = Calibration.load(args.calibration)
         net = load_network()
@@ -60,8 +67,13 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     if key is None:
         print("ecu: warning: no --key: secured frames go out unauthenticated and are used "
               "unverified", file=sys.stderr)
-    node = EcuNode(cal, bus, net, SecOCSender(key) if key else None,
-                   SecOCReceiver(key) if key else None)
+    try:
+        node = EcuNode(cal, bus, net, SecOCSender(key) if key else None,
+                       SecOCReceiver(key) if key else None)
+    except ValueError as exc:  # the ECU core asked for is not there
+        print(f"ecu: error: {exc}", file=sys.stderr)
+        bus.shutdown()
+        return 2
     cpu = CpuMeter()
     try:
         if args.mode == "lockstep":

@@ -32,7 +32,8 @@ from dbc.ids import IntrusionDetector
 from dbc.network import Network
 from dbc.secoc import SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration
-from ecu.core import EcuOutputs, initial_state, step
+from ecu.core import EcuOutputs
+from ecu.cores import make_core
 from ecu.io import ECU_RX, ECU_TX, inputs_from_raw, outputs_to_raw
 
 __all__ = ["END_OF_RUN", "PROBE", "EcuNode", "EcuStats"]
@@ -89,7 +90,7 @@ class EcuNode:
         period_s = cal.task_period_us * 1e-6
         self.ids = IntrusionDetector([network.spec(n) for n in ECU_RX], period_s)
         self.rx = Receiver(network, [*ECU_RX, "HARNESS_SYNC"], verifier, self.ids)
-        self.state = initial_state(cal)
+        self.core = make_core(cal)
         self.stats = EcuStats()
         self.last: EcuOutputs | None = None
         self._engine_rx_s: float | None = None  # E2E time of the latest EMS_1 (sample age)
@@ -129,7 +130,7 @@ class EcuNode:
         """Everything the node counted, for the harness (JSON-ready)."""
         out = self.stats.as_dict(self.e2e_counts(), self.rx.unknown_frames) | {
             "requests_raw": self.stats.requests_raw, "modes": self.stats.modes,
-            "intrusion": vars(self.ids.stats)}
+            "intrusion": vars(self.ids.stats), "core": self.core.name}
         if self.verifier is not None:
             out["secoc"] = vars(self.verifier.stats)
         return out
@@ -155,7 +156,7 @@ class EcuNode:
         valid: dict[str, dict[str, bool]] = {}
         for name in ECU_RX:
             raw[name], valid[name] = self.rx.signals(name)
-        self.state, out = step(self.state, inputs_from_raw(raw, valid), self.cal)
+        out = self.core.step(inputs_from_raw(raw, valid))
         if self.stats.steps % self._diag_every == 0:
             self._send_freshness()  # first, so even the first request can be verified
         for name, values in outputs_to_raw(out).items():

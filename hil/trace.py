@@ -19,6 +19,7 @@ class Trace:
     gear: int
     series: dict[str, np.ndarray] = field(default_factory=dict)
     plant_backend: str = ""  # which plant made it (plant.compiled.backend_name), if known
+    ecu_core: str = ""  # which ECU core ran (ecu.cores: python or c; "" without control)
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.series[key]

@@ -43,6 +43,7 @@ from hil.cli import (
     busload,
     calibrate,
     decode,
+    ecu_core,
     faults,
     model,
     montecarlo,
@@ -89,6 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for sig in (signal.SIGTERM, signal.SIGHUP):  # stop as Ctrl-C does: every child, every file
         signal.signal(sig, _interrupt)
     try:
+        ecu_core.apply(args)
         return int(args.func(args))
     except HilError as exc:
         end_progress()

@@ -1,10 +1,14 @@
-"""``hil calibrate [--param NAME=VALUE ...] [--out FILE]``: the ECU calibration as JSON."""
+"""``hil calibrate [--param NAME=VALUE ...] [--calibration FILE] [--out FILE]
+[--c-header FILE]``: the ECU calibration as JSON, and as a C initialiser for the C core."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
+from ecu.calibration import Calibration, CalibrationError
+from ecu.cheader import c_header
 from hil.errors import UsageError
 from hil.params import build_calibration, parse_params
 
@@ -13,18 +17,35 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("calibrate", help="print or save the ECU calibration")
     p.add_argument("--param", action="append", metavar="NAME=VALUE",
                    help="gain, schedule, gain_form, task_period_ms")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="start from this calibration file instead of building one")
     p.add_argument("--out", metavar="FILE", help="write JSON here instead of printing")
+    p.add_argument("--c-header", metavar="FILE",
+                   help="write it as a const ecu_cal_t initialiser for ecu/c/ecu_core.h")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     _, _, ecu_over = parse_params(args.param or [])
-    cal = build_calibration(ecu_over)
-    if args.out:
+    if args.calibration:
+        if ecu_over:
+            raise UsageError("--param with --calibration: expected one of them")
         try:
-            cal.save(args.out)
+            cal = Calibration.load(args.calibration)
         except OSError as exc:
-            raise UsageError(f"--out {args.out}: {exc.strerror}") from None
+            raise UsageError(f"--calibration {args.calibration}: {exc.strerror}") from None
+        except CalibrationError as exc:
+            raise UsageError(f"--calibration {args.calibration}: {exc}") from None
     else:
+        cal = build_calibration(ecu_over)
+    for option, path, text in (("--out", args.out, cal.to_json() + "\n"),
+                               ("--c-header", args.c_header, c_header(cal) if args.c_header
+                                else "")):
+        if path:
+            try:
+                Path(path).write_text(text, encoding="utf-8")
+            except OSError as exc:
+                raise UsageError(f"{option} {path}: {exc.strerror}") from None
+    if not args.out and not args.c_header:
         print(cal.to_json())
     return 0

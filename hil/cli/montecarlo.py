@@ -8,6 +8,7 @@ import argparse
 import json
 from typing import Any
 
+from hil.cli import ecu_core
 from hil.cli.cluster import add_cluster_args, cluster_from
 
 
@@ -22,6 +23,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--out", metavar="DIR", help="results, report and figures (resumable)")
     p.add_argument("--json", action="store_true")
     add_cluster_args(p)
+    ecu_core.add_argument(p)
     p.set_defaults(func=run)
 
 

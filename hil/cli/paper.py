@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from hil.cli import ecu_core
 from hil.cli.cluster import add_cluster_args, cluster_from
 
 
@@ -14,6 +15,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--bus", action="store_true", help="controlled runs over the lock-step rig")
     add_cluster_args(p)
+    ecu_core.add_argument(p)
     p.set_defaults(func=run)
 
 

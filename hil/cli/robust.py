@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from hil.cli import ecu_core
 from hil.cli.cluster import add_cluster_args, cluster_from
 from hil.errors import UsageError
 
@@ -29,6 +30,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--perturbation", action="append", default=[],
                    help="only these perturbations")
     add_cluster_args(p)
+    ecu_core.add_argument(p)
     p.set_defaults(func=run)
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.analysis.kpi import trace_kpis
+from hil.cli import ecu_core
 from hil.cli.output import end_progress, print_table, progress_for
 from hil.errors import UsageError
 from hil.params import build_calibration, describe_params, parse_params, scenario_with
@@ -54,6 +55,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--fault", action="append", metavar="SPEC",
                    help="inject MESSAGE:KIND[:SIGNAL=RAW][@T1-T2][~P] (lock-step, virtual)")
     p.add_argument("--json", action="store_true", help="print JSON")
+    ecu_core.add_argument(p)
     p.set_defaults(func=main, mode=None)
 
 
@@ -101,7 +103,8 @@ def main(args: argparse.Namespace) -> int:
     kpis = trace_kpis(res.trace)
     result: dict[str, Any] = {"scenario": spec.scenario.name, "gear": spec.scenario.gear,
                               "control": spec.calibration is not None, "mode": spec.mode,
-                              "plant": res.plant_backend, **kpis}
+                              "plant": res.plant_backend, "ecu_core": res.ecu_core or None,
+                              **kpis}
     if res.on_bus:
         result["bus"] = res.bus_figures()
     if out_dir is not None:
@@ -118,7 +121,8 @@ def main(args: argparse.Namespace) -> int:
         f"ECU {cal.task_period_us / 1000:g} ms, "
         f"{'paper gain programs' if cal.schedule else 'constant gain'}")
     print_table(f"{spec.scenario.title} (gear {spec.scenario.gear}, {what}, {spec.mode})", kpis)
-    print(f"plant: {res.plant_backend}; {res.wall_s:.2f} s wall "
+    core = f"; ECU core: {res.ecu_core}" if res.ecu_core else ""
+    print(f"plant: {res.plant_backend}{core}; {res.wall_s:.2f} s wall "
           f"({spec.scenario.duration_s / res.wall_s:.0f}x real time)")
     if res.on_bus:
         _print_bus(res)

@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from hil.cli import ecu_core
 from hil.cli.cluster import add_cluster_args, cluster_from
 from hil.studies.sweep import Case, expand_sweep, run_cases
 
@@ -26,6 +27,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--out", metavar="DIR", help="stream results to DIR/results.jsonl; resume")
     add_cluster_args(p)
     p.add_argument("--json", action="store_true")
+    ecu_core.add_argument(p)
     p.set_defaults(func=run)
 
 

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from hil.cli import ecu_core
 from hil.cli.cluster import add_cluster_args, cluster_from
 from hil.errors import UsageError
 
@@ -27,6 +28,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--scenario", action="append", default=[],
                    help="train on these benchmark scenarios only (default: S1 S2 S3 T50)")
     add_cluster_args(p)
+    ecu_core.add_argument(p)
     p.set_defaults(func=run)
 
 

@@ -18,8 +18,8 @@ import numpy as np
 from dbc.codec import raw_to_phys
 from dbc.network import load_network
 from ecu.calibration import Calibration
-from ecu.core import EcuInputs, EcuOutputs, initial_state
-from ecu.core import step as ecu_step
+from ecu.core import EcuInputs, EcuOutputs
+from ecu.cores import make_core
 from ecu.io import INPUT_SIGNALS, inputs_from_values
 from hil.rig.result import RigError, RunResult
 from hil.spec import RunSpec
@@ -63,12 +63,12 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
     else:
         every = runner.steps_per(cal.task_period_us * 1e-6)
         delay = _InputDelay(runner, every, delay_s)
-        ecu_state = initial_state(cal)
+        core = make_core(cal)
         for _ in range(PREROLL_PERIODS):
-            ecu_state, out = ecu_step(ecu_state, _inputs(runner.sensor_values()), cal)
+            out = core.step(_inputs(runner.sensor_values()))
         while not runner.done:
             x = _inputs(delay.sensors())
-            ecu_state, out = ecu_step(ecu_state, x, cal)
+            out = core.step(x)
             if ecu_log is not None:
                 ecu_log.append((x, out))
             n0 = runner.k
@@ -83,7 +83,7 @@ def run(scenario: Scenario, cal: Calibration | None, params: DrivelineParams | N
         series[key] = (np.repeat([getattr(o, field) for o in outputs], held) if outputs
                        else np.zeros(n))
     return Trace(scenario=scenario, gear=scenario.gear, series=series,
-                 plant_backend=runner.backend)
+                 plant_backend=runner.backend, ecu_core="" if cal is None else core.name)
 
 
 #: the ECU's outputs a trace records, held over the plant steps of their period
@@ -146,4 +146,5 @@ def run_mil(spec: RunSpec, progress: Callable[[float, float], None] | None = Non
     except ValueError as exc:
         raise RigError(str(exc)) from None
     return RunResult(trace, "mil", "none", time.monotonic() - t0, {},
-                     {"backend": trace.plant_backend}, {})
+                     {"backend": trace.plant_backend},
+                     {"core": trace.ecu_core} if trace.ecu_core else {})

@@ -44,6 +44,11 @@ class RunResult:
         return str(self.plant.get("backend", "unknown"))
 
     @property
+    def ecu_core(self) -> str:
+        """Which ECU core ran: ``python`` or ``c`` (:mod:`ecu.cores`); "" without control."""
+        return str(self.ecu.get("core", ""))
+
+    @property
     def on_bus(self) -> bool:
         """The nodes talked over CAN (lock-step or real time), so there are bus figures."""
         return self.mode != "mil"

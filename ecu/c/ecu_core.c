@@ -1,0 +1,671 @@
+/*
+ * The ECU core in C99, function for function the Python core's twin:
+ *   fixed.py (sat_s32, clamp, mul_shift_round), signals.py, modes.py, controller.py, core.py.
+ * Every intermediate is int64_t and stays below 2**62 in magnitude for any calibration the
+ * Python calibration module accepts (ecu.calibration.LIMITS) and any raw inputs, so no
+ * signed overflow can happen; values are narrowed to int32_t only after a clamp or a
+ * saturation, where the Python core clamps or saturates.
+ */
+#include <stddef.h> /* NULL */
+
+#include "ecu_core.h"
+
+#define INT32_MAX_ 2147483647LL
+#define INT32_MIN_ (-2147483647LL - 1LL)
+#define TC_MAX_UNM 1000000000LL         /* 1000 N m */
+#define INTEG_AFTER_LIMIT 1048576LL     /* 1 << 20 */
+#define ACCEL_LIMIT 32767LL
+#define WHEEL_DIFF_LIMIT 32767LL
+#define TORQUE_OFFSET_RAW 1000LL        /* EngineTorqueActual: offset -100 N m */
+#define SLIP_LIMIT 32767LL
+#define SCHEDULE_PAPER 1
+#define FORM_GAIN_AFTER 1
+#define LAW_FEEDFORWARD 1
+
+/* ---- fixed.py ---- */
+
+static int64_t sat_s32(int64_t x)
+{
+    if (x > INT32_MAX_) {
+        return INT32_MAX_;
+    }
+    if (x < INT32_MIN_) {
+        return INT32_MIN_;
+    }
+    return x;
+}
+
+static int64_t clamp(int64_t x, int64_t lo, int64_t hi)
+{
+    if (x < lo) {
+        return lo;
+    }
+    if (x > hi) {
+        return hi;
+    }
+    return x;
+}
+
+static int64_t abs64(int64_t x)
+{
+    return (x >= 0) ? x : -x;
+}
+
+/* round(a*b / 2**shift), ties away from zero, saturated to int32; |a*b| < 2**62 */
+static int64_t mul_shift_round(int64_t a, int64_t b, uint32_t shift)
+{
+    int64_t p = a * b;
+    uint64_t magnitude;
+    uint64_t half;
+    uint32_t below;
+    if (shift == 0U) {
+        return sat_s32(p);
+    }
+    /* the magnitude is shifted unsigned (no shift of a signed value), then the sign put back */
+    magnitude = (uint64_t)abs64(p);
+    below = shift - 1U;
+    half = (uint64_t)1U << below;
+    magnitude = (magnitude + half) >> shift;
+    return sat_s32((p >= 0) ? (int64_t)magnitude : -(int64_t)magnitude);
+}
+
+static int32_t narrow(int64_t x)
+{
+    return (int32_t)sat_s32(x);
+}
+
+/* ---- signals.py ---- */
+
+static int64_t measured_accel(int64_t now, int64_t window_ago, const ecu_cal_t *cal)
+{
+    int64_t diff = clamp(now - window_ago, -WHEEL_DIFF_LIMIT, WHEEL_DIFF_LIMIT);
+    return clamp(mul_shift_round(diff, cal->accel_gain_q8, 8), -ACCEL_LIMIT, ACCEL_LIMIT);
+}
+
+static int64_t load_torque_cnm(int64_t wheel_sum, int64_t grade_raw, const ecu_cal_t *cal)
+{
+    int64_t w = clamp(wheel_sum, 0, 131070);
+    int64_t aero = mul_shift_round(w * w, cal->aero_q40, 40);
+    int64_t grade = mul_shift_round(grade_raw, cal->grade_q8, 8);
+    return sat_s32((int64_t)cal->rolling_torque_cnm + aero + grade);
+}
+
+static int64_t desired_accel(int64_t tf_cnm, int64_t load_cnm, const ecu_gear_cal_t *g)
+{
+    int64_t u = mul_shift_round(tf_cnm, g->gf_q16, 16) - mul_shift_round(load_cnm, g->gt_q16, 16);
+    return clamp(u, -ACCEL_LIMIT, ACCEL_LIMIT);
+}
+
+/* ---- modes.py ---- */
+
+static int64_t update_debounce(int64_t count, int64_t pedal_delta, const ecu_cal_t *cal)
+{
+    int64_t th = cal->pedal_rate_threshold_raw;
+    if (pedal_delta >= th) {
+        return (count > 0) ? count + 1 : 1;
+    }
+    if (pedal_delta <= -th) {
+        return (count < 0) ? count - 1 : -1;
+    }
+    return 0;
+}
+
+static int32_t classify_event(int64_t count, int64_t pre_event_accel, const ecu_cal_t *cal)
+{
+    if (count >= cal->debounce_steps) {
+        return (pre_event_accel > cal->backlash_accel_threshold) ? ECU_MODE_TIP_IN
+                                                                 : ECU_MODE_TIP_IN_BACKLASH;
+    }
+    if (count <= -(int64_t)cal->debounce_steps) {
+        return ECU_MODE_TIP_OUT;
+    }
+    return ECU_MODE_IDLE;
+}
+
+/* ---- controller.py ---- */
+
+static int64_t gain(int32_t mode, int64_t steps_since_event, const ecu_cal_t *cal,
+                    int64_t scale_q8)
+{
+    int64_t k;
+    if (cal->schedule == SCHEDULE_PAPER &&
+        (mode == ECU_MODE_TIP_IN || mode == ECU_MODE_TIP_IN_BACKLASH)) {
+        int64_t k0;
+        int64_t knee;
+        int64_t slope_q8;
+        int64_t t;
+        if (mode == ECU_MODE_TIP_IN) {
+            k0 = cal->sched_nobl_k0;
+            knee = cal->sched_nobl_steps;
+            slope_q8 = cal->sched_nobl_slope_q8;
+        } else {
+            k0 = cal->sched_bl_k0;
+            knee = cal->sched_bl_steps;
+            slope_q8 = cal->sched_bl_slope_q8;
+        }
+        t = clamp(steps_since_event, 0, 1000000);
+        k = (t <= knee) ? k0 : k0 + mul_shift_round(t - knee, slope_q8, 8);
+    } else if (mode == ECU_MODE_TIP_IN) {
+        k = cal->gain_tip_in;
+    } else if (mode == ECU_MODE_TIP_IN_BACKLASH) {
+        k = cal->gain_backlash;
+    } else if (mode == ECU_MODE_TIP_OUT) {
+        k = cal->gain_tip_out;
+    } else {
+        k = 0;
+    }
+    return mul_shift_round(clamp(k, 0, cal->gain_max), clamp(scale_q8, 0, 4096), 8);
+}
+
+static int64_t torque_from_integrator(int64_t integ, int64_t k, const ecu_cal_t *cal)
+{
+    if (cal->gain_form == FORM_GAIN_AFTER) {
+        return clamp(integ * k, 0, TC_MAX_UNM);
+    }
+    return clamp(integ, 0, TC_MAX_UNM);
+}
+
+static int64_t integrate(int64_t integ, int64_t error, int64_t k, bool saturated_high,
+                         bool saturated_low, const ecu_cal_t *cal)
+{
+    if ((saturated_high && error > 0) || (saturated_low && error < 0)) {
+        return integ;
+    }
+    if (cal->gain_form == FORM_GAIN_AFTER) {
+        int64_t next = integ + mul_shift_round(error, cal->dt_q8, 8);
+        return clamp(next, -INTEG_AFTER_LIMIT, INTEG_AFTER_LIMIT);
+    }
+    return clamp(sat_s32(integ + mul_shift_round(error * k, cal->dt_q8, 8)), -TC_MAX_UNM,
+                 TC_MAX_UNM);
+}
+
+/* the largest I with K*I <= Tc (after form), by bisection: no divide */
+static int64_t integrator_for(int64_t tc_unm, int64_t k, const ecu_cal_t *cal)
+{
+    int64_t lo = 0;
+    int64_t hi = INTEG_AFTER_LIMIT;
+    if (cal->gain_form != FORM_GAIN_AFTER) {
+        return tc_unm;
+    }
+    if (k <= 0) {
+        return 0;
+    }
+    while (lo < hi) {
+        int64_t mid = (lo + hi + 1) / 2; /* non-negative: the same as Python's >> 1 */
+        if (mid * k <= tc_unm) {
+            lo = mid;
+        } else {
+            hi = mid - 1;
+        }
+    }
+    return lo;
+}
+
+static int64_t clamp_command(int64_t tc_unm, const ecu_cal_t *cal)
+{
+    return clamp(mul_shift_round(tc_unm, cal->clamp_per_unm_q32, 32), 0, cal->clamp_max_raw);
+}
+
+static int64_t reengage_accel_offset(int64_t previous, int64_t slip_raw, bool escalate,
+                                     const ecu_cal_t *cal)
+{
+    int64_t rate = cal->reengage_du_rate;
+    int64_t target;
+    if (escalate) {
+        return clamp(previous + rate, 0, 32767);
+    }
+    target = (abs64(slip_raw) > cal->reengage_slip_low_raw) ? cal->reengage_du_max
+                                                            : cal->reengage_du_min;
+    return clamp(target, previous - rate, previous + rate);
+}
+
+static int64_t locked_torque(int64_t tf_cnm, int64_t accel, const ecu_gear_cal_t *g)
+{
+    return sat_s32(tf_cnm * 10000 - mul_shift_round(accel, g->ifn_q8, 8));
+}
+
+static int64_t feedforward_torque(int64_t tf_cnm, int64_t u, int64_t du, const ecu_gear_cal_t *g)
+{
+    return clamp(sat_s32(locked_torque(tf_cnm, u, g) + mul_shift_round(du, g->jwn_q8, 8)), 0,
+                 TC_MAX_UNM);
+}
+
+static int64_t corrected_torque(int64_t feedforward_unm, int64_t integ, int64_t k,
+                                const ecu_cal_t *cal)
+{
+    int64_t correction = (cal->gain_form == FORM_GAIN_AFTER) ? integ * k : integ;
+    return clamp(feedforward_unm + correction, 0, TC_MAX_UNM);
+}
+
+static int64_t idle_clamp(int64_t tf_cnm, int64_t y, const ecu_gear_cal_t *g,
+                          const ecu_cal_t *cal)
+{
+    int64_t carried;
+    if (cal->idle_margin_q8 <= 0 || g == NULL) {
+        return cal->clamp_max_raw;
+    }
+    carried = abs64(locked_torque(tf_cnm, y, g));
+    return clamp_command(clamp(mul_shift_round(carried, cal->idle_margin_q8, 8) +
+                                   cal->idle_offset_unm,
+                               0, TC_MAX_UNM),
+                         cal);
+}
+
+/* reengage_steps < 0: before the re-engagement (Python's None) */
+static int64_t slip_error(int64_t slip_raw, int64_t reengage_steps, const ecu_cal_t *cal)
+{
+    int64_t target = cal->slip_target_raw;
+    if (reengage_steps >= 0) {
+        int64_t left = clamp(65536 - reengage_steps * cal->slip_release_q16, 0, 65536);
+        target = mul_shift_round(target, left, 16);
+    }
+    return clamp(abs64(slip_raw) - target, -32767, 32767);
+}
+
+static int64_t slip_torque(int64_t slip_raw, int64_t reengage_steps, const ecu_cal_t *cal)
+{
+    return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal->slip_kp_unm);
+}
+
+static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_gear_cal_t *g,
+                            const ecu_cal_t *cal)
+{
+    int64_t scale = (g != NULL) ? g->slip_scale_q8 : 256;
+    return mul_shift_round(slip_error(slip_raw, reengage_steps, cal), scale, 8);
+}
+
+/* ---- core.py ---- */
+
+typedef struct {
+    bool inputs_ok;
+    const ecu_gear_cal_t *gear; /* NULL: none, or invalid */
+    int64_t y;
+    int64_t y_pre;
+    int64_t tf_cnm;
+    int64_t u;
+    int64_t slip;
+    int64_t lock_count;
+    int64_t debounce;
+    int64_t filled;
+    int64_t good;
+} signals_t;
+
+static const ecu_gear_cal_t *cal_gear(const ecu_cal_t *cal, int32_t gear_raw)
+{
+    int32_t i;
+    for (i = 0; i < cal->n_gears && i < ECU_GEARS_MAX; i++) {
+        if (cal->gears[i].gear == gear_raw) {
+            return &cal->gears[i];
+        }
+    }
+    return NULL;
+}
+
+static void push(int32_t *hist, int32_t n, int32_t value)
+{
+    int32_t i;
+    for (i = 0; i + 1 < n; i++) {
+        hist[i] = hist[i + 1];
+    }
+    hist[n - 1] = value;
+}
+
+static int64_t scale_of(const ecu_gear_cal_t *g)
+{
+    return (g != NULL) ? g->gain_scale_q8 : 256;
+}
+
+static bool is_control_mode(int32_t mode)
+{
+    return mode == ECU_MODE_TIP_IN || mode == ECU_MODE_TIP_IN_BACKLASH ||
+           mode == ECU_MODE_TIP_OUT;
+}
+
+/* reads the inputs and pushes them onto the histories of *w */
+static void read_signals(ecu_state_t *w, const ecu_inputs_t *x, const ecu_cal_t *cal,
+                         signals_t *s)
+{
+    int64_t wheel_sum;
+    int64_t tt_cnm;
+    int64_t grade;
+    int32_t win = cal->accel_window_steps;
+    int32_t nw = w->n_wheel;
+    bool locked;
+    s->inputs_ok = x->pedal_ok && x->engine_ok && x->wheels_ok && x->trans_ok;
+    s->gear = x->trans_ok ? cal_gear(cal, x->gear_raw) : NULL;
+    wheel_sum = clamp(x->wheel_fl_raw, 0, 65535) + clamp(x->wheel_fr_raw, 0, 65535);
+    push(w->wheel_hist, nw, x->wheels_ok ? (int32_t)wheel_sum : w->wheel_hist[nw - 1]);
+    push(w->pedal_hist, w->n_pedal,
+         x->pedal_ok ? (int32_t)clamp(x->pedal_raw, 0, 255) : w->pedal_hist[w->n_pedal - 1]);
+    s->tf_cnm = (clamp(x->engine_torque_raw, 0, 4095) - TORQUE_OFFSET_RAW) * 10;
+    push(w->torque_hist, w->n_torque,
+         x->engine_ok ? (int32_t)s->tf_cnm : w->torque_hist[w->n_torque - 1]);
+    grade = x->grade_ok ? clamp(x->grade_raw, -32767, 32767) : 0;
+    tt_cnm = load_torque_cnm(w->wheel_hist[nw - 1], grade, cal);
+    s->slip = clamp(clamp(x->engine_speed_raw, 0, 65535) - clamp(x->trans_speed_raw, 0, 65535),
+                    -SLIP_LIMIT, SLIP_LIMIT);
+    locked = (-(int64_t)cal->lock_slip_raw <= s->slip) && (s->slip <= cal->lock_slip_raw);
+    s->y = measured_accel(w->wheel_hist[nw - 1], w->wheel_hist[nw - 1 - win], cal);
+    s->y_pre = measured_accel(w->wheel_hist[win], w->wheel_hist[0], cal);
+    s->u = (s->gear != NULL) ? desired_accel(s->tf_cnm, tt_cnm, s->gear) : 0;
+    s->lock_count = locked ? clamp((int64_t)w->lock_count + 1, 0, 255) : 0;
+    s->debounce = update_debounce(w->debounce,
+                                  (int64_t)w->pedal_hist[w->n_pedal - 1] - w->pedal_hist[0], cal);
+    s->filled = clamp((int64_t)w->filled + (s->inputs_ok ? 1 : 0), 0, 65536);
+    s->good = s->inputs_ok ? clamp((int64_t)w->good_count + 1, 0, 65536) : 0;
+}
+
+static int32_t ramp_up(int32_t clamp_raw, const ecu_cal_t *cal)
+{
+    return narrow(clamp((int64_t)clamp_raw + cal->clamp_ramp_raw, 0, cal->clamp_max_raw));
+}
+
+static void enter_fault(ecu_state_t *w, const ecu_cal_t *cal)
+{
+    if (w->mode != ECU_MODE_FAULT) {
+        w->mode = ECU_MODE_FAULT;
+        w->steps = 0;
+    }
+    w->gain = 0;
+    w->integ = 0;
+    w->tc_unm = 0;
+    w->reengage_du = 0;
+    w->ramping = false;
+    w->feedforward = false;
+    w->clamp_raw = ramp_up(w->clamp_raw, cal);
+}
+
+static void mode_init(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
+{
+    w->clamp_raw = cal->clamp_max_raw;
+    if (s->inputs_ok && s->filled >= w->n_wheel) {
+        w->mode = ECU_MODE_IDLE;
+        w->steps = 0;
+    }
+}
+
+static void mode_fault(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
+{
+    w->clamp_raw = ramp_up(w->clamp_raw, cal);
+    if (s->good >= cal->recover_steps && w->clamp_raw == cal->clamp_max_raw) {
+        w->mode = ECU_MODE_IDLE;
+        w->steps = 0;
+    }
+}
+
+static bool torque_follows(int32_t event, const ecu_state_t *w, const ecu_cal_t *cal)
+{
+    int64_t change = (int64_t)w->torque_hist[w->n_torque - 1] - w->torque_hist[0];
+    return (event == ECU_MODE_TIP_OUT) ? (change <= -(int64_t)cal->torque_follow_cnm)
+                                       : (change >= cal->torque_follow_cnm);
+}
+
+static int64_t tip_out_feedforward(int64_t tf_cnm, int64_t u, const ecu_gear_cal_t *g,
+                                   const ecu_cal_t *cal)
+{
+    int64_t locked = sat_s32(tf_cnm * 10000 - mul_shift_round(u, g->ifn_q8, 8));
+    return clamp(mul_shift_round(locked, cal->tip_out_margin_q8, 8), 0, TC_MAX_UNM);
+}
+
+static void start_event(ecu_state_t *w, int32_t event, int64_t k)
+{
+    w->mode = event;
+    w->steps = 0;
+    w->event_mode = event;
+    w->event_steps = 0;
+    w->gain = narrow(k);
+}
+
+static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
+{
+    const ecu_gear_cal_t *g = s->gear;
+    int32_t event;
+    int64_t k;
+    int64_t tc;
+    int64_t integ;
+    w->clamp_raw = narrow(idle_clamp(s->tf_cnm, s->y, g, cal));
+    event = classify_event(s->debounce, s->y_pre, cal);
+    if (event == ECU_MODE_IDLE || g == NULL) {
+        return;
+    }
+    if (!torque_follows(event, w, cal)) {
+        if (abs64(s->debounce) == cal->debounce_steps) { /* counted once per pedal event */
+            w->implausible = narrow(clamp((int64_t)w->implausible + 1, 0, 255));
+        }
+        return;
+    }
+    k = gain(event, 0, cal, g->gain_scale_q8);
+    if (cal->law == LAW_FEEDFORWARD) {
+        int64_t start = (event == ECU_MODE_TIP_OUT) ? cal->ff_start_tip_out_q8 : cal->ff_start_q8;
+        tc = clamp(mul_shift_round(locked_torque(s->tf_cnm, s->y, g), start, 8), 0, TC_MAX_UNM);
+        start_event(w, event, k);
+        w->feedforward = false;
+        w->integ = 0;
+        w->tc_unm = narrow(tc);
+        w->ff_start_unm = narrow(tc);
+        w->clamp_raw = narrow(clamp_command(tc, cal));
+        return;
+    }
+    if (event == ECU_MODE_TIP_OUT) {
+        tc = tip_out_feedforward(s->tf_cnm, s->u, g, cal);
+    } else {
+        tc = clamp(sat_s32(s->tf_cnm * 10000 - mul_shift_round(s->y, g->ifn_q8, 8)), 0,
+                   TC_MAX_UNM);
+    }
+    integ = integrator_for(tc, k, cal);
+    tc = torque_from_integrator(integ, k, cal);
+    start_event(w, event, k);
+    w->feedforward = (event == ECU_MODE_TIP_OUT);
+    w->integ = narrow(integ);
+    w->tc_unm = narrow(tc);
+    w->clamp_raw = narrow(clamp_command(tc, cal));
+}
+
+static int64_t ramp_q16(const ecu_state_t *w, const ecu_cal_t *cal)
+{
+    return (w->event_mode == ECU_MODE_TIP_OUT) ? cal->ff_ramp_tip_out_q16 : cal->ff_ramp_q16;
+}
+
+static int64_t feedforward_now(const ecu_state_t *w, const signals_t *s, int64_t du,
+                               const ecu_cal_t *cal)
+{
+    int64_t target;
+    int64_t frac;
+    if (s->gear == NULL) {
+        return 0;
+    }
+    target = feedforward_torque(s->tf_cnm, s->u, du, s->gear);
+    frac = clamp((int64_t)w->event_steps * ramp_q16(w, cal), 0, 65536);
+    return (int64_t)w->ff_start_unm + mul_shift_round(target - w->ff_start_unm, frac, 16);
+}
+
+static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
+{
+    int64_t k = gain(w->mode, w->steps, cal, scale_of(s->gear));
+    bool feedforward = w->feedforward;
+    bool sat_high = w->clamp_raw >= cal->clamp_max_raw;
+    bool sat_low = w->tc_unm <= 0;
+    int64_t integ;
+    int64_t tc = 0;
+    if (cal->law == LAW_FEEDFORWARD) { /* the correction waits for the ramp and the window */
+        bool settled =
+            ((int64_t)w->event_steps - cal->accel_window_steps) * ramp_q16(w, cal) >= 65536;
+        integ = integrate(w->integ, settled ? s->u - s->y : 0, k, sat_high, sat_low, cal);
+        tc = corrected_torque(feedforward_now(w, s, 0, cal) + slip_torque(s->slip, -1, cal),
+                              integ, k, cal);
+    } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < -(int64_t)cal->torque_settled_cnm ||
+                               w->steps <= cal->debounce_steps)) {
+        tc = (s->gear != NULL) ? tip_out_feedforward(s->tf_cnm, s->u, s->gear, cal) : 0;
+        integ = integrator_for(tc, k, cal);
+    } else {
+        feedforward = false;
+        integ = integrate(w->integ, s->u - s->y, k, sat_high, sat_low, cal);
+    }
+    if (cal->law != LAW_FEEDFORWARD) {
+        tc = torque_from_integrator(integ, k, cal);
+    }
+    w->gain = narrow(k);
+    w->integ = narrow(integ);
+    w->tc_unm = narrow(tc);
+    w->clamp_raw = narrow(clamp_command(tc, cal));
+    w->feedforward = feedforward;
+    if (w->steps >= cal->control_steps) {
+        w->mode = ECU_MODE_REENGAGE;
+        w->steps = 0;
+        w->reengage_du = 0;
+        w->ramping = s->lock_count >= cal->lock_confirm_steps;
+    }
+}
+
+static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
+{
+    int64_t full = cal->clamp_max_raw;
+    int64_t k = gain(w->event_mode, w->event_steps, cal, scale_of(s->gear));
+    bool overdue = w->steps >= cal->reengage_timeout_steps;
+    int64_t du;
+    int64_t error;
+    int64_t integ;
+    int64_t tc;
+    int64_t clamp_raw;
+    if (overdue) { /* for good: to full clamp, and IDLE only once the clutch is locked there */
+        w->ramping = true;
+    }
+    if (w->ramping) {
+        int64_t target = overdue ? full : idle_clamp(s->tf_cnm, s->y, s->gear, cal);
+        int64_t up = ramp_up(w->clamp_raw, cal);
+        int64_t held = (target > w->clamp_raw) ? target : w->clamp_raw;
+        clamp_raw = (up < held) ? up : held;
+        if (clamp_raw >= target && (!overdue || s->lock_count >= cal->lock_confirm_steps)) {
+            w->mode = ECU_MODE_IDLE;
+            w->steps = 0;
+            w->integ = 0;
+            w->reengage_du = 0;
+            w->ramping = false;
+            w->clamp_raw = narrow(clamp_raw);
+            return;
+        }
+        w->gain = narrow(k);
+        w->clamp_raw = narrow(clamp_raw);
+        return;
+    }
+    du = reengage_accel_offset(w->reengage_du, s->slip, w->steps >= cal->reengage_escalate_steps,
+                               cal);
+    error = (cal->law == LAW_FEEDFORWARD) ? slip_closing(s->slip, w->steps, s->gear, cal)
+                                          : s->u + du - s->y;
+    integ = integrate(w->integ, error, k, w->clamp_raw >= full, w->tc_unm <= 0, cal);
+    if (cal->law == LAW_FEEDFORWARD) {
+        tc = corrected_torque(feedforward_now(w, s, du, cal) + slip_torque(s->slip, w->steps, cal),
+                              integ, k, cal);
+    } else {
+        tc = torque_from_integrator(integ, k, cal);
+    }
+    clamp_raw = clamp_command(tc, cal);
+    w->gain = narrow(k);
+    w->reengage_du = narrow(du);
+    w->integ = narrow(integ);
+    w->tc_unm = narrow(tc);
+    w->clamp_raw = narrow(clamp_raw);
+    w->ramping = s->lock_count >= cal->lock_confirm_steps || clamp_raw >= full;
+}
+
+static int32_t flag(bool set)
+{
+    int32_t value = 0;
+    if (set) {
+        value = 1;
+    }
+    return value;
+}
+
+static void outputs(const ecu_state_t *w, const signals_t *s, const ecu_inputs_t *x,
+                    const ecu_cal_t *cal, ecu_outputs_t *out)
+{
+    out->clamp_force_req_raw = w->clamp_raw;
+    out->intervention = flag((w->clamp_raw < cal->clamp_max_raw) && (w->mode != ECU_MODE_IDLE));
+    out->mode = w->mode;
+    out->fault_pedal = flag(!x->pedal_ok);
+    out->fault_engine = flag(!x->engine_ok);
+    out->fault_wheel_speed = flag(!x->wheels_ok);
+    out->fault_transmission = flag(!x->trans_ok);
+    out->fault_gradient = flag(!x->grade_ok);
+    out->fault_actuator = flag(!(x->actuator_ok && (x->actuator_status_raw == 0)));
+    out->gain_raw = narrow(clamp(w->gain, 0, 65534));
+    out->clutch_torque_cmd_raw = narrow(clamp(mul_shift_round(w->tc_unm, 6711, 26), 0, 65534));
+    out->accel_desired_raw = narrow(clamp(s->u, -ACCEL_LIMIT, ACCEL_LIMIT));
+    out->accel_measured_raw = narrow(clamp(s->y, -ACCEL_LIMIT, ACCEL_LIMIT));
+    out->slip_raw = narrow(s->slip);
+    out->implausible_events = w->implausible;
+}
+
+bool ecu_init(ecu_state_t *st, const ecu_cal_t *cal)
+{
+    int32_t i;
+    int64_t nw = (int64_t)cal->accel_window_steps + cal->pedal_window_steps + cal->debounce_steps + 1;
+    int64_t np = (int64_t)cal->pedal_window_steps + 1;
+    int64_t nt = (int64_t)cal->pedal_window_steps + cal->debounce_steps + 1;
+    if (cal->accel_window_steps < 1 || cal->pedal_window_steps < 1 || cal->debounce_steps < 1 ||
+        nw > ECU_HIST_MAX) {
+        return false;
+    }
+    st->mode = ECU_MODE_INIT;
+    st->steps = 0;
+    st->n_wheel = (int32_t)nw;
+    st->n_pedal = (int32_t)np;
+    st->n_torque = (int32_t)nt;
+    for (i = 0; i < ECU_HIST_MAX; i++) {
+        st->wheel_hist[i] = 0;
+        st->pedal_hist[i] = 0;
+        st->torque_hist[i] = 0;
+    }
+    st->debounce = 0;
+    st->gain = 0;
+    st->integ = 0;
+    st->tc_unm = 0;
+    st->reengage_du = 0;
+    st->clamp_raw = cal->clamp_max_raw;
+    st->lock_count = 0;
+    st->ramping = false;
+    st->good_count = 0;
+    st->filled = 0;
+    st->tf_prev_cnm = 0;
+    st->event_mode = ECU_MODE_IDLE;
+    st->event_steps = 0;
+    st->feedforward = false;
+    st->implausible = 0;
+    st->ff_start_unm = 0;
+    return true;
+}
+
+void ecu_step(ecu_state_t *st, const ecu_inputs_t *in, const ecu_cal_t *cal,
+              ecu_outputs_t *out)
+{
+    /* in place: the signals read the old counters before anything below changes them */
+    signals_t s;
+    read_signals(st, in, cal, &s);
+    st->steps = narrow((int64_t)st->steps + 1);
+    st->event_steps = narrow(clamp((int64_t)st->event_steps + 1, 0, 1048576));
+    st->lock_count = narrow(s.lock_count);
+    st->filled = narrow(s.filled);
+    st->good_count = narrow(s.good);
+    if (!s.inputs_ok && st->mode != ECU_MODE_INIT) {
+        enter_fault(st, cal);
+    } else if (is_control_mode(st->mode)) {
+        mode_control(st, &s, cal);
+    } else if (st->mode == ECU_MODE_INIT) {
+        mode_init(st, &s, cal);
+    } else if (st->mode == ECU_MODE_FAULT) {
+        mode_fault(st, &s, cal);
+    } else if (st->mode == ECU_MODE_IDLE) {
+        mode_idle(st, &s, cal);
+    } else {
+        mode_reengage(st, &s, cal);
+    }
+    if (st->mode == ECU_MODE_IDLE || st->mode == ECU_MODE_INIT) {
+        st->gain = 0;
+        st->tc_unm = 0;
+    }
+    st->steps = narrow(clamp(st->steps, 0, 1048576));
+    st->debounce = narrow(clamp(s.debounce, -255, 255));
+    st->tf_prev_cnm = narrow(s.tf_cnm);
+    outputs(st, &s, in, cal, out);
+}

@@ -1,0 +1,310 @@
+"""The C core is built and checked like firmware: it compiles clean under the compiler gates,
+calls no library, holds no float and no heap, runs the back-to-back traces under the
+undefined-behaviour and address sanitizers, meets MISRA C:2012 but for the listed advisory
+deviations, and every hand-made mutant of it is caught by the back-to-back traces."""
+
+from __future__ import annotations
+
+import random
+import re
+import subprocess
+import sys
+import tomllib
+from functools import cache
+from pathlib import Path
+
+import pytest
+from c_helpers import (
+    C_DIR,
+    SCENARIOS,
+    build_replay,
+    calibrations,
+    event_inputs,
+    first_difference,
+    needs_c,
+    python_run,
+    replay,
+    tool,
+)
+
+from ecu.core import EcuInputs
+from hil.rig.mil import run
+from plant.scenario import load_scenario
+
+sys.path.insert(0, str(C_DIR))
+from build_ffi import FIRMWARE_FLAGS  # noqa: E402
+
+pytestmark = needs_c
+SOURCE = C_DIR / "ecu_core.c"
+SANITIZERS = ["-fsanitize=undefined,address", "-fno-sanitize-recover=all", "-g", "-O1"]
+KILL_CALS = ("paper-10ms", "paper-inside-10ms", "paper-constant-10ms", "feedforward-10ms",
+             "feedforward-5ms")
+
+
+def random_trace(rng: random.Random, steps: int) -> list[EcuInputs]:
+    """Raw values over and beyond their signals' ranges, validity toggling, pedal jumps the
+    engine torque follows (events) and stays where it is (implausible pedals)."""
+    out, pedal, torque = [], 0, 1100
+    for _ in range(steps):
+        if rng.random() < 0.08:
+            pedal = rng.choice([0, 255, rng.randint(0, 255), -3, 300])
+            torque = rng.choice([torque, rng.randint(0, 4095), 5000, -10])
+        good = rng.random() > 0.1
+        out.append(EcuInputs(
+            pedal, rng.randint(0, 65535), torque, rng.randint(0, 65535), rng.randint(0, 65535),
+            rng.randint(0, 65535), rng.choice([1, 2, 3, 1, 0, 15]),
+            rng.choice([0, rng.randint(-32768, 32767)]), rng.randint(0, 65535),
+            rng.choice([0, 0, 0, 1]), pedal_ok=good or rng.random() < 0.5,
+            engine_ok=good or rng.random() < 0.5, wheels_ok=good, trans_ok=good,
+            grade_ok=rng.random() > 0.1, actuator_ok=rng.random() > 0.1))
+    return out
+
+
+def driving_trace(rng: random.Random, steps: int, threshold: int = 8) -> list[EcuInputs]:
+    """Plausible driving that dwells on the core's boundaries: pedal rates of exactly the
+    event threshold, engine torque following the pedal (or not: implausible), falling by
+    exactly the settled rate, slips at the lock band's and the final approach's edges,
+    wheel speeds drifting with the odd jump, the odd invalid input."""
+    out, pedal, wheel, torque = [], 40, 4000, 1400
+    slips = [0, 0, 19, 20, 21, -20, -21, 75, 76, 77, 400, -400, 3000]
+    slip, rate, run_left, follows, drift = 0, 0, 0, True, None
+    for _ in range(steps):
+        if run_left == 0 and rng.random() < 0.05:
+            rate = rng.choice([threshold // 2, threshold, threshold + 1, -threshold // 2,
+                               -threshold, 3])
+            run_left, follows = rng.randint(2, 12), rng.random() > 0.15
+        if run_left:
+            pedal = min(255, max(0, pedal + rate))
+            run_left -= 1
+            if follows:
+                torque = min(4095, max(0, torque + (5 if rate > 0 else -5) * rng.choice([1, 2, 5])))
+        if rng.random() < 0.05:
+            slip = rng.choice(slips)
+        if rng.random() < 0.02:  # steady stretches: exact accelerations (8 x drift LSB)
+            drift = rng.choice([None, 5, 6, 7])
+        step = rng.randint(-40, 60) if drift is None else drift
+        wheel = min(65535, max(0, wheel + step
+                               + (rng.choice([-30000, 30000]) if rng.random() < 0.002 else 0)))
+        good = rng.random() > 0.01
+        es = 8000 + slip
+        noise = rng.randint(-2, 2) if drift is None else 0
+        out.append(EcuInputs(pedal, es, torque, wheel, wheel + noise, 8000,
+                             rng.choice([1, 1, 2, 3]), rng.choice([0, 0, 300, -300]),
+                             1000, 0, pedal_ok=good, engine_ok=good or rng.random() < 0.5,
+                             wheels_ok=True, trans_ok=True, grade_ok=rng.random() > 0.05))
+    return out
+
+
+def implausible_pedals(n: int) -> list[EcuInputs]:
+    """Pedal jumps the engine torque never follows, more than the counter holds."""
+    out = []
+    for k in range(n):
+        for pedal in (0, 0, 0, 120, 240, 240, 240, 240):
+            out.append(EcuInputs(pedal, 8000, 1400, 4000, 4000, 8000, 1, 0, 1000, 0))
+        del k
+    return out
+
+
+def corner_calibrations() -> dict[str, object]:
+    """Calibrations at the corners the shipped ones never reach: a gain of 0 (the timeout,
+    the integrator's limit), a gain of 1.0 N m s/rad (exact bisections), a unit acceleration
+    gain (the window difference's limit; with a backlash threshold of 48 = 8 x a steady
+    drift of 6, its equality), a very high
+    gain (full clamp while slipping), and a feed-forward law with a huge micro-slip target
+    and a ramp that divides 65536."""
+    cals = calibrations()
+    paper, ff = cals["paper-constant-10ms"], cals["feedforward-10ms"]
+    return {
+        "k0": paper.with_changes(gain_tip_in=0, gain_backlash=0, gain_tip_out=0),
+        "k10-unit-accel": paper.with_changes(gain_tip_in=10, gain_backlash=10, gain_tip_out=10,
+                                             accel_gain_q8=256, backlash_accel_threshold=48),
+        "k20000": paper.with_changes(gain_tip_in=20_000, gain_backlash=20_000,
+                                     gain_tip_out=20_000, gain_max=20_000),
+        "ff-corner": ff.with_changes(slip_target_raw=30_000, ff_ramp_q16=16_384,
+                                     ff_ramp_tip_out_q16=16_384, accel_gain_q8=256),
+    }
+
+
+@cache
+def kill_suite() -> tuple[tuple[object, tuple[EcuInputs, ...]], ...]:
+    """(calibration, inputs): events of every scenario in gears 1 and 3 and random traces for
+    the shipped calibrations; driving traces and long events for the corner ones."""
+    rng = random.Random(20261216)
+    cals = calibrations()
+    suite = []
+    for name in KILL_CALS:
+        events = [x for sc in SCENARIOS for g in (1, 3) for x in event_inputs(name, sc, g)]
+        suite.append((cals[name], tuple(events + random_trace(rng, 1500))))
+    for cal in corner_calibrations().values():
+        log: list = []
+        sc = load_scenario("tip-in")
+        run(sc.with_overrides(duration_s=sc.event_s + 6.0), cal, ecu_log=log)
+        drive = driving_trace(rng, 6000)
+        suite.append((cal, tuple([x for x, _ in log] + drive + implausible_pedals(300))))
+    return tuple(suite)
+
+
+@cache
+def kill_reference() -> tuple[list, ...]:
+    return tuple(python_run(cal, inputs) for cal, inputs in kill_suite())
+
+
+def test_the_core_compiles_clean_under_the_firmware_gates(tmp_path):
+    gcc = tool("gcc")
+    if gcc is None:
+        pytest.skip("gcc not found")
+    for opt in ("-O0", "-O2"):
+        done = subprocess.run([gcc, *FIRMWARE_FLAGS, "-Werror", opt, "-c", str(SOURCE), "-o",
+                               str(tmp_path / "ecu_core.o")], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+
+
+def test_the_object_calls_no_library_and_the_source_has_no_float_heap_or_io(tmp_path):
+    gcc, nm = tool("gcc"), tool("nm")
+    if gcc is None or nm is None:
+        pytest.skip("gcc or nm not found")
+    obj = tmp_path / "ecu_core.o"
+    subprocess.run([gcc, *FIRMWARE_FLAGS, "-O2", "-c", str(SOURCE), "-o", str(obj)], check=True)
+    undefined = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True,
+                               check=True).stdout.split()
+    assert undefined == []  # no memcpy, no libgcc helper, nothing
+    code = re.sub(r"/\*.*?\*/", "", SOURCE.read_text() + (C_DIR / "ecu_core.h").read_text(),
+                  flags=re.S)
+    for word in ("float", "double", "malloc", "free", "printf", "FILE", "static int32_t *"):
+        assert word not in code
+    assert set(re.findall(r"#include\s*[<\"]([^>\"]+)", code)) == {
+        "stdint.h", "stdbool.h", "stddef.h", "ecu_core.h"}
+
+
+def test_sanitized_replay_of_events_and_random_traces_is_identical(tmp_path):
+    exe = build_replay(tmp_path, SANITIZERS)
+    cals = calibrations()
+    rng = random.Random(7)
+    for name in sorted(cals):
+        cal = cals[name]
+        inputs = [x for sc in SCENARIOS for g in (1, 2, 3) for x in event_inputs(name, sc, g)]
+        inputs += random_trace(rng, 3000)
+        assert first_difference(python_run(cal, inputs), replay(exe, cal, inputs)) == "", name
+
+
+def test_misra_findings_are_only_the_listed_deviations(tmp_path):
+    cppcheck = tool("cppcheck")
+    if cppcheck is None:
+        pytest.skip("cppcheck not found: the MISRA C:2012 check is skipped "
+                    "(apt-get install cppcheck; .ci/run installs it)")
+    done = subprocess.run([cppcheck, "--addon=misra", "--std=c99",
+                           "--enable=warning,style,portability", f"--cppcheck-build-dir={tmp_path}",
+                           "-I", str(C_DIR), str(SOURCE)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    report = done.stderr
+    assert "misra" in report or "Checking" in done.stdout  # the addon ran
+    found: dict[str, int] = {}
+    for rule in re.findall(r"\[misra-c2012-([0-9.]+)\]", report):
+        found[rule] = found.get(rule, 0) + 1
+    others = [ln for ln in report.splitlines() if re.search(r": (error|warning|portability):", ln)]
+    assert others == []
+    deviations = tomllib.loads((C_DIR / "misra-deviations.toml").read_text())
+    assert set(found) <= set(deviations), f"new MISRA findings: {found}"
+    for rule, n in found.items():
+        assert n <= deviations[rule]["count"], f"rule {rule}: {n} findings, {deviations[rule]}"
+        assert deviations[rule]["category"] == "advisory" and deviations[rule]["reason"]
+
+
+#: hand-made mutants of the C core: (what, the source text, its replacement); each must occur
+#: once in the source, and the back-to-back traces must tell every mutant from the Python core.
+#: (Not here, being equivalent: moving sat_s32's bounds by one, as every saturated value is
+#: clamped to a narrower range before it reaches the state or an output; the schedule's knee
+#: test < for <=, as at t == knee both give k0; the steps counter's clamp, reached after
+#: 2**20 periods in one mode.)
+MUTANTS = [
+    ("rounding: ties toward zero", "magnitude = (magnitude + half) >> shift;",
+     "magnitude = (magnitude + half - 1U) >> shift;"),
+    ("clamp: upper bound ignored", "    if (x > hi) {\n        return hi;",
+     "    if (x > hi + 1) {\n        return hi;"),
+    ("accel window off by one", "w->wheel_hist[nw - 1 - win]", "w->wheel_hist[nw - win]"),
+    ("wheel diff limit", "int64_t diff = clamp(now - window_ago, -WHEEL_DIFF_LIMIT",
+     "int64_t diff = clamp(now - window_ago, -WHEEL_DIFF_LIMIT + 1"),
+    ("grade sign", "return sat_s32((int64_t)cal->rolling_torque_cnm + aero + grade);",
+     "return sat_s32((int64_t)cal->rolling_torque_cnm + aero - grade);"),
+    ("desired accel shift", "mul_shift_round(tf_cnm, g->gf_q16, 16)",
+     "mul_shift_round(tf_cnm, g->gf_q16, 15)"),
+    ("debounce >= to >", "if (pedal_delta >= th) {", "if (pedal_delta > th) {"),
+    ("debounce reset", "return (count < 0) ? count - 1 : -1;",
+     "return (count < 0) ? count - 1 : 0;"),
+    ("backlash threshold > to >=", "(pre_event_accel > cal->backlash_accel_threshold)",
+     "(pre_event_accel >= cal->backlash_accel_threshold)"),
+    ("schedule knee late", "k0 + mul_shift_round(t - knee, slope_q8, 8)",
+     "k0 + mul_shift_round(t - knee - 1, slope_q8, 8)"),
+    ("gain cap ignored", "return mul_shift_round(clamp(k, 0, cal->gain_max),",
+     "return mul_shift_round(clamp(k, 0, 65534),"),
+    ("anti-windup low side", "(saturated_low && error < 0)", "(saturated_low && error > 0)"),
+    ("integrator limit", "return clamp(next, -INTEG_AFTER_LIMIT, INTEG_AFTER_LIMIT);",
+     "return clamp(next, -INTEG_AFTER_LIMIT, INTEG_AFTER_LIMIT / 2);"),
+    ("bisection <= to <", "if (mid * k <= tc_unm) {", "if (mid * k < tc_unm) {"),
+    ("clamp command shift", "mul_shift_round(tc_unm, cal->clamp_per_unm_q32, 32)",
+     "mul_shift_round(tc_unm, cal->clamp_per_unm_q32, 31)"),
+    ("du slew", "return clamp(target, previous - rate, previous + rate);",
+     "return clamp(target, previous - rate, previous + rate + 1);"),
+    ("du low-slip test", "(abs64(slip_raw) > cal->reengage_slip_low_raw)",
+     "(abs64(slip_raw) >= cal->reengage_slip_low_raw)"),
+    ("flywheel torque sign",
+     "return sat_s32(tf_cnm * 10000 - mul_shift_round(accel, g->ifn_q8, 8));",
+     "return sat_s32(tf_cnm * 10000 + mul_shift_round(accel, g->ifn_q8, 8));"),
+    ("idle margin offset dropped", "mul_shift_round(carried, cal->idle_margin_q8, 8) +\n"
+     "                                   cal->idle_offset_unm,",
+     "mul_shift_round(carried, cal->idle_margin_q8, 8) +\n"
+     "                                   0,"),
+    ("slip target release", "int64_t left = clamp(65536 - reengage_steps * cal->slip_release_q16",
+     "int64_t left = clamp(65535 - reengage_steps * cal->slip_release_q16"),
+    ("lock band", "locked = (-(int64_t)cal->lock_slip_raw <= s->slip)",
+     "locked = (-(int64_t)cal->lock_slip_raw < s->slip)"),
+    ("torque offset",
+     "s->tf_cnm = (clamp(x->engine_torque_raw, 0, 4095) - TORQUE_OFFSET_RAW) * 10;",
+     "s->tf_cnm = (clamp(x->engine_torque_raw, 0, 4094) - TORQUE_OFFSET_RAW) * 10;"),
+    ("fault ramp", "return narrow(clamp((int64_t)clamp_raw + cal->clamp_ramp_raw, 0,",
+     "return narrow(clamp((int64_t)clamp_raw + cal->clamp_ramp_raw + 1, 0,"),
+    ("recovery >= to >", "if (s->good >= cal->recover_steps &&",
+     "if (s->good > cal->recover_steps &&"),
+    ("plausibility dropped", "    if (!torque_follows(event, w, cal)) {",
+     "    if (false && !torque_follows(event, w, cal)) {"),
+    ("feed-forward settle", "* ramp_q16(w, cal) >= 65536;", "* ramp_q16(w, cal) > 65536;"),
+    ("tip-out feed-forward kept", "    } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < ",
+     "    } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm <= "),
+    ("control time", "if (w->steps >= cal->control_steps) {",
+     "if (w->steps > cal->control_steps) {"),
+    ("timeout never", "bool overdue = w->steps >= cal->reengage_timeout_steps;",
+     "bool overdue = w->steps > cal->reengage_timeout_steps;"),
+    ("ramping needs lock",
+     "w->ramping = s->lock_count >= cal->lock_confirm_steps || clamp_raw >= full;",
+     "w->ramping = s->lock_count >= cal->lock_confirm_steps;"),
+    ("intervention flag", "flag((w->clamp_raw < cal->clamp_max_raw) && (w->mode != ECU_MODE_IDLE))",
+     "flag(w->clamp_raw < cal->clamp_max_raw)"),
+    ("torque report shift", "mul_shift_round(w->tc_unm, 6711, 26)",
+     "mul_shift_round(w->tc_unm, 6711, 25)"),
+    ("implausible count", "w->implausible = narrow(clamp((int64_t)w->implausible + 1, 0, 255));",
+     "w->implausible = narrow(clamp((int64_t)w->implausible + 1, 0, 254));"),
+]
+
+
+@pytest.mark.parametrize("what, old, new", MUTANTS, ids=[m[0] for m in MUTANTS])
+def test_the_back_to_back_traces_kill_every_mutant(tmp_path, what, old, new):
+    source = SOURCE.read_text()
+    assert source.count(old) == 1, f"mutant {what!r}: its source text is not in the core once"
+    mutant = tmp_path / "ecu_core.c"
+    mutant.write_text(source.replace(old, new))
+    exe = build_replay(tmp_path, ["-O1", "-w"], source=mutant)
+    for (cal, inputs), want in zip(kill_suite(), kill_reference(), strict=True):
+        if first_difference(want, replay(exe, cal, inputs)):
+            return  # killed
+    pytest.fail(f"mutant {what!r} survived the back-to-back traces")
+
+
+def test_the_unmutated_core_passes_the_kill_suite(tmp_path):
+    """The suite that kills the mutants accepts the real core (it tells them apart)."""
+    exe = build_replay(tmp_path, ["-O1"])
+    for (cal, inputs), want in zip(kill_suite(), kill_reference(), strict=True):
+        assert first_difference(want, replay(exe, cal, inputs)) == ""
+
+
+def test_the_header_the_tests_build_against_is_the_installed_one():
+    assert Path(C_DIR / "ecu_core.h").is_file() and SOURCE.is_file()
