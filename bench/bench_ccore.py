@@ -6,8 +6,8 @@
   Python core, the C core through cffi (``ecu.ccore.CCore``), and the C core in a pure C loop
   (``bench/c/ccore_loop.c``, -O2);
 * machine instructions per step (callgrind, the C loop run with 1 and 11 repeats: the
-  difference over 10 x the steps), mean and the costliest step (an event's start, where the
-  bisection runs) from two runs that differ by that one step;
+  difference over 10 x the steps, so start-up drops out), mean and the event's first step
+  (from runs that differ by that one step);
 * the in-process loop's x real time with each core (S1 stretched to 60 s simulated, the
   compiled plant);
 * the object's size (text/data/bss) and the state's bytes.
@@ -105,8 +105,13 @@ def main() -> None:
                 per_step = (_callgrind_instructions(exe, data, 11)
                             - _callgrind_instructions(exe, data, 1)) / (10 * n)
                 start = next(i for i, (_, o) in enumerate(log) if o.mode not in (0, 1))
-                worst = (_callgrind_instructions(exe, _stdin_bytes(cal, inputs[:start + 1]), 1)
-                         - _callgrind_instructions(exe, _stdin_bytes(cal, inputs[:start]), 1))
+
+                def cost(k: int) -> float:  # of k steps from power-up, start-up excluded
+                    d = _stdin_bytes(cal, inputs[:k])
+                    return (_callgrind_instructions(exe, d, 11)
+                            - _callgrind_instructions(exe, d, 1)) / 10
+
+                worst = round(cost(start + 1) - cost(start))
                 print(f"instructions per step (callgrind): mean {per_step:.0f}; the event's "
                       f"first step {worst}")
             else:
