@@ -1,8 +1,9 @@
 """``pip install .`` builds the C core into the installed package (under CI, where the
 project is installed from a clean clone, its absence fails the run)."""
 
-import importlib.metadata
 import os
+import sysconfig
+from pathlib import Path
 
 import pytest
 
@@ -10,13 +11,14 @@ from ecu import ccore
 
 
 def test_pip_install_built_the_c_core_into_the_package():
-    files = importlib.metadata.files("antishuffle-hil") or []
-    built = [str(f) for f in files if f.name.startswith("_ecu_c") and f.suffix in (".so",
-                                                                                   ".pyd")]
-    editable = any("__editable__" in str(f) for f in files)
-    if not built and (editable or os.environ.get("CI") != "true"):
-        pytest.skip("an editable install (or no CI): the built extension is not listed")
-    assert built == ["ecu/" + built[0].split("/")[-1]]
+    site = Path(sysconfig.get_paths()["platlib"])
+    installed = site / "ecu"
+    if not (installed / "core.py").is_file():  # an editable install, or none
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"the project is not installed into {site} (make test installs it)")
+        pytest.skip(f"the project is not installed (non-editable) into {site}")
+    built = sorted(p.name for p in installed.glob("_ecu_c*.so"))
+    assert len(built) == 1, f"no C core in {installed}: {ccore.unavailable_reason()}"
 
 
 def test_the_checkout_imports_a_working_c_core_or_says_why():

@@ -1,0 +1,93 @@
+"""What a calibration may hold: every value's accepted range and why (:data:`LIMITS`), and
+:func:`check`, which refuses the first value outside it by name. "Accepted" is what the core's
+guarantees are stated for: its integers stay in range (the C twin's int64 intermediates below
+2**62) and relock is bounded (``tests/ecu/test_relock_bound.py``)."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ecu.calibration import Calibration
+
+__all__ = ["LIMITS", "SUPPORTED_PERIODS_US", "CalibrationError", "check"]
+
+
+class CalibrationError(ValueError):
+    """A calibration value or file is not what is expected."""
+
+
+#: task periods the ECU is calibrated and tested for (us): the paper's 10 ms, and 5 ms (the
+#: 40 ms acceleration window and every per-step constant are whole steps at both)
+SUPPORTED_PERIODS_US = (5000, 10000)
+
+
+#: the range (inclusive) of each value a calibration may hold, and why; a field not listed
+#: must lie in 0 .. 2**31 - 1 (it is a count, a rate or a Q-format factor). These are what
+#: "accepted" means: every calibration inside them keeps the core's integers in range and
+#: relocks within reengage_timeout_steps plus the ramp to full clamp (tested)
+LIMITS: dict[str, tuple[int, int, str]] = {
+    "gain_tip_in": (0, 20_000, "0 to 2000 N m s/rad"),
+    "gain_backlash": (0, 20_000, "0 to 2000 N m s/rad"),
+    "gain_tip_out": (0, 20_000, "0 to 2000 N m s/rad"),
+    "gain_max": (0, 65_534, "at most ControllerGain's 6553.4 N m s/rad"),
+    "sched_nobl_k0": (0, 20_000, "0 to 2000 N m s/rad"),
+    "sched_bl_k0": (0, 20_000, "0 to 2000 N m s/rad"),
+    "schedule": (0, 1, "0 constant or 1 the paper's programmes"),
+    "gain_form": (0, 1, "0 inside or 1 after"),
+    "law": (0, 1, "0 paper or 1 feed-forward"),
+    "clamp_max_raw": (1, 65_534, "the DBC's ClampForceReq range (0xFFFF is invalid)"),
+    "clamp_per_unm_q32": (1, (1 << 31) - 1, "a positive 0.1 N per uNm factor"),
+    # the histories are fixed arrays in C (ECU_HIST_MAX = 64 samples)
+    "accel_window_steps": (1, 32, "a window of 1 to 32 periods"),
+    "pedal_window_steps": (1, 16, "a window of 1 to 16 periods"),
+    "debounce_steps": (1, 15, "1 to 15 windows"),
+    "control_steps": (1, 100_000, "at least one period of control"),
+    "reengage_du_rate": (1, 32_767, "a rise of at least 0.001 rad/s^2 per period"),
+    "lock_confirm_steps": (1, 1_000, "at least one period inside the lock band"),
+    "clamp_ramp_raw": (1, 65_534, "a ramp that moves (0.1 N per period or more)"),
+    "reengage_escalate_steps": (1, 100_000, "at least one period"),
+    "reengage_timeout_steps": (1, 100_000, "at most 1000 s at 10 ms: relock stays bounded"),
+    "idle_offset_unm": (0, 200_000_000, "0 to 200 N m"),
+    "slip_kp_unm": (0, 1_000_000, "0 to 1 N m per slip LSB"),
+    "slip_target_raw": (0, 32_767, "a slip magnitude"),
+    "aero_q40": (0, 1 << 27, "100x the car's drag: (wheel sum)^2 * it stays below 2**62"),
+    "ff_start_q8": (0, 256, "0 to 1.0 of the carried torque"),
+    "ff_start_tip_out_q8": (0, 256, "0 to 1.0 of the carried torque"),
+    "tip_out_margin_q8": (0, 256, "0 to 1.0 of the locked torque"),
+    "ff_ramp_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
+    "ff_ramp_tip_out_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
+    "slip_release_q16": (1, 65_536, "a fall of 1 to 65536 periods"),
+    "backlash_accel_threshold": (-32_767, 32_767, "an acceleration in mrad/s^2"),
+    "grade_q8": (-(1 << 31) + 1, (1 << 31) - 1, "a torque per gradient LSB"),
+}
+_MIN_IDLE_OFFSET_UNM = 2_000_000  # 2 N m above the margin (20 LSB of the EMS torque): the
+# torque-following clamp's floor over the carried-torque estimate's quantisation, so an idle
+# clutch never sits at the edge of slip (the tuner searches 2 to 40 N m)
+
+
+def check(cal: Calibration) -> None:
+    """Raise :class:`CalibrationError` naming the first value outside :data:`LIMITS`."""
+    if cal.task_period_us not in SUPPORTED_PERIODS_US:
+        raise CalibrationError(f"calibration task_period_us = {cal.task_period_us}: expected "
+                               f"{' or '.join(map(str, SUPPORTED_PERIODS_US))}")
+    for f in fields(cal):
+        if f.name in ("gears", "vehicle", "task_period_us"):
+            continue
+        val = getattr(cal, f.name)
+        lo, hi, why = LIMITS.get(f.name, (0, (1 << 31) - 1, "0 to 2**31 - 1"))
+        if not isinstance(val, int) or isinstance(val, bool) or not lo <= val <= hi:
+            raise CalibrationError(f"calibration {f.name} = {val!r}: expected {lo} to {hi} "
+                                   f"({why})")
+    if cal.idle_margin_q8 and not (256 <= cal.idle_margin_q8 <= 1024
+                                   and cal.idle_offset_unm >= _MIN_IDLE_OFFSET_UNM):
+        raise CalibrationError(
+            f"calibration idle_margin_q8 = {cal.idle_margin_q8}, idle_offset_unm = "
+            f"{cal.idle_offset_unm}: expected 0 (full clamp at idle), or 256 to 1024 with an "
+            f"offset of at least {_MIN_IDLE_OFFSET_UNM} (2 N m)")
+    for g in cal.gears:
+        if not 0 <= g.gear <= 14 or min(g.gf_q16, g.gt_q16, g.ifn_q8, g.jwn_q8) < 0 \
+                or not 0 <= g.gain_scale_q8 <= 4096 or not 0 <= g.slip_scale_q8 <= 4096:
+            raise CalibrationError(f"calibration gear {g.gear}: expected a gear 0 to 14, "
+                                   f"non-negative gains and factors of 0 to 16.0")
