@@ -158,16 +158,13 @@ class Calibration:
     lock_confirm_steps: int
     clamp_ramp_raw: int  # clamp rise per step back to full
     reengage_escalate_steps: int
-    # overdue for good: the clamp ramps to full whatever the law and the gains (full clamp
-    # carries several times any engine torque, so the slip closes): relock is bounded for
-    # every calibration :func:`check` accepts
+    # overdue for good: the clamp ramps to full whatever the law and gains, so relock is
+    # bounded for every calibration :func:`check` accepts
     reengage_timeout_steps: int
     # fault handling
     recover_steps: int
     vehicle: dict[str, Any] = field(default_factory=dict)  # the physical data, for the record
-    # the control law: LAW_PAPER (the paper's I-law from the torque the clutch carries) or
-    # LAW_FEEDFORWARD (the torque that gives the desired acceleration, plus an I-correction)
-    law: int = 0
+    law: int = 0  # LAW_PAPER (the paper's I-law) or LAW_FEEDFORWARD (_feedforward_law)
     # idle clamp: 0 = full clamp (the paper); else the locked clutch's torque times this
     # factor (Q8) plus idle_offset_unm, so a release needs no long travel with a slow actuator
     idle_margin_q8: int = 0
@@ -188,6 +185,9 @@ class Calibration:
     slip_target_raw: int = 0
     slip_kp_unm: int = 0
     slip_release_q16: int = 65536
+    # clamp-force servo: the request is the target + this gain (Q8) x the measured force's
+    # error, through an event (0: open loop, the paper); ecu.controller.servo_command
+    actuator_kf_q8: int = 0
 
     def __post_init__(self) -> None:
         check(self)
@@ -307,8 +307,11 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     sampling (10 ms) and up to 0.1 s of actuator lag. The values below were found by
     ``hil tune --seed 1 --budget 780`` (differential evolution on the robustness benchmark's
     training cases; docs/tune/README.md) and are kept as the integers it wrote, so the same
-    command reproduces them; the comments give their physical values (at 10 ms; the per-step
-    values scale with another task period)."""
+    command reproduces them. The clamp-force servo (``actuator_kf_q8``)
+    stays off: it takes a 0.1 s actuator's S1 overshoot from 11.0 to 7.4 % and the matrix's
+    misses from 181 to 149 at a gain of 0.75, but with a near-ideal actuator and 10 ms of
+    sensor delay it rings (S1 overshoot 53 %; found by ``hil montecarlo``). The comments
+    give their physical values (at 10 ms; the per-step values scale with another period)."""
     k = 155 if k_const is None else k_const  # 15.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at
 

@@ -26,8 +26,8 @@ from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "TC_MAX_UNM", "clamp_command", "corrected_torque",
            "feedforward_torque", "gain", "idle_clamp", "integrate", "integrator_for",
-           "locked_torque", "reengage_accel_offset", "slip_closing", "slip_error",
-           "slip_torque",
+           "locked_torque", "reengage_accel_offset", "servo_command", "slip_closing",
+           "slip_error", "slip_torque", "tip_out_feedforward",
            "torque_from_integrator"]
 
 TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
@@ -161,9 +161,26 @@ def slip_torque(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> 
     return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal.slip_kp_unm)
 
 
+def servo_command(target_raw: int, actual_raw: int, cal: Calibration) -> int:
+    """The clamp request (raw) that drives the actuator to ``target_raw``: the target plus
+    ``actuator_kf_q8`` (Q8) times the measured force's error, within [0, full clamp]. A
+    first-order actuator of lag tau then follows with about tau / (1 + K): at K = 2 a 0.1 s
+    actuator answers like a 33 ms one, and the nominal 20 ms one stays stable (a period's
+    sampling in the loop: K < 2/(1 - exp(-T/tau)) - 1 = 4.1, less with the loop's delays:
+    the shipped 0.75 keeps a margin there, 1.0 already rings with 10 ms more delay)."""
+    error = clamp(target_raw, 0, 65535) - clamp(actual_raw, 0, 65535)
+    return clamp(target_raw + mul_shift_round(error, cal.actuator_kf_q8, 8), 0, cal.clamp_max_raw)
+
+
 def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,
                  cal: Calibration) -> int:
     """What the feed-forward law's re-engagement integrates: :func:`slip_error` times the
     gear's ``slip_scale_q8``, so the closing torque does not scale with the gear's gain."""
     scale = gear.slip_scale_q8 if gear is not None else 256
     return mul_shift_round(slip_error(slip_raw, reengage_steps, cal), scale, 8)
+
+
+def tip_out_feedforward(tf_cnm: int, u: int, gear: GearCal, cal: Calibration) -> int:
+    """Capacity (uNm) a margin below the locked clutch torque Tf - If*n*u."""
+    locked = sat_s32(tf_cnm * 10_000 - mul_shift_round(u, gear.ifn_q8, 8))
+    return clamp(mul_shift_round(locked, cal.tip_out_margin_q8, 8), 0, TC_MAX_UNM)

@@ -39,8 +39,10 @@ from ecu.controller import (
     integrator_for,
     locked_torque,
     reengage_accel_offset,
+    servo_command,
     slip_closing,
     slip_torque,
+    tip_out_feedforward,
     torque_from_integrator,
 )
 from ecu.fixed import clamp, mul_shift_round, sat_s32
@@ -53,6 +55,7 @@ from ecu.modes import (
     TIP_IN_BACKLASH,
     TIP_OUT,
     classify_event,
+    torque_follows,
     update_debounce,
 )
 from ecu.signals import ACCEL_LIMIT, desired_accel, load_torque_cnm, measured_accel
@@ -60,6 +63,8 @@ from ecu.signals import ACCEL_LIMIT, desired_accel, load_torque_cnm, measured_ac
 __all__ = ["EcuInputs", "EcuOutputs", "EcuState", "initial_state", "step"]
 
 _CONTROL_MODES = (TIP_IN, TIP_IN_BACKLASH, TIP_OUT)
+#: the clamp-force servo acts through an event only (at idle the clamp moves slowly)
+_SERVO_MODES = (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE)
 _TORQUE_OFFSET_RAW = 1000  # EngineTorqueActual: 0.1 Nm LSB, offset -100 Nm
 _SLIP_LIMIT = 32767
 
@@ -254,7 +259,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     event = classify_event(s.debounce, s.y_pre, cal)
     if event == IDLE or gear is None:
         return w
-    if not _torque_follows(event, s.torque_hist, cal):
+    if not torque_follows(event, s.torque_hist, cal):
         if abs(s.debounce) == cal.debounce_steps:  # counted once per pedal event
             return w._replace(implausible=clamp(w.implausible + 1, 0, 255))
         return w
@@ -266,7 +271,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                           feedforward=False, integ=0, tc_unm=tc, ff_start_unm=tc,
                           clamp_raw=clamp_command(tc, cal))
     if event == TIP_OUT:
-        tc = _tip_out_feedforward(s.tf_cnm, s.u, gear, cal)
+        tc = tip_out_feedforward(s.tf_cnm, s.u, gear, cal)
     else:  # bumpless: the torque the locked clutch carries now, Tf - If*n*y
         tc = clamp(sat_s32(s.tf_cnm * 10_000 - mul_shift_round(s.y, gear.ifn_q8, 8)),
                    0, TC_MAX_UNM)
@@ -291,7 +296,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                         or w.steps <= cal.debounce_steps):
         # tip-out, engine torque still falling: capacity just below the locked torque, so
         # the clutch slips forward and the wheels see a smooth positive torque
-        tc = _tip_out_feedforward(s.tf_cnm, s.u, s.gear, cal) if s.gear is not None else 0
+        tc = tip_out_feedforward(s.tf_cnm, s.u, s.gear, cal) if s.gear is not None else 0
         integ = integrator_for(tc, k, cal)
     else:
         feedforward = False
@@ -364,8 +369,11 @@ _MODE_STEPS = {INIT: _init, FAULT: _fault, IDLE: _idle, REENGAGE: _reengage}
 
 def _outputs(new: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuOutputs:
     """The frames' raw values from the new state."""
+    servo = cal.actuator_kf_q8 > 0 and x.actuator_ok and x.actuator_status_raw == 0 \
+        and new.mode in _SERVO_MODES  # an event, and the measured force is good
     return EcuOutputs(
-        clamp_force_req_raw=new.clamp_raw,
+        clamp_force_req_raw=servo_command(new.clamp_raw, x.clamp_actual_raw, cal) if servo
+        else new.clamp_raw,
         # below full clamp for an event or a fault's ramp (not the idle clamp of a law that
         # holds the clutch just above what it carries)
         intervention=1 if new.clamp_raw < cal.clamp_max_raw and new.mode != IDLE else 0,
@@ -383,17 +391,3 @@ def _outputs(new: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuO
         slip_raw=s.slip,
         implausible_events=new.implausible,
     )
-
-
-def _torque_follows(event: int, torque_hist: tuple[int, ...], cal: Calibration) -> bool:
-    """The engine torque moved with the pedal over the event window (plausibility: a pedal
-    step the torque does not follow is a faulty or forged pedal, not a tip-in)."""
-    change = torque_hist[-1] - torque_hist[0]
-    return change <= -cal.torque_follow_cnm if event == TIP_OUT else \
-        change >= cal.torque_follow_cnm
-
-
-def _tip_out_feedforward(tf_cnm: int, u: int, gear: GearCal, cal: Calibration) -> int:
-    """Capacity (uNm) a margin below the locked clutch torque Tf - If*n*u."""
-    locked = sat_s32(tf_cnm * 10_000 - mul_shift_round(u, gear.ifn_q8, 8))
-    return clamp(mul_shift_round(locked, cal.tip_out_margin_q8, 8), 0, TC_MAX_UNM)

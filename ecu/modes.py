@@ -14,7 +14,7 @@ from __future__ import annotations
 from ecu.calibration import Calibration
 
 __all__ = ["FAULT", "IDLE", "INIT", "REENGAGE", "TIP_IN", "TIP_IN_BACKLASH", "TIP_OUT",
-           "classify_event", "update_debounce"]
+           "classify_event", "torque_follows", "update_debounce"]
 
 INIT = 0
 IDLE = 1
@@ -42,3 +42,11 @@ def classify_event(count: int, pre_event_accel: int, cal: Calibration) -> int:
     if count <= -cal.debounce_steps:
         return TIP_OUT
     return IDLE
+
+
+def torque_follows(event: int, torque_hist: tuple[int, ...], cal: Calibration) -> bool:
+    """The engine torque moved with the pedal over the event window (plausibility: a pedal
+    step the torque does not follow is a faulty or forged pedal, not a tip-in)."""
+    change = torque_hist[-1] - torque_hist[0]
+    return change <= -cal.torque_follow_cnm if event == TIP_OUT else \
+        change >= cal.torque_follow_cnm

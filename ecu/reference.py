@@ -234,7 +234,13 @@ class ReferenceEcu:
         if self.mode in (IDLE, INIT, FAULT):
             self.gain = self.tc_nm = 0.0
         limit = ACCEL_LIMIT * ACCEL_LSB  # what the frame's signal can carry
-        return ReferenceOutputs(self.mode, self.clamp_n, self.gain, self.tc_nm,
+        request = self.clamp_n
+        if c.actuator_kf_q8 > 0 and x.actuator_ok and x.actuator_status_raw == 0 \
+                and self.mode in (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE):  # the servo
+            actual = min(max(x.clamp_actual_raw, 0), 65535) * CLAMP_LSB_N
+            request = min(max(request + c.actuator_kf_q8 / 256.0 * (request - actual), 0.0),
+                          full)
+        return ReferenceOutputs(self.mode, request, self.gain, self.tc_nm,
                                 min(max(u, -limit), limit), min(max(y, -limit), limit), slip_raw)
 
     def _idle(self, g: tuple[float, float, float] | None, y: float, y_pre: float, tf: float,

@@ -267,6 +267,13 @@ static int64_t slip_torque(int64_t slip_raw, int64_t reengage_steps, const ecu_c
     return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal->slip_kp_unm);
 }
 
+static int64_t servo_command(int64_t target_raw, int64_t actual_raw, const ecu_cal_t *cal)
+{
+    int64_t error = clamp(target_raw, 0, 65535) - clamp(actual_raw, 0, 65535);
+    return clamp(target_raw + mul_shift_round(error, cal->actuator_kf_q8, 8), 0,
+                 cal->clamp_max_raw);
+}
+
 static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_gear_cal_t *g,
                             const ecu_cal_t *cal)
 {
@@ -580,7 +587,11 @@ static int32_t flag(bool set)
 static void outputs(const ecu_state_t *w, const signals_t *s, const ecu_inputs_t *x,
                     const ecu_cal_t *cal, ecu_outputs_t *out)
 {
-    out->clamp_force_req_raw = w->clamp_raw;
+    /* the clamp-force servo: through an event only, on a valid, following actuator */
+    bool servo = (cal->actuator_kf_q8 > 0) && x->actuator_ok && (x->actuator_status_raw == 0) &&
+                 (is_control_mode(w->mode) || (w->mode == ECU_MODE_REENGAGE));
+    out->clamp_force_req_raw =
+        servo ? narrow(servo_command(w->clamp_raw, x->clamp_actual_raw, cal)) : w->clamp_raw;
     out->intervention = flag((w->clamp_raw < cal->clamp_max_raw) && (w->mode != ECU_MODE_IDLE));
     out->mode = w->mode;
     out->fault_pedal = flag(!x->pedal_ok);

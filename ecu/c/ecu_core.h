@@ -91,6 +91,7 @@ typedef struct {
     int32_t slip_target_raw;
     int32_t slip_kp_unm;
     int32_t slip_release_q16;
+    int32_t actuator_kf_q8;
 } ecu_cal_t;
 
 /* Raw DBC values and their validity (the receiver's checks). */

@@ -37,7 +37,8 @@ def tool(name: str) -> str | None:
 
 
 def calibrations() -> dict[str, Calibration]:
-    """Every law, schedule and gain form the calibration module makes, at 10 and 5 ms."""
+    """Every law, schedule and gain form the calibration module makes, and the servo, at
+    10 and 5 ms."""
     out = {}
     for period in (0.010, 0.005):
         ms = int(period * 1000)
@@ -45,6 +46,8 @@ def calibrations() -> dict[str, Calibration]:
         out[f"paper-constant-{ms}ms"] = calibrate(VEHICLE, period, schedule="constant")
         out[f"paper-inside-{ms}ms"] = calibrate(VEHICLE, period, gain_form="inside")
         out[f"feedforward-{ms}ms"] = calibrate(VEHICLE, period, law="feedforward")
+        out[f"feedforward-servo-{ms}ms"] = out[f"feedforward-{ms}ms"].with_changes(
+            actuator_kf_q8=192)  # the clamp-force servo (off by default)
     return out
 
 

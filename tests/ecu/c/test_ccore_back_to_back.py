@@ -1,7 +1,7 @@
 """The C core is the Python core's bit-exact twin: the same state, field for field, and the
 same outputs on every step of every event (S1, S2, S3 in every gear, every law, schedule and
-gain form, at 10 and 5 ms), and on random traces of raw inputs and validity flags that reach
-the saturating corners. Any difference is a bug in one of them."""
+gain form, the clamp-force servo, at 10 and 5 ms), and on random traces of raw inputs and
+validity flags that reach the saturating corners. Any difference is a bug in one of them."""
 
 import os
 from dataclasses import fields
@@ -113,6 +113,7 @@ cal_corners = st.fixed_dictionaries({
     "scale": st.sampled_from([0, 256, 4096]),
     "slip_kp": st.sampled_from([0, 10_653, LIMITS["slip_kp_unm"][1]]),
     "offset": st.sampled_from([2_000_000, LIMITS["idle_offset_unm"][1]]),
+    "servo": st.sampled_from([0, 192, LIMITS["actuator_kf_q8"][1]]),
 })
 
 
@@ -121,7 +122,8 @@ def corner_calibration(c) -> Calibration:
     gears = tuple(GearCal(**{**{f.name: getattr(g, f.name) for f in fields(g)},
                              "gain_scale_q8": c["scale"]}) for g in base.gears)
     changes = dict(gain_tip_in=c["gain"], gain_backlash=c["gain"], gain_tip_out=c["gain"],
-                   gain_max=c["gain_max"], slip_kp_unm=c["slip_kp"], gears=gears)
+                   gain_max=c["gain_max"], slip_kp_unm=c["slip_kp"], gears=gears,
+                   actuator_kf_q8=c["servo"])
     if base.idle_margin_q8:
         changes["idle_offset_unm"] = c["offset"]
     return base.with_changes(**changes)

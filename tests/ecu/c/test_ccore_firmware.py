@@ -110,8 +110,8 @@ def corner_calibrations() -> dict[str, object]:
     the integrator's limit), a gain of 1.0 N m s/rad (exact bisections), a unit acceleration
     gain (the window difference's limit; with a backlash threshold of 48 = 8 x a steady
     drift of 6, its equality), a very high
-    gain (full clamp while slipping), and a feed-forward law with a huge micro-slip target
-    and a ramp that divides 65536."""
+    gain (full clamp while slipping), a feed-forward law with a huge micro-slip target
+    and a ramp that divides 65536, and one with the clamp-force servo on."""
     cals = calibrations()
     paper, ff = cals["paper-constant-10ms"], cals["feedforward-10ms"]
     return {
@@ -122,6 +122,7 @@ def corner_calibrations() -> dict[str, object]:
                                      gain_tip_out=20_000, gain_max=20_000),
         "ff-corner": ff.with_changes(slip_target_raw=30_000, ff_ramp_q16=16_384,
                                      ff_ramp_tip_out_q16=16_384, accel_gain_q8=256),
+        "ff-servo": ff.with_changes(actuator_kf_q8=192),
     }
 
 
@@ -217,6 +218,10 @@ def test_misra_findings_are_only_the_listed_deviations(tmp_path):
 #: test < for <=, as at t == knee both give k0; the steps counter's clamp, reached after
 #: 2**20 periods in one mode.)
 MUTANTS = [
+    ("servo gain halved", "mul_shift_round(error, cal->actuator_kf_q8, 8)",
+     "mul_shift_round(error, cal->actuator_kf_q8, 9)"),
+    ("servo not in re-engagement", "(is_control_mode(w->mode) || (w->mode == ECU_MODE_REENGAGE))",
+     "is_control_mode(w->mode)"),
     ("rounding: ties toward zero", "magnitude = (magnitude + half) >> shift;",
      "magnitude = (magnitude + half - 1U) >> shift;"),
     ("clamp: upper bound ignored", "    if (x > hi) {\n        return hi;",
