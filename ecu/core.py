@@ -317,8 +317,9 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     IDLE."""
     full = cal.clamp_max_raw
     k = gain(w.event_mode, w.event_steps, cal, _scale(s.gear))
-    overdue = w.steps >= cal.reengage_timeout_steps  # for good: to full clamp, and IDLE
-    if overdue:  # only once the clutch is locked there
+    # overdue for good: ramp to full clamp, and IDLE only once the clutch is locked there
+    overdue = w.steps >= cal.reengage_timeout_steps
+    if overdue:
         w = w._replace(ramping=True)
     if w.ramping:
         target = full if overdue else idle_clamp(s.tf_cnm, s.y, s.gear, cal)
