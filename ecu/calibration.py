@@ -308,9 +308,9 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     ``hil tune --seed 1 --budget 780`` (differential evolution on the robustness benchmark's
     training cases; docs/tune/README.md) and are kept as the integers it wrote, so the same
     command reproduces them. The clamp-force servo (``actuator_kf_q8``)
-    stays off: it takes a 0.1 s actuator's S1 overshoot from 11.0 to 7.4 % and the matrix's
-    misses from 181 to 149 at a gain of 0.75, but with a near-ideal actuator and 10 ms of
-    sensor delay it rings (S1 overshoot 53 %; found by ``hil montecarlo``). The comments
+    stays off: at a gain of 0.75 it takes a 0.1 s actuator's S1 overshoot from 11.0 to 7.4 %,
+    but with a near-ideal actuator and 10 ms of sensor delay it rings (S1 overshoot 53 %;
+    the robustness matrix's fast-delay corner: 191 misses with it, 189 without). The comments
     give their physical values (at 10 ms; the per-step values scale with another period)."""
     k = 155 if k_const is None else k_const  # 15.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at

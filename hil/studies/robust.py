@@ -29,7 +29,7 @@ __all__ = ["GEARS", "KPIS", "LIMITS", "MATRIX_VERSION", "PERTURBATIONS", "SCENAR
            "worst"]
 
 #: bump when a scenario, gear or perturbation of the matrix changes
-MATRIX_VERSION = 1
+MATRIX_VERSION = 2  # 2: the fast-actuator corner (fast-delay)
 
 #: every case runs 2.5 s after its event (the paper's runs' length, and the relock limit):
 #: longer, a light car in 1st gear reaches the rev limiter and the KPIs measure the fuel cut
@@ -55,6 +55,9 @@ PERTURBATIONS: dict[str, dict[str, float]] = {
     "lag-100ms": {"actuator_tau_s": 0.10},  # the paper's lag study
     "delay-5ms": {"input_delay_s": 0.005},  # half an ECU period of sensing/transport delay
     "delay-10ms": {"input_delay_s": 0.010},  # one period: the rig's worst sampling age
+    # a near-ideal actuator (2 ms) seen through a period of sensing delay: a feedback on the
+    # measured clamp force rings here (hil montecarlo found it; docs/ecu.md)
+    "fast-delay": {"actuator_tau_s": 0.002, "input_delay_s": 0.010},
     "mu-15%": {"mu_scale": 0.85},  # glazed or hot facings
     "mu+15%": {"mu_scale": 1.15},  # fresh facings
     "curb": {"mass_kg": 1250.0},  # Jetta 1.6 curb mass, driver only
