@@ -78,6 +78,7 @@ class Attacker:
     window: tuple[float, float] = WINDOW_S
     sim_s: float = 0.0
     sent: int = 0
+    first_s: float | None = None  # simulation time of the first frame it sent
     reset_ecu: Callable[[], None] = lambda: None  # what a reset of the ECU does (a kill)
     memory: dict[str, Any] = field(default_factory=dict)
     stop: threading.Event = field(default_factory=threading.Event)
@@ -85,6 +86,8 @@ class Attacker:
     def send(self, msg: can.Message) -> None:
         self.bus.send(msg)
         self.sent += 1
+        if self.first_s is None:
+            self.first_s = self.sim_s
 
     def run(self) -> None:
         sync = self.net.spec("HARNESS_SYNC")
@@ -264,7 +267,7 @@ def run_attack(name: str, scenario: str = "tip-in") -> dict[str, Any]:
                 thread.join(5.0)
             attacker.bus.shutdown()
     return _row(name, what, scenario, res, error, attacker.sent, cal, net,
-                lockstep=not restart)
+                lockstep=not restart) | {"first_attack_s": attacker.first_s}
 
 
 def _started(started: dict[str, int], pids: dict[str, int], thread: threading.Thread) -> None:

@@ -32,7 +32,10 @@ def test_forged_sensor_frames_send_the_ecu_to_fault_fast(rows):
     for name in ("forged-pedal", "forged-wheels"):
         row = rows[name]
         assert row["counters"].get("ecu.intrusion_events", 0) > 0
-        assert row["detection_s"] is not None and row["detection_s"] <= 0.35  # window 0.3 s
+        # FAULT within 5 periods of the first forged frame (the attacker is a thread on the
+        # bus: in lock-step its first frame lands a period or two after its window opens)
+        assert row["detection_s"] is not None and row["first_attack_s"] is not None
+        assert 0.0 <= row["detection_s"] - row["first_attack_s"] <= 0.05
         assert row["recovered"]
 
 
