@@ -19,7 +19,7 @@ __all__ = ["CCore", "CCoreUnavailableError", "available", "c_calibration", "load
            "unavailable_reason"]
 
 _SKIP_CAL = ("gears", "vehicle")
-_HISTORIES = (("wheel_hist", "n_wheel"), ("pedal_hist", "n_pedal"), ("torque_hist", "n_torque"))
+_HISTORIES = {"wheel_hist": "n_wheel", "pedal_hist": "n_pedal", "torque_hist": "n_torque"}
 _INPUTS = [f.name for f in fields(EcuInputs)]
 
 
@@ -78,8 +78,7 @@ def _c_state(st: EcuState, m: Any) -> Any:
     for name in EcuState._fields:
         val = getattr(st, name)
         if isinstance(val, tuple):
-            n_name = dict(_HISTORIES)[name]
-            setattr(c, n_name, len(val))
+            setattr(c, _HISTORIES[name], len(val))
             arr = getattr(c, name)
             for i, v in enumerate(val):
                 arr[i] = v
@@ -91,8 +90,8 @@ def _c_state(st: EcuState, m: Any) -> Any:
 def _py_state(c: Any) -> EcuState:
     values: dict[str, Any] = {}
     for name in EcuState._fields:
-        if name in dict(_HISTORIES):
-            n = getattr(c, dict(_HISTORIES)[name])
+        if name in _HISTORIES:
+            n = getattr(c, _HISTORIES[name])
             values[name] = tuple(getattr(c, name)[0:n])
         else:
             values[name] = getattr(c, name)

@@ -164,10 +164,9 @@ def slip_torque(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> 
 def servo_command(target_raw: int, actual_raw: int, cal: Calibration) -> int:
     """The clamp request (raw) that drives the actuator to ``target_raw``: the target plus
     ``actuator_kf_q8`` (Q8) times the measured force's error, within [0, full clamp]. A
-    first-order actuator of lag tau then follows with about tau / (1 + K): at K = 2 a 0.1 s
-    actuator answers like a 33 ms one, and the nominal 20 ms one stays stable (a period's
-    sampling in the loop: K < 2/(1 - exp(-T/tau)) - 1 = 4.1, less with the loop's delays:
-    the shipped 0.75 keeps a margin there, 1.0 already rings with 10 ms more delay)."""
+    first-order actuator of lag tau then follows with about tau / (1 + K) (K = 0.75: a 0.1 s
+    one like 57 ms). The measurement is a period or two old, so with a near-ideal actuator
+    the loop is z^2 + K = 0 and rings: shipped off (docs/ecu.md)."""
     error = clamp(target_raw, 0, 65535) - clamp(actual_raw, 0, 65535)
     return clamp(target_raw + mul_shift_round(error, cal.actuator_kf_q8, 8), 0, cal.clamp_max_raw)
 
@@ -182,5 +181,5 @@ def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,
 
 def tip_out_feedforward(tf_cnm: int, u: int, gear: GearCal, cal: Calibration) -> int:
     """Capacity (uNm) a margin below the locked clutch torque Tf - If*n*u."""
-    locked = sat_s32(tf_cnm * 10_000 - mul_shift_round(u, gear.ifn_q8, 8))
-    return clamp(mul_shift_round(locked, cal.tip_out_margin_q8, 8), 0, TC_MAX_UNM)
+    return clamp(mul_shift_round(locked_torque(tf_cnm, u, gear), cal.tip_out_margin_q8, 8),
+                 0, TC_MAX_UNM)

@@ -45,7 +45,7 @@ from ecu.controller import (
     tip_out_feedforward,
     torque_from_integrator,
 )
-from ecu.fixed import clamp, mul_shift_round, sat_s32
+from ecu.fixed import clamp, mul_shift_round
 from ecu.modes import (
     FAULT,
     IDLE,
@@ -273,8 +273,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     if event == TIP_OUT:
         tc = tip_out_feedforward(s.tf_cnm, s.u, gear, cal)
     else:  # bumpless: the torque the locked clutch carries now, Tf - If*n*y
-        tc = clamp(sat_s32(s.tf_cnm * 10_000 - mul_shift_round(s.y, gear.ifn_q8, 8)),
-                   0, TC_MAX_UNM)
+        tc = clamp(locked_torque(s.tf_cnm, s.y, gear), 0, TC_MAX_UNM)
     integ = integrator_for(tc, k, cal)
     tc = torque_from_integrator(integ, k, cal)
     return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,

@@ -410,8 +410,8 @@ static bool torque_follows(int32_t event, const ecu_state_t *w, const ecu_cal_t 
 static int64_t tip_out_feedforward(int64_t tf_cnm, int64_t u, const ecu_gear_cal_t *g,
                                    const ecu_cal_t *cal)
 {
-    int64_t locked = sat_s32(tf_cnm * 10000 - mul_shift_round(u, g->ifn_q8, 8));
-    return clamp(mul_shift_round(locked, cal->tip_out_margin_q8, 8), 0, TC_MAX_UNM);
+    return clamp(mul_shift_round(locked_torque(tf_cnm, u, g), cal->tip_out_margin_q8, 8), 0,
+                 TC_MAX_UNM);
 }
 
 static void start_event(ecu_state_t *w, int32_t event, int64_t k)
@@ -456,8 +456,7 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
     if (event == ECU_MODE_TIP_OUT) {
         tc = tip_out_feedforward(s->tf_cnm, s->u, g, cal);
     } else {
-        tc = clamp(sat_s32(s->tf_cnm * 10000 - mul_shift_round(s->y, g->ifn_q8, 8)), 0,
-                   TC_MAX_UNM);
+        tc = clamp(locked_torque(s->tf_cnm, s->y, g), 0, TC_MAX_UNM); /* bumpless */
     }
     integ = integrator_for(tc, k, cal);
     tc = torque_from_integrator(integ, k, cal);
