@@ -52,6 +52,9 @@ GAIN_LSB = 0.1  # N m s/rad
 CLAMP_LSB_N = 0.1
 SLIP_LSB_RAD_S = 0.25 * math.pi / 30.0
 GRADE_LSB_RAD = 1e-4
+#: s of actuator lag + sensing delay above which the servo acts: a 2 ms actuator rings with
+#: it, 20 ms behind 10 ms gains nothing, 50 ms gains (measured on the matrix: docs/ecu.md)
+SERVO_MIN_LAG_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -185,9 +188,12 @@ class Calibration:
     slip_target_raw: int = 0
     slip_kp_unm: int = 0
     slip_release_q16: int = 65536
-    # clamp-force servo: the request is the target + this gain (Q8) x the measured force's
-    # error, through an event (0: open loop, the paper); ecu.controller.servo_command
+    # clamp-force servo (controller.servo_command): the request is the target + this gain (Q8)
+    # x the measured force's error, through events (0: open loop), while the actuator moves
+    # < servo_gate_q8 of its error per period (~T/(tau+delay)), past servo_evidence_raw
     actuator_kf_q8: int = 0
+    servo_gate_q8: int = 0
+    servo_evidence_raw: int = 1000
 
     def __post_init__(self) -> None:
         check(self)
@@ -307,11 +313,8 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     sampling (10 ms) and up to 0.1 s of actuator lag. The values below were found by
     ``hil tune --seed 1 --budget 780`` (differential evolution on the robustness benchmark's
     training cases; docs/tune/README.md) and are kept as the integers it wrote, so the same
-    command reproduces them. The clamp-force servo (``actuator_kf_q8``)
-    stays off: at a gain of 0.75 it takes a 0.1 s actuator's S1 overshoot from 11.0 to 7.4 %,
-    but with a near-ideal actuator and 10 ms of sensor delay it rings (S1 overshoot 53 %;
-    the robustness matrix's fast-delay corner: 191 misses with it, 189 without). The comments
-    give their physical values (at 10 ms; the per-step values scale with another period)."""
+    command reproduces them. The servo's gain was swept on the matrix
+    afterwards (docs/ecu.md). Comments give physical values at 10 ms (per-step ones scale)."""
     k = 155 if k_const is None else k_const  # 15.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at
 
@@ -328,6 +331,9 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         control_steps=max(1, int(round(72 / per))),  # 0.72 s of control before re-engaging
         slip_target_raw=352, slip_kp_unm=10_653,  # 9.2 rad/s micro-slip, 0.41 N m per rad/s
         slip_release_q16=rate(1_349),  # the micro-slip target falls to 0 over 0.49 s
+        actuator_kf_q8=384,  # 1.5: a 0.1 s actuator then follows like 40 ms
+        servo_gate_q8=_q(cal.task_period_us * 1e-6 / SERVO_MIN_LAG_S, 8),
+        servo_evidence_raw=1000,  # 100 N moved: a period's delay makes one step look stuck
     )
 
 

@@ -37,6 +37,8 @@ UNITS = {
     "ff_ramp_tip_out_q16": "fraction per period, Q16", "slip_target_raw": "0.25 rpm",
     "slip_kp_unm": "1e-6 N m per 0.25 rpm", "slip_release_q16": "fraction per period, Q16",
     "actuator_kf_q8": "0.1 N per 0.1 N of force error, Q8 (0: open loop)",
+    "servo_gate_q8": "the servo acts below this response per period, Q8 of the error",
+    "servo_evidence_raw": "0.1 N the actuator must have moved before the gate opens",
 }
 GEAR_UNITS = {
     "gear": "GearEngaged", "gf_q16": "mrad/s^2 per 0.01 N m, Q16",

@@ -24,11 +24,11 @@ from ecu.calibration import FORM_GAIN_AFTER, SCHEDULE_PAPER, Calibration, GearCa
 from ecu.fixed import clamp, mul_shift_round, sat_s32
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
-__all__ = ["INTEG_AFTER_LIMIT", "TC_MAX_UNM", "clamp_command", "corrected_torque",
-           "feedforward_torque", "gain", "idle_clamp", "integrate", "integrator_for",
-           "locked_torque", "reengage_accel_offset", "servo_command", "slip_closing",
-           "slip_error", "slip_torque", "tip_out_feedforward",
-           "torque_from_integrator"]
+__all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_response",
+           "clamp_command", "corrected_torque", "feedforward_torque", "gain", "idle_clamp",
+           "integrate", "integrator_for", "locked_torque", "reengage_accel_offset",
+           "servo_command", "servo_engaged", "slip_closing", "slip_error", "slip_torque",
+           "tip_out_feedforward", "torque_from_integrator"]
 
 TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
 INTEG_AFTER_LIMIT = 1 << 20  # 10.5 rad/s of integrated error: 1000 N m at K = 95
@@ -166,9 +166,40 @@ def servo_command(target_raw: int, actual_raw: int, cal: Calibration) -> int:
     ``actuator_kf_q8`` (Q8) times the measured force's error, within [0, full clamp]. A
     first-order actuator of lag tau then follows with about tau / (1 + K) (K = 0.75: a 0.1 s
     one like 57 ms). The measurement is a period or two old, so with a near-ideal actuator
-    the loop is z^2 + K = 0 and rings: shipped off (docs/ecu.md)."""
+    the loop is z^2 + K = 0 and rings: :func:`servo_engaged` keeps it to slow actuators."""
     error = clamp(target_raw, 0, 65535) - clamp(actual_raw, 0, 65535)
     return clamp(target_raw + mul_shift_round(error, cal.actuator_kf_q8, 8), 0, cal.clamp_max_raw)
+
+
+#: the response sums are halved together above this (0.1 N): a memory of ~1600 full-clamp
+#: travels, and their products with a Q8 gate stay below 2**34
+RESPONSE_SUM_MAX = 1 << 24
+
+
+def actuator_response(seen_raw: int, sent_raw: int, actual_raw: int, moved_raw: int,
+                      lag_raw: int) -> tuple[int, int]:
+    """The actuator's response sums after one more period of an event: ``moved_raw`` adds
+    how far ClampForceActual moved since ``seen_raw`` (last period's, 0.1 N; negative:
+    none), ``lag_raw`` how far it was then from the request ``sent_raw``. A first-order
+    actuator of lag tau behind a delay d moves about T/(tau + d) of its error per period T,
+    so moved/lag estimates that, whatever the requests were."""
+    if seen_raw < 0:
+        return moved_raw, lag_raw
+    actual = clamp(actual_raw, 0, 65535)
+    moved = moved_raw + (actual - seen_raw if actual >= seen_raw else seen_raw - actual)
+    error = clamp(sent_raw, 0, 65535) - seen_raw
+    lag = lag_raw + (error if error >= 0 else -error)
+    if moved > RESPONSE_SUM_MAX or lag > RESPONSE_SUM_MAX:
+        return moved >> 1, lag >> 1
+    return moved, lag
+
+
+def servo_engaged(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
+    """Whether the servo may act: the actuator has moved ``servo_evidence_raw`` through
+    events, and less than ``servo_gate_q8`` of its error per period (a slow actuator; on a
+    fast one behind a delay the servo rings)."""
+    return (cal.actuator_kf_q8 > 0 and moved_raw >= cal.servo_evidence_raw
+            and moved_raw * 256 < lag_raw * cal.servo_gate_q8)
 
 
 def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,

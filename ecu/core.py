@@ -30,6 +30,7 @@ from typing import NamedTuple
 from ecu.calibration import LAW_FEEDFORWARD, Calibration, GearCal
 from ecu.controller import (
     TC_MAX_UNM,
+    actuator_response,
     clamp_command,
     corrected_torque,
     feedforward_torque,
@@ -40,6 +41,7 @@ from ecu.controller import (
     locked_torque,
     reengage_accel_offset,
     servo_command,
+    servo_engaged,
     slip_closing,
     slip_torque,
     tip_out_feedforward,
@@ -59,6 +61,7 @@ from ecu.modes import (
     update_debounce,
 )
 from ecu.signals import ACCEL_LIMIT, desired_accel, load_torque_cnm, measured_accel
+from ecu.state import EcuState, initial_state
 
 __all__ = ["EcuInputs", "EcuOutputs", "EcuState", "initial_state", "step"]
 
@@ -109,49 +112,6 @@ class EcuOutputs(NamedTuple):
     accel_measured_raw: int
     slip_raw: int  # 0.25 rpm
     implausible_events: int = 0  # pedal events the engine torque did not follow
-
-
-class EcuState(NamedTuple):
-    """Everything the ECU remembers between steps. State and outputs are named tuples (as
-    immutable as a frozen dataclass, and built several times faster: the core runs once per
-    period on every rig); the inputs stay a dataclass, for ``dataclasses.replace`` in tests."""
-
-    mode: int
-    steps: int  # since the event (control) or since entering the mode
-    wheel_hist: tuple[int, ...]  # wheel-speed sums, newest last
-    pedal_hist: tuple[int, ...]  # pedal raw, newest last
-    debounce: int
-    gain: int
-    integ: int  # integrator (uNm, or 1e-5 rad/s for the "after" form)
-    tc_unm: int  # torque capacity commanded
-    reengage_du: int  # re-engagement: extra desired acceleration, mrad/s^2
-    clamp_raw: int  # clamp-force request
-    lock_count: int
-    ramping: bool  # re-engagement: clutch locked, clamp ramping to full
-    good_count: int  # consecutive good input cycles (fault recovery)
-    filled: int  # history samples collected since start
-    tf_prev_cnm: int = 0  # engine torque one step ago (tip-out feed-forward)
-    event_mode: int = IDLE  # the event being handled (its gain program runs on in REENGAGE)
-    event_steps: int = 0  # steps since that event
-    feedforward: bool = False  # tip-out: capacity still follows the falling engine torque
-    torque_hist: tuple[int, ...] = ()  # engine torque (cN m) over the event window, newest last
-    implausible: int = 0  # pedal events the engine torque did not follow (saturating)
-    ff_start_unm: int = 0  # feed-forward law: the clutch torque its ramp starts from
-
-
-def _history_lengths(cal: Calibration) -> tuple[int, int, int]:
-    """Samples kept of the wheel-speed sum, the pedal and the engine torque."""
-    wheel = cal.accel_window_steps + cal.pedal_window_steps + cal.debounce_steps + 1
-    return wheel, cal.pedal_window_steps + 1, cal.pedal_window_steps + cal.debounce_steps + 1
-
-
-def initial_state(cal: Calibration) -> EcuState:
-    """Power-up: INIT at full clamp until the histories are filled with valid inputs."""
-    nw, np_, nt = _history_lengths(cal)
-    return EcuState(mode=INIT, steps=0, wheel_hist=(0,) * nw, pedal_hist=(0,) * np_,
-                    debounce=0, gain=0, integ=0, tc_unm=0, reengage_du=0,
-                    clamp_raw=cal.clamp_max_raw, lock_count=0, ramping=False, good_count=0,
-                    filled=0, torque_hist=(0,) * nt)
 
 
 def _push(hist: tuple[int, ...], value: int) -> tuple[int, ...]:
@@ -221,7 +181,20 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
         w = w._replace(gain=0, tc_unm=0)
     new = w._replace(steps=clamp(w.steps, 0, 1 << 20), debounce=clamp(s.debounce, -255, 255),
                      tf_prev_cnm=s.tf_cnm)
-    return new, _outputs(new, s, x, cal)
+    if _measured(x) and new.mode in _SERVO_MODES:  # learn the actuator's lag in events
+        moved, lag = actuator_response(new.clamp_seen_raw, new.clamp_sent_raw,
+                                       x.clamp_actual_raw, new.clamp_moved_raw, new.clamp_lag_raw)
+        new = new._replace(clamp_seen_raw=clamp(x.clamp_actual_raw, 0, 65535),
+                           clamp_moved_raw=moved, clamp_lag_raw=lag)
+    else:
+        new = new._replace(clamp_seen_raw=-1)
+    out = _outputs(new, s, x, cal)
+    return new._replace(clamp_sent_raw=out.clamp_force_req_raw), out
+
+
+def _measured(x: EcuInputs) -> bool:
+    """TCU_1 is valid and says the actuator follows."""
+    return x.actuator_ok and x.actuator_status_raw == 0
 
 
 def _ramp_up(clamp_raw: int, cal: Calibration) -> int:
@@ -369,8 +342,8 @@ _MODE_STEPS = {INIT: _init, FAULT: _fault, IDLE: _idle, REENGAGE: _reengage}
 
 def _outputs(new: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuOutputs:
     """The frames' raw values from the new state."""
-    servo = cal.actuator_kf_q8 > 0 and x.actuator_ok and x.actuator_status_raw == 0 \
-        and new.mode in _SERVO_MODES  # an event, and the measured force is good
+    servo = _measured(x) and new.mode in _SERVO_MODES \
+        and servo_engaged(new.clamp_moved_raw, new.clamp_lag_raw, cal)  # a slow actuator
     return EcuOutputs(
         clamp_force_req_raw=servo_command(new.clamp_raw, x.clamp_actual_raw, cal) if servo
         else new.clamp_raw,
@@ -383,7 +356,7 @@ def _outputs(new: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuO
         fault_wheel_speed=0 if x.wheels_ok else 1,
         fault_transmission=0 if x.trans_ok else 1,
         fault_gradient=0 if x.grade_ok else 1,
-        fault_actuator=0 if x.actuator_ok and x.actuator_status_raw == 0 else 1,
+        fault_actuator=0 if _measured(x) else 1,
         gain_raw=clamp(new.gain, 0, 65534),
         clutch_torque_cmd_raw=clamp(mul_shift_round(new.tc_unm, 6711, 26), 0, 65534),  # uNm/1e4
         accel_desired_raw=clamp(s.u, -ACCEL_LIMIT, ACCEL_LIMIT),

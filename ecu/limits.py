@@ -60,6 +60,8 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "ff_ramp_tip_out_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
     "slip_release_q16": (1, 65_536, "a fall of 1 to 65536 periods"),
     "actuator_kf_q8": (0, 1024, "0 (open loop) to 4.0: above it the nominal actuator rings"),
+    "servo_gate_q8": (0, 256, "0 (never) to 1.0 (any actuator that lags at all)"),
+    "servo_evidence_raw": (0, 65_535, "0 to a full clamp's travel"),
     "backlash_accel_threshold": (-32_767, 32_767, "an acceleration in mrad/s^2"),
     "grade_q8": (-(1 << 31) + 1, (1 << 31) - 1, "a torque per gradient LSB"),
 }

@@ -71,6 +71,10 @@ class ReferenceEcu:
     ff_start: float = 0.0  # feed-forward law: N m its ramp starts from
     gear_raw: int = 0
     slip_raw: int = 0  # this period's
+    seen_n: float | None = None  # the measured clamp force last period of an event
+    sent_n: float = 0.0  # the request sent last period
+    moved_n: float = 0.0  # how far the measured force moved through events ...
+    lag_n: float = 0.0  # ... and how far it was from the request then
 
     def __post_init__(self) -> None:
         c = self.cal
@@ -235,13 +239,33 @@ class ReferenceEcu:
             self.gain = self.tc_nm = 0.0
         limit = ACCEL_LIMIT * ACCEL_LSB  # what the frame's signal can carry
         request = self.clamp_n
-        if c.actuator_kf_q8 > 0 and x.actuator_ok and x.actuator_status_raw == 0 \
-                and self.mode in (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE):  # the servo
-            actual = min(max(x.clamp_actual_raw, 0), 65535) * CLAMP_LSB_N
-            request = min(max(request + c.actuator_kf_q8 / 256.0 * (request - actual), 0.0),
-                          full)
+        event = self.mode in (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE)
+        actual = min(max(x.clamp_actual_raw, 0), 65535) * CLAMP_LSB_N
+        if x.actuator_ok and x.actuator_status_raw == 0 and event:
+            self._learn_actuator(actual)
+            if self._slow_actuator():  # the servo
+                request = min(max(request + c.actuator_kf_q8 / 256.0 * (request - actual),
+                                  0.0), full)
+        else:
+            self.seen_n = None
+        self.sent_n = request
         return ReferenceOutputs(self.mode, request, self.gain, self.tc_nm,
                                 min(max(u, -limit), limit), min(max(y, -limit), limit), slip_raw)
+
+    def _learn_actuator(self, actual_n: float) -> None:
+        """The measured force's moves and the errors behind them, through events."""
+        if self.seen_n is not None:
+            self.moved_n += abs(actual_n - self.seen_n)
+            self.lag_n += abs(min(self.sent_n, 65535 * CLAMP_LSB_N) - self.seen_n)
+            if max(self.moved_n, self.lag_n) > (1 << 24) * CLAMP_LSB_N:
+                self.moved_n, self.lag_n = self.moved_n / 2, self.lag_n / 2
+        self.seen_n = actual_n
+
+    def _slow_actuator(self) -> bool:
+        """It moves less than the gate's fraction of its error per period."""
+        c = self.cal
+        return (c.actuator_kf_q8 > 0 and self.moved_n >= c.servo_evidence_raw * CLAMP_LSB_N
+                and self.moved_n < self.lag_n * c.servo_gate_q8 / 256.0)
 
     def _idle(self, g: tuple[float, float, float] | None, y: float, y_pre: float, tf: float,
               u: float, full: float) -> None:

@@ -274,6 +274,38 @@ static int64_t servo_command(int64_t target_raw, int64_t actual_raw, const ecu_c
                  cal->clamp_max_raw);
 }
 
+#define RESPONSE_SUM_MAX 16777216 /* 2^24: the response sums are halved together above it */
+
+/* The actuator's response sums after one more period of an event (controller.py's
+ * actuator_response): the measured force's move, and the error that drove it. */
+static void actuator_response(ecu_state_t *w, int64_t actual_raw)
+{
+    if (w->clamp_seen_raw >= 0) {
+        int64_t actual = clamp(actual_raw, 0, 65535);
+        int64_t moved = (int64_t)w->clamp_moved_raw + abs64(actual - w->clamp_seen_raw);
+        int64_t lag = (int64_t)w->clamp_lag_raw +
+                      abs64(clamp(w->clamp_sent_raw, 0, 65535) - w->clamp_seen_raw);
+        if (moved > RESPONSE_SUM_MAX || lag > RESPONSE_SUM_MAX) {
+            moved = moved / 2;
+            lag = lag / 2;
+        }
+        w->clamp_moved_raw = narrow(moved);
+        w->clamp_lag_raw = narrow(lag);
+    }
+}
+
+/* The servo may act: enough movement seen, and less than the gate's fraction per period. */
+static bool servo_engaged(const ecu_state_t *w, const ecu_cal_t *cal)
+{
+    return (cal->actuator_kf_q8 > 0) && (w->clamp_moved_raw >= cal->servo_evidence_raw) &&
+           (((int64_t)w->clamp_moved_raw * 256) < ((int64_t)w->clamp_lag_raw * cal->servo_gate_q8));
+}
+
+static bool is_measured(const ecu_inputs_t *x)
+{
+    return x->actuator_ok && (x->actuator_status_raw == 0);
+}
+
 static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_gear_cal_t *g,
                             const ecu_cal_t *cal)
 {
@@ -326,6 +358,12 @@ static bool is_control_mode(int32_t mode)
 {
     return mode == ECU_MODE_TIP_IN || mode == ECU_MODE_TIP_IN_BACKLASH ||
            mode == ECU_MODE_TIP_OUT;
+}
+
+/* an event: its control or its re-engagement (where the servo acts and the lag is learnt) */
+static bool is_event_mode(int32_t mode)
+{
+    return is_control_mode(mode) || (mode == ECU_MODE_REENGAGE);
 }
 
 /* reads the inputs and pushes them onto the histories of *w */
@@ -586,9 +624,8 @@ static int32_t flag(bool set)
 static void outputs(const ecu_state_t *w, const signals_t *s, const ecu_inputs_t *x,
                     const ecu_cal_t *cal, ecu_outputs_t *out)
 {
-    /* the clamp-force servo: through an event only, on a valid, following actuator */
-    bool servo = (cal->actuator_kf_q8 > 0) && x->actuator_ok && (x->actuator_status_raw == 0) &&
-                 (is_control_mode(w->mode) || (w->mode == ECU_MODE_REENGAGE));
+    /* the clamp-force servo: through an event only, on a valid, following, slow actuator */
+    bool servo = is_measured(x) && is_event_mode(w->mode) && servo_engaged(w, cal);
     out->clamp_force_req_raw =
         servo ? narrow(servo_command(w->clamp_raw, x->clamp_actual_raw, cal)) : w->clamp_raw;
     out->intervention = flag((w->clamp_raw < cal->clamp_max_raw) && (w->mode != ECU_MODE_IDLE));
@@ -598,7 +635,7 @@ static void outputs(const ecu_state_t *w, const signals_t *s, const ecu_inputs_t
     out->fault_wheel_speed = flag(!x->wheels_ok);
     out->fault_transmission = flag(!x->trans_ok);
     out->fault_gradient = flag(!x->grade_ok);
-    out->fault_actuator = flag(!(x->actuator_ok && (x->actuator_status_raw == 0)));
+    out->fault_actuator = flag(!is_measured(x));
     out->gain_raw = narrow(clamp(w->gain, 0, 65534));
     out->clutch_torque_cmd_raw = narrow(clamp(mul_shift_round(w->tc_unm, 6711, 26), 0, 65534));
     out->accel_desired_raw = narrow(clamp(s->u, -ACCEL_LIMIT, ACCEL_LIMIT));
@@ -643,6 +680,10 @@ bool ecu_init(ecu_state_t *st, const ecu_cal_t *cal)
     st->feedforward = false;
     st->implausible = 0;
     st->ff_start_unm = 0;
+    st->clamp_seen_raw = -1;
+    st->clamp_sent_raw = 0;
+    st->clamp_moved_raw = 0;
+    st->clamp_lag_raw = 0;
     return true;
 }
 
@@ -677,5 +718,12 @@ void ecu_step(ecu_state_t *st, const ecu_inputs_t *in, const ecu_cal_t *cal,
     st->steps = narrow(clamp(st->steps, 0, 1048576));
     st->debounce = narrow(clamp(s.debounce, -255, 255));
     st->tf_prev_cnm = narrow(s.tf_cnm);
+    if (is_measured(in) && is_event_mode(st->mode)) { /* learn the actuator's lag in events */
+        actuator_response(st, in->clamp_actual_raw);
+        st->clamp_seen_raw = narrow(clamp(in->clamp_actual_raw, 0, 65535));
+    } else {
+        st->clamp_seen_raw = -1;
+    }
     outputs(st, &s, in, cal, out);
+    st->clamp_sent_raw = out->clamp_force_req_raw;
 }

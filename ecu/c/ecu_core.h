@@ -92,6 +92,8 @@ typedef struct {
     int32_t slip_kp_unm;
     int32_t slip_release_q16;
     int32_t actuator_kf_q8;
+    int32_t servo_gate_q8;
+    int32_t servo_evidence_raw;
 } ecu_cal_t;
 
 /* Raw DBC values and their validity (the receiver's checks). */
@@ -159,6 +161,10 @@ typedef struct {
     int32_t torque_hist[ECU_HIST_MAX];
     int32_t implausible;
     int32_t ff_start_unm;
+    int32_t clamp_seen_raw;  /* ClampForceActual last period of an event (0.1 N; -1: none) */
+    int32_t clamp_sent_raw;  /* the clamp request sent last period (0.1 N) */
+    int32_t clamp_moved_raw; /* the actuator's response sums (0.1 N, halved together) */
+    int32_t clamp_lag_raw;
 } ecu_state_t;
 
 /* Power-up state: INIT at full clamp. Returns false if the calibration's windows do not fit

@@ -8,6 +8,11 @@ less clutch wear (mean slip energy over 1410 J, the paper's S1) and smaller lock
 among calibrations that meet the limits the one that wears the clutch least wins. The
 held-out cases (:data:`HELD_OUT`) are never scored during the search and are reported
 separately: a calibration that only fits its training cases shows there.
+
+The search runs with the clamp-force servo off (``actuator_kf_q8 = 0``) and the result keeps
+the base calibration's servo: the servo drops out whenever TCU_1's force is invalid or the
+actuator is fast, so the law must meet the benchmark on its own; the servo (an inner loop on
+the actuator, chosen by a sweep: docs/ecu.md) only adds to it.
 """
 
 from __future__ import annotations
@@ -134,7 +139,8 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
     per_generation = popsize * len(PARAMETERS)
     maxiter = max(1, budget // per_generation - 1)
     evaluated: list[dict[str, Any]] = []
-    fn = functools.partial(evaluate, base.to_json(), list(cases or training_cases()))
+    law_alone = base.with_changes(actuator_kf_q8=0)  # the servo off while searching
+    fn = functools.partial(evaluate, law_alone.to_json(), list(cases or training_cases()))
     total = per_generation * (maxiter + 1)
     with dask_client(cluster or ClusterSpec()) as client:
         def parallel_map(func: Callable[[Any], float], xs: Any) -> list[float]:
@@ -148,7 +154,7 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
         result = differential_evolution(
             _unused, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=0.0,
             polish=False, updating="deferred", workers=parallel_map)
-    best = apply(base, result.x)
+    best = apply(base, result.x)  # with the base's servo
     return best, evaluated
 
 

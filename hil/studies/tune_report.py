@@ -63,7 +63,10 @@ def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
               f"{len(tune.training_cases())} training cases (`hil/studies/tune.py`: "
               "scenarios " + ", ".join(tune.TRAINING[0]) + "; perturbations "
               + ", ".join(tune.TRAINING[1]) + f"; every gear). The {len(tune.held_out_cases())}"
-              " held-out cases were never scored during the search.", "",
+              " held-out cases were never scored during the search. The search scores the law"
+              " alone (the clamp-force servo off: it drops out on a fast actuator or an invalid"
+              " force, so the law must hold without it); the table runs each calibration as it"
+              " ships, the servo on.", "",
               "| calibration | part | cases | misses | score | worst shunt % | worst relock s "
               "| mean slip energy J |", "|---|---|---|---|---|---|---|---|"]
     for name, row in table.items():

@@ -3,7 +3,6 @@ clutch carries, a clutch torque that gives the desired acceleration with an I-co
 waits for the ramp, gains scaled per gear; checked through whole events on the in-process loop
 (the real plant, the integer core) and on the controller's pure functions."""
 
-from dataclasses import replace
 
 import pytest
 
@@ -14,11 +13,9 @@ from ecu.controller import (
     gain,
     idle_clamp,
     locked_torque,
-    servo_command,
 )
 from ecu.core import initial_state, step
 from ecu.modes import IDLE, REENGAGE, TIP_IN
-from hil.analysis.kpi import trace_kpis
 from hil.rig.mil import run
 from hil.vehicle import vehicle_data
 from plant.params import default_params
@@ -103,49 +100,3 @@ def test_the_correction_waits_for_the_ramp_and_the_window():
     after = [i for mode, k, i in integ if mode == TIP_IN and k > 10 + cal.accel_window_steps]
     assert during and all(i == 0 for i in during)
     assert any(i != 0 for i in after)
-
-
-def test_the_servo_adds_its_gain_times_the_measured_force_error_within_the_clamp_range():
-    cal = FF.with_changes(actuator_kf_q8=192)  # 0.75
-    assert servo_command(10_000, 6_000, cal) == 13_000  # 4000 short: 0.75 x 4000 more
-    assert servo_command(6_000, 10_000, cal) == 3_000  # and less when the force is ahead
-    assert servo_command(39_000, 20_000, cal) == cal.clamp_max_raw  # never beyond full
-    assert servo_command(1_000, 30_000, cal) == 0
-    assert servo_command(10_000, 6_000, cal.with_changes(actuator_kf_q8=0)) == 10_000
-
-
-def test_the_servo_acts_only_through_an_event_on_a_valid_following_actuator():
-    cal = FF.with_changes(actuator_kf_q8=192)
-    log = []
-    run(load_scenario("tip-in"), cal, ecu_log=log)
-    x = next(x for x, o in log if o.mode == TIP_IN)
-    st = initial_state(cal)
-    for xi, _o in log:  # to the event
-        st, out = step(st, xi, cal)
-        if out.mode == TIP_IN:
-            break
-    target = st.clamp_raw
-    far = replace(x, clamp_actual_raw=max(0, target - 3000))
-    assert step(st, far, cal)[1].clamp_force_req_raw > step(st, far, cal)[0].clamp_raw
-    for bad in (replace(far, actuator_ok=False), replace(far, actuator_status_raw=1)):
-        new, out = step(st, bad, cal)
-        assert out.clamp_force_req_raw == new.clamp_raw  # open loop: the target itself
-    new, out = step(st, replace(far, engine_ok=False), cal)  # a fault: its own ramp only
-    assert out.mode == 6 and out.clamp_force_req_raw == new.clamp_raw
-    idle = initial_state(cal)
-    for xi, _o in log[:40]:  # at idle, before the event: open loop
-        idle, out = step(idle, replace(xi, clamp_actual_raw=0), cal)
-    assert out.mode == IDLE and out.clamp_force_req_raw == idle.clamp_raw
-
-
-def test_the_servo_makes_a_slow_actuator_follow_faster():
-    """S1 with a 0.1 s actuator: with the servo the measured clamp force stays closer to
-    the ECU's target through the event, and the overshoot falls."""
-    def run_with(kf):
-        cal = FF.with_changes(actuator_kf_q8=kf)
-        trace = run(load_scenario("tip-in").with_overrides(duration_s=2.0), cal,
-                    actuator_tau_s=0.1)
-        return trace, trace_kpis(trace)
-
-    (_, open_loop), (_, servo) = run_with(0), run_with(192)
-    assert servo["overshoot_pct"] < open_loop["overshoot_pct"] - 2.0

@@ -11,8 +11,9 @@ import ecu.core
 import ecu.fixed
 import ecu.modes
 import ecu.signals
+import ecu.state
 
-CORE_MODULES = [ecu.core, ecu.fixed, ecu.modes, ecu.signals, ecu.controller]
+CORE_MODULES = [ecu.core, ecu.fixed, ecu.modes, ecu.signals, ecu.controller, ecu.state]
 
 
 def offences(tree: ast.AST) -> list[str]:

@@ -47,7 +47,7 @@ def calibrations() -> dict[str, Calibration]:
         out[f"paper-inside-{ms}ms"] = calibrate(VEHICLE, period, gain_form="inside")
         out[f"feedforward-{ms}ms"] = calibrate(VEHICLE, period, law="feedforward")
         out[f"feedforward-servo-{ms}ms"] = out[f"feedforward-{ms}ms"].with_changes(
-            actuator_kf_q8=192)  # the clamp-force servo (off by default)
+            servo_gate_q8=256, servo_evidence_raw=0)  # the servo ungated: on any actuator
     return out
 
 

@@ -114,6 +114,8 @@ cal_corners = st.fixed_dictionaries({
     "slip_kp": st.sampled_from([0, 10_653, LIMITS["slip_kp_unm"][1]]),
     "offset": st.sampled_from([2_000_000, LIMITS["idle_offset_unm"][1]]),
     "servo": st.sampled_from([0, 192, LIMITS["actuator_kf_q8"][1]]),
+    "gate": st.sampled_from([0, 51, 128, LIMITS["servo_gate_q8"][1]]),
+    "evidence": st.sampled_from([0, 1000, LIMITS["servo_evidence_raw"][1]]),
 })
 
 
@@ -123,7 +125,8 @@ def corner_calibration(c) -> Calibration:
                              "gain_scale_q8": c["scale"]}) for g in base.gears)
     changes = dict(gain_tip_in=c["gain"], gain_backlash=c["gain"], gain_tip_out=c["gain"],
                    gain_max=c["gain_max"], slip_kp_unm=c["slip_kp"], gears=gears,
-                   actuator_kf_q8=c["servo"])
+                   actuator_kf_q8=c["servo"], servo_gate_q8=c["gate"],
+                   servo_evidence_raw=c["evidence"])
     if base.idle_margin_q8:
         changes["idle_offset_unm"] = c["offset"]
     return base.with_changes(**changes)

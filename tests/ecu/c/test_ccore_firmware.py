@@ -27,7 +27,7 @@ from c_helpers import (
     tool,
 )
 
-from ecu.core import EcuInputs
+from ecu.core import EcuInputs, initial_state, step
 from hil.rig.mil import run
 from plant.scenario import load_scenario
 
@@ -123,7 +123,33 @@ def corner_calibrations() -> dict[str, object]:
         "ff-corner": ff.with_changes(slip_target_raw=30_000, ff_ramp_q16=16_384,
                                      ff_ramp_tip_out_q16=16_384, accel_gain_q8=256),
         "ff-servo": ff.with_changes(actuator_kf_q8=192),
+        "ff-servo-ungated": ff.with_changes(servo_gate_q8=256, servo_evidence_raw=0),
+        "ff-servo-half-gate": ff.with_changes(servo_gate_q8=128, servo_evidence_raw=1),
+        "ff-servo-evidence": ff.with_changes(servo_evidence_raw=first_move(ff)),
     }
+
+
+#: the corners whose S1 runs with a slow (0.1 s) actuator, so the servo's gate opens
+SLOW_ACTUATOR_CORNERS = ("ff-servo", "ff-servo-half-gate", "ff-servo-evidence")
+
+
+def _corner_log(cal, slow: bool) -> list:
+    log: list = []
+    sc = load_scenario("tip-in")
+    run(sc.with_overrides(duration_s=sc.event_s + 6.0), cal, ecu_log=log,
+        **({"actuator_tau_s": 0.1} if slow else {}))
+    return log
+
+
+def first_move(cal) -> int:
+    """How far the slow actuator has moved at the first period the ECU learns from (the
+    evidence threshold met exactly there)."""
+    st = initial_state(cal)
+    for x, _ in _corner_log(cal, slow=True):
+        st, _ = step(st, x, cal)
+        if st.clamp_moved_raw > 0:
+            return st.clamp_moved_raw
+    raise AssertionError("the actuator never moved in an event")
 
 
 @cache
@@ -136,10 +162,8 @@ def kill_suite() -> tuple[tuple[object, tuple[EcuInputs, ...]], ...]:
     for name in KILL_CALS:
         events = [x for sc in SCENARIOS for g in (1, 3) for x in event_inputs(name, sc, g)]
         suite.append((cals[name], tuple(events + random_trace(rng, 1500))))
-    for cal in corner_calibrations().values():
-        log: list = []
-        sc = load_scenario("tip-in")
-        run(sc.with_overrides(duration_s=sc.event_s + 6.0), cal, ecu_log=log)
+    for name, cal in corner_calibrations().items():
+        log = _corner_log(cal, slow=name in SLOW_ACTUATOR_CORNERS)
         drive = driving_trace(rng, 6000)
         suite.append((cal, tuple([x for x, _ in log] + drive + implausible_pedals(300))))
     return tuple(suite)
@@ -220,8 +244,20 @@ def test_misra_findings_are_only_the_listed_deviations(tmp_path):
 MUTANTS = [
     ("servo gain halved", "mul_shift_round(error, cal->actuator_kf_q8, 8)",
      "mul_shift_round(error, cal->actuator_kf_q8, 9)"),
-    ("servo not in re-engagement", "(is_control_mode(w->mode) || (w->mode == ECU_MODE_REENGAGE))",
-     "is_control_mode(w->mode)"),
+    ("servo not in re-engagement", "return is_control_mode(mode) || (mode == ECU_MODE_REENGAGE);",
+     "return is_control_mode(mode);"),
+    ("servo gate < to <=", "((int64_t)w->clamp_moved_raw * 256) < ((int64_t)",
+     "((int64_t)w->clamp_moved_raw * 256) <= ((int64_t)"),
+    ("servo evidence >= to >", "(w->clamp_moved_raw >= cal->servo_evidence_raw)",
+     "(w->clamp_moved_raw > cal->servo_evidence_raw)"),
+    ("response lag from the new force",
+     "abs64(clamp(w->clamp_sent_raw, 0, 65535) - w->clamp_seen_raw)",
+     "abs64(clamp(w->clamp_sent_raw, 0, 65535) - actual)"),
+    ("response sums halved apart", "            lag = lag / 2;", "            lag = lag / 4;"),
+    ("response seen kept outside events", "        st->clamp_seen_raw = -1;\n    }\n    outputs",
+     "        st->clamp_seen_raw = st->clamp_seen_raw;\n    }\n    outputs"),
+    ("response sent before the servo", "    st->clamp_sent_raw = out->clamp_force_req_raw;",
+     "    st->clamp_sent_raw = st->clamp_raw;"),
     ("rounding: ties toward zero", "magnitude = (magnitude + half) >> shift;",
      "magnitude = (magnitude + half - 1U) >> shift;"),
     ("clamp: upper bound ignored", "    if (x > hi) {\n        return hi;",
