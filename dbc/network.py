@@ -71,6 +71,7 @@ class MessageSpec:
     crc_signal: str | None
     harness: bool
     secoc: SecOCConfig | None = None  # authenticated: its layout
+    xcp: bool = False  # an XCP on CAN frame (calibration protocol: event-driven, no E2E)
 
 
 def _attr(obj: object, name: str, default: object) -> object:
@@ -159,6 +160,7 @@ def _message_spec(db: Database, msg: Message) -> MessageSpec:
         senders=tuple(msg.senders), receivers=tuple(sorted(receivers)), signals=signals,
         e2e=e2e, counter_signal=counter, crc_signal=crc,
         harness=_attr(msg, "HarnessFrame", "No") == "Yes", secoc=_secoc_config(db, msg),
+        xcp=_attr(msg, "XcpFrame", "No") == "Yes",
     )
 
 

@@ -2,11 +2,12 @@
 
     python -m ecu --calibration FILE [--lockstep|--realtime] [-i INTERFACE] [-c CHANNEL]
                   [--bus-option NAME=VALUE ...]
-                  [--max-s S] [--stats FILE.json] [--core python|c]
+                  [--max-s S] [--stats FILE.json] [--core python|c] [--xcp]
 
-``hil calibrate --out FILE`` writes a calibration. Stops on the plant's end-of-run sync (or
-after ``--max-s``, or on SIGTERM/Ctrl-C) and writes its counters to ``--stats``. Exit status:
-0 done, 2 bad input.
+``hil calibrate --out FILE`` writes a calibration; ``--xcp`` runs an XCP on CAN slave
+(``ecu.xcp``; ``hil a2l`` describes its memory), unlocked with keys derived from ``--key``.
+Stops on the plant's end-of-run sync (or after ``--max-s``, or on SIGTERM/Ctrl-C) and writes
+its counters to ``--stats``. Exit status: 0 done, 2 bad input.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from dbc.secoc import SecOCError, SecOCKey, SecOCReceiver, SecOCSender
 from ecu.calibration import Calibration, CalibrationError
 from ecu.cores import CORES, ENV_VAR
 from ecu.node import EcuNode
+from ecu.xcp import xcp_secret
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -48,8 +50,14 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     ap.add_argument("--core", choices=CORES, help="which ECU core steps: python (the "
                     "specification) or c (its C twin, ecu/c/); default ANTISHUFFLE_ECU_CORE, "
                     "else python")
+    ap.add_argument("--xcp", action="store_true", help="run an XCP on CAN slave on XCP_CMD/"
+                    "XCP_RES (calibration and DAQ unlock with keys derived from --key)")
     ap.set_defaults(mode="realtime")
     args = ap.parse_args(argv)
+    if args.xcp and not args.key:
+        print("ecu: error: --xcp: expected --key FILE (the unlock keys derive from it)",
+              file=sys.stderr)
+        return 2
     if args.core:
         os.environ[ENV_VAR] = args.core
     try:
@@ -69,7 +77,8 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
               "unverified", file=sys.stderr)
     try:
         node = EcuNode(cal, bus, net, SecOCSender(key) if key else None,
-                       SecOCReceiver(key) if key else None)
+                       SecOCReceiver(key) if key else None,
+                       xcp_secret(key) if key and args.xcp else None)
     except ValueError as exc:  # the ECU core asked for is not there
         print(f"ecu: error: {exc}", file=sys.stderr)
         bus.shutdown()

@@ -139,6 +139,11 @@ class CCore:
         self._m.lib.ecu_step(self._state, c, self._cal, self._out)
         return _py_outputs(self._out)
 
+    def set_calibration(self, cal: Calibration) -> None:
+        """From the next step on (XCP), the state carrying on: ``cal`` must size the
+        histories as the old one did (``ecu.xcp_memory.READ_ONLY``)."""
+        self._cal = c_calibration(cal, self._m)
+
     @property
     def state(self) -> EcuState:
         """The state now, as the Python core's :class:`~ecu.core.EcuState`."""

@@ -24,6 +24,8 @@ class Core(Protocol):
 
     def step(self, x: EcuInputs) -> EcuOutputs: ...
 
+    def set_calibration(self, cal: Calibration) -> None: ...
+
     @property
     def state(self) -> EcuState: ...
 
@@ -40,6 +42,11 @@ class PythonCore:
     def step(self, x: EcuInputs) -> EcuOutputs:
         self._state, out = step(self._state, x, self.cal)
         return out
+
+    def set_calibration(self, cal: Calibration) -> None:
+        """From the next step on (XCP), the state carrying on: ``cal`` must size the
+        histories as the old one did (``ecu.xcp_memory.READ_ONLY``)."""
+        self.cal = cal
 
     @property
     def state(self) -> EcuState:

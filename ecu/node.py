@@ -35,6 +35,8 @@ from ecu.calibration import Calibration
 from ecu.core import EcuOutputs
 from ecu.cores import make_core
 from ecu.io import ECU_RX, ECU_TX, inputs_from_raw, outputs_to_raw
+from ecu.xcp import XcpSlave
+from ecu.xcp_memory import XcpMemory
 
 __all__ = ["END_OF_RUN", "PROBE", "EcuNode", "EcuStats"]
 
@@ -78,9 +80,10 @@ class EcuStats:
 class EcuNode:
     def __init__(self, cal: Calibration, bus: can.BusABC, network: Network,
                  secoc: SecOCSender | None = None,
-                 verifier: SecOCReceiver | None = None) -> None:
+                 verifier: SecOCReceiver | None = None, xcp_secret: bytes | None = None) -> None:
         """``secoc``: authenticate the secured frames we send (and publish their freshness
-        hints); ``verifier``: use a secured frame we receive only once it verifies."""
+        hints); ``verifier``: use a secured frame we receive only once it verifies;
+        ``xcp_secret``: run an XCP slave on XCP_CMD/XCP_RES, unlocked with keys from it."""
         self.secoc = secoc
         self.verifier = verifier
         self.cal = cal
@@ -99,6 +102,12 @@ class EcuNode:
         self._sim_sig = network.spec("HARNESS_SYNC").signals["SimTime"]
         self._marker = (-1, 0.0)  # real time: (index, monotonic arrival) of the latest sync
         self._diag_every = max(1, int(round(_E2E_DIAG_EVERY_S / (cal.task_period_us * 1e-6))))
+        self.xcp: XcpSlave | None = None
+        if xcp_secret is not None:
+            self.xcp_memory = XcpMemory(cal, network)
+            self.xcp = XcpSlave(self.xcp_memory, xcp_secret,
+                                event_cycle_ms=max(1, cal.task_period_us // 1000))
+        self._xcp_ids = (network.spec("XCP_CMD").frame_id, network.spec("XCP_RES").frame_id)
 
     def _send(self, name: str, raw: dict[str, int]) -> None:
         for msg in self.tx.frames(name, raw, raw=True):
@@ -109,6 +118,10 @@ class EcuNode:
         """One received frame; returns the SyncStep if it was a valid harness sync."""
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             self.rx.unknown_frames += 1
+            return None
+        if msg.arbitration_id == self._xcp_ids[0] and self.xcp is not None:
+            for packet in self.xcp.command(bytes(msg.data)):
+                self._send_xcp(packet)
             return None
         if self._markers:  # the run proper: before it the plant probes and waits
             last, self._last_rx_s = self._last_rx_s, now_s
@@ -131,6 +144,8 @@ class EcuNode:
         out = self.stats.as_dict(self.e2e_counts(), self.rx.unknown_frames) | {
             "requests_raw": self.stats.requests_raw, "modes": self.stats.modes,
             "intrusion": vars(self.ids.stats), "core": self.core.name}
+        if self.xcp is not None:
+            out["xcp"] = {"unlock_failures": self.xcp.unlock_failures}
         if self.verifier is not None:
             out["secoc"] = vars(self.verifier.stats)
         return out
@@ -142,6 +157,11 @@ class EcuNode:
             if chk is not None:
                 out[name] = {s.value: n for s, n in chk.counts.items() if n}
         return out
+
+    def _send_xcp(self, packet: bytes) -> None:
+        self.bus.send(can.Message(arbitration_id=self._xcp_ids[1], data=packet,
+                                  is_extended_id=False))
+        self.stats.sent["XCP_RES"] = self.stats.sent.get("XCP_RES", 0) + 1
 
     def _send_freshness(self) -> None:
         """The SecOC freshness hints of the secured frames we send (none without a key)."""
@@ -156,6 +176,9 @@ class EcuNode:
         valid: dict[str, dict[str, bool]] = {}
         for name in ECU_RX:
             raw[name], valid[name] = self.rx.signals(name)
+        if self.xcp is not None and (cal := self.xcp_memory.take_pending()) is not None:
+            self.core.set_calibration(cal)  # a DOWNLOAD, atomically between two steps
+            self.cal = cal
         out = self.core.step(inputs_from_raw(raw, valid))
         if self.stats.steps % self._diag_every == 0:
             self._send_freshness()  # first, so even the first request can be verified
@@ -174,6 +197,10 @@ class EcuNode:
         self.stats.requests_raw.append(out.clamp_force_req_raw)
         self.stats.modes.append(out.mode)
         self.last = out
+        if self.xcp is not None:  # DAQ: sampled once per step, after it
+            self.xcp_memory.update(out, self.core.state)
+            for packet in self.xcp.event(0, int(round(now_s * 1e6))):
+                self._send_xcp(packet)
         return out
 
     def _security_counts(self, out: EcuOutputs) -> dict[str, int]:

@@ -31,7 +31,7 @@ def test_what_the_ecu_reads_and_sends_is_what_the_dbc_routes_to_and_from_it():
     secoc = {n for s in net.messages.values() if s.secoc
              for n in (s.secoc.crypto_message, s.secoc.sync_message) if n}  # the codec's
     received = {s.name for s in net.received_by("CLUTCH_ECU")
-                if not s.harness and s.name not in secoc}
+                if not s.harness and not s.xcp and s.name not in secoc}  # XCP: ecu.xcp's
     assert set(ECU_RX) == received
     sent = {s.name for s in net.messages.values()
             if "CLUTCH_ECU" in s.senders and not s.harness and s.name != "CLUTCH_FRESHNESS"}

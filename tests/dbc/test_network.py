@@ -24,19 +24,29 @@ def test_standard_ids_and_one_sender_each():
         assert spec.receivers
 
 
-@pytest.mark.parametrize("name", sorted(NET.messages))
+@pytest.mark.parametrize("name", sorted(n for n, s in NET.messages.items() if not s.xcp))
 def test_every_message_has_a_cycle_time_and_sender(name):
     spec = NET.spec(name)
     assert spec.cycle_s > 0.0
     assert spec.senders[0] in ("EMS", "ESC", "TCU", ECU, "HARNESS")
 
 
+def test_the_xcp_pair_is_event_driven_between_the_master_and_the_ecu_on_the_issue_ids():
+    xcp = {s.name: s for s in NET.messages.values() if s.xcp}
+    assert set(xcp) == {"XCP_CMD", "XCP_RES"}
+    cmd, res = xcp["XCP_CMD"], xcp["XCP_RES"]
+    assert (cmd.frame_id, res.frame_id) == (0x6F0, 0x6F1)
+    assert (cmd.senders, cmd.receivers) == (("XCP_MASTER",), (ECU,))
+    assert (res.senders, res.receivers) == ((ECU,), ("XCP_MASTER",))
+    assert all(s.cycle_s == 0.0 and s.e2e is None and s.length == 8 for s in xcp.values())
+
+
 def test_every_frame_a_node_acts_on_carries_counter_and_crc():
     acted_on = NET.received_by(ECU) + [s for n in PLANT_NODES for s in NET.received_by(n)]
     crypto = {s.secoc.crypto_message for s in NET.messages.values() if s.secoc}
     for spec in acted_on:
-        if spec.harness or spec.name in crypto:  # a cryptographic PDU: its MAC covers it
-            continue
+        if spec.harness or spec.xcp or spec.name in crypto:  # a cryptographic PDU: its MAC
+            continue  # covers it; XCP has its own protocol (and locks calibration by key)
         assert spec.e2e is not None, spec.name
         assert spec.counter_signal in spec.signals and spec.crc_signal in spec.signals
         crc = spec.signals[spec.crc_signal]
