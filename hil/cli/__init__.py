@@ -21,6 +21,7 @@
     hil plot LOG|RUN_DIR [--out PNG]
     hil bus [--host H] [--port P]
     hil calibrate [--param NAME=VALUE ...] [--out FILE]
+    hil a2l [--out FILE] [--calibration FILE]        the ECU's A2L file (XCP on CAN)
     hil plant ... / hil ecu ...                      the nodes (python -m plant / python -m ecu)
 
 Every error is one line on stderr naming the input and what was expected, exit status 2.
@@ -38,6 +39,7 @@ import sys
 from collections.abc import Sequence
 
 from hil.cli import (
+    a2l,
     attacks,
     bus,
     busload,
@@ -63,7 +65,7 @@ __all__ = ["build_parser", "main"]
 
 #: the sub-commands, in the order ``hil --help`` lists them
 COMMANDS = (model, busload, run, sweep, paper, montecarlo, robust, tune, faults, attacks,
-            report, decode, plot, bus, node, calibrate)
+            report, decode, plot, bus, node, calibrate, a2l)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -25,19 +25,23 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def calibration_from_args(args: argparse.Namespace) -> Calibration:
+    """``--calibration FILE`` or the ``--param`` choices (not both), as a calibration."""
     _, _, ecu_over = parse_params(args.param or [])
-    if args.calibration:
-        if ecu_over:
-            raise UsageError("--param with --calibration: expected one of them")
-        try:
-            cal = Calibration.load(args.calibration)
-        except OSError as exc:
-            raise UsageError(f"--calibration {args.calibration}: {exc.strerror}") from None
-        except CalibrationError as exc:
-            raise UsageError(f"--calibration {args.calibration}: {exc}") from None
-    else:
-        cal = build_calibration(ecu_over)
+    if not args.calibration:
+        return build_calibration(ecu_over)
+    if ecu_over:
+        raise UsageError("--param with --calibration: expected one of them")
+    try:
+        return Calibration.load(args.calibration)
+    except OSError as exc:
+        raise UsageError(f"--calibration {args.calibration}: {exc.strerror}") from None
+    except CalibrationError as exc:
+        raise UsageError(f"--calibration {args.calibration}: {exc}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    cal = calibration_from_args(args)
     for option, path, text in (("--out", args.out, cal.to_json() + "\n"),
                                ("--c-header", args.c_header, c_header(cal) if args.c_header
                                 else "")):
