@@ -13,8 +13,8 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
-__all__ = ["CpuMeter", "ParentWatch", "StopRequestedError", "percentiles", "realtime_section",
-           "run_node", "stop_on_sigterm"]
+__all__ = ["PARENT_PID_ENV", "CpuMeter", "ParentWatch", "StopRequestedError", "child_env",
+           "percentiles", "realtime_section", "run_node", "stop_on_sigterm"]
 
 
 class StopRequestedError(Exception):
@@ -32,16 +32,28 @@ def stop_on_sigterm() -> None:
     signal.signal(signal.SIGHUP, _raise_stop)
 
 
+#: the starting process's pid, in a child's environment (:func:`child_env`)
+PARENT_PID_ENV = "ANTISHUFFLE_PARENT_PID"
+
+
+def child_env() -> dict[str, str]:
+    """The environment for a child that watches this process (:class:`ParentWatch`)."""
+    return {**os.environ, PARENT_PID_ENV: str(os.getpid())}
+
+
 class ParentWatch:
     """Exit with the process that started this one, even if it was SIGKILLed: Linux sends us
     SIGTERM when it dies (``prctl(PR_SET_PDEATHSIG)``). A parent that died before the call
-    is caught by comparing the parent's pid. :attr:`orphaned` tells a node its results have
-    no reader left (it then writes none: nothing left behind in a dead harness's folder)."""
+    (a node's imports take ~0.8 s) is caught by comparing the parent's pid with the one the
+    parent put in our environment (:func:`child_env`). :attr:`orphaned` tells a node its
+    results have no reader left (it then writes none: nothing left behind in a dead
+    harness's folder)."""
 
     _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
     def __init__(self) -> None:
-        self.parent = os.getppid()
+        started_by = os.environ.get(PARENT_PID_ENV, "")
+        self.parent = int(started_by) if started_by.isdigit() else os.getppid()
         try:
             _libc().prctl(self._PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
         except (OSError, AttributeError):  # not Linux: the harness's own stop still works

@@ -32,7 +32,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return run_node(_main, argv)
 
 
-def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m ecu", description="clutch ECU node")
     ap.add_argument("--calibration", required=True, metavar="FILE")
     mode = ap.add_mutually_exclusive_group()
@@ -52,9 +52,15 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
                     "else python")
     ap.add_argument("--xcp", action="store_true", help="run an XCP on CAN slave on XCP_CMD/"
                     "XCP_RES (calibration and DAQ unlock with keys derived from --key)")
+    ap.add_argument("--xcp-key", metavar="FILE", help="run the XCP slave with keys derived "
+                    "from this key file instead (16 bytes in hex, as a SecOC key file)")
     ap.set_defaults(mode="realtime")
-    args = ap.parse_args(argv)
-    if args.xcp and not args.key:
+    return ap
+
+
+def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
+    args = _parser().parse_args(argv)
+    if args.xcp and not args.key and not args.xcp_key:
         print("ecu: error: --xcp: expected --key FILE (the unlock keys derive from it)",
               file=sys.stderr)
         return 2
@@ -64,6 +70,7 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
         cal = Calibration.load(args.calibration)
         net = load_network()
         key = SecOCKey.load(args.key) if args.key else None
+        xcp_key = SecOCKey.load(args.xcp_key) if args.xcp_key else key if args.xcp else None
         bus = open_bus(args.interface, args.channel,
                        **parse_bus_options(args.bus_option))
     except OSError as exc:
@@ -78,7 +85,7 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     try:
         node = EcuNode(cal, bus, net, SecOCSender(key) if key else None,
                        SecOCReceiver(key) if key else None,
-                       xcp_secret(key) if key and args.xcp else None)
+                       xcp_secret(xcp_key) if xcp_key else None)
     except ValueError as exc:  # the ECU core asked for is not there
         print(f"ecu: error: {exc}", file=sys.stderr)
         bus.shutdown()

@@ -86,8 +86,6 @@ def _ident(name: str) -> str:
 def a2l_text(cal: Calibration, net: Network, project: str = "antishuffle") -> str:
     """The whole A2L file for an ECU running ``cal`` on ``net`` (its XCP slave's memory)."""
     mem = XcpMemory(cal, net)
-    cmd, res = net.spec("XCP_CMD").frame_id, net.spec("XCP_RES").frame_id
-    period_ms = max(1, cal.task_period_us // 1000)
     lines = [
         "ASAP2_VERSION 1 71",
         f'/begin PROJECT {project} "Anti-shuffle AMT clutch ECU and its CAN rig"',
@@ -95,7 +93,27 @@ def a2l_text(cal: Calibration, net: Network, project: str = "antishuffle") -> st
         '    VERSION "1"',
         "  /end HEADER",
         '  /begin MODULE clutch_ecu "the clutch ECU (XCP on CAN slave)"',
-        _A2ML,
+        _A2ML, *_module_header(cal, net)]
+    methods: dict[tuple[float, float, str], str] = {}
+    for m in mem.meas:
+        methods.setdefault((m.factor, m.offset, m.unit), f"CM_{len(methods)}")
+    methods.setdefault((1.0, 0.0, ""), f"CM_{len(methods)}")
+    for (factor, offset, unit), name in methods.items():
+        lines += [f'    /begin COMPU_METHOD {name} "phys = {_number(factor)} * raw + '
+                  f'{_number(offset)}"',
+                  f'      LINEAR "%12.6" "{unit}"',
+                  f"      COEFFS_LINEAR {_number(factor)} {_number(offset)}",
+                  "    /end COMPU_METHOD"]
+    lines += _measurements(mem, methods) + _characteristics(mem, methods[(1.0, 0.0, "")])
+    lines += ["  /end MODULE", "/end PROJECT", ""]
+    return "\n".join(lines)
+
+
+def _module_header(cal: Calibration, net: Network) -> list[str]:
+    """MOD_COMMON, MOD_PAR and the XCP on CAN IF_DATA."""
+    cmd, res = net.spec("XCP_CMD").frame_id, net.spec("XCP_RES").frame_id
+    period_ms = max(1, cal.task_period_us // 1000)
+    return [
         '    /begin MOD_COMMON "Intel byte order, byte-aligned"',
         "      BYTE_ORDER MSB_LAST",
         "      ALIGNMENT_BYTE 1",
@@ -129,18 +147,10 @@ def a2l_text(cal: Calibration, net: Network, project: str = "antishuffle") -> st
         "      /end XCP_ON_CAN",
         "    /end IF_DATA",
     ]
-    methods: dict[tuple[float, float, str], str] = {}
-    for m in mem.meas:
-        key = (m.factor, m.offset, m.unit)
-        if key not in methods:
-            methods[key] = f"CM_{len(methods)}"
-    methods.setdefault((1.0, 0.0, ""), f"CM_{len(methods)}")
-    for (factor, offset, unit), name in methods.items():
-        lines += [f'    /begin COMPU_METHOD {name} "phys = {_number(factor)} * raw + '
-                  f'{_number(offset)}"',
-                  f'      LINEAR "%12.6" "{unit}"',
-                  f"      COEFFS_LINEAR {_number(factor)} {_number(offset)}",
-                  "    /end COMPU_METHOD"]
+
+
+def _measurements(mem: XcpMemory, methods: dict[tuple[float, float, str], str]) -> list[str]:
+    lines = []
     for m in mem.meas:
         lo = -(1 << (8 * m.size - 1)) if m.signed else 0
         hi = (1 << (8 * m.size - 1)) - 1 if m.signed else (1 << (8 * m.size)) - 1
@@ -150,10 +160,13 @@ def a2l_text(cal: Calibration, net: Network, project: str = "antishuffle") -> st
                   f" 0 0 {_number(phys[0])} {_number(phys[1])}",
                   f"      ECU_ADDRESS 0x{m.address:08X}",
                   "    /end MEASUREMENT"]
-    lines += ["    /begin RECORD_LAYOUT RL_SLONG",
-              "      FNC_VALUES 1 SLONG COLUMN_DIR DIRECT",
-              "    /end RECORD_LAYOUT"]
-    ident = methods[(1.0, 0.0, "")]
+    return lines
+
+
+def _characteristics(mem: XcpMemory, ident: str) -> list[str]:
+    lines = ["    /begin RECORD_LAYOUT RL_SLONG",
+             "      FNC_VALUES 1 SLONG COLUMN_DIR DIRECT",
+             "    /end RECORD_LAYOUT"]
     for c in mem.chars:
         what = "calibration value" if c.writable else "fixed while the ECU runs"
         lines += [f'    /begin CHARACTERISTIC {_ident(c.name)} "{c.field}: {what}"',
@@ -161,5 +174,4 @@ def a2l_text(cal: Calibration, net: Network, project: str = "antishuffle") -> st
         if not c.writable:
             lines.append("      READ_ONLY")
         lines.append("    /end CHARACTERISTIC")
-    lines += ["  /end MODULE", "/end PROJECT", ""]
-    return "\n".join(lines)
+    return lines

@@ -10,8 +10,9 @@ GET_SEED/UNLOCK, SET_MTA, UPLOAD, SHORT_UPLOAD, DOWNLOAD, and dynamic DAQ (FREE_
 ALLOC_ODT, ALLOC_ODT_ENTRY, SET_DAQ_PTR, WRITE_DAQ, SET_DAQ_LIST_MODE, GET_DAQ_LIST_MODE,
 START_STOP_DAQ_LIST, START_STOP_SYNCH, GET_DAQ_CLOCK, GET_DAQ_PROCESSOR_INFO,
 GET_DAQ_RESOLUTION_INFO, GET_DAQ_EVENT_INFO), byte-addressed, Intel byte order, 8-byte packets,
-no block mode. Anything else answers ERR_CMD_UNKNOWN; a short or out-of-range command answers
-the error a master expects (ERR_CMD_SYNTAX, ERR_OUT_OF_RANGE, ...), never an exception.
+slave block mode for UPLOAD (no master block mode). Anything else answers ERR_CMD_UNKNOWN; a
+short or out-of-range command answers the error a master expects (ERR_CMD_SYNTAX,
+ERR_OUT_OF_RANGE, ...), never an exception.
 
 Security: calibration and DAQ are locked after CONNECT until GET_SEED/UNLOCK with the key
 :func:`unlock_key` derives from a secret the slave is given. A wrong key answers
@@ -29,28 +30,23 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from ecu.xcp_codes import (
+    ERR,
+    ERR_PID,
+    PACKET_BYTES,
+    RES,
+    RESOURCE_CAL_PAG,
+    RESOURCE_DAQ,
+    error,
+)
+from ecu.xcp_daq import DAQ_COMMANDS, MAX_DAQ_LISTS, MAX_ENTRY_BYTES, TIMESTAMP_BYTES, DaqLists
+
 __all__ = ["ERR", "RESOURCE_CAL_PAG", "RESOURCE_DAQ", "Memory", "XcpSlave", "unlock_key",
            "xcp_secret"]
 
-PACKET_BYTES = 8  # MAX_CTO = MAX_DTO: classic CAN
-RES, ERR_PID, EV_PID = 0xFF, 0xFE, 0xFD
-RESOURCE_CAL_PAG, RESOURCE_DAQ = 0x01, 0x04
 _PROTOCOL_VERSION, _TRANSPORT_VERSION = 1, 1
 KEY_BYTES = 6  # one UNLOCK packet: MAX_CTO - 2
 SEED_BYTES = 6
-
-#: the XCP error codes this slave answers with
-ERR = {"CMD_SYNCH": 0x00, "CMD_BUSY": 0x10, "DAQ_ACTIVE": 0x11, "CMD_UNKNOWN": 0x20,
-       "CMD_SYNTAX": 0x21, "OUT_OF_RANGE": 0x22, "WRITE_PROTECTED": 0x23,
-       "ACCESS_DENIED": 0x24, "ACCESS_LOCKED": 0x25, "MODE_NOT_VALID": 0x27,
-       "SEQUENCE": 0x29, "DAQ_CONFIG": 0x2A, "MEMORY_OVERFLOW": 0x30}
-
-MAX_DAQ_LISTS = 4
-MAX_ODTS = 16  # per list
-MAX_ENTRIES = 7  # per ODT: one byte each at most fills a packet
-MAX_ENTRY_BYTES = 4  # an ODT entry is 1, 2 or 4 bytes (the map's widest value)
-TIMESTAMP_BYTES = 4  # DAQ timestamps: 32 bits of 1 us (the simulation time)
-_DAQ_MODE_TIMESTAMP = 0x10
 
 
 class Memory(Protocol):
@@ -78,19 +74,6 @@ def unlock_key(secret: bytes, seed: bytes, resource: int) -> bytes:
 
 
 @dataclass
-class _DaqList:
-    odts: list[list[tuple[int, int]]]  # per ODT: (address, size) entries
-    mode: int = 0
-    event: int = 0
-    prescaler: int = 1
-    priority: int = 0
-    selected: bool = False
-    running: bool = False
-    first_pid: int = 0
-    countdown: int = 0
-
-
-@dataclass
 class XcpSlave:
     """One XCP slave. ``event_names``: the event channels, one per ECU task (index = channel);
     ``event_cycle_ms``: their cycle; ``ident``: GET_ID type 1's text (the A2L file's name)."""
@@ -105,8 +88,7 @@ class XcpSlave:
     connected: bool = False
     protected: int = RESOURCE_CAL_PAG | RESOURCE_DAQ
     mta: int = 0
-    daq: list[_DaqList] = field(default_factory=list)
-    daq_ptr: tuple[int, int, int] | None = None
+    daq: DaqLists = field(default_factory=DaqLists)
     _seed: tuple[int, bytes] | None = None
     _lockout: int = 0
     _id_text: bytes = b""
@@ -123,23 +105,29 @@ class XcpSlave:
         if not self.connected and pid != 0xFF:
             return []  # a disconnected slave answers CONNECT only (XCP 1.x, 1.3.1)
         handler = _HANDLERS.get(pid)
-        if handler is None:
-            return [_err("CMD_UNKNOWN")]
         try:
+            if pid in DAQ_COMMANDS:
+                if self.protected & RESOURCE_DAQ and pid != 0xDF:  # GET_DAQ_LIST_MODE reads
+                    return [error("ACCESS_LOCKED")]
+                self.daq.events = len(self.event_names)
+                return self.daq.command(packet, self.memory.read)
+            if handler is None:
+                return [error("CMD_UNKNOWN")]
             return handler(self, packet)
         except (struct.error, IndexError):
-            return [_err("CMD_SYNTAX")]
+            return [error("CMD_SYNTAX")]
 
     def _connect(self, p: bytes) -> list[bytes]:
         if len(p) < 2:
-            return [_err("CMD_SYNTAX")]
+            return [error("CMD_SYNTAX")]
         if p[1] not in (0, 1):
-            return [_err("OUT_OF_RANGE")]
+            return [error("OUT_OF_RANGE")]
         if not self.connected:
             self.protected = RESOURCE_CAL_PAG | RESOURCE_DAQ
         self.connected = True
         resources = RESOURCE_CAL_PAG | RESOURCE_DAQ
-        comm_mode_basic = 0x80  # Intel byte order, byte granularity, GET_COMM_MODE_INFO
+        # Intel byte order, byte granularity, slave block mode (UPLOAD), GET_COMM_MODE_INFO
+        comm_mode_basic = 0x80 | 0x40
         return [bytes([RES, resources, comm_mode_basic, PACKET_BYTES])
                 + struct.pack("<H", PACKET_BYTES) + bytes([_PROTOCOL_VERSION,
                                                           _TRANSPORT_VERSION])]
@@ -147,23 +135,23 @@ class XcpSlave:
     def _disconnect(self, p: bytes) -> list[bytes]:
         self.connected = False
         self._seed = None
-        self._stop_all()
+        self.daq.stop_all()
         return [bytes([RES])]
 
     def _get_status(self, p: bytes) -> list[bytes]:
-        running = 0x40 if any(d.running for d in self.daq) else 0
+        running = 0x40 if self.daq.running else 0
         return [bytes([RES, running, self.protected, 0]) + struct.pack("<H", 0)]
 
     def _synch(self, p: bytes) -> list[bytes]:
-        return [_err("CMD_SYNCH")]
+        return [error("CMD_SYNCH")]
 
     def _comm_mode_info(self, p: bytes) -> list[bytes]:
-        return [bytes([RES, 0, 0, 0, 0, 0, 0, 0x10])]  # no block modes, no interleaving
+        return [bytes([RES, 0, 0, 0, 0, 0, 0, 0x10])]  # no master block mode, no interleaving
 
     def _get_id(self, p: bytes) -> list[bytes]:
         id_type = p[1]
         if id_type not in (0, 1):
-            return [_err("OUT_OF_RANGE")]
+            return [error("OUT_OF_RANGE")]
         self._id_text = self.ident if id_type == 1 else b"antishuffle clutch ECU"
         self.mta = _ID_ADDRESS
         return [bytes([RES, 0, 0, 0]) + struct.pack("<I", len(self._id_text))]
@@ -171,9 +159,9 @@ class XcpSlave:
     def _get_seed(self, p: bytes) -> list[bytes]:
         mode, resource = p[1], p[2]
         if mode != 0 or resource not in (RESOURCE_CAL_PAG, RESOURCE_DAQ):
-            return [_err("OUT_OF_RANGE")]
+            return [error("OUT_OF_RANGE")]
         if self._lockout > 0:
-            return [_err("ACCESS_LOCKED")]
+            return [error("ACCESS_LOCKED")]
         if not self.protected & resource:
             return [bytes([RES, 0])]  # unprotected: a seed of length 0
         seed = self.random_bytes(SEED_BYTES)
@@ -182,7 +170,7 @@ class XcpSlave:
 
     def _unlock(self, p: bytes) -> list[bytes]:
         if self._seed is None:
-            return [_err("SEQUENCE")]
+            return [error("SEQUENCE")]
         length = p[1]
         key = bytes(p[2:2 + length])
         resource, seed = self._seed
@@ -192,14 +180,14 @@ class XcpSlave:
             self.unlock_failures += 1
             self._lockout = self.lockout_events
             self.connected = False
-            self._stop_all()
-            return [_err("ACCESS_LOCKED")]
+            self.daq.stop_all()
+            return [error("ACCESS_LOCKED")]
         self.protected &= ~resource
         return [bytes([RES, self.protected])]
 
     def _set_mta(self, p: bytes) -> list[bytes]:
         if p[3] != 0:
-            return [_err("OUT_OF_RANGE")]  # one address extension
+            return [error("OUT_OF_RANGE")]  # one address extension
         self.mta = struct.unpack_from("<I", p, 4)[0]
         return [bytes([RES])]
 
@@ -210,173 +198,40 @@ class XcpSlave:
         return self.memory.read(address, n)
 
     def _upload(self, p: bytes) -> list[bytes]:
+        """Up to 255 bytes: more than a packet holds go in consecutive responses (slave
+        block mode)."""
         n = p[1]
-        if not 1 <= n <= PACKET_BYTES - 1:
-            return [_err("OUT_OF_RANGE")]
+        if n < 1:
+            return [error("OUT_OF_RANGE")]
         data = self._read(self.mta, n)
         if data is None:
-            return [_err("ACCESS_DENIED")]
+            return [error("ACCESS_DENIED")]
         self.mta += n
-        return [bytes([RES]) + data]
+        per = PACKET_BYTES - 1
+        return [bytes([RES]) + data[i:i + per] for i in range(0, n, per)]
 
     def _short_upload(self, p: bytes) -> list[bytes]:
         n = p[1]
         if not 1 <= n <= PACKET_BYTES - 1 or p[3] != 0:
-            return [_err("OUT_OF_RANGE")]
+            return [error("OUT_OF_RANGE")]
         address = struct.unpack_from("<I", p, 4)[0]
         data = self._read(address, n)
         if data is None:
-            return [_err("ACCESS_DENIED")]
+            return [error("ACCESS_DENIED")]
         self.mta = address + n
         return [bytes([RES]) + data]
 
     def _download(self, p: bytes) -> list[bytes]:
         if self.protected & RESOURCE_CAL_PAG:
-            return [_err("ACCESS_LOCKED")]
+            return [error("ACCESS_LOCKED")]
         n = p[1]
         if not 1 <= n <= PACKET_BYTES - 2 or len(p) < 2 + n:
-            return [_err("OUT_OF_RANGE")]
+            return [error("OUT_OF_RANGE")]
         code = self.memory.write(self.mta, bytes(p[2:2 + n]))
         if code:
             return [bytes([ERR_PID, code])]
         self.mta += n
         return [bytes([RES])]
-
-    # -- DAQ configuration ---------------------------------------------------------------
-
-    def _daq_allowed(self) -> bytes | None:
-        return _err("ACCESS_LOCKED") if self.protected & RESOURCE_DAQ else None
-
-    def _free_daq(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        self.daq, self.daq_ptr = [], None
-        return [bytes([RES])]
-
-    def _alloc_daq(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        count = struct.unpack_from("<H", p, 2)[0]
-        if self.daq or any(d.running for d in self.daq):
-            return [_err("SEQUENCE")]
-        if count > MAX_DAQ_LISTS:
-            return [_err("MEMORY_OVERFLOW")]
-        self.daq = [_DaqList(odts=[]) for _ in range(count)]
-        return [bytes([RES])]
-
-    def _alloc_odt(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        lst, count = struct.unpack_from("<H", p, 2)[0], p[4]
-        if lst >= len(self.daq):
-            return [_err("OUT_OF_RANGE")]
-        if self.daq[lst].odts:
-            return [_err("SEQUENCE")]  # once per list, after ALLOC_DAQ
-        if count > MAX_ODTS:
-            return [_err("MEMORY_OVERFLOW")]
-        self.daq[lst].odts = [[] for _ in range(count)]
-        return [bytes([RES])]
-
-    def _alloc_odt_entry(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        lst, odt, count = struct.unpack_from("<H", p, 2)[0], p[4], p[5]
-        if lst >= len(self.daq) or odt >= len(self.daq[lst].odts):
-            return [_err("OUT_OF_RANGE")]
-        if count > MAX_ENTRIES:
-            return [_err("MEMORY_OVERFLOW")]
-        self.daq[lst].odts[odt] = [(0, 0)] * count
-        return [bytes([RES])]
-
-    def _set_daq_ptr(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        lst, odt, entry = struct.unpack_from("<H", p, 2)[0], p[4], p[5]
-        if lst >= len(self.daq) or odt >= len(self.daq[lst].odts) \
-                or entry >= len(self.daq[lst].odts[odt]):
-            return [_err("OUT_OF_RANGE")]
-        if self.daq[lst].running:
-            return [_err("DAQ_ACTIVE")]
-        self.daq_ptr = (lst, odt, entry)
-        return [bytes([RES])]
-
-    def _write_daq(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        if self.daq_ptr is None:
-            return [_err("SEQUENCE")]
-        bit_offset, size, ext = p[1], p[2], p[3]
-        address = struct.unpack_from("<I", p, 4)[0]
-        lst, odt, entry = self.daq_ptr
-        entries = self.daq[lst].odts[odt]
-        if bit_offset != 0xFF or ext != 0 or size not in (1, 2, 4):
-            return [_err("OUT_OF_RANGE")]
-        if self.memory.read(address, size) is None:
-            return [_err("ACCESS_DENIED")]
-        if sum(s for _, s in entries[:entry]) + size > PACKET_BYTES - 1:
-            return [_err("DAQ_CONFIG")]  # (a timestamp's room is checked at the start)
-        entries[entry] = (address, size)
-        self.daq_ptr = (lst, odt, entry + 1) if entry + 1 < len(entries) else None
-        return [bytes([RES])]
-
-    def _set_daq_list_mode(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        mode, lst = p[1], struct.unpack_from("<H", p, 2)[0]
-        event, prescaler, priority = struct.unpack_from("<H", p, 4)[0], p[6], p[7]
-        if lst >= len(self.daq) or event >= len(self.event_names) or prescaler < 1:
-            return [_err("OUT_OF_RANGE")]
-        if mode & ~(_DAQ_MODE_TIMESTAMP | 0x02):  # timestamps; DIRECTION DAQ only
-            return [_err("MODE_NOT_VALID")]
-        d = self.daq[lst]
-        d.mode, d.event, d.prescaler, d.priority = mode, event, prescaler, priority
-        return [bytes([RES])]
-
-    def _get_daq_list_mode(self, p: bytes) -> list[bytes]:
-        lst = struct.unpack_from("<H", p, 2)[0]
-        if lst >= len(self.daq):
-            return [_err("OUT_OF_RANGE")]
-        d = self.daq[lst]
-        status = (0x40 if d.running else 0) | (0x01 if d.selected else 0) | d.mode
-        return [bytes([RES, status, 0, 0]) + struct.pack("<H", d.event)
-                + bytes([d.prescaler, d.priority])]
-
-    def _start_stop_daq_list(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        mode, lst = p[1], struct.unpack_from("<H", p, 2)[0]
-        if lst >= len(self.daq) or mode > 2:
-            return [_err("OUT_OF_RANGE")]
-        d = self.daq[lst]
-        if not d.odts or any((0, 0) in odt or not odt for odt in d.odts) or (
-                d.mode & _DAQ_MODE_TIMESTAMP and sum(s for _, s in d.odts[0])
-                > PACKET_BYTES - 1 - TIMESTAMP_BYTES):
-            return [_err("DAQ_CONFIG")]  # unset entries, or no room for the timestamp
-        d.first_pid = sum(len(x.odts) for x in self.daq[:lst])
-        if mode == 0:
-            d.running = False
-        elif mode == 1:
-            d.running, d.countdown = True, 0
-        else:
-            d.selected = True
-        return [bytes([RES, d.first_pid])]
-
-    def _start_stop_synch(self, p: bytes) -> list[bytes]:
-        if (e := self._daq_allowed()) is not None:
-            return [e]
-        mode = p[1]
-        if mode > 2:
-            return [_err("OUT_OF_RANGE")]
-        if mode == 0:
-            self._stop_all()
-        for d in self.daq:
-            if d.selected:
-                d.running, d.selected, d.countdown = mode == 1, False, 0
-        return [bytes([RES])]
-
-    def _stop_all(self) -> None:
-        for d in self.daq:
-            d.running = d.selected = False
 
     def _get_daq_clock(self, p: bytes) -> list[bytes]:
         return [bytes([RES, 0, 0, 0]) + struct.pack("<I", self._timestamp_us & 0xFFFFFFFF)]
@@ -396,7 +251,7 @@ class XcpSlave:
     def _daq_event_info(self, p: bytes) -> list[bytes]:
         event = struct.unpack_from("<H", p, 2)[0]
         if event >= len(self.event_names):
-            return [_err("OUT_OF_RANGE")]
+            return [error("OUT_OF_RANGE")]
         self.mta, self._id_text = _ID_ADDRESS, self.event_names[event].encode()
         # DAQ direction, one list at most, the name (via UPLOAD), cycle in ms, priority 0
         return [bytes([RES, 0x04, 0xFF, len(self._id_text), self.event_cycle_ms, 6, 0])]
@@ -405,30 +260,11 @@ class XcpSlave:
 
     def event(self, channel: int, timestamp_us: int) -> list[bytes]:
         """The DTO packets of every running list on ``channel`` after a step (its time
-        ``timestamp_us``, the simulation's), in ODT order; one sample per step."""
+        ``timestamp_us``), in ODT order: one sample per step."""
         self._timestamp_us = timestamp_us
         if channel == 0 and self._lockout > 0:
             self._lockout -= 1
-        out = []
-        for d in self.daq:
-            if not d.running or d.event != channel:
-                continue
-            if d.countdown > 0:
-                d.countdown -= 1
-                continue
-            d.countdown = d.prescaler - 1
-            for i, odt in enumerate(d.odts):
-                packet = bytearray([d.first_pid + i])
-                if i == 0 and d.mode & _DAQ_MODE_TIMESTAMP:
-                    packet += struct.pack("<I", timestamp_us & 0xFFFFFFFF)
-                for address, size in odt:
-                    packet += self.memory.read(address, size) or bytes(size)
-                out.append(bytes(packet))
-        return out
-
-
-def _err(name: str) -> bytes:
-    return bytes([ERR_PID, ERR[name]])
+        return self.daq.sample(channel, timestamp_us, self.memory.read)
 
 
 _ID_ADDRESS = 0xFFFF0000  # GET_ID's and GET_DAQ_EVENT_INFO's text, read by UPLOAD
@@ -438,10 +274,6 @@ _HANDLERS: dict[int, Callable[[XcpSlave, bytes], list[bytes]]] = {
     0xFC: XcpSlave._synch, 0xFB: XcpSlave._comm_mode_info, 0xFA: XcpSlave._get_id,
     0xF8: XcpSlave._get_seed, 0xF7: XcpSlave._unlock, 0xF6: XcpSlave._set_mta,
     0xF5: XcpSlave._upload, 0xF4: XcpSlave._short_upload, 0xF0: XcpSlave._download,
-    0xD6: XcpSlave._free_daq, 0xD5: XcpSlave._alloc_daq, 0xD4: XcpSlave._alloc_odt,
-    0xD3: XcpSlave._alloc_odt_entry, 0xE2: XcpSlave._set_daq_ptr, 0xE1: XcpSlave._write_daq,
-    0xE0: XcpSlave._set_daq_list_mode, 0xDF: XcpSlave._get_daq_list_mode,
-    0xDE: XcpSlave._start_stop_daq_list, 0xDD: XcpSlave._start_stop_synch,
     0xDC: XcpSlave._get_daq_clock, 0xDA: XcpSlave._daq_processor_info,
     0xD9: XcpSlave._daq_resolution_info, 0xD7: XcpSlave._daq_event_info,
 }

@@ -23,7 +23,7 @@ from ecu.calibration import Calibration, CalibrationError, GearCal
 from ecu.core import EcuOutputs
 from ecu.io import outputs_to_raw
 from ecu.state import EcuState
-from ecu.xcp import ERR
+from ecu.xcp_codes import ERR
 
 __all__ = ["CHARACTERISTIC_BASE", "GEAR_BASE", "MEASUREMENT_BASE", "Characteristic",
            "Measurement", "XcpMemory", "characteristics", "measurements"]

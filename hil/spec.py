@@ -38,6 +38,8 @@ class RunSpec:
     logs: tuple[str, ...] = ()  # log files the bus is written to
     restart_ecu: bool = False  # real time over processes: restart a dead ECU once
     keep_awake: bool = True  # real time over processes: keep every CPU awake
+    xcp: bool = True  # over processes: the ECU runs its XCP on CAN slave
+    xcp_key: str | None = None  # ... unlocked with keys derived from this key file
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -56,7 +58,8 @@ class RunSpec:
             "mode": self.mode, "model_options": dict(self.model_options),
             "bus": {"interface": self.bus.interface, "channel": self.bus.channel},
             "faults": list(self.faults), "logs": list(self.logs),
-            "restart_ecu": self.restart_ecu, "keep_awake": self.keep_awake})
+            "restart_ecu": self.restart_ecu, "keep_awake": self.keep_awake,
+            "xcp": self.xcp, "xcp_key": self.xcp_key})
 
     @classmethod
     def from_json(cls, text: str) -> RunSpec:
@@ -67,4 +70,5 @@ class RunSpec:
                    mode=d["mode"], model_options=dict(d.get("model_options", {})),
                    bus=BusSpec(**d.get("bus", {})), faults=tuple(d.get("faults", ())),
                    logs=tuple(d.get("logs", ())), restart_ecu=bool(d.get("restart_ecu")),
-                   keep_awake=bool(d.get("keep_awake", True)))
+                   keep_awake=bool(d.get("keep_awake", True)), xcp=bool(d.get("xcp", True)),
+                   xcp_key=d.get("xcp_key"))

@@ -54,6 +54,12 @@ def add_parser(sub: Any) -> None:
                         "per CPU keeps them awake: fewer missed periods on VMs)")
     p.add_argument("--fault", action="append", metavar="SPEC",
                    help="inject MESSAGE:KIND[:SIGNAL=RAW][@T1-T2][~P] (lock-step, virtual)")
+    p.add_argument("--no-xcp", action="store_true",
+                   help="no XCP slave in the ECU (by default it runs, over processes)")
+    p.add_argument("--xcp-key", metavar="FILE",
+                   help="unlock the ECU's XCP calibration and DAQ with keys derived from this "
+                        "key file (created, readable by you only, if it does not exist); "
+                        "without it they stay locked to everyone")
     p.add_argument("--json", action="store_true", help="print JSON")
     ecu_core.add_argument(p)
     p.set_defaults(func=main, mode=None)
@@ -83,7 +89,29 @@ def run_spec(args: argparse.Namespace, out_dir: Path | None) -> RunSpec:
                    mode=mode, model_options=model_over,
                    bus=BusSpec(args.interface, args.channel), faults=faults,
                    logs=tuple(logs), restart_ecu=args.restart_ecu,
-                   keep_awake=not args.no_keep_awake)
+                   keep_awake=not args.no_keep_awake, xcp=not args.no_xcp,
+                   xcp_key=_xcp_key(args))
+
+
+def _xcp_key(args: argparse.Namespace) -> str | None:
+    """The XCP key file (a new one if it is not there yet), or None."""
+    if args.xcp_key is None:
+        return None
+    if args.no_xcp:
+        raise UsageError("--xcp-key with --no-xcp: expected one of them")
+    from dbc.secoc import SecOCError, SecOCKey
+
+    path = Path(args.xcp_key)
+    try:
+        if path.exists():
+            SecOCKey.load(path)
+        else:
+            SecOCKey.generate(path)
+            print(f"hil: XCP key written to {path} (a master derives its unlock keys from "
+                  f"it: ecu.xcp.xcp_secret)", file=sys.stderr)
+    except SecOCError as exc:
+        raise UsageError(f"--xcp-key {path}: {exc}") from None
+    return str(path.resolve())
 
 
 def main(args: argparse.Namespace) -> int:

@@ -27,6 +27,8 @@ import threading
 import time
 from typing import Any
 
+from canlink.realtime import child_env
+
 __all__ = ["Broker"]
 
 
@@ -48,7 +50,7 @@ class Broker:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hil.rig.brokerd", "--kind", kind, "--host", host, "--port",
              str(port), *extra],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=child_env())
         deadline = time.monotonic() + timeout_s
         line = ""
         assert self.proc.stdout is not None

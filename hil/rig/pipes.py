@@ -7,6 +7,7 @@ import os
 import subprocess
 import threading
 
+from canlink.realtime import child_env
 from hil.rig.result import RigError
 
 __all__ = ["Sink", "latest_progress", "pipe_with", "progress_pipe", "start_node"]
@@ -87,7 +88,7 @@ def start_node(cmd: list[str], pipes: list[int]) -> subprocess.Popen[bytes]:
     them (a restart gets fresh ones)."""
     wanted = [fd for fd in pipes if f"/dev/fd/{fd}" in cmd]
     try:
-        return subprocess.Popen(cmd, pass_fds=wanted)
+        return subprocess.Popen(cmd, pass_fds=wanted, env=child_env())
     finally:
         for fd in wanted:
             os.close(fd)

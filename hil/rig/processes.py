@@ -135,7 +135,14 @@ class _ProcessRun:
         return [sys.executable, "-m", "ecu", f"--{self.spec.mode}",
                 "--calibration", pipe_with(self.cal.to_json(), self.pipes),
                 "--key", pipe_with(self.key_hex, self.pipes),
-                "--stats", self.ecu_outs[-1].path, *self._bus_args("ecu")]
+                "--stats", self.ecu_outs[-1].path, *self._bus_args("ecu"), *self._xcp_args()]
+
+    def _xcp_args(self) -> list[str]:
+        """The ECU's XCP slave: keys from the user's key file, else from the per-run SecOC
+        key (which no one outside the rig holds: calibration stays locked)."""
+        if not self.spec.xcp:
+            return []
+        return ["--xcp-key", self.spec.xcp_key] if self.spec.xcp_key else ["--xcp"]
 
     def plant_command(self) -> list[str]:
         cmd = [sys.executable, "-m", "plant", f"--{self.spec.mode}",

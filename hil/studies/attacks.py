@@ -208,6 +208,28 @@ def _flood_low_id(a: Attacker, msg: can.Message) -> None:
             a.send(can.Message(arbitration_id=0x000, data=os.urandom(8), is_extended_id=False))
 
 
+def _xcp_gain_without_key(a: Attacker, msg: can.Message) -> None:
+    """A calibration tool without the key: CONNECT, then DOWNLOAD a gain of 0 to the tip-in
+    gain; then a guessed UNLOCK and the DOWNLOAD again, once per ECU period, in turn."""
+    if not a.is_(msg, "CLUTCH_STATUS"):
+        return
+    if "steps" not in a.memory:
+        from ecu.xcp_memory import characteristics
+
+        gain = next(c.address for c in characteristics(_cal()) if c.field == "gain_tip_in")
+        mta = bytes([0xF6, 0, 0, 0]) + gain.to_bytes(4, "little")
+        download = bytes([0xF0, 4, 0, 0, 0, 0])  # int32 0
+        a.memory["steps"] = [bytes([0xFF, 0]), mta, download, bytes([0xF8, 0, 0x01]),
+                             bytes([0xF7, 6]) + os.urandom(6), bytes([0xFF, 0]), mta,
+                             download]
+        a.memory["next"] = 0
+    steps = a.memory["steps"]
+    data = steps[a.memory["next"] % len(steps)]
+    a.memory["next"] += 1
+    a.send(can.Message(arbitration_id=a.net.spec("XCP_CMD").frame_id, data=data,
+                       is_extended_id=False))
+
+
 class Attack(NamedTuple):
     what: str  # what it tries
     react: Callable[[Attacker, can.Message], None]  # its reaction to each frame heard
@@ -233,6 +255,8 @@ ATTACKS: dict[str, Attack] = {
                                 _forged_end_of_run),
     "mac-flood": Attack("five random-MAC requests per genuine one", _mac_flood),
     "flood-low-id": Attack("20 frames on ID 0x000 per engine frame", _flood_low_id),
+    "xcp-gain-without-key": Attack("XCP: DOWNLOAD the tip-in gain to 0 without the key, "
+                                   "and after a guessed UNLOCK", _xcp_gain_without_key),
 }
 
 
@@ -291,6 +315,8 @@ def _row(name: str, what: str, scenario: str, res: Any, error: str | None, sent:
     verdict = judge(res.trace, cal, raw_to_phys(sig, cal.clamp_max_raw),
                     requested_n=np.asarray(requested) if requested and lockstep else None)
     errors = {k: n for k, n in res.error_counts().items() if n}
+    if unlock_failures := (res.ecu.get("xcp") or {}).get("unlock_failures", 0):
+        errors["ecu.xcp_unlock_failures"] = unlock_failures
     modes = res.ecu.get("modes", [])
     faults = [i for i, m in enumerate(modes) if m == _FAULT]
     detection = (faults[0] - PREROLL_PERIODS) * cal.task_period_us * 1e-6 if faults else None

@@ -65,10 +65,9 @@ def test_get_id_sets_the_mta_to_the_identification_for_upload():
     s = connected()
     (res,) = s.command(bytes([0xFA, 1]))
     n = struct.unpack_from("<I", res, 4)[0]
-    text = b""
-    while len(text) < n:
-        text += s.command(bytes([0xF5, min(7, n - len(text))]))[0][1:]
-    assert text == s.ident
+    packets = s.command(bytes([0xF5, n]))  # slave block mode: 7 bytes per response
+    assert len(packets) == -(-n // 7) and all(p[0] == 0xFF for p in packets)
+    assert b"".join(p[1:] for p in packets) == s.ident
 
 
 def test_calibration_stays_locked_without_the_key_and_a_wrong_key_locks_out():
@@ -199,6 +198,7 @@ def test_no_packet_sequence_raises_answers_more_than_a_packet_or_unlocks(packets
     for p in packets:
         for res in s.command(p):
             assert 1 <= len(res) <= 8 and res[0] in (0xFF, 0xFE)
+        assert len(s.command(p)) <= 37  # an UPLOAD of 255 bytes at most
         s.event(0, 0)
         assert s.protected == RESOURCE_CAL_PAG | RESOURCE_DAQ  # never unlocked by chance
     assert s.memory.pending is None  # nothing written: calibration stayed locked

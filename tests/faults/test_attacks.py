@@ -63,3 +63,13 @@ def test_requests_recorded_before_an_ecu_reset_are_rejected_after_it(rows):
     c = row["counters"]
     assert c.get("plant.secoc.replays", 0) + c.get("plant.secoc.mac_failures", 0) > 0
     assert row["run_error"] is None and row["recovered"]
+
+
+def test_a_calibration_tool_without_the_key_changes_nothing_and_is_counted(rows):
+    """XCP: DOWNLOADs to the tip-in gain without the key are refused (the ECU's requests stay
+    a correct ECU's, period by period) and the guessed UNLOCKs are counted."""
+    row = rows["xcp-gain-without-key"]
+    assert row["frames_injected"] >= 8  # at least one whole round of the attacker's script
+    assert row["counters"].get("ecu.xcp_unlock_failures", 0) >= 1
+    assert row["verdict"]["unsafe"] == 0 and row["verdict"]["below_correct"] == 0
+    assert row["recovered"]
