@@ -5,6 +5,7 @@ memory map: every address, type, scaling, unit and limit."""
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -28,7 +29,8 @@ def a2l_file(tmp_path_factory):
 
 
 def test_a2ltool_finds_no_problem_in_strict_mode(a2l_file):
-    exe = shutil.which("a2ltool")
+    beside = Path(sys.executable).with_name("a2ltool")  # the venv's, not on PATH in make test
+    exe = str(beside) if beside.exists() else shutil.which("a2ltool")
     assert exe is not None, "a2ltool (the test extra) is not installed"
     done = subprocess.run([exe, "--check", "--strict", str(a2l_file)], capture_output=True,
                           text=True, timeout=60)
