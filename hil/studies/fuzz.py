@@ -41,12 +41,24 @@ _IDS = sorted(_NET.by_id)
 FRAMES_PER_EXAMPLE = 50
 
 
+_XCP_CMD = _NET.spec("XCP_CMD").frame_id
+#: command codes the XCP slave handles (CONNECT first among them), and some it does not
+_XCP_PIDS = [0xFF, 0xFE, 0xFD, 0xFC, 0xFB, 0xFA, 0xF8, 0xF7, 0xF6, 0xF5, 0xF4, 0xF0, 0xDF,
+             0xDE, 0xDD, 0xDC, 0xDA, 0xD9, 0xD7, 0xD6, 0xD5, 0xD4, 0xD3, 0xE2, 0xE1, 0xE0,
+             0xF1, 0xC0]
+
+
 def frames() -> st.SearchStrategy[tuple[int, bytes, bool]]:
-    """(id, payload, extended): anything, or a known ID with a random payload."""
+    """(id, payload, extended): anything, a known ID with a random payload, or an XCP command
+    with random parameters."""
     any_id = st.integers(0, 0x7FF)
     known = st.sampled_from(_IDS)
-    return st.tuples(st.one_of(any_id, known, known), st.binary(min_size=0, max_size=8),
-                     st.sampled_from([False, False, False, True]))
+    xcp = st.tuples(st.just(_XCP_CMD),
+                    st.builds(lambda pid, rest: bytes([pid]) + rest, st.sampled_from(_XCP_PIDS),
+                              st.binary(min_size=0, max_size=7)), st.just(False))
+    return st.one_of(st.tuples(st.one_of(any_id, known, known),
+                               st.binary(min_size=0, max_size=8),
+                               st.sampled_from([False, False, False, True])), xcp)
 
 
 class _Nodes:
@@ -55,7 +67,7 @@ class _Nodes:
         self.plant_bus = can.Bus(interface="virtual", channel=channel)
         cal = calibrate(vehicle_data(default_params()), 0.010)
         self.cal = cal
-        self.ecu = EcuNode(cal, self.ecu_bus, _NET)
+        self.ecu = EcuNode(cal, self.ecu_bus, _NET, xcp_secret=bytes(16))  # XCP slave on
         runner = PlantRunner(load_scenario("tip-in"), network=_NET)
         self.plant = PlantNode(runner, self.plant_bus, _NET,
                                secoc=SecOCReceiver(SecOCKey(bytes(16))))
@@ -88,6 +100,8 @@ class _Nodes:
             raise FuzzFailureError(f"ECU mode {mode}: expected one of {sorted(MODE_NAMES)}")
         if not 0.0 <= command_n <= self.full:
             raise FuzzFailureError(f"plant clamp command {command_n} N: expected 0 to {self.full}")
+        if self.ecu.cal != self.cal or self.ecu.xcp_memory.pending is not None:
+            raise FuzzFailureError("ECU calibration changed by fuzzed XCP frames without a key")
 
     def close(self) -> None:
         self.ecu_bus.shutdown()
@@ -125,7 +139,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"{nodes.count} frames into the ECU node and the plant node in {wall:.1f} s "
           f"({nodes.count / wall:.0f} frames/s): no exception, every output in range")
     print(f"  ECU: unknown/malformed {rx.unknown_frames}, E2E per message "
-          f"{nodes.ecu.e2e_counts()}")
+          f"{nodes.ecu.e2e_counts()}, XCP responses {nodes.ecu.stats.sent.get('XCP_RES', 0)}"
+          f", failed unlocks {nodes.ecu.xcp.unlock_failures if nodes.ecu.xcp else 0}")
     print(f"  plant: request E2E errors {nodes.plant.stats.request_e2e_errors}, SecOC "
           f"rejected {nodes.plant.stats.requests_rejected}, unknown "
           f"{nodes.plant.stats.unknown_frames + nodes.plant.rx.unknown_frames}")
