@@ -103,7 +103,7 @@ class XcpSlave:
             return []
         pid = packet[0]
         if not self.connected and pid != 0xFF:
-            return []  # a disconnected slave answers CONNECT only (XCP 1.x, 1.3.1)
+            return []  # a disconnected slave answers CONNECT only
         handler = _HANDLERS.get(pid)
         try:
             if pid in DAQ_COMMANDS:
