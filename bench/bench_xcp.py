@@ -1,12 +1,12 @@
 """Benchmark: what the XCP slave costs the ECU node per task period.
 
-    python bench/bench_xcp.py [--steps N]
+    python bench/bench_xcp.py [--steps N]        (ANTISHUFFLE_ECU_CORE=c: the C core)
 
-The ECU node (``ecu.node.EcuNode``, the Python core) steps N times on python-can's virtual bus
-with no plant (its inputs time out: FAULT, a full step all the same), three ways: no XCP slave;
-the slave connected but idle (the memory map is refreshed after every step); and a DAQ list of
-five measurements running on the task event (one or two DTO frames per step). Each is timed
-five times; the best run's mean per step is printed, and the extra over no XCP.
+The ECU node (``ecu.node.EcuNode``) steps N times on python-can's virtual bus with no plant
+(its inputs time out: FAULT, a full step all the same), three ways: no XCP slave; the slave
+connected but idle (the memory map is refreshed after every step); and a DAQ list of five
+measurements running on the task event (three DTO frames per step). Each is timed five
+times; the best run's mean per step is printed, and the extra over no XCP.
 """
 
 from __future__ import annotations
@@ -73,7 +73,11 @@ def main() -> None:
                                            ("XCP, DAQ of 5 running", True, True))):
         figures[label] = min(_time(xcp, daq, args.steps, 10 * k + r) for r in range(5))
     base = figures["no XCP slave"]
-    print(f"ECU node step (Python core, virtual bus, {args.steps} steps, best of 5):")
+    node, sink = _node(False, False, "bench-xcp-name")
+    core = node.core.name
+    node.bus.shutdown()
+    sink.shutdown()
+    print(f"ECU node step ({core} core, virtual bus, {args.steps} steps, best of 5):")
     for label, per in figures.items():
         extra = "" if per is base else f"  (+{(per - base) * 1e6:.1f} us, " \
                                         f"{(per - base) / 0.010 * 100:.2f} % of a 10 ms period)"

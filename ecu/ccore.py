@@ -148,3 +148,9 @@ class CCore:
     def state(self) -> EcuState:
         """The state now, as the Python core's :class:`~ecu.core.EcuState`."""
         return _py_state(self._state)
+
+    @property
+    def state_view(self) -> Any:
+        """The live ``ecu_state_t``: its scalar fields by attribute, named as
+        :class:`~ecu.core.EcuState`'s, without converting the whole state (read only)."""
+        return self._state

@@ -7,7 +7,7 @@ set it."""
 from __future__ import annotations
 
 import os
-from typing import Protocol
+from typing import Any, Protocol
 
 from ecu import ccore
 from ecu.calibration import Calibration
@@ -28,6 +28,9 @@ class Core(Protocol):
 
     @property
     def state(self) -> EcuState: ...
+
+    @property
+    def state_view(self) -> Any: ...
 
 
 class PythonCore:
@@ -50,6 +53,11 @@ class PythonCore:
 
     @property
     def state(self) -> EcuState:
+        return self._state
+
+    @property
+    def state_view(self) -> EcuState:
+        """The state's scalar fields by attribute, without a copy (here: the state itself)."""
         return self._state
 
 

@@ -198,7 +198,7 @@ class EcuNode:
         self.stats.modes.append(out.mode)
         self.last = out
         if self.xcp is not None:  # DAQ: sampled once per step, after it
-            self.xcp_memory.update(out, self.core.state)
+            self.xcp_memory.update(out, self.core.state_view)
             for packet in self.xcp.event(0, int(round(now_s * 1e6))):
                 self._send_xcp(packet)
         return out

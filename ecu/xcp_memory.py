@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass, fields
+from typing import Any
 
 from dbc.network import Network
 from ecu.calibration import Calibration, CalibrationError, GearCal
@@ -134,22 +135,21 @@ class XcpMemory:
         self._by_address = {c.address: c for c in self.chars}
         self._image = bytearray(sum(m.size for m in self.meas))
         self._meas_end = MEASUREMENT_BASE + len(self._image)
+        # the whole image in one pack: the values in address order, each clamped to its type
+        self._format = "<" + "".join({1: "b", 2: "h", 4: "i"}[m.size] if m.signed else
+                                     {1: "B", 2: "H", 4: "I"}[m.size] for m in self.meas)
+        self._ranges = [_range(m.size, m.signed) for m in self.meas]
+        self._sources = [tuple(m.source[1].split(".")) for m in self.meas]
 
-    def update(self, out: EcuOutputs, state: EcuState) -> None:
-        """The step's values, written in after it (what DAQ samples and UPLOAD reads)."""
+    def update(self, out: EcuOutputs, state: EcuState | Any) -> None:
+        """The step's values, written in after it (what DAQ samples and UPLOAD reads);
+        ``state``: anything with the state's fields as attributes (a core's ``state_view``)."""
         raw = outputs_to_raw(out)
-        for m in self.meas:
-            kind, where = m.source
-            if kind == "frame":
-                message, signal = where.split(".")
-                value = raw[message][signal]
-            else:
-                value = getattr(state, where)
-            fmt = {1: "b", 2: "h", 4: "i"}[m.size]
-            fmt = fmt if m.signed else fmt.upper()
-            lo, hi = _range(m.size, m.signed)
-            struct.pack_into("<" + fmt, self._image, m.address - MEASUREMENT_BASE,
-                             min(max(int(value), lo), hi))
+        values = [raw[src[0]][src[1]] if len(src) == 2 else getattr(state, src[0])
+                  for src in self._sources]
+        struct.pack_into(self._format, self._image, 0,
+                         *[min(max(int(v), lo), hi) for v, (lo, hi) in
+                           zip(values, self._ranges, strict=True)])
 
     def _current(self) -> Calibration:
         return self.pending or self.cal
