@@ -152,8 +152,7 @@ def _module_header(cal: Calibration, net: Network) -> list[str]:
 def _measurements(mem: XcpMemory, methods: dict[tuple[float, float, str], str]) -> list[str]:
     lines = []
     for m in mem.meas:
-        lo = -(1 << (8 * m.size - 1)) if m.signed else 0
-        hi = (1 << (8 * m.size - 1)) - 1 if m.signed else (1 << (8 * m.size)) - 1
+        lo, hi = m.raw_range
         phys = sorted((lo * m.factor + m.offset, hi * m.factor + m.offset))
         lines += [f'    /begin MEASUREMENT {_ident(m.name)} "{m.description}"',
                   f"      {_TYPES[(m.size, m.signed)]} {methods[(m.factor, m.offset, m.unit)]}"

@@ -182,7 +182,8 @@ class EcuNode:
         out = self.core.step(inputs_from_raw(raw, valid))
         if self.stats.steps % self._diag_every == 0:
             self._send_freshness()  # first, so even the first request can be verified
-        for name, values in outputs_to_raw(out).items():
+        raw_out = outputs_to_raw(out)
+        for name, values in raw_out.items():
             self._send(name, values)
         self.stats.steps += 1
         if self.stats.steps % self._diag_every == 0:
@@ -198,7 +199,7 @@ class EcuNode:
         self.stats.modes.append(out.mode)
         self.last = out
         if self.xcp is not None:  # DAQ: sampled once per step, after it
-            self.xcp_memory.update(out, self.core.state_view)
+            self.xcp_memory.update(raw_out, self.core.state_view)
             for packet in self.xcp.event(0, int(round(now_s * 1e6))):
                 self._send_xcp(packet)
         return out

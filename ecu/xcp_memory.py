@@ -16,13 +16,14 @@ Pure: the node writes the step's values in with :meth:`XcpMemory.update`.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 from dbc.network import Network
 from ecu.calibration import Calibration, CalibrationError, GearCal
 from ecu.core import EcuOutputs
 from ecu.io import outputs_to_raw
+from ecu.limits import LIMITS
 from ecu.state import EcuState
 from ecu.xcp_codes import ERR
 
@@ -63,6 +64,13 @@ class Measurement:
     unit: str
     description: str
     source: tuple[str, str]  # ("frame", message.signal) or ("state", field)
+
+    @property
+    def raw_range(self) -> tuple[int, int]:
+        """The smallest and largest raw value its type holds."""
+        bits = 8 * self.size
+        return (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if self.signed else \
+            (0, (1 << bits) - 1)
 
 
 @dataclass(frozen=True)
@@ -105,8 +113,6 @@ def measurements(net: Network) -> tuple[Measurement, ...]:
 
 def characteristics(cal: Calibration) -> tuple[Characteristic, ...]:
     """The characteristic table: every integer field, then each gear's."""
-    from ecu.limits import LIMITS
-
     out = []
     scalars = [f.name for f in fields(cal) if isinstance(getattr(cal, f.name), int)
                and not isinstance(getattr(cal, f.name), bool)]
@@ -138,13 +144,13 @@ class XcpMemory:
         # the whole image in one pack: the values in address order, each clamped to its type
         self._format = "<" + "".join({1: "b", 2: "h", 4: "i"}[m.size] if m.signed else
                                      {1: "B", 2: "H", 4: "I"}[m.size] for m in self.meas)
-        self._ranges = [_range(m.size, m.signed) for m in self.meas]
+        self._ranges = [m.raw_range for m in self.meas]
         self._sources = [tuple(m.source[1].split(".")) for m in self.meas]
 
-    def update(self, out: EcuOutputs, state: EcuState | Any) -> None:
-        """The step's values, written in after it (what DAQ samples and UPLOAD reads);
-        ``state``: anything with the state's fields as attributes (a core's ``state_view``)."""
-        raw = outputs_to_raw(out)
+    def update(self, raw: dict[str, dict[str, int]], state: EcuState | Any) -> None:
+        """The step's values, written in after it (what DAQ samples and UPLOAD reads): ``raw``
+        the frames' raw values as sent (``ecu.io.outputs_to_raw``), ``state`` anything with
+        the state's fields as attributes (a core's ``state_view``)."""
         values = [raw[src[0]][src[1]] if len(src) == 2 else getattr(state, src[0])
                   for src in self._sources]
         struct.pack_into(self._format, self._image, 0,
@@ -199,17 +205,10 @@ class XcpMemory:
         return cal
 
 
-def _range(size: int, signed: bool) -> tuple[int, int]:
-    bits = 8 * size
-    return (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if signed else (0, (1 << bits) - 1)
-
-
 def _value(cal: Calibration, c: Characteristic) -> int:
     return getattr(cal, c.field) if c.gear_index is None else getattr(cal.gears[c.gear_index],
                                                                       c.field)
 
 
 def _with(gear: GearCal, name: str, value: int) -> GearCal:
-    from dataclasses import replace
-
     return replace(gear, **{name: value})

@@ -36,6 +36,7 @@ from dbc.contract import MODE_NAMES, SYNC_END_OF_RUN, SYNC_PROBE, value_of
 from dbc.e2e import protect
 from dbc.network import Network, load_network
 from ecu.calibration import Calibration, calibrate
+from ecu.xcp_memory import characteristics
 from hil.analysis.verdict import judge
 from hil.errors import HilError
 from hil.rig import RigError, RunResult, run_rig
@@ -214,8 +215,6 @@ def _xcp_gain_without_key(a: Attacker, msg: can.Message) -> None:
     if not a.is_(msg, "CLUTCH_STATUS"):
         return
     if "steps" not in a.memory:
-        from ecu.xcp_memory import characteristics
-
         gain = next(c.address for c in characteristics(_cal()) if c.field == "gain_tip_in")
         mta = bytes([0xF6, 0, 0, 0]) + gain.to_bytes(4, "little")
         download = bytes([0xF0, 4, 0, 0, 0, 0])  # int32 0

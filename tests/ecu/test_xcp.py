@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from dbc.network import load_network
 from ecu.core import EcuOutputs
+from ecu.io import outputs_to_raw
 from ecu.state import initial_state
 from ecu.xcp import ERR, RESOURCE_CAL_PAG, RESOURCE_DAQ, XcpSlave, unlock_key
 from ecu.xcp_memory import CHARACTERISTIC_BASE, GEAR_BASE, XcpMemory
@@ -118,7 +119,7 @@ def test_measurements_read_back_the_steps_raw_values_in_the_dbcs_types():
     s = connected()
     mem = s.memory
     out = EcuOutputs(12345, 1, 2, 0, 0, 0, 0, 0, 0, 155, 4000, -250, 1500, -3, 0)
-    mem.update(out, initial_state(CAL)._replace(integ=-70000))
+    mem.update(outputs_to_raw(out), initial_state(CAL)._replace(integ=-70000))
     by = {m.name: m for m in mem.meas}
     for name, fmt, want in (("ClampForceReq", "<H", 12345), ("AccelDesired", "<h", -250),
                             ("SlipSpeed", "<h", -3), ("EcuMode", "<B", 2),
@@ -151,7 +152,7 @@ def test_a_daq_list_samples_once_per_event_with_the_simulation_timestamp():
     assert s.command(bytes([0xDE, 2, 0, 0]))[0] == bytes([0xFF, 0])  # select: first PID 0
     assert s.event(0, 10_000) == []  # selected, not running yet
     assert s.command(bytes([0xDD, 1])) == [bytes([0xFF])]
-    s.memory.update(EcuOutputs(777, 0, 5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0),
+    s.memory.update(outputs_to_raw(EcuOutputs(777, 0, 5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)),
                     initial_state(CAL)._replace(integ=42))
     odt0, odt1 = s.event(0, 20_000)
     assert odt0 == bytes([0]) + struct.pack("<I", 20_000) + bytes([5]) + struct.pack("<H", 777)

@@ -6,6 +6,7 @@ from c_helpers import calibrations, event_inputs, needs_c
 from dbc.network import load_network
 from ecu.ccore import CCore
 from ecu.cores import PythonCore
+from ecu.io import outputs_to_raw
 from ecu.xcp_memory import XcpMemory
 
 
@@ -21,7 +22,7 @@ def test_the_measurement_image_is_the_same_from_either_core():
     for x in event_inputs("feedforward-10ms", "tip-in", 1):
         images = []
         for core, mem in zip(cores, memories, strict=True):
-            mem.update(core.step(x), core.state_view)
+            mem.update(outputs_to_raw(core.step(x)), core.state_view)
             images.append(mem.read(first.address, span))
         assert images[0] == images[1]
         changed += images[0] != bytes(span)

@@ -80,18 +80,24 @@ def _s1_on(broker: Broker, key_file, duration_s: float):
         rec_bus.shutdown()
 
 
-@contextlib.contextmanager
-def _master(new_bus):
-    """A pyXCP master on a bus of its own (its receive thread owns the bus it is given)."""
+def _pyxcp_app():
+    """pyXCP's configuration for the DBC's XCP IDs. Its error handling retries or calls a
+    seed-and-key DLL; off, a negative response raises XcpResponseError with its code, as a
+    test wants."""
     from pyxcp.config import create_application_from_config
-    from pyxcp.master import Master
 
-    # pyXCP's error handling retries or calls a seed-and-key DLL; off, a negative response
-    # raises XcpResponseError with its code, as a test wants
-    app = create_application_from_config({
+    return create_application_from_config({
         "Transport": {"CAN": {"can_id_master": NET.spec("XCP_CMD").frame_id,
                               "can_id_slave": RES}},
         "General": {"disable_error_handling": True}})
+
+
+@contextlib.contextmanager
+def _master(new_bus):
+    """A pyXCP master on a bus of its own (its receive thread owns the bus it is given)."""
+    from pyxcp.master import Master
+
+    app = _pyxcp_app()
     bus = new_bus()
     try:
         with Master("can", config=app, transport_layer_interface=bus) as master:
@@ -237,15 +243,12 @@ def test_a_daq_list_of_five_measurements_samples_every_step_of_a_whole_run(tmp_p
                       for n in DAQ_SIGNALS])
     key_file = tmp_path / "xcp.key"
     SecOCKey.generate(key_file)
-    from pyxcp.config import create_application_from_config, reset_application, set_application
+    from pyxcp.config import reset_application, set_application
     from pyxcp.master import Master
 
     with Broker() as broker, _s1_on(broker, key_file, 2.5) as (run, rec):
         try:
-            app = create_application_from_config({
-                "Transport": {"CAN": {"can_id_master": NET.spec("XCP_CMD").frame_id,
-                                      "can_id_slave": RES}},
-                "General": {"disable_error_handling": True}})
+            app = _pyxcp_app()
             set_application(app)  # else pyXCP's DAQ processor parses pytest's command line
             collect = Collect([daq])
             bus = can.Bus(interface=broker.interface, channel=broker.channel)
