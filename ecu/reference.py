@@ -21,6 +21,7 @@ from ecu.calibration import (
     UNM,
     Calibration,
 )
+from ecu.controller import RESPONSE_SUM_MAX
 from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 from ecu.signals import ACCEL_LIMIT
@@ -257,7 +258,7 @@ class ReferenceEcu:
         if self.seen_n is not None:
             self.moved_n += abs(actual_n - self.seen_n)
             self.lag_n += abs(min(self.sent_n, 65535 * CLAMP_LSB_N) - self.seen_n)
-            if max(self.moved_n, self.lag_n) > (1 << 24) * CLAMP_LSB_N:
+            if max(self.moved_n, self.lag_n) > RESPONSE_SUM_MAX * CLAMP_LSB_N:
                 self.moved_n, self.lag_n = self.moved_n / 2, self.lag_n / 2
         self.seen_n = actual_n
 
