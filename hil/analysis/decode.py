@@ -3,7 +3,9 @@
 Any log python-can reads (``.blf``, ``.asc``, ``.log``, ``.csv``, ``.mf4`` ...). Cycle times
 are measured on the log's clock: wall time in real time, the bus's own clock in lock-step
 (:mod:`hil.rig.bustime`). Each row also carries the simulation time, from the latest
-``HARNESS_SYNC`` (``SimTime``) plus the log time since it.
+``HARNESS_SYNC`` (``SimTime``) plus the log time since it. The pre-roll's syncs all say 0:
+their time is counted back from the scenario's start in steps (negative, one period per
+step), and frames before the first sync are timed from it, so every frame has one.
 
 Statistics per message: count, mean cycle time and its jitter (standard deviation), frames
 late (a gap longer than 1.5x the DBC cycle) and early (shorter than half of it: sent faster
@@ -92,15 +94,15 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
     out = DecodedLog()
     if not msgs:
         return out
-    has_sync = any(m.arbitration_id == net.spec("HARNESS_SYNC").frame_id for m in msgs)
+    sync_times = _sync_times(msgs, net)
+    has_sync = bool(sync_times)
     out.time_base = "log"
     checkers = {s.frame_id: E2EChecker(s.e2e) for s in net.messages.values() if s.e2e}
     times: dict[str, list[float]] = {}
-    sim: float | None = None
-    sim_at = 0.0
     t_first = msgs[0].timestamp
+    sim_at, sim = next(((msgs[i].timestamp, t) for i, t in sync_times.items()), (t_first, 0.0))
     bits = 0
-    for m in msgs:
+    for i, m in enumerate(msgs):
         spec = net.by_id.get(m.arbitration_id)
         bits += frame_bits_worst_case(len(m.data))
         if spec is None or m.is_extended_id:
@@ -112,21 +114,19 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
         except Exception:  # noqa: BLE001 - a bad frame is counted, not fatal
             out.unknown_frames += 1
             continue
-        if spec.name == "HARNESS_SYNC" and values["SyncStep"] not in (SYNC_END_OF_RUN,
-                                                                      SYNC_PROBE):
-            sim = float(values["SimTime"])
-            sim_at = m.timestamp
+        if i in sync_times:
+            sim, sim_at = sync_times[i], m.timestamp
         st = out.stats.setdefault(spec.name, MessageStats(spec.name,
                                                           dbc_cycle_ms=spec.cycle_s * 1e3))
         st.count += 1
-        # simulation time of this frame: the last sync's, plus the log time since that sync
-        # (frames between syncs are not all at the sync's instant in a real-time run)
-        clock = (sim + (m.timestamp - sim_at)) if (has_sync and sim is not None) else (
-            None if has_sync else m.timestamp - t_first)
+        # simulation time of this frame: the last sync's (before the first, the first's),
+        # plus the log time since that sync (frames between syncs are not all at the sync's
+        # instant in a real-time run)
+        clock = sim + (m.timestamp - sim_at) if has_sync else m.timestamp - t_first
         times.setdefault(spec.name, []).append(m.timestamp - t_first)
         chk = checkers.get(spec.frame_id)
         if chk is not None:
-            status = chk.check(bytes(m.data), clock if clock is not None else 0.0)
+            status = chk.check(bytes(m.data), clock)
             if status not in (E2EStatus.OK, E2EStatus.OK_SOME_LOST):
                 st.e2e_errors += 1
         row = {"time_s": m.timestamp - t_first, "sim_time_s": clock if has_sync else None,
@@ -139,6 +139,29 @@ def decode_log(path: str | Path, net: Network | None = None) -> DecodedLog:
     for name, ts in times.items():
         _cycle_stats(out.stats[name], ts)
     return out
+
+
+def _sync_times(msgs: list[can.Message], net: Network) -> dict[int, float]:
+    """Simulation time of each step sync, by its index in ``msgs``: its ``SimTime``, or in
+    the pre-roll (``SimTime`` 0 until the scenario starts) its step count back from the
+    scenario's start at the scenario's step (``SimTime`` per step). Empty without syncs."""
+    spec = net.spec("HARNESS_SYNC")
+    codec = net.cantools_by_id[spec.frame_id]
+    steps: dict[int, tuple[int, float]] = {}
+    for i, m in enumerate(msgs):
+        if m.arbitration_id == spec.frame_id and len(m.data) == spec.length:
+            values = cast(dict[str, float], codec.decode(bytes(m.data),
+                                                          decode_choices=False))
+            if values["SyncStep"] not in (SYNC_END_OF_RUN, SYNC_PROBE):
+                steps[i] = (int(values["SyncStep"]), float(values["SimTime"]))
+    pre_roll = [step for step, sim_s in steps.values() if sim_s == 0]
+    running = [(step, sim_s) for step, sim_s in steps.values() if sim_s > 0]
+    if not pre_roll or not running or running[0][0] <= max(pre_roll):
+        return {i: sim_s for i, (_, sim_s) in steps.items()}
+    start_step = max(pre_roll)
+    step_s = running[0][1] / (running[0][0] - start_step)
+    return {i: sim_s if sim_s > 0 else (step - start_step) * step_s
+            for i, (step, sim_s) in steps.items()}
 
 
 def _cycle_stats(st: MessageStats, times_s: list[float]) -> None:

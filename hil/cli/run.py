@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.analysis.kpi import trace_kpis
+from hil.analysis.mdf import MDF_MISSING, mdf_available, require_mdf
 from hil.cli import ecu_core
 from hil.cli.output import end_progress, print_table, progress_for
 from hil.errors import UsageError
@@ -81,8 +82,15 @@ def run_spec(args: argparse.Namespace, out_dir: Path | None) -> RunSpec:
     for f in faults:
         parse_fault(f)  # a bad spec is refused before anything starts
     logs = list(args.log or [])
+    for log in logs:
+        if log.lower().endswith(".mf4"):
+            require_mdf(f"--log {log}")  # refused before anything starts
     if out_dir is not None and mode != "mil":
         logs += [str(out_dir / f"run.{ext}") for ext in ("blf", "asc", "log")]
+        if mdf_available():
+            logs.append(str(out_dir / "run.mf4"))
+        else:
+            print(f"hil: {out_dir / 'run.mf4'} not written: {MDF_MISSING}", file=sys.stderr)
     return RunSpec(scenario=scenario_with(args.scenario, scen_over),
                    calibration=None if args.no_control else
                    build_calibration(ecu_over, args.calibration),

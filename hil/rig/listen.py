@@ -9,6 +9,8 @@ from typing import Any
 import can
 
 from dbc.network import Network
+from hil.analysis.mdf import BufferedMf4Writer
+from hil.errors import HilError
 from hil.rig.bustime import BusTimeStamper
 from hil.rig.result import RigError
 
@@ -33,12 +35,19 @@ class FrameCounter(can.Listener):
 
 
 def log_writers(logs: Sequence[str], net: Network, bus_time_period_s: float | None) -> list[Any]:
-    """python-can's writers for ``logs``; in lock-step behind one :class:`BusTimeStamper`
-    (frames stamped on the bus's clock, not the compressed wall clock)."""
+    """python-can's writers for ``logs`` (MDF4 buffered until the run ends:
+    :class:`~hil.analysis.mdf.BufferedMf4Writer`); in lock-step behind one
+    :class:`BusTimeStamper` (frames stamped on the bus's clock, not the compressed wall
+    clock)."""
     writers: list[Any] = []
     for path in logs:
         try:
-            writers.append(can.Logger(path))
+            mf4 = path.lower().endswith(".mf4")
+            writers.append(BufferedMf4Writer(path) if mf4 else can.Logger(path))
+        except HilError as exc:
+            for w in writers:
+                w.stop()
+            raise RigError(str(exc)) from None
         except Exception as exc:  # noqa: BLE001 - python-can raises several kinds
             for w in writers:
                 w.stop()

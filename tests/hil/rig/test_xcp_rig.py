@@ -14,6 +14,7 @@ import threading
 import time
 
 import can
+import numpy as np
 import pytest
 
 from dbc.network import load_network
@@ -221,11 +222,74 @@ DAQ_SIGNALS = {"EcuMode": "CLUTCH_STATUS", "ClampForceReq": "CLUTCH_REQ",
                "AccelMeasured": "CLUTCH_DIAG", "SlipSpeed": "CLUTCH_DIAG", "state_integ": None}
 
 
+def _five_on_the_ecu_event():
+    from pyxcp.daq_stim import DaqList
+
+    return DaqList(name="five", event_num=0, stim=False, enable_timestamps=True, priority=0,
+                   prescaler=1, measurements=[
+                       (n, MEAS[n].address, 0, _PYXCP_TYPES[(MEAS[n].size, MEAS[n].signed)])
+                       for n in DAQ_SIGNALS])
+
+
+def _daq_of_a_whole_run(tmp_path, policy_for) -> list[tuple[int, bytes]]:
+    """A real-time S1 run of 2.5 s measured from its pre-roll to its end by pyXCP's DAQ with
+    the policy ``policy_for(daq_list)``; the bus's frames."""
+    key_file = tmp_path / "xcp.key"
+    SecOCKey.generate(key_file)
+    from pyxcp.config import reset_application, set_application
+    from pyxcp.master import Master
+
+    with Broker() as broker, _s1_on(broker, key_file, 2.5) as (run, rec):
+        try:
+            app = _pyxcp_app()
+            set_application(app)  # else pyXCP's DAQ processor parses pytest's command line
+            policy = policy_for(_five_on_the_ecu_event())
+            bus = can.Bus(interface=broker.interface, channel=broker.channel)
+            with Master("can", config=app, transport_layer_interface=bus,
+                        policy=policy) as x:
+                x.connect()
+                seed = x.getSeed(0, 0x04)
+                key = unlock_key(xcp_secret(SecOCKey.load(key_file)), bytes(seed.seed), 0x04)
+                x.unlock(len(key), key)
+                policy.setup()
+                policy.start()
+                out, err = run.communicate(timeout=120)  # the whole run: the ECU is gone
+            bus.shutdown()
+        finally:
+            reset_application()
+    assert run.returncode == 0, err
+    return rec.snapshot()
+
+
+def _assert_one_sample_per_step(rows: list[dict[str, int]], frames) -> None:
+    """Each DAQ sample equals what the ECU sent in its step's frames, one per step, none
+    missing, the tip-in among them."""
+    steps: list[dict[str, int]] = []  # each step sends CLUTCH_REQ, STATUS, DIAG, its DTOs
+    current: dict[str, int] = {}
+    dto_steps = []
+    names = {NET.spec(m).frame_id: m for m in ("CLUTCH_REQ", "CLUTCH_STATUS", "CLUTCH_DIAG")}
+    for frame_id, data in frames:
+        if frame_id in names:
+            msg = NET.db.get_message_by_frame_id(frame_id)
+            current.update(msg.decode(data, decode_choices=False, scaling=False))
+            if names[frame_id] == "CLUTCH_DIAG":
+                steps.append(dict(current))
+        elif frame_id == RES and data[0] == 0x00:  # a sample's first ODT (absolute PID 0)
+            dto_steps.append(len(steps) - 1)
+    assert len(rows) == len(dto_steps) > 150  # pre-roll and 2.5 s of run at 10 ms
+    assert dto_steps == list(range(dto_steps[0], dto_steps[0] + len(dto_steps)))  # none lost
+    assert any(r["EcuMode"] == 2 for r in rows)  # the tip-in is in the record
+    for row, k in zip(rows, dto_steps, strict=True):
+        for name, frame in DAQ_SIGNALS.items():
+            if frame is not None:
+                assert row[name] == steps[k][name], (k, name)
+
+
 def test_a_daq_list_of_five_measurements_samples_every_step_of_a_whole_run(tmp_path):
     """pyXCP sets up a DAQ list on the ECU's task event (with timestamps) and records S1 from
     the pre-roll to the end: one sample per ECU step, none missing, each equal to what the
     ECU sent in that step's frames, stamped with that step's time."""
-    from pyxcp.daq_stim import DaqList, DaqOnlinePolicy
+    from pyxcp.daq_stim import DaqOnlinePolicy
 
     class Collect(DaqOnlinePolicy):
         def initialize(self) -> None:
@@ -237,59 +301,39 @@ def test_a_daq_list_of_five_measurements_samples_every_step_of_a_whole_run(tmp_p
         def finalize(self) -> None:
             pass
 
-    daq = DaqList(name="five", event_num=0, stim=False, enable_timestamps=True, priority=0,
-                  prescaler=1, measurements=[
-                      (n, MEAS[n].address, 0, _PYXCP_TYPES[(MEAS[n].size, MEAS[n].signed)])
-                      for n in DAQ_SIGNALS])
-    key_file = tmp_path / "xcp.key"
-    SecOCKey.generate(key_file)
-    from pyxcp.config import reset_application, set_application
-    from pyxcp.master import Master
+    made: list[Collect] = []
 
-    with Broker() as broker, _s1_on(broker, key_file, 2.5) as (run, rec):
-        try:
-            app = _pyxcp_app()
-            set_application(app)  # else pyXCP's DAQ processor parses pytest's command line
-            collect = Collect([daq])
-            bus = can.Bus(interface=broker.interface, channel=broker.channel)
-            with Master("can", config=app, transport_layer_interface=bus,
-                        policy=collect) as x:
-                x.connect()
-                seed = x.getSeed(0, 0x04)
-                key = unlock_key(xcp_secret(SecOCKey.load(key_file)), bytes(seed.seed), 0x04)
-                x.unlock(len(key), key)
-                collect.setup()
-                collect.start()
-                out, err = run.communicate(timeout=120)  # the whole run: the ECU is gone
-            bus.shutdown()
-        finally:
-            reset_application()
-    assert run.returncode == 0, err
-    order = [h[0] for h in daq.headers]
-    rows = [(ts, dict(zip(order, values, strict=True))) for ts, values in collect.rows]
-    # the ECU's frames, step by step: each step sends CLUTCH_REQ, STATUS, DIAG, then its DTOs
-    steps: list[dict[str, int]] = []
-    current: dict[str, int] = {}
-    dto_steps = []
-    names = {NET.spec(m).frame_id: m for m in ("CLUTCH_REQ", "CLUTCH_STATUS", "CLUTCH_DIAG")}
-    for frame_id, data in rec.snapshot():
-        if frame_id in names:
-            msg = NET.db.get_message_by_frame_id(frame_id)
-            current.update(msg.decode(data, decode_choices=False, scaling=False))
-            if names[frame_id] == "CLUTCH_DIAG":
-                steps.append(dict(current))
-        elif frame_id == RES and data[0] == 0x00:  # a sample's first ODT (absolute PID 0)
-            dto_steps.append(len(steps) - 1)
-    assert len(rows) == len(dto_steps) > 150  # pre-roll and 2.5 s of run at 10 ms
-    assert dto_steps == list(range(dto_steps[0], dto_steps[0] + len(dto_steps)))  # none lost
-    assert any(r["EcuMode"] == 2 for _, r in rows)  # the tip-in is in the record
-    for (_ts, row), k in zip(rows, dto_steps, strict=True):
-        for name, frame in DAQ_SIGNALS.items():
-            if frame is not None:
-                assert row[name] == steps[k][name], (k, name)
-    stamps = [ts for ts, _ in rows]
+    def collect_for(daq) -> Collect:
+        made.append(Collect([daq]))
+        return made[0]
+
+    frames = _daq_of_a_whole_run(tmp_path, collect_for)
+    collect = made[0]
+    order = [h[0] for h in collect.daq_lists[0].headers]
+    _assert_one_sample_per_step(
+        [dict(zip(order, values, strict=True)) for _, values in collect.rows], frames)
+    stamps = [ts for ts, _ in collect.rows]
     gaps = [b - a for a, b in zip(stamps[:-1], stamps[1:], strict=True)]
     assert min(gaps) > 0 and sorted(gaps)[len(gaps) // 2] == pytest.approx(10e6, rel=0.05)
+
+
+def test_a_pyxcp_recording_converts_to_mdf4_with_every_step_in_it(tmp_path):
+    """pyXCP's own recorder (``.xmraw``) and its MDF4 converter: the file asammdf opens has
+    the five measurements by name, one sample per step as the ECU sent them."""
+    asammdf = pytest.importorskip("asammdf", reason="the mdf extra (in the test extra)")
+    from pyxcp.daq_stim import DaqRecorder
+    from pyxcp.recorder.converter import MdfConverter
+
+    recording = tmp_path / "s1.xmraw"
+    frames = _daq_of_a_whole_run(tmp_path, lambda daq: DaqRecorder([daq], str(recording)))
+    MdfConverter(str(recording)).run()
+    with asammdf.MDF(str(recording.with_suffix(".mf4"))) as mdf:
+        columns = {name: mdf.get(name).samples.tolist() for name in DAQ_SIGNALS}
+        stamps = mdf.get("EcuMode").timestamps
+    _assert_one_sample_per_step(
+        [dict(zip(columns, values, strict=True)) for values in zip(*columns.values(),
+                                                                  strict=True)], frames)
+    assert sorted(np.diff(stamps))[len(stamps) // 2] == pytest.approx(0.01, rel=0.2)
 
 
 def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_process(tmp_path):
