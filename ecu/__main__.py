@@ -18,6 +18,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+import canlink.nodestart  # noqa: F401 - before python-can: no asammdf in a node
 from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network

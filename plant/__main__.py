@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+import canlink.nodestart  # noqa: F401 - before python-can: no asammdf in a node
 from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network

@@ -1,5 +1,7 @@
 """What the shipped packages import is what `pip install .` installs: no runtime module may
-need a test extra (python -m hil.studies.fuzz once needed hypothesis from it)."""
+need a test extra (python -m hil.studies.fuzz once needed hypothesis from it). A product
+extra (``mdf``: asammdf) may be imported where its absence is handled and tested
+(tests/hil/analysis/test_mdf.py)."""
 
 import ast
 import importlib.metadata
@@ -30,8 +32,10 @@ def _normalise(name: str) -> str:
 
 def test_every_third_party_import_is_a_runtime_dependency():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    extras = [d for name, deps in project["optional-dependencies"].items()
+              if name not in ("test", "dev") for d in deps]
     runtime = {_normalise(re.split(r"[<>=!~ \[;]", d, maxsplit=1)[0])
-               for d in project["dependencies"]}
+               for d in [*project["dependencies"], *extras]}
     dists = importlib.metadata.packages_distributions()
     missing = {}
     for module in sorted(_imported_top_levels()):
