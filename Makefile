@@ -1,5 +1,5 @@
 # Two commands on a fresh machine with Python 3.11+ and make:
-#   make demo   creates .venv, installs the project, runs S1 on the real-time rig (plant and
+#   make demo   creates .venv, installs the project (with MDF4), runs S1 on the real-time rig (plant and
 #               ECU as processes over the loopback CAN broker) and writes out/demo/
 #   make test   creates .venv if missing, installs with the test extra, runs every test
 PYTHON ?= python3
@@ -13,7 +13,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 demo: $(BIN)/python
-	$(BIN)/python -m pip install -q .
+	$(BIN)/python -m pip install -q '.[mdf]'
 	$(BIN)/hil run tip-in --out out/demo
 
 # The project is installed (not editable) so the tests run against what `pip install .` ships;

@@ -163,7 +163,8 @@ def main(args: argparse.Namespace) -> int:
     if res.on_bus:
         _print_bus(res)
     if out_dir is not None:
-        what = "logs, decoded.csv, " if res.on_bus else ""
+        what = ("logs, decoded.csv, " if res.on_bus else "") + (
+            "run.mf4, " if (out_dir / "run.mf4").exists() else "")
         print(f"  wrote {out_dir}/ ({what}trace.npz, kpis.json, plot.png)")
     return 0
 
