@@ -60,6 +60,9 @@ def run(args: argparse.Namespace) -> int:
     # page says it is)
     results = robust.run_matrix(selected, cal.to_json(), cluster_from(args))
     summary = robust.summary(results, args.calibration, args.param)
+    from hil.studies.release_bound import bound_rows  # the slow-actuator tip-outs' floor
+
+    summary["release_oracle"] = bound_rows(selected, {c["case"]: c for c in summary["cases"]})
     if args.out:
         write_report(Path(args.out), summary, "hil " + " ".join(sys.argv[1:]))
     if args.json:

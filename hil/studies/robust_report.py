@@ -44,12 +44,37 @@ def write_report(out: Path, summary: dict[str, Any], command: str) -> None:
               "|---|---|---|---|"]
     for kpi, w in summary["worst"].items():
         lines.append(f"| `{kpi}` | {_fmt(w['value'])} | {w['case']} | `{w['replay']}` |")
+    lines += _oracle_section(summary.get("release_oracle", []))
     lines += ["", "![heat-map](heatmap.png)", "", "## Every case", "",
               "| case | " + " | ".join(f"`{k}`" for k in KPIS) + " |",
               "|---|" + "---|" * len(KPIS)]
     for row in summary["cases"]:
         lines.append(f"| {row['case']} | " + " | ".join(_fmt(row[k]) for k in KPIS) + " |")
     (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
+    """The slow-actuator tip-outs against the release oracle (hil/studies/release_bound.py)."""
+    if not rows:
+        return []
+    lines = ["", "## Slow actuators on a tip-out: the ECU against a release oracle", "",
+             "The engine torque falls 80 N m in 0.1 s; a first-order actuator of lag tau "
+             "lowers a capacity C at most at C/tau, so once the torque falls faster than "
+             "that the clutch locks and the rest of the fall reaches the wheels. The oracle "
+             "knows the plant, holds the clamp 2 % above the engine torque's capacity before "
+             "the event and drives the actuator at its fastest from the instant the pedal "
+             "moves (`hil/studies/release_bound.py`): no detection, no margin, no delay. Its "
+             "first peak is what the actuator leaves to any fast release; the rest of the "
+             "ECU's is the controller's (it is not a proven floor: the ECU matches it within "
+             "0.1 point in places).", "",
+             "| case | ECU first peak % | oracle first peak % | oracle locked for ms | "
+             "ECU minus oracle, points |", "|---|---|---|---|---|"]
+    for r in rows:
+        ecu, oracle = r["shipped_shunt_pct"], r["oracle_shunt_pct"]
+        gap = "-" if ecu is None else f"{ecu - oracle:+.1f}"
+        lines.append(f"| {r['case']} | {_fmt(ecu)} | {oracle:.3g} | "
+                     f"{r['oracle_locked_s'] * 1e3:.0f} | {gap} |")
+    return lines
 
 
 def _limit_of(kpi: str) -> float | None:

@@ -1,0 +1,93 @@
+"""The first peak of a tip-out that no clamp strategy beats with a given actuator: an oracle.
+
+A tip-out is isolated only while the clutch slips, and it slips only while its capacity is
+below the torque it would carry. The engine torque falls at |dT/dt| (S3: 80 N m in 0.1 s); a
+first-order actuator of lag tau lowers the capacity C at most at C/tau (asked for 0). Once
+|dT/dt| > C/tau >= T/tau the capacity cannot keep below the falling torque, the clutch locks,
+and the rest of the fall reaches the wheels as through a rigid clutch: with tau = 0.1 s that is
+any torque below 80 N m, i.e. all of S3's fall.
+
+The oracle measures that floor on the plant itself. It knows the plant exactly and acts with
+no delay: before the event it holds the clamp at the engine torque's static capacity plus
+:data:`MARGIN` (less than any real controller can hold: it cannot know the torque better);
+from the instant the pedal moves it asks for 0 whenever the clamp is above the engine torque's
+capacity (the actuator's fastest fall) and for that capacity otherwise (time-optimal for a
+first-order actuator). Its first peak is the floor the ECU's is measured against; what the ECU
+loses beyond it is the controller's (detection, margin, delay), the rest the actuator's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hil.analysis.kpi import compute_kpis
+from hil.params import parse_params
+from hil.studies.robust import SCENARIOS, RobustCase
+from plant.runner import PlantRunner
+from plant.scenario import load_scenario
+
+__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "OracleResult", "oracle_tip_out", "slow_tip_outs"]
+
+#: the oracle's clamp above the engine torque's static capacity before the event: 2 %, the
+#: least that keeps a steady clutch locked through the plant's own torque ripple
+MARGIN = 0.02
+#: the matrix's tip-out scenarios (the falling torque the actuator has to outrun)
+TIP_OUT_SCENARIOS = ("S3",)
+
+
+@dataclass(frozen=True)
+class OracleResult:
+    case: str
+    shunt_pct: float  # the oracle's first peak, % of the step
+    locked_s: float  # how long after the pedal moved the clutch was still locked
+
+
+def oracle_tip_out(case: RobustCase) -> OracleResult:
+    """The oracle's run of ``case`` (a tip-out) on the Python plant, 1 ms at a time."""
+    scen_over, model_over, _ = parse_params(case.params())
+    model_over.pop("input_delay_s", None)  # the oracle has no delay: that is the point
+    scenario = load_scenario(SCENARIOS[case.scenario][0]).with_overrides(**scen_over)
+    runner = PlantRunner(scenario, compiled=False, **model_over)
+    p = runner.params
+    full_n = p.clamp_force_max_n
+    clamp_per_nm = 1.0 / (p.mu_stick * runner.model.mu_scale * p.clutch_radius_m)
+    event_k = int(round(scenario.event_s / runner.model.step_s))
+    while not runner.done:
+        target_n = min(full_n, abs(runner.engine_torque_nm) * clamp_per_nm * (1.0 + MARGIN))
+        falling = runner.k >= event_k and runner.state.clamp_force_n > target_n
+        runner.advance(0.0 if falling else target_n, 1)
+    series = runner.arrays()
+    t, slip = series["t_s"], series["slip_rad_s"]
+    kpis = compute_kpis(t, series["accel_m_s2"], scenario.event_s, slip_rad_s=slip,
+                        clutch_loss_w=series["clutch_loss_w"], locked=slip == 0.0)
+    after = t >= scenario.event_s
+    slipping = np.flatnonzero(after & (slip != 0.0))
+    locked_s = float(t[slipping[0]] - scenario.event_s) if slipping.size else float("inf")
+    return OracleResult(case.label, float(kpis["shunt_pct"]), locked_s)
+
+
+def slow_tip_outs(selected: Sequence[RobustCase], min_tau_s: float = 0.05
+                  ) -> list[RobustCase]:
+    """The tip-out cases of ``selected`` whose actuator lag is at least ``min_tau_s``."""
+    out = []
+    for case in selected:
+        _, model, _ = parse_params(case.params())
+        if case.scenario in TIP_OUT_SCENARIOS and model.get("actuator_tau_s", 0.0) >= min_tau_s:
+            out.append(case)
+    return out
+
+
+def bound_rows(selected: Sequence[RobustCase], shipped: dict[str, dict[str, Any]]
+               ) -> list[dict[str, Any]]:
+    """Per slow-actuator tip-out: the shipped calibration's first peak and the oracle's."""
+    rows = []
+    for case in slow_tip_outs(selected):
+        oracle = oracle_tip_out(case)
+        rows.append({"case": case.label, "shipped_shunt_pct": shipped[case.label]["shunt_pct"],
+                     "oracle_shunt_pct": oracle.shunt_pct,
+                     "oracle_locked_s": oracle.locked_s})
+    return rows

@@ -1,0 +1,48 @@
+"""The release oracle (hil/studies/release_bound.py): with the nominal actuator it isolates a
+tip-out almost entirely; with a 0.1 s actuator even it overshoots the 5 % tip-out target in
+every gear, and the slower the actuator the higher its first peak. ``hil robust`` puts it
+beside the ECU's figure for every slow-actuator tip-out."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from hil.studies import robust
+from hil.studies.release_bound import oracle_tip_out, slow_tip_outs
+
+
+def test_with_the_nominal_actuator_the_oracle_isolates_the_tip_out():
+    result = oracle_tip_out(robust.RobustCase("S3", 1, "nominal"))
+    assert result.shunt_pct < 1.0 and result.locked_s < 0.025
+
+
+@pytest.mark.parametrize("gear", robust.GEARS)
+def test_a_tenth_of_a_second_actuator_leaves_even_the_oracle_above_the_target(gear):
+    fast, medium, slow = (oracle_tip_out(robust.RobustCase("S3", gear, p)).shunt_pct
+                          for p in ("nominal", "lag-50ms", "lag-100ms"))
+    assert slow > 5.0  # the tip-out target
+    assert fast < medium < slow
+
+
+def test_only_tip_outs_with_a_slow_actuator_are_bounded():
+    chosen = {c.label for c in slow_tip_outs(robust.cases())}
+    assert "S3/g1/lag-100ms" in chosen and "S3/g2/worst-slow" in chosen
+    assert "S3/g1/nominal" not in chosen and "S3/g1/fast-delay" not in chosen
+    assert not [c for c in chosen if not c.startswith("S3/")]
+
+
+def test_hil_robust_reports_the_ecu_against_the_oracle(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "hil", "robust", "--scenario", "S3",
+                           "--gear", "1", "--perturbation", "lag-100ms", "--perturbation",
+                           "nominal", "--jobs", "1", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    page = (tmp_path / "README.md").read_text(encoding="utf-8")
+    assert "release oracle" in page
+    row = next(line for line in page.splitlines() if line.startswith("| S3/g1/lag-100ms | ")
+               and line.count("|") == 6)
+    ecu, oracle = (float(v) for v in row.split("|")[2:4])
+    assert ecu >= oracle > 5.0
