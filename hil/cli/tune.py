@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.cli.robust import check_names
     from hil.params import build_calibration
     from hil.studies import robust
-    from hil.studies.tune import TRAINING, tune
+    from hil.studies.tune import TRAINING, tune, winner
 
     check_names(args, ("scenario", robust.SCENARIOS), ("gear", robust.GEARS))
     cases = robust.cases(args.scenario or TRAINING[0], args.gear or None, TRAINING[1])
@@ -55,13 +55,14 @@ def run(args: argparse.Namespace) -> int:
     best, evaluated = tune(base, args.seed, args.budget, cluster_from(args), progress, cases)
     end_progress()
     sys.stderr.write("\n")
-    best.save(out)
-    print(f"wrote {out} (best score {min(r['score'] for r in evaluated):.4g} of "
-          f"{len(evaluated)} candidates)")
+    chosen, which = winner(base, best, cluster_from(args))
+    chosen.save(out)
+    print(f"wrote {out}: {which} (best training score "
+          f"{min(r['score'] for r in evaluated):.4g} of {len(evaluated)} candidates)")
     if args.report:
         from hil.studies.tune_report import write_report
 
         write_report(Path(args.report), best, evaluated, cluster_from(args),
-                     "hil " + " ".join(sys.argv[1:]))
+                     "hil " + " ".join(sys.argv[1:]), written=which)
         print(f"wrote {args.report}/README.md")
     return 0

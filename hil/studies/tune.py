@@ -9,10 +9,12 @@ among calibrations that meet the limits the one that wears the clutch least wins
 held-out cases (:data:`HELD_OUT`) are never scored during the search and are reported
 separately: a calibration that only fits its training cases shows there.
 
-The search runs with the clamp-force servo off (``actuator_kf_q8 = 0``) and the result keeps
-the base calibration's servo: the servo drops out whenever TCU_1's force is invalid or the
-actuator is fast, so the law must meet the benchmark on its own; the servo (an inner loop on
-the actuator, chosen by a sweep: docs/ecu.md) only adds to it.
+The search scores the calibration as it ships: with the base calibration's clamp-force servo
+(its gate shuts it for a fast actuator, so the nominal cases score the law alone), and it
+starts from the base calibration's own values (``x0``: the first member of the population),
+so it never ends worse on the training cases than the calibration it starts from. (Searching
+with the servo off, as before, missed that the servo makes a faster tip-out ramp pay: 0.15 s
+instead of 0.52 s took the matrix from 164 to 131 misses with no case worse.)
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ from hil.studies import robust
 from hil.studies.engine import ClusterSpec, dask_client
 from hil.studies.sweep import run_case
 
-__all__ = ["HELD_OUT", "PARAMETERS", "TRAINING", "Knob", "apply", "score", "tune"]
+__all__ = ["HELD_OUT", "PARAMETERS", "TRAINING", "Knob", "apply", "held_out_score", "knobs_of",
+           "score", "tune", "winner"]
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,23 @@ def evaluate(base_json: str, cases: Sequence[robust.RobustCase],
             "misses": len(robust.violations(results))}
 
 
+def knobs_of(cal: Calibration) -> list[float]:
+    """The knobs' physical values in ``cal`` (the inverse of :func:`apply`), each inside its
+    search range."""
+    steps = 1.0 / (cal.task_period_us * 1e-6)
+    v = {"ff_start": cal.ff_start_q8 / 256, "ff_ramp_s": 65536 / cal.ff_ramp_q16 / steps,
+         "ff_start_tip_out": cal.ff_start_tip_out_q8 / 256,
+         "ff_ramp_tip_out_s": 65536 / cal.ff_ramp_tip_out_q16 / steps,
+         "gain": cal.gain_tip_in * GAIN_LSB, "idle_margin": cal.idle_margin_q8 / 256,
+         "idle_offset_nm": cal.idle_offset_unm * UNM,
+         "du_max": cal.reengage_du_max / 1000, "du_min": cal.reengage_du_min / 1000,
+         "control_s": cal.control_steps / steps,
+         "slip_target": cal.slip_target_raw * SLIP_LSB_RAD_S,
+         "slip_kp": cal.slip_kp_unm * UNM / SLIP_LSB_RAD_S,
+         "slip_release_s": 65536 / cal.slip_release_q16 / steps}
+    return [min(max(v[k.name], k.low), k.high) for k in PARAMETERS]
+
+
 def tune(base: Calibration, seed: int = 1, budget: int = 400,
          cluster: ClusterSpec | None = None,
          progress: Callable[[int, int, float], None] | None = None,
@@ -139,8 +159,7 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
     per_generation = popsize * len(PARAMETERS)
     maxiter = max(1, budget // per_generation - 1)
     evaluated: list[dict[str, Any]] = []
-    law_alone = base.with_changes(actuator_kf_q8=0)  # the servo off while searching
-    fn = functools.partial(evaluate, law_alone.to_json(), list(cases or training_cases()))
+    fn = functools.partial(evaluate, base.to_json(), list(cases or training_cases()))
     total = per_generation * (maxiter + 1)
     with dask_client(cluster or ClusterSpec()) as client:
         def parallel_map(func: Callable[[Any], float], xs: Any) -> list[float]:
@@ -153,9 +172,33 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
 
         result = differential_evolution(
             _unused, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=0.0,
-            polish=False, updating="deferred", workers=parallel_map)
-    best = apply(base, result.x)  # with the base's servo
+            polish=False, updating="deferred", workers=parallel_map, x0=knobs_of(base))
+    best = apply(base, result.x)
     return best, evaluated
+
+
+def held_out_score(cal: Calibration, cluster: ClusterSpec | None = None) -> float:
+    """``cal``'s score on the held-out cases (never seen by the search)."""
+    cal_json = cal.to_json()
+    cases = held_out_cases()
+    with dask_client(cluster or ClusterSpec()) as client:
+        kpis = client.gather(client.map(run_case, [c.case(cal_json) for c in cases],
+                                        pure=False))
+    return score(list(zip(cases, kpis, strict=True)))
+
+
+def winner(base: Calibration, best: Calibration, cluster: ClusterSpec | None = None
+           ) -> tuple[Calibration, str]:
+    """What to ship, and why: the search's best if it also beats ``base`` on the held-out
+    cases, else ``base`` (a best that only fits its training cases is over-fitted)."""
+    if best == base:
+        return base, "the shipped calibration: the search found nothing better on the " \
+                     "training cases"
+    mine, theirs = held_out_score(best, cluster), held_out_score(base, cluster)
+    if mine < theirs:
+        return best, f"the search's best (held-out score {mine:.4g}, the shipped {theirs:.4g})"
+    return base, (f"the shipped calibration: the search's best did not beat it on the "
+                  f"held-out cases ({mine:.4g} against {theirs:.4g})")
 
 
 def _unused(x: Any) -> float:  # the map above evaluates; scipy wants a function to hand it

@@ -48,7 +48,7 @@ def _fmt(v: float | None) -> str:
 
 
 def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
-                 cluster: ClusterSpec | None, command: str) -> None:
+                 cluster: ClusterSpec | None, command: str, written: str = "") -> None:
     out.mkdir(parents=True, exist_ok=True)
     cals = {"the paper's law (law=paper)": build_calibration({"law": "paper"}),
             "shipped (feed-forward law)": build_calibration({}),
@@ -63,10 +63,10 @@ def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
               f"{len(tune.training_cases())} training cases (`hil/studies/tune.py`: "
               "scenarios " + ", ".join(tune.TRAINING[0]) + "; perturbations "
               + ", ".join(tune.TRAINING[1]) + f"; every gear). The {len(tune.held_out_cases())}"
-              " held-out cases were never scored during the search. The search scores the law"
-              " alone (the clamp-force servo off: it drops out on a fast actuator or an invalid"
-              " force, so the law must hold without it); the table runs each calibration as it"
-              " ships, the servo on.", "",
+              " held-out cases were never scored during the search. The search scores each"
+              " candidate as it would ship (the base's clamp-force servo on; its gate shuts it"
+              " for a fast actuator) and starts from the base calibration's values, so its"
+              " best is never worse on the training cases than the base.", "",
               "| calibration | part | cases | misses | score | worst shunt % | worst relock s "
               "| mean slip energy J |", "|---|---|---|---|---|---|---|---|"]
     for name, row in table.items():
@@ -74,7 +74,10 @@ def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
             lines.append(f"| {name} | {part} | {r['cases']} | {r['misses']} | "
                          f"{r['score']:.4g} | {_fmt(r['worst_shunt_pct'])} | "
                          f"{_fmt(r['worst_relock_s'])} | {r['mean_slip_energy_j']:.0f} |")
-    lines += ["", "The tuned values:", ""]
+    if written:
+        lines += ["", f"Written to `--out`: {written}. (The search starts from the shipped "
+                  "values; its best ships only if it also beats them on the held-out cases.)"]
+    lines += ["", "The search's best values:", ""]
     x = evaluated[int(np.argmin([r["score"] for r in evaluated]))]["x"]
     lines += [f"* `{k.name}` = {v:.4g} {k.unit} ({k.why}; searched {k.low:g} to {k.high:g})"
               for k, v in zip(tune.PARAMETERS, x, strict=True)]

@@ -119,3 +119,19 @@ def test_bad_input_is_one_line_and_exit_2(args, expected):
                        timeout=60)
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [f"hil: error: {expected}"]
+
+
+def test_the_search_starts_from_the_base_calibrations_values():
+    base = build_calibration({"law": "feedforward"})
+    assert tune.apply(base, tune.knobs_of(base)) == base  # the knobs read back exactly
+    _, evaluated = tune.tune(base, seed=3, budget=104, cluster=ClusterSpec(workers=1),
+                             cases=robust.cases(["S1"], [1], ["nominal"]))
+    assert evaluated[0]["x"] == pytest.approx(tune.knobs_of(base))
+
+
+def test_a_best_that_loses_on_the_held_out_cases_is_not_shipped():
+    base = build_calibration({"law": "feedforward"})
+    assert tune.winner(base, base)[0] is base  # nothing better found: the base
+    worse = base.with_changes(gain_tip_in=1500, gain_backlash=1500, gain_tip_out=1500)
+    chosen, why = tune.winner(base, worse, ClusterSpec(workers=1))
+    assert chosen is base and "did not beat it on the held-out cases" in why
