@@ -311,12 +311,9 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     clutch slips, so the I-law only corrects the model's errors (mass, grade, friction) and
     its gain can stay low enough for the delays in the loop: the 40 ms window (~20 ms), the
     sampling (10 ms) and up to 0.1 s of actuator lag. The values below were found by
-    ``hil tune --seed 1 --budget 780`` (differential evolution on the robustness benchmark's
-    training cases; docs/tune/README.md) and are kept as the integers it wrote; the servo's
-    gain and the tip-out ramp were swept on the whole matrix afterwards (docs/ecu.md), and
-    the same command now starts from these values and writes them back unless it finds a
-    calibration that beats them on the held-out cases too. Comments give physical values at
-    10 ms (per-step ones scale)."""
+    ``hil tune --seed 1 --budget 780`` (docs/tune/README.md), the servo's gain and the tip-out
+    ramp then swept on the whole matrix (docs/ecu.md); the tuner starts from these values and
+    keeps them unless it beats them on the held-out cases too. At 10 ms."""
     k = 155 if k_const is None else k_const  # 15.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at
 
@@ -328,10 +325,7 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
         idle_margin_q8=305, idle_offset_unm=24_602_864,  # 1.19 x the carried torque + 24.6 N m
         ff_start_q8=164, ff_ramp_q16=rate(8_697),  # tip-in: from 0.64 x carried, 75 ms ramp
-        # tip-out: from 0.09 x carried, over 0.15 s: the tuner's 0.52 s ramp was searched with
-        # the servo off; with it, 0.15 s took the matrix from 164 to 131 misses, none new or
-        # worse (ramp 0.1 s: 129, but the slow-actuator tip-outs 2 points worse)
-        ff_start_tip_out_q8=23, ff_ramp_tip_out_q16=rate(4_369),
+        ff_start_tip_out_q8=23, ff_ramp_tip_out_q16=rate(4_369),  # 0.09 x, 0.15 s (docs/ecu.md)
         reengage_du_max=55, reengage_du_min=55,  # 0.055 rad/s^2 while closing
         control_steps=max(1, int(round(72 / per))),  # 0.72 s of control before re-engaging
         slip_target_raw=352, slip_kp_unm=10_653,  # 9.2 rad/s micro-slip, 0.41 N m per rad/s
