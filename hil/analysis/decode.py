@@ -150,8 +150,11 @@ def _sync_times(msgs: list[can.Message], net: Network) -> dict[int, float]:
     steps: dict[int, tuple[int, float]] = {}
     for i, m in enumerate(msgs):
         if m.arbitration_id == spec.frame_id and len(m.data) == spec.length:
-            values = cast(dict[str, float], codec.decode(bytes(m.data),
-                                                          decode_choices=False))
+            try:
+                values = cast(dict[str, float], codec.decode(bytes(m.data),
+                                                              decode_choices=False))
+            except Exception:  # noqa: BLE001 - a bad frame is counted below, not fatal
+                continue
             if values["SyncStep"] not in (SYNC_END_OF_RUN, SYNC_PROBE):
                 steps[i] = (int(values["SyncStep"]), float(values["SimTime"]))
     pre_roll = [step for step, sim_s in steps.values() if sim_s == 0]
