@@ -37,7 +37,7 @@ MDF_MISSING = "MDF4 needs the asammdf package: pip install 'antishuffle-hil[mdf]
 
 
 def mdf_available() -> bool:
-    return importlib.util.find_spec("asammdf") is not None and can.MF4Writer is not None
+    return importlib.util.find_spec("asammdf") is not None
 
 
 def require_mdf(what: str) -> None:
@@ -76,7 +76,7 @@ def add_decoded_signals(mf4_path: str | Path, net: Network | None = None,
 
     path = Path(mf4_path)
     net = net or load_network()
-    decoded = decoded or decode_log(path, net)
+    decoded = decode_log(path, net) if decoded is None else decoded
     tmp = path.with_suffix(".partial.mf4")  # asammdf adds .mf4 to a name without it
     mdf = MDF(str(path))
     try:

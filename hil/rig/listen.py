@@ -44,14 +44,12 @@ def log_writers(logs: Sequence[str], net: Network, bus_time_period_s: float | No
         try:
             mf4 = path.lower().endswith(".mf4")
             writers.append(BufferedMf4Writer(path) if mf4 else can.Logger(path))
-        except HilError as exc:
-            for w in writers:
-                w.stop()
-            raise RigError(str(exc)) from None
         except Exception as exc:  # noqa: BLE001 - python-can raises several kinds
             for w in writers:
                 w.stop()
-            raise RigError(f"--log {path}: cannot write it ({exc})") from None
+            # (a HilError already names the log and what is missing)
+            why = f"--log {path}: cannot write it ({exc})"
+            raise RigError(str(exc) if isinstance(exc, HilError) else why) from None
     if writers and bus_time_period_s is not None:
         return [BusTimeStamper(writers, net, bus_time_period_s)]
     return writers

@@ -30,7 +30,8 @@ from hil.studies.robust import SCENARIOS, RobustCase
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
-__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "OracleResult", "oracle_tip_out", "slow_tip_outs"]
+__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "OracleResult", "bound_rows", "oracle_tip_out",
+           "slow_tip_outs"]
 
 #: the oracle's clamp above the engine torque's static capacity before the event: 2 %, the
 #: least that keeps a steady clutch locked through the plant's own torque ripple
@@ -43,7 +44,8 @@ TIP_OUT_SCENARIOS = ("S3",)
 class OracleResult:
     case: str
     shunt_pct: float  # the oracle's first peak, % of the step
-    locked_s: float  # how long after the pedal moved the clutch was still locked
+    locked_s: float | None  # how long after the pedal moved the clutch stayed locked (None:
+    # it never slipped)
 
 
 def oracle_tip_out(case: RobustCase) -> OracleResult:
@@ -66,7 +68,7 @@ def oracle_tip_out(case: RobustCase) -> OracleResult:
                         clutch_loss_w=series["clutch_loss_w"], locked=slip == 0.0)
     after = t >= scenario.event_s
     slipping = np.flatnonzero(after & (slip != 0.0))
-    locked_s = float(t[slipping[0]] - scenario.event_s) if slipping.size else float("inf")
+    locked_s = float(t[slipping[0]] - scenario.event_s) if slipping.size else None
     return OracleResult(case.label, float(kpis["shunt_pct"]), locked_s)
 
 

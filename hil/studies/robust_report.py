@@ -72,8 +72,9 @@ def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
     for r in rows:
         ecu, oracle = r["shipped_shunt_pct"], r["oracle_shunt_pct"]
         gap = "-" if ecu is None else f"{ecu - oracle:+.1f}"
+        locked = r["oracle_locked_s"]
         lines.append(f"| {r['case']} | {_fmt(ecu)} | {oracle:.3g} | "
-                     f"{r['oracle_locked_s'] * 1e3:.0f} | {gap} |")
+                     f"{'never slipped' if locked is None else f'{locked * 1e3:.0f}'} | {gap} |")
     return lines
 
 

@@ -179,12 +179,7 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
 
 def held_out_score(cal: Calibration, cluster: ClusterSpec | None = None) -> float:
     """``cal``'s score on the held-out cases (never seen by the search)."""
-    cal_json = cal.to_json()
-    cases = held_out_cases()
-    with dask_client(cluster or ClusterSpec()) as client:
-        kpis = client.gather(client.map(run_case, [c.case(cal_json) for c in cases],
-                                        pure=False))
-    return score(list(zip(cases, kpis, strict=True)))
+    return score(robust.run_matrix(held_out_cases(), cal.to_json(), cluster))
 
 
 def winner(base: Calibration, best: Calibration, cluster: ClusterSpec | None = None
