@@ -168,32 +168,31 @@ class Calibration:
     recover_steps: int
     vehicle: dict[str, Any] = field(default_factory=dict)  # the physical data, for the record
     law: int = 0  # LAW_PAPER (the paper's I-law) or LAW_FEEDFORWARD (_feedforward_law)
-    # idle clamp: 0 = full clamp (the paper); else the locked clutch's torque times this
-    # factor (Q8) plus idle_offset_unm, so a release needs no long travel with a slow actuator
+    # idle clamp (controller.idle_clamp): 0 = full clamp (the paper)
     idle_margin_q8: int = 0
     idle_offset_unm: int = 0
     # feed-forward law: at the event the clutch torque drops to ff_start_q8 (Q8) of what it
-    # carries, so it slips at once (no shaft wind-up while locked), then moves to the
-    # desired acceleration's torque along a ramp of 1/ff_ramp_q16 steps (Q16 per step)
+    # carries (it slips at once), then ramps to the desired acceleration's (Q16 per step)
     ff_start_q8: int = 256
     ff_ramp_q16: int = 65536
     # ... and for a tip-out: 0 opens the clutch as the torque falls, so the shaft unwinds
     # without crossing its backlash (12.5 -> 3.9 % with the paper's I-law, measured)
     ff_start_tip_out_q8: int = 256
     ff_ramp_tip_out_q16: int = 65536
-    # feed-forward law, micro-slip: the clutch torque falls by slip_kp_unm per slip LSB
-    # below slip_target_raw (and rises above it), so the clutch slips through the event as a
-    # torque source (no locked shuffle) with little slip; in REENGAGE the target falls to 0
-    # by slip_release_q16 of itself per step (Q16)
+    # micro-slip (controller.slip_torque): the clutch slips through the event as a torque
+    # source; in REENGAGE the target falls to 0 by slip_release_q16 of itself per step
     slip_target_raw: int = 0
     slip_kp_unm: int = 0
     slip_release_q16: int = 65536
-    # clamp-force servo (controller.servo_command): the request is the target + this gain (Q8)
-    # x the measured force's error, through events (0: open loop), while the actuator moves
-    # < servo_gate_q8 of its error per period (~T/(tau+delay)), past servo_evidence_raw
+    # clamp-force servo (controller.servo_command, servo_engaged): 0 is open loop
     actuator_kf_q8: int = 0
     servo_gate_q8: int = 0
     servo_evidence_raw: int = 1000
+    # the I-correction holds while the slip closes faster (slip LSB per period, 0: never):
+    # controller.closing_too_fast
+    close_rate_control_raw: int = 0
+    close_rate_reengage_raw: int = 0
+    close_rate_rise_q8: int = 0
 
     def __post_init__(self) -> None:
         check(self)
@@ -307,13 +306,11 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
 def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     """The feed-forward law's choices.
 
-    The clutch torque is the one that gives the desired (quasi-static) acceleration while the
-    clutch slips, so the I-law only corrects the model's errors (mass, grade, friction) and
-    its gain can stay low enough for the delays in the loop: the 40 ms window (~20 ms), the
-    sampling (10 ms) and up to 0.1 s of actuator lag. The values below were found by
-    ``hil tune --seed 1 --budget 780`` (docs/tune/README.md), the servo's gain and the tip-out
-    ramp then swept on the whole matrix (docs/ecu.md); the tuner starts from these values and
-    keeps them unless it beats them on the held-out cases too. At 10 ms."""
+    The clutch torque is the one that gives the desired acceleration while the clutch slips,
+    so the I-law only corrects the model's errors (mass, grade, friction) with a gain low
+    enough for the loop's delays (window ~20 ms, sampling 10 ms, actuator lag up to 0.1 s).
+    Found by ``hil tune --seed 1 --budget 780`` (docs/tune), the servo, the tip-out ramp and
+    the closing-rate limits swept on the whole matrix (docs/ecu.md). At 10 ms."""
     k = 155 if k_const is None else k_const  # 15.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at
 
@@ -333,6 +330,10 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         actuator_kf_q8=384,  # 1.5: a 0.1 s actuator then follows like 40 ms
         servo_gate_q8=_q(cal.task_period_us * 1e-6 / SERVO_MIN_LAG_S, 8),
         servo_evidence_raw=1000,  # 100 N moved: a period's delay makes one step look stuck
+        # 5.2 rad/s^2 in control (If*r = 0.9 N m), 26 rad/s^2 re-engaging (4.4 N m, 5.5 % of
+        # S1's step) doubling in 1.28 s: swept on the matrix, 131 -> 108 misses (docs/ecu.md)
+        close_rate_control_raw=rate(2), close_rate_reengage_raw=rate(10),
+        close_rate_rise_q8=max(1, int(round(20 * per * per))),
     )
 
 

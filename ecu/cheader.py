@@ -39,6 +39,9 @@ UNITS = {
     "actuator_kf_q8": "0.1 N per 0.1 N of force error, Q8 (0: open loop)",
     "servo_gate_q8": "the servo acts below this response per period, Q8 of the error",
     "servo_evidence_raw": "0.1 N the actuator must have moved before the gate opens",
+    "close_rate_control_raw": "0.25 rpm per period (0: off)",
+    "close_rate_reengage_raw": "0.25 rpm per period (0: off)",
+    "close_rate_rise_q8": "0.25 rpm per period per period, Q8",
 }
 GEAR_UNITS = {
     "gear": "GearEngaged", "gf_q16": "mrad/s^2 per 0.01 N m, Q16",

@@ -25,8 +25,9 @@ from ecu.fixed import clamp, mul_shift_round, sat_s32
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_response",
-           "clamp_command", "corrected_torque", "feedforward_torque", "gain", "idle_clamp",
-           "integrate", "integrator_for", "locked_torque", "reengage_accel_offset",
+           "clamp_command", "closing_too_fast", "corrected_torque", "feedforward_torque",
+           "gain", "idle_clamp", "integrate", "integrator_for", "locked_torque",
+           "reengage_accel_offset",
            "servo_command", "servo_engaged", "slip_closing", "slip_error", "slip_torque",
            "tip_out_feedforward", "torque_from_integrator"]
 
@@ -200,6 +201,27 @@ def servo_engaged(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
     fast one behind a delay the servo rings)."""
     return (cal.actuator_kf_q8 > 0 and moved_raw >= cal.servo_evidence_raw
             and moved_raw * 256 < lag_raw * cal.servo_gate_q8)
+
+
+def closing_too_fast(slip_prev_raw: int, slip_raw: int, reengage_steps: int | None,
+                     cal: Calibration) -> bool:
+    """Whether the slip's magnitude fell by more than the limit since last period (slip LSB
+    per period; a limit of 0: never). The I-correction then holds: the clutch torque above
+    the locked one that closes the slip at a rate r is If*r, so a correction chasing an
+    acceleration the car cannot reach (a heavier car than the model) would spend the slip at
+    once and hump the car. The limit is ``close_rate_control_raw`` in control, and in
+    REENGAGE (``reengage_steps`` into it) ``close_rate_reengage_raw`` rising by
+    ``close_rate_rise_q8`` per period, so a large slip still closes in bounded time."""
+    if reengage_steps is None:
+        limit = cal.close_rate_control_raw
+    elif cal.close_rate_reengage_raw <= 0:
+        limit = 0
+    else:
+        limit = cal.close_rate_reengage_raw + mul_shift_round(
+            clamp(reengage_steps, 0, 1 << 20), cal.close_rate_rise_q8, 8)
+    before = slip_prev_raw if slip_prev_raw >= 0 else -slip_prev_raw
+    now = slip_raw if slip_raw >= 0 else -slip_raw
+    return limit > 0 and before - now > limit
 
 
 def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,

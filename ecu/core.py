@@ -32,6 +32,7 @@ from ecu.controller import (
     TC_MAX_UNM,
     actuator_response,
     clamp_command,
+    closing_too_fast,
     corrected_torque,
     feedforward_torque,
     gain,
@@ -180,7 +181,7 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
     if w.mode in (IDLE, INIT):
         w = w._replace(gain=0, tc_unm=0)
     new = w._replace(steps=clamp(w.steps, 0, 1 << 20), debounce=clamp(s.debounce, -255, 255),
-                     tf_prev_cnm=s.tf_cnm)
+                     tf_prev_cnm=s.tf_cnm, slip_prev_raw=s.slip)
     if _measured(x) and new.mode in _SERVO_MODES:  # learn the actuator's lag in events
         moved, lag = actuator_response(new.clamp_seen_raw, new.clamp_sent_raw,
                                        x.clamp_actual_raw, new.clamp_moved_raw, new.clamp_lag_raw)
@@ -261,7 +262,9 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     if cal.law == LAW_FEEDFORWARD:  # the correction waits for the ramp and the window
         settled = (w.event_steps - cal.accel_window_steps) * _ramp_q16(w, cal) >= 65536
         integ = integrate(w.integ, s.u - s.y if settled else 0, k,
-                          w.clamp_raw >= cal.clamp_max_raw, w.tc_unm <= 0, cal)
+                          w.clamp_raw >= cal.clamp_max_raw
+                          or closing_too_fast(w.slip_prev_raw, s.slip, None, cal),
+                          w.tc_unm <= 0, cal)
         tc = corrected_torque(_feedforward(w, s, 0, cal)
                               + slip_torque(s.slip, None, cal), integ, k, cal)
     elif feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
@@ -306,7 +309,9 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     # the feed-forward law's correction integrates the slip now: the slip surely closes
     error = (slip_closing(s.slip, w.steps, s.gear, cal) if cal.law == LAW_FEEDFORWARD
              else s.u + du - s.y)
-    integ = integrate(w.integ, error, k, w.clamp_raw >= full, w.tc_unm <= 0, cal)
+    integ = integrate(w.integ, error, k, w.clamp_raw >= full
+                      or closing_too_fast(w.slip_prev_raw, s.slip, w.steps, cal),
+                      w.tc_unm <= 0, cal)
     if cal.law == LAW_FEEDFORWARD:
         tc = corrected_torque(_feedforward(w, s, du, cal) + slip_torque(s.slip, w.steps, cal),
                               integ, k, cal)

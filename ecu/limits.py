@@ -62,6 +62,9 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "actuator_kf_q8": (0, 1024, "0 (open loop) to 4.0: above it the nominal actuator rings"),
     "servo_gate_q8": (0, 256, "0 (never) to 1.0 (any actuator that lags at all)"),
     "servo_evidence_raw": (0, 65_535, "0 to a full clamp's travel"),
+    "close_rate_control_raw": (0, 32_767, "0 (off) to a slip magnitude per period"),
+    "close_rate_reengage_raw": (0, 32_767, "0 (off) to a slip magnitude per period"),
+    "close_rate_rise_q8": (0, 1 << 16, "0 to 256 slip LSB per period per period"),
     "backlash_accel_threshold": (-32_767, 32_767, "an acceleration in mrad/s^2"),
     "grade_q8": (-(1 << 31) + 1, (1 << 31) - 1, "a torque per gradient LSB"),
 }

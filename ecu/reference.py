@@ -18,6 +18,7 @@ from ecu.calibration import (
     GAIN_LSB,
     LAW_FEEDFORWARD,
     SCHEDULE_PAPER,
+    SLIP_LSB_RAD_S,
     UNM,
     Calibration,
 )
@@ -72,6 +73,7 @@ class ReferenceEcu:
     ff_start: float = 0.0  # feed-forward law: N m its ramp starts from
     gear_raw: int = 0
     slip_raw: int = 0  # this period's
+    slip_prev_raw: int = 0  # last period's
     seen_n: float | None = None  # the measured clamp force last period of an event
     sent_n: float = 0.0  # the request sent last period
     moved_n: float = 0.0  # how far the measured force moved through events ...
@@ -154,11 +156,22 @@ class ReferenceEcu:
         """The feed-forward law's I-correction, either sign (N m)."""
         return k * self.integ if self.cal.gain_form == FORM_GAIN_AFTER else self.integ
 
-    def _integrate(self, e: float, k: float, full: float) -> None:
-        if (self.clamp_n >= full and e > 0) or (self.tc_nm <= 0 and e < 0):
+    def _integrate(self, e: float, k: float, full: float, closing_fast: bool = False) -> None:
+        if ((self.clamp_n >= full or closing_fast) and e > 0) or (self.tc_nm <= 0 and e < 0):
             return
         self.integ += (e * self.dt) if self.cal.gain_form == FORM_GAIN_AFTER else (
             k * e * self.dt)
+
+    def _closing_too_fast(self, slip_raw: int, reengage_steps: int | None) -> bool:
+        """The slip's magnitude falls faster than the limit (rad/s^2; none at 0)."""
+        c = self.cal
+        if reengage_steps is None:
+            limit = float(c.close_rate_control_raw)
+        else:
+            limit = (c.close_rate_reengage_raw + reengage_steps * c.close_rate_rise_q8 / 256.0
+                     if c.close_rate_reengage_raw > 0 else 0.0)
+        rate = (abs(self.slip_prev_raw) - abs(slip_raw)) * SLIP_LSB_RAD_S / self.dt
+        return limit > 0 and rate > limit * SLIP_LSB_RAD_S / self.dt + 1e-9
 
     def _clamp_for(self, tc: float, full: float) -> float:
         return min(max(tc / (self.cal.mu_c_milli / 1000.0 * self.cal.vehicle[
@@ -236,6 +249,7 @@ class ReferenceEcu:
         elif self.mode == REENGAGE:
             self._reengage(g, y, tf, u, slip_raw, full)
         self.tf_prev = tf
+        self.slip_prev_raw = slip_raw
         if self.mode in (IDLE, INIT, FAULT):
             self.gain = self.tc_nm = 0.0
         limit = ACCEL_LIMIT * ACCEL_LSB  # what the frame's signal can carry
@@ -306,7 +320,8 @@ class ReferenceEcu:
         k = self.gain = self._gain(self.mode, self.steps)
         if c.law == LAW_FEEDFORWARD:
             settled = (self.event_steps - c.accel_window_steps) * self._ramp_q16() >= 65536
-            self._integrate(u - y if settled else 0.0, k, full)
+            self._integrate(u - y if settled else 0.0, k, full,
+                            self._closing_too_fast(self.slip_raw, None))
             self.tc_nm = max(0.0, self._ff(g, tf, u, 0.0) + self._slip_torque(self.slip_raw, False)
                              + self._correction(k))
         elif self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
@@ -346,7 +361,8 @@ class ReferenceEcu:
             target = (c.reengage_du_min if low else c.reengage_du_max) * ACCEL_LSB
             self.du = min(max(target, self.du - rate), self.du + rate)
         self._integrate(self._slip_error(slip_raw, True) * ACCEL_LSB * self.slip_scale
-                        if c.law == LAW_FEEDFORWARD else u + self.du - y, k, full)
+                        if c.law == LAW_FEEDFORWARD else u + self.du - y, k, full,
+                        self._closing_too_fast(slip_raw, self.steps))
         if c.law == LAW_FEEDFORWARD:
             self.tc_nm = max(0.0, self._ff(g, tf, u, self.du) + self._slip_torque(slip_raw, True)
                              + self._correction(k))

@@ -40,6 +40,7 @@ class EcuState(NamedTuple):
     clamp_sent_raw: int = 0  # the clamp request sent last period (0.1 N)
     clamp_moved_raw: int = 0  # the actuator's response sums (controller.actuator_response)
     clamp_lag_raw: int = 0
+    slip_prev_raw: int = 0  # the slip last period (0.25 rpm): how fast it closes
 
 
 def history_lengths(cal: Calibration) -> tuple[int, int, int]:

@@ -306,6 +306,22 @@ static bool is_measured(const ecu_inputs_t *x)
     return x->actuator_ok && (x->actuator_status_raw == 0);
 }
 
+/* reengage_steps < 0: in control */
+static bool closing_too_fast(int64_t slip_prev_raw, int64_t slip_raw, int64_t reengage_steps,
+                             const ecu_cal_t *cal)
+{
+    int64_t limit;
+    if (reengage_steps < 0) {
+        limit = cal->close_rate_control_raw;
+    } else if (cal->close_rate_reengage_raw <= 0) {
+        limit = 0;
+    } else {
+        limit = (int64_t)cal->close_rate_reengage_raw +
+                mul_shift_round(clamp(reengage_steps, 0, 1048576), cal->close_rate_rise_q8, 8);
+    }
+    return (limit > 0) && ((abs64(slip_prev_raw) - abs64(slip_raw)) > limit);
+}
+
 static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_gear_cal_t *g,
                             const ecu_cal_t *cal)
 {
@@ -534,7 +550,9 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
     if (cal->law == LAW_FEEDFORWARD) { /* the correction waits for the ramp and the window */
         bool settled =
             ((int64_t)w->event_steps - cal->accel_window_steps) * ramp_q16(w, cal) >= 65536;
-        integ = integrate(w->integ, settled ? s->u - s->y : 0, k, sat_high, sat_low, cal);
+        integ = integrate(w->integ, settled ? s->u - s->y : 0, k,
+                          sat_high || closing_too_fast(w->slip_prev_raw, s->slip, -1, cal),
+                          sat_low, cal);
         tc = corrected_torque(feedforward_now(w, s, 0, cal) + slip_torque(s->slip, -1, cal),
                               integ, k, cal);
     } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < -(int64_t)cal->torque_settled_cnm ||
@@ -596,7 +614,10 @@ static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
                                cal);
     error = (cal->law == LAW_FEEDFORWARD) ? slip_closing(s->slip, w->steps, s->gear, cal)
                                           : s->u + du - s->y;
-    integ = integrate(w->integ, error, k, w->clamp_raw >= full, w->tc_unm <= 0, cal);
+    integ = integrate(w->integ, error, k,
+                      w->clamp_raw >= full ||
+                          closing_too_fast(w->slip_prev_raw, s->slip, w->steps, cal),
+                      w->tc_unm <= 0, cal);
     if (cal->law == LAW_FEEDFORWARD) {
         tc = corrected_torque(feedforward_now(w, s, du, cal) + slip_torque(s->slip, w->steps, cal),
                               integ, k, cal);
@@ -684,6 +705,7 @@ bool ecu_init(ecu_state_t *st, const ecu_cal_t *cal)
     st->clamp_sent_raw = 0;
     st->clamp_moved_raw = 0;
     st->clamp_lag_raw = 0;
+    st->slip_prev_raw = 0;
     return true;
 }
 
@@ -718,6 +740,7 @@ void ecu_step(ecu_state_t *st, const ecu_inputs_t *in, const ecu_cal_t *cal,
     st->steps = narrow(clamp(st->steps, 0, 1048576));
     st->debounce = narrow(clamp(s.debounce, -255, 255));
     st->tf_prev_cnm = narrow(s.tf_cnm);
+    st->slip_prev_raw = narrow(s.slip);
     if (is_measured(in) && is_event_mode(st->mode)) { /* learn the actuator's lag in events */
         actuator_response(st, in->clamp_actual_raw);
         st->clamp_seen_raw = narrow(clamp(in->clamp_actual_raw, 0, 65535));

@@ -94,6 +94,9 @@ typedef struct {
     int32_t actuator_kf_q8;
     int32_t servo_gate_q8;
     int32_t servo_evidence_raw;
+    int32_t close_rate_control_raw;
+    int32_t close_rate_reengage_raw;
+    int32_t close_rate_rise_q8;
 } ecu_cal_t;
 
 /* Raw DBC values and their validity (the receiver's checks). */
@@ -165,6 +168,7 @@ typedef struct {
     int32_t clamp_sent_raw;  /* the clamp request sent last period (0.1 N) */
     int32_t clamp_moved_raw; /* the actuator's response sums (0.1 N, halved together) */
     int32_t clamp_lag_raw;
+    int32_t slip_prev_raw;   /* the slip last period (0.25 rpm): how fast it closes */
 } ecu_state_t;
 
 /* Power-up state: INIT at full clamp. Returns false if the calibration's windows do not fit
