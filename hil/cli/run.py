@@ -165,7 +165,7 @@ def main(args: argparse.Namespace) -> int:
     if out_dir is not None:
         what = ("logs, decoded.csv, " if res.on_bus else "") + (
             "run.mf4, " if (out_dir / "run.mf4").exists() else "")
-        print(f"  wrote {out_dir}/ ({what}trace.npz, kpis.json, plot.png)")
+        print(f"  wrote {out_dir}/ ({what}trace.npz, kpis.json, plot.png, report.html)")
     return 0
 
 

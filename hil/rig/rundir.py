@@ -21,7 +21,8 @@ def write_run_dir(out_dir: Path, spec: RunSpec, res: RunResult,
                    result: dict[str, Any]) -> None:
     """``trace.npz``, ``open_loop.npz`` (the same scenario without control), ``kpis.json``
     (``result``), ``decoded.csv`` of ``run.blf`` when the run was on a bus (and its decoded
-    signals added to ``run.mf4`` if the run wrote one), and ``plot.png``."""
+    signals added to ``run.mf4`` if the run wrote one), ``plot.png`` and ``report.html`` (the
+    interactive report: :mod:`hil.analysis.report_html`)."""
     np.savez(out_dir / "trace.npz", **res.trace.series)  # type: ignore[arg-type]
     options: dict[str, Any] = dict(spec.model_options)
     open_loop = run_open_loop(spec.scenario, **options)
@@ -35,3 +36,6 @@ def write_run_dir(out_dir: Path, spec: RunSpec, res: RunResult,
     from hil.analysis.plot import plot_run_dir  # matplotlib: only when a plot is asked for
 
     plot_run_dir(out_dir)
+    from hil.analysis.report_html import write_report  # Bokeh: likewise
+
+    write_report(out_dir)

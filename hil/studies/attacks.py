@@ -37,6 +37,7 @@ from dbc.e2e import protect
 from dbc.network import Network, load_network
 from ecu.calibration import Calibration, calibrate
 from ecu.xcp_memory import characteristics
+from hil.analysis.html_index import write_index
 from hil.analysis.verdict import judge
 from hil.errors import HilError
 from hil.rig import RigError, RunResult, run_rig
@@ -351,4 +352,5 @@ def run_attacks(out_dir: str | Path | None = None, scenarios: tuple[str, ...] = 
                          f"{r['frames_injected']} | {r['successful']} | {r['detected']} | "
                          f"{det} | {r['recovered']} | {counters or r['run_error'] or '-'} |")
         (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        write_index(out, "Attack catalogue")
     return rows

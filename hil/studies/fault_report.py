@@ -24,6 +24,7 @@ from dbc.contract import MODE_NAMES, value_of
 from dbc.network import load_network
 from ecu.calibration import calibrate
 from hil.analysis.decode import decode_log
+from hil.analysis.html_index import write_index
 from hil.analysis.verdict import Verdict, judge
 from hil.errors import HilError
 from hil.rig import run_rig
@@ -144,3 +145,4 @@ def _write(out: Path, rows: list[dict[str, Any]]) -> None:
                      f"{r['frames_lost']} | {r['frames_rejected']} | {r['recovered']} | "
                      f"{r['log_complete']} |")
     (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_index(out, "Fault catalogue")

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from hil.analysis.html_index import write_index
 from hil.studies.montecarlo import drawn
 from hil.studies.provenance import header
 from hil.studies.sweep import Case
@@ -50,6 +51,7 @@ def write_report(out: Path, summary: dict[str, Any], cases: list[Case],
     lines += ["", "![KPI distributions](distributions.png)", "",
               "![KPI against its most influential parameter](sensitivity.png)", ""]
     (out / "README.md").write_text("\n".join(lines), encoding="utf-8")
+    write_index(out, "Monte Carlo")
 
 
 def _figures(out: Path, summary: dict[str, Any], cases: list[Case],

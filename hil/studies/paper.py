@@ -20,6 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from hil.analysis.html_index import write_index  # noqa: E402
 from hil.errors import HilError  # noqa: E402
 from hil.studies.engine import ClusterSpec  # noqa: E402
 from hil.studies.provenance import header  # noqa: E402
@@ -155,6 +156,7 @@ def write_paper(out_dir: str | Path, *, bus: bool = False, jobs: int | None = No
     lines += _robust_section(r)
     lines += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in sorted(out.glob("fig*.png"))]
     (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_index(out, "Paper reproduction")
     (out / "results.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     return summary
 

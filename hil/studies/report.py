@@ -29,6 +29,7 @@ from dbc.network import load_network
 from ecu.calibration import Calibration
 from hil.analysis.decode import decode_log
 from hil.analysis.kpi import trace_kpis
+from hil.errors import HilError
 from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig import run
 from hil.spec import BusSpec, RunSpec
@@ -262,6 +263,7 @@ def _tour_page(out: Path) -> list[str]:
         k = trace_kpis(res.trace)
         write_run_dir(run_dir, spec, res, {"kpis": k})
         (out / "tour.png").write_bytes((run_dir / "plot.png").read_bytes())
+        shot = _report_screenshot(run_dir / "report.html", out / "tour-report.png")
         dec = decode_log(run_dir / "run.blf")
     lines += ["    hil run tip-in --lockstep -i virtual --out out/s1", "",
               "runs S1 (a 10 -> 90 Nm tip-in in 1st gear) with the plant and the ECU on a "
@@ -271,6 +273,9 @@ def _tour_page(out: Path) -> list[str]:
               f"| {_f(k['overshoot_pct'])} | {_f(k['shunt_pct'])} | {_f(k['settling_s'])} | "
               f"{_f(k['slip_area_rad'])} | {_f(k['relock_s'])} |", "",
               "`out/s1/plot.png` (also `hil plot out/s1`):", "", "![S1](tour.png)", "",
+              "`out/s1/report.html`, the same panels zoomable and linked on time, the KPIs "
+              "and the bus statistics (one file, opens offline; a screenshot by headless "
+              "Chromium):", "", shot, "",
               "    hil decode out/s1/run.blf --csv out/s1/decoded.csv", "",
               f"reads the log back with the DBC: {len(dec.rows)} frames, "
               f"{dec.duration_s:.2f} s of bus time, {dec.bus_load_pct:.1f} % bus load; the "
@@ -280,6 +285,17 @@ def _tour_page(out: Path) -> list[str]:
     lines += ["| signal | value |", "|---|---|"]
     lines += [f"| {key} | {_f(val, 6)} |" for key, val in event.items()]
     return lines
+
+
+def _report_screenshot(report: Path, png: Path) -> str:
+    """The report's picture for the page (Markdown), or why there is none."""
+    from hil.analysis.screenshot import screenshot
+
+    try:
+        screenshot(report, png)
+    except HilError as exc:
+        return f"(no screenshot: {exc})"
+    return f"![report.html]({png.name})"
 
 
 #: page file -> its writer (each runs what it reports)

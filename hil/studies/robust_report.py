@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from hil.analysis.html_index import write_index
 from hil.studies.provenance import header
 from hil.studies.robust import GEARS, KPIS, LIMITS, PERTURBATIONS, SCENARIOS
 
@@ -51,6 +52,7 @@ def write_report(out: Path, summary: dict[str, Any], command: str) -> None:
     for row in summary["cases"]:
         lines.append(f"| {row['case']} | " + " | ".join(_fmt(row[k]) for k in KPIS) + " |")
     (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_index(out, "Robustness benchmark")
 
 
 def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:

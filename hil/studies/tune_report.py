@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ecu.calibration import Calibration
+from hil.analysis.html_index import write_index
 from hil.params import build_calibration
 from hil.studies import robust, tune
 from hil.studies.engine import ClusterSpec
@@ -83,6 +84,7 @@ def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
               for k, v in zip(tune.PARAMETERS, x, strict=True)]
     lines += ["", "![trade-off](pareto.png)", ""]
     (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_index(out, "Calibration by optimisation")
 
 
 def _pareto(path: Path, evaluated: list[dict[str, Any]], table: dict[str, Any]) -> None:

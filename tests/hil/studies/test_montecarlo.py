@@ -89,8 +89,11 @@ def test_a_small_study_end_to_end_and_resumed(tmp_path, capsys):
     assert main(args) == 0
     first = json.loads(capsys.readouterr().out)
     assert first["runs"] == 6 and first["distributions"]["actuator_tau_s"] == "fixed(0.05)"
-    for name in ("README.md", "montecarlo.json", "distributions.png", "sensitivity.png"):
+    for name in ("README.md", "index.html", "montecarlo.json", "distributions.png",
+                 "sensitivity.png"):
         assert (out / name).stat().st_size > 0, name
+    index = (out / "index.html").read_text()
+    assert 'src="distributions.png"' in index and "<table>" in index
     lines = (out / "results.jsonl").read_text().splitlines()
     assert len(lines) == 6
     assert main(args) == 0  # the same command again: nothing left to run

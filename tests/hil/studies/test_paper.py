@@ -38,6 +38,7 @@ def test_report_has_every_section_and_figure(paper):
                 "fig38_39_friction"):
         assert (out / f"{fig}.png").stat().st_size > 10_000
         assert f"({fig}.png)" in text
+        assert f'src="{fig}.png"' in (out / "index.html").read_text()  # the page shows it
     assert text.count("Verdict:") >= 5
     assert text.count("| reproduced |") >= 2
 

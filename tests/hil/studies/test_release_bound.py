@@ -46,3 +46,5 @@ def test_hil_robust_reports_the_ecu_against_the_oracle(tmp_path):
                and line.count("|") == 6)
     ecu, oracle = (float(v) for v in row.split("|")[2:4])
     assert ecu >= oracle > 5.0
+    index = (tmp_path / "index.html").read_text(encoding="utf-8")  # the same, as a page
+    assert "release oracle" in index and 'src="heatmap.png"' in index
