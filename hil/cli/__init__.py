@@ -20,6 +20,7 @@
     hil decode LOG [--csv OUT] [--json]
     hil plot LOG|RUN_DIR [--out PNG]
     hil bus [--host H] [--port P]
+    hil live --bus-interface I --channel C [--port P]   a live view of a bus in a browser
     hil calibrate [--param NAME=VALUE ...] [--out FILE]
     hil a2l [--out FILE] [--calibration FILE]        the ECU's A2L file (XCP on CAN)
     hil plant ... / hil ecu ...                      the nodes (python -m plant / python -m ecu)
@@ -47,6 +48,7 @@ from hil.cli import (
     decode,
     ecu_core,
     faults,
+    live,
     model,
     montecarlo,
     node,
@@ -65,7 +67,7 @@ __all__ = ["build_parser", "main"]
 
 #: the sub-commands, in the order ``hil --help`` lists them
 COMMANDS = (model, busload, run, sweep, paper, montecarlo, robust, tune, faults, attacks,
-            report, decode, plot, bus, node, calibrate, a2l)
+            report, decode, plot, bus, live, node, calibrate, a2l)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -61,6 +61,10 @@ def add_parser(sub: Any) -> None:
                    help="unlock the ECU's XCP calibration and DAQ with keys derived from this "
                         "key file (created, readable by you only, if it does not exist); "
                         "without it they stay locked to everyone")
+    p.add_argument("--live", action="store_true",
+                   help="watch the run in a browser: a live view on 127.0.0.1 (URL on stderr)")
+    p.add_argument("--live-port", type=int, default=0, metavar="PORT",
+                   help="the live view's port (default 0: a free one)")
     p.add_argument("--json", action="store_true", help="print JSON")
     ecu_core.add_argument(p)
     p.set_defaults(func=main, mode=None)
@@ -78,6 +82,12 @@ def run_spec(args: argparse.Namespace, out_dir: Path | None) -> RunSpec:
     if args.interface == "relay" and not args.channel:
         raise UsageError("-i relay: expected -c HOST:PORT, the relay's address (hil bus "
                          "prints it); or leave -i out and the rig starts its own")
+    if args.live and (mode == "mil" or args.interface == "virtual"):
+        raise UsageError("--live: expected a bus another process can attach to (--lockstep "
+                         "or --realtime, without -i virtual: python-can's virtual bus stays "
+                         "in one process)")
+    if not 0 <= args.live_port <= 65535:
+        raise UsageError(f"--live-port {args.live_port}: expected 0 (a free port) to 65535")
     faults = tuple(args.fault or [])
     for f in faults:
         parse_fault(f)  # a bad spec is refused before anything starts
@@ -98,7 +108,7 @@ def run_spec(args: argparse.Namespace, out_dir: Path | None) -> RunSpec:
                    bus=BusSpec(args.interface, args.channel), faults=faults,
                    logs=tuple(logs), restart_ecu=args.restart_ecu,
                    keep_awake=not args.no_keep_awake, xcp=not args.no_xcp,
-                   xcp_key=_xcp_key(args))
+                   xcp_key=_xcp_key(args), live_port=args.live_port if args.live else None)
 
 
 def _xcp_key(args: argparse.Namespace) -> str | None:

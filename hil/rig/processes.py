@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from typing import Any
 
 import can
 import numpy as np
@@ -20,6 +21,7 @@ from canlink.bus import BusOpenError, open_bus
 from canlink.keepawake import KeepAwake
 from dbc.network import Network
 from ecu.calibration import Calibration
+from hil.errors import HilError
 from hil.rig.broker import Broker
 from hil.rig.inprocess import WAIT_ECU_S
 from hil.rig.listen import FrameCounter, close_bus, listen, quietly
@@ -104,6 +106,8 @@ class _ProcessRun:
         if self.interface is not None and self.interface not in can.VALID_INTERFACES:
             raise RigError(f"interface {self.interface!r}: expected one of "
                            f"{', '.join(sorted(can.VALID_INTERFACES))}")
+        if self.spec.live_port is not None:  # attached before the nodes start
+            self._start_live()
         if self.spec.logs:  # a listener costs every frame a hop to one more process
             try:
                 log_bus = open_bus(self.interface, self.channel)
@@ -114,6 +118,23 @@ class _ProcessRun:
                 log_bus, self.net, self.spec.logs,
                 self.cal.task_period_us * 1e-6 if mode == "lockstep" else None)
             self.resources.callback(quietly, notifier.stop)  # closes the log writers too
+
+    def _start_live(self) -> None:
+        """``hil live`` on this run's bus, with the open-loop run beside the acceleration;
+        stopped with the run (:class:`hil.live.server.LiveProcess`)."""
+        from hil.live.server import LiveProcess
+        from hil.rig.mil import run_open_loop
+
+        assert self.interface is not None and self.channel is not None
+        options: dict[str, Any] = dict(self.spec.model_options)
+        open_loop = run_open_loop(self.spec.scenario, **options).series
+        try:
+            live = LiveProcess(self.interface, self.channel, port=self.spec.live_port or 0,
+                               periods="sync" if self.spec.mode == "lockstep" else "time",
+                               open_loop=(open_loop["t_s"], open_loop["accel_m_s2"]))
+        except HilError as exc:
+            raise RigError(str(exc)) from None
+        self.resources.callback(live.stop)
 
     def _close_broker(self) -> None:
         assert self.broker is not None

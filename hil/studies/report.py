@@ -276,6 +276,10 @@ def _tour_page(out: Path) -> list[str]:
               "`out/s1/report.html`, the same panels zoomable and linked on time, the KPIs "
               "and the bus statistics (one file, opens offline; a screenshot by headless "
               "Chromium):", "", shot, "",
+              "    hil run tip-in --live", "",
+              "serves the live view on 127.0.0.1 while the run goes (the URL on stderr; "
+              "`hil live -i relay -c HOST:PORT` attaches to any bus). After a real-time S1:",
+              "", _live_screenshot(out / "tour-live.png"), "",
               "    hil decode out/s1/run.blf --csv out/s1/decoded.csv", "",
               f"reads the log back with the DBC: {len(dec.rows)} frames, "
               f"{dec.duration_s:.2f} s of bus time, {dec.bus_load_pct:.1f} % bus load; the "
@@ -285,6 +289,40 @@ def _tour_page(out: Path) -> list[str]:
     lines += ["| signal | value |", "|---|---|"]
     lines += [f"| {key} | {_f(val, 6)} |" for key, val in event.items()]
     return lines
+
+
+def _live_screenshot(png: Path) -> str:
+    """The live page after a real-time S1 (``hil bus``, ``hil live`` on it, ``hil run -i
+    relay``: the live server outlives the run, so the page shows all of it), or why not."""
+    import re
+    import subprocess
+
+    from hil.analysis.screenshot import live_screenshot
+    from hil.live.server import LiveProcess
+
+    bus = subprocess.Popen([sys.executable, "-m", "hil", "bus"], stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    live = None
+    try:
+        assert bus.stderr is not None
+        found = re.search(r"-c (127\.0\.0\.1:\d+)", bus.stderr.readline())
+        if found is None:
+            return "(no screenshot: hil bus did not start)"
+        channel = found.group(1)
+        live = LiveProcess("relay", channel)
+        subprocess.run([sys.executable, "-m", "hil", "run", "tip-in", "--realtime", "-i",
+                        "relay", "-c", channel, "--param", "duration_s=3"], check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=120)
+        live_screenshot(live.url, png, "Bokeh.documents[0].get_model_by_name('accel_m_s2')"
+                        ".data.t.length > 100")
+    except (HilError, subprocess.SubprocessError) as exc:
+        return f"(no screenshot: {exc})"
+    finally:
+        if live is not None:
+            live.stop()
+        bus.terminate()
+        bus.wait(timeout=30)
+    return f"![the live view]({png.name})"
 
 
 def _report_screenshot(report: Path, png: Path) -> str:
