@@ -41,6 +41,7 @@ class RunSpec:
     xcp: bool = True  # over processes: the ECU runs its XCP on CAN slave
     xcp_key: str | None = None  # ... unlocked with keys derived from this key file
     live_port: int | None = None  # over processes: a live view on 127.0.0.1 (0: a free port)
+    pace: float = 0.0  # lock-step over processes: at most this times real time (0: flat out)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -60,7 +61,8 @@ class RunSpec:
             "bus": {"interface": self.bus.interface, "channel": self.bus.channel},
             "faults": list(self.faults), "logs": list(self.logs),
             "restart_ecu": self.restart_ecu, "keep_awake": self.keep_awake,
-            "xcp": self.xcp, "xcp_key": self.xcp_key, "live_port": self.live_port})
+            "xcp": self.xcp, "xcp_key": self.xcp_key, "live_port": self.live_port,
+            "pace": self.pace})
 
     @classmethod
     def from_json(cls, text: str) -> RunSpec:
@@ -72,4 +74,5 @@ class RunSpec:
                    bus=BusSpec(**d.get("bus", {})), faults=tuple(d.get("faults", ())),
                    logs=tuple(d.get("logs", ())), restart_ecu=bool(d.get("restart_ecu")),
                    keep_awake=bool(d.get("keep_awake", True)), xcp=bool(d.get("xcp", True)),
-                   xcp_key=d.get("xcp_key"), live_port=d.get("live_port"))
+                   xcp_key=d.get("xcp_key"), live_port=d.get("live_port"),
+                   pace=float(d.get("pace", 0.0)))

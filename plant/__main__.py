@@ -97,6 +97,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--gear", type=int)
     ap.add_argument("--param", action="append", default=[])
     ap.add_argument("--period-ms", type=float, default=10.0, help="ECU period (lock-step)")
+    ap.add_argument("--pace", type=float, default=0.0, metavar="X",
+                    help="lock-step: at most X times real time (default 0: flat out)")
     ap.add_argument("--preroll", type=int, default=PREROLL_PERIODS,
                     help=f"lock-step pre-roll syncs (default {PREROLL_PERIODS})")
     ap.add_argument("--wait-ecu", type=float, default=0.0, metavar="S",
@@ -142,7 +144,7 @@ def _main(argv: Sequence[str] | None, watch: ParentWatch) -> int:
     cpu = CpuMeter()
     try:
         if args.mode == "lockstep":
-            node.run_lockstep(args.preroll)
+            node.run_lockstep(args.preroll, pace=args.pace)
         else:
             node.run_realtime(wait_ecu_s=args.wait_ecu)
     except NodeError as exc:

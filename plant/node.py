@@ -227,16 +227,20 @@ class PlantNode:
                 raise NodeError(f"no ECU answered on the bus within {timeout_s} s")
 
     def run_lockstep(self, preroll: int, ack_timeout_s: float = 5.0,
-                     ready_timeout_s: float = 30.0) -> None:
+                     ready_timeout_s: float = 30.0, pace: float = 0.0) -> None:
         """Wait for the ECU, pre-roll ``preroll`` syncs on the trimmed state, then the
-        scenario."""
+        scenario; with ``pace`` > 0 no period starts before its simulation time / ``pace``
+        of wall time (1.0: real time, for a live view; never faster than the ECU answers)."""
         self.wait_for_ecu(ready_timeout_s)
         for i in range(preroll):
             self._sync_round(i, 0.0, ack_timeout_s)
         index = preroll
         r = self.runner
+        start = time.monotonic()
         while not r.done:
             t = r.t_s
+            if pace > 0.0 and (ahead := start + t / pace - time.monotonic()) > 0.0:
+                time.sleep(ahead)  # pacing is this loop's job: the wall clock is its input
             if self.progress is not None:
                 self.progress(t)
             self._sync_round(index, t, ack_timeout_s)

@@ -5,7 +5,7 @@
     hil model --gear N [--json]                     the design model's numbers
     hil busload [--json]                            worst-case CAN bus load of the DBC
     hil run SCENARIO [--no-control] [--mil|--lockstep|--realtime] [-i I -c C] [--gear N]
-            [--param NAME=VALUE ...] [--log FILE] [--out DIR] [--json]
+            [--param NAME=VALUE ...] [--log FILE] [--out DIR] [--json] [--live] [--pace X]
     hil sweep SCENARIO --param NAME=V1,V2,... [--param NAME=V] [--out DIR] [--jobs N]
               [--scheduler tcp://HOST:PORT] [--dashboard] [--json]
     hil paper --out DIR [--bus] [--jobs N] [--scheduler tcp://HOST:PORT] [--dashboard]

@@ -65,6 +65,9 @@ def add_parser(sub: Any) -> None:
                    help="watch the run in a browser: a live view on 127.0.0.1 (URL on stderr)")
     p.add_argument("--live-port", type=int, default=0, metavar="PORT",
                    help="the live view's port (default 0: a free one)")
+    p.add_argument("--pace", type=float, default=0.0, metavar="X",
+                   help="lock-step over processes: at most X times real time (1.0 for a live "
+                        "view to follow; default 0: flat out)")
     p.add_argument("--json", action="store_true", help="print JSON")
     ecu_core.add_argument(p)
     p.set_defaults(func=main, mode=None)
@@ -88,6 +91,9 @@ def run_spec(args: argparse.Namespace, out_dir: Path | None) -> RunSpec:
                          "in one process)")
     if not 0 <= args.live_port <= 65535:
         raise UsageError(f"--live-port {args.live_port}: expected 0 (a free port) to 65535")
+    if args.pace and (mode != "lockstep" or args.interface == "virtual" or args.pace < 0):
+        raise UsageError(f"--pace {args.pace:g}: expected a positive factor with --lockstep "
+                         "over processes (not -i virtual)")
     faults = tuple(args.fault or [])
     for f in faults:
         parse_fault(f)  # a bad spec is refused before anything starts
@@ -108,7 +114,8 @@ def run_spec(args: argparse.Namespace, out_dir: Path | None) -> RunSpec:
                    bus=BusSpec(args.interface, args.channel), faults=faults,
                    logs=tuple(logs), restart_ecu=args.restart_ecu,
                    keep_awake=not args.no_keep_awake, xcp=not args.no_xcp,
-                   xcp_key=_xcp_key(args), live_port=args.live_port if args.live else None)
+                   xcp_key=_xcp_key(args), live_port=args.live_port if args.live else None,
+                   pace=args.pace)
 
 
 def _xcp_key(args: argparse.Namespace) -> str | None:

@@ -174,6 +174,8 @@ class _ProcessRun:
                "--key", pipe_with(self.key_hex, self.pipes), *self._bus_args("plant")]
         if self.progress_fd is not None:
             cmd += ["--progress", self.progress_fd[1]]
+        if self.spec.pace:
+            cmd += ["--pace", str(self.spec.pace)]
         return cmd
 
     def start_and_supervise(self, on_started: Callable[[dict[str, int]], None] | None
