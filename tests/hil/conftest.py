@@ -22,6 +22,12 @@ class Browser:
     def __init__(self, driver: Any) -> None:
         self.driver = driver
 
+    def open(self, url: str) -> None:
+        """Load ``url``; what an earlier page logged is dropped first, so :meth:`errors`
+        speaks of this page only."""
+        self.driver.get_log("browser")
+        self.driver.get(url)
+
     def errors(self) -> list[str]:
         """The console's SEVERE messages (JavaScript errors) since the last call."""
         return [e["message"] for e in self.driver.get_log("browser") if e["level"] == "SEVERE"]

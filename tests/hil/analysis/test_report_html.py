@@ -78,7 +78,7 @@ def test_a_run_folder_without_a_trace_is_refused_by_name(tmp_path: Path):
 
 
 def _open(browser, path: Path) -> None:
-    browser.driver.get(path.resolve().as_uri())
+    browser.open(path.resolve().as_uri())
     WebDriverWait(browser.driver, 30).until(lambda d: d.execute_script(
         "return window.Bokeh !== undefined && Bokeh.documents.length > 0 "
         "&& Bokeh.documents[0].is_idle"))
@@ -111,10 +111,15 @@ def test_the_reports_screenshot_is_drawn_not_blank(browser, mil_dir: Path):
 def test_a_studys_index_renders_its_tables_and_figures(browser, tmp_path: Path):
     (tmp_path / "README.md").write_text("# Study\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n"
                                         "![fig](fig.png)\n", encoding="utf-8")
+    import matplotlib.pyplot as plt
+
+    plt.imsave(tmp_path / "fig.png", [[0.0, 1.0], [1.0, 0.0]])
     page = write_index(tmp_path, "Study").read_text(encoding="utf-8")
     assert "<table>" in page and '<img alt="fig" src="fig.png"' in page
-    browser.driver.get((tmp_path / "index.html").as_uri())
+    browser.open((tmp_path / "index.html").as_uri())
     assert browser.driver.find_element("css selector", "td").text == "1"
+    assert browser.driver.execute_script("return document.images[0].naturalWidth") == 2
+    assert browser.errors() == []
 
 
 def test_the_docs_screenshot_of_a_report_is_drawn(browser, mil_dir: Path, tmp_path: Path):

@@ -72,7 +72,7 @@ def test_the_live_page_follows_a_real_time_run_and_outlives_it(browser, tmp_path
     try:
         url = _url(proc, lines)
         assert url.startswith("http://127.0.0.1:")
-        browser.driver.get(url)
+        browser.open(url)
         wait = WebDriverWait(browser.driver, 60, poll_frequency=0.05)
         wait.until(lambda _d: browser.driver.execute_script(READY_JS))
         wait.until(lambda _d: _points(browser, "accel_m_s2") > 20)
@@ -126,7 +126,7 @@ def test_hil_live_says_when_its_bus_goes_away(browser):
                                 stderr=subprocess.PIPE, text=True)
         live_lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=_lines, args=(live.stderr, live_lines), daemon=True).start()
-        browser.driver.get(_url(live, live_lines))
+        browser.open(_url(live, live_lines))
         wait = WebDriverWait(browser.driver, 60, poll_frequency=0.05)
         wait.until(lambda _d: browser.driver.execute_script(READY_JS))
         wait.until(lambda _d: "waiting" in _status(browser))
