@@ -14,6 +14,7 @@ most :data:`ROLLOVER` points per line whatever the run's length.
 from __future__ import annotations
 
 import html
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -115,7 +116,8 @@ class _Document:
         self.chooser = MultiChoice(name="signals", title="plot any DBC signal (by name):",
                                    options=list(signals), value=[], width=_WIDTH)
         self.chooser.on_change("value", self._on_pick)
-        self.history: dict[str, tuple[list[float], list[float]]] = {}  # for late picks
+        # every signal's latest ROLLOVER samples: a signal picked late starts with them
+        self.history: dict[str, tuple[deque[float], deque[float]]] = {}
         self.status = Div(name="status", text="waiting for the bus")
         table = self.table = Div(name="messages", text="", width=_WIDTH)
         self.ecu_sec = Div(name="ecu_security", text="")
@@ -155,10 +157,10 @@ class _Document:
         for key in (*_ECU_SEC, *self.signals):
             t, v = new.get(key, ([], []))
             if t:
-                old_t, old_v = self.history.setdefault(key, ([], []))
+                old_t, old_v = self.history.setdefault(
+                    key, (deque(maxlen=ROLLOVER), deque(maxlen=ROLLOVER)))
                 old_t.extend(t)
                 old_v.extend(v)
-                del old_t[:-ROLLOVER], old_v[:-ROLLOVER]
 
     def _band(self, times: list[float], modes: list[float]) -> None:
         for t, m in zip(times, modes, strict=True):
@@ -173,7 +175,7 @@ class _Document:
     def _on_pick(self, _attr: str, _old: list[str], new: list[str]) -> None:
         for key in new:
             if key not in self.picked:
-                t, v = self.history.get(key, ([], []))
+                t, v = self.history.get(key, ((), ()))
                 self.picked[key] = ColumnDataSource({"t": list(t), "v": list(v)})
                 self.picked_fig.line("t", "v", source=self.picked[key], legend_label=key,
                                      color="#d62728")
@@ -188,7 +190,7 @@ class _Document:
         self.table.text = (f"<table border='1' cellpadding='3' style='border-collapse:"
                            f"collapse'><tr>{head}</tr>{rows}</table>")
         sec = {k.split(".")[1]: (v[-1] if v else None)
-               for k, (_t, v) in ((k, self.history.get(k, ([], []))) for k in _ECU_SEC)}
+               for k, (_t, v) in ((k, self.history.get(k, ((), ()))) for k in _ECU_SEC)}
         self.ecu_sec.text = "ECU's own SecOC counters: " + ", ".join(
             f"{k} {'-' if v is None else int(v)}" for k, v in sec.items())
         lost = f"; {self.lost} samples too late for this tab" if self.lost else ""

@@ -13,6 +13,7 @@ live`` on the run's bus, waits for its URL, and stops it when the run ends.
 
 from __future__ import annotations
 
+import asyncio
 import io
 import os
 import select
@@ -72,13 +73,13 @@ def serve(bus: can.BusABC, *, port: int = 0, net: Network | None = None,
     print(f"{READY}{url}", flush=True)
     print(f"live view: {url}", file=sys.stderr, flush=True)
 
-    def stop(*_: Any) -> None:
+    def stop() -> None:
         stopping[0] = True  # the pages show it at their next update, then the server goes
-        server.io_loop.add_callback_from_signal(
-            lambda: server.io_loop.call_later(2 * UPDATE_MS / 1000, server.io_loop.stop))
+        server.io_loop.call_later(2 * UPDATE_MS / 1000, server.io_loop.stop)
 
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
+    loop = asyncio.get_event_loop()  # the one Bokeh's server (tornado) runs on
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, stop)
     try:
         server.io_loop.start()
     finally:

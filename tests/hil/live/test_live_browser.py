@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from selenium.common.exceptions import TimeoutException
 from selenium.webdriver.support.ui import WebDriverWait
 
 from plant.params import default_params
@@ -62,6 +63,15 @@ def _status(browser: Any) -> str:
     return str(_js(browser, "return d.get_model_by_name('status').text"))
 
 
+def _until(wait: WebDriverWait, what: str, condition: Any, browser: Any) -> None:
+    """``wait`` for ``condition``; on a timeout, say what the page showed."""
+    try:
+        wait.until(lambda _d: condition())
+    except TimeoutException:
+        pytest.fail(f"timed out waiting for {what}; the page says: {_status(browser)}, "
+                    f"{_points(browser, 'accel_m_s2')} acceleration points")
+
+
 def test_the_live_page_follows_a_real_time_run_and_outlives_it(browser, tmp_path: Path):
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "hil", "run", "tip-in", "--realtime",
@@ -75,12 +85,13 @@ def test_the_live_page_follows_a_real_time_run_and_outlives_it(browser, tmp_path
         browser.open(url)
         wait = WebDriverWait(browser.driver, 60, poll_frequency=0.05)
         wait.until(lambda _d: browser.driver.execute_script(READY_JS))
-        wait.until(lambda _d: _points(browser, "accel_m_s2") > 20)
+        _until(wait, "the first points", lambda: _points(browser, "accel_m_s2") > 20, browser)
         first, before = _points(browser, "accel_m_s2"), _count(_table(browser), "EMS_1")
         seen: list[str] = []
-        wait.until(lambda _d: _points(browser, "accel_m_s2") > first
-                   and _count(_table(browser), "EMS_1") > before  # both move on their own
-                   and not seen.append(_status(browser)))
+        _until(wait, "more points and frames",
+               lambda: _points(browser, "accel_m_s2") > first
+               and _count(_table(browser), "EMS_1") > before  # both move on their own
+               and not seen.append(_status(browser)), browser)
         assert "<b>live</b>" in seen[-1]  # ... while the run goes
         # any DBC signal, picked by name, gets a line with what arrived so far
         _js(browser, "d.get_model_by_name('signals').value = ['EMS_1.AccelPedalPos']")
