@@ -65,13 +65,15 @@ class LiveFeed:
         self._lock = threading.Lock()
 
     def add(self, t_s: float, message: str, values: dict[str, float],
-            bus_s: float | None = None, plot: bool = True) -> None:
+            bus_s: float | None = None, plot: bool = True, count: bool = True) -> None:
         """One decoded frame of ``message`` at ``t_s`` (simulation time when known); its
         cycle and jitter on ``bus_s`` (the bus's clock, as ``hil decode`` counts them; the
-        simulation time if None); with ``plot`` False it is counted only."""
+        simulation time if None); with ``plot`` False it is counted only, with ``count``
+        False drawn only (a frame counted when it arrived, drawn once its time is known)."""
         with self._lock:
-            self.tallies.setdefault(message, MessageTally()).add_frame(
-                t_s if bus_s is None else bus_s)
+            if count:
+                self.tallies.setdefault(message, MessageTally()).add_frame(
+                    t_s if bus_s is None else bus_s)
             if not plot:
                 return
             for sig, val in values.items():

@@ -14,6 +14,7 @@ crashes on a frame.
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any, cast
 
 import can
@@ -29,6 +30,8 @@ __all__ = ["BusFeed", "all_signals"]
 _SYNC = "HARNESS_SYNC"
 _PERIOD_S = 0.010  # the ECU's task period: the intrusion detector's clock without syncs
 _NO_RATE_EVENTS = 1 << 30  # the rate check's slack (frames): never reached
+_SYNC_WAIT_S = 2.0  # bus time a listener waits for a first sync (the rig's start-up: < 1 s)
+_HELD_MAX = 20_000  # frames held meanwhile (2 s of this DBC's ~1200 frames/s, and margin)
 
 
 def all_signals(net: Network) -> tuple[str, ...]:
@@ -62,6 +65,8 @@ class BusFeed(can.Listener):
         self._first_s: float | None = None
         self._next_period_s: float | None = None
         self._ids_seen = 0
+        self._held: deque[tuple[float, str, dict[str, float]]] = deque(maxlen=_HELD_MAX)
+        self._no_syncs = False  # no sync came within _SYNC_WAIT_S: bus time throughout
 
     def on_message_received(self, msg: can.Message) -> None:
         try:
@@ -103,14 +108,33 @@ class BusFeed(can.Listener):
         if checker is not None and checker.check(data, sim) not in (E2EStatus.OK,
                                                                      E2EStatus.OK_SOME_LOST):
             self.feed.count_error(spec.name, "e2e")
-        preroll = self._sync_sim_s == 0.0 or (self.harness and self._sync_sim_s is None)
-        self.feed.add(sim, spec.name, {k: float(v) for k, v in values.items()}, bus_s=t,
-                      plot=not preroll)
+        floats = {k: float(v) for k, v in values.items()}
+        before_sync = self._sync_sim_s is None and not self._no_syncs
+        if before_sync and not self.harness:
+            self._hold(t, spec.name, floats)
+        preroll = self._sync_sim_s == 0.0 or before_sync
+        self.feed.add(sim, spec.name, floats, bus_s=t, plot=not preroll)
+
+    def _hold(self, t: float, name: str, values: dict[str, float]) -> None:
+        """A frame before any sync: drawn once the first sync times it (before it, negative,
+        as ``hil decode`` does), or on bus time if none comes within ``_SYNC_WAIT_S``."""
+        self._held.append((t, name, values))
+        assert self._first_s is not None
+        if t - self._first_s > _SYNC_WAIT_S:  # a bus without a harness
+            self._no_syncs = True
+            self._flush(self._first_s)
+
+    def _flush(self, zero_s: float) -> None:
+        for t, name, values in self._held:
+            self.feed.add(t - zero_s, name, values, count=False)
+        self._held.clear()
 
     def _on_sync(self, values: dict[str, Any], t: float) -> None:
         if int(values["SyncStep"]) == SYNC_END_OF_RUN:
             self.state = "ended"
             return
+        if self._sync_sim_s is None and self._held:
+            self._flush(t)  # what came before the first sync, before it
         self._sync_sim_s, self._sync_at_s = float(values["SimTime"]), t
         if self.periods == "sync":
             self.ids.end_period()

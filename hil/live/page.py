@@ -85,7 +85,7 @@ def build_document(doc: Any, source: PageSource, signals: tuple[str, ...]) -> No
 
 class _Document:
     def __init__(self, doc: Any, source: PageSource, signals: tuple[str, ...]) -> None:
-        self.source = source
+        self.doc, self.source = doc, source
         self.lines: dict[str, ColumnDataSource] = {}
         figs = []
         x_range = None
@@ -136,12 +136,17 @@ class _Document:
                       tools="xpan,xwheel_zoom,box_zoom,reset", **kw)
 
     def update(self) -> None:
-        """Stream what arrived since this document's cursor; refresh table and status."""
+        """Stream what arrived since this document's cursor; refresh table and status, as one
+        message to the browser (``hold("combine")``)."""
         new, self.cursor, lost = self.source.feed.since(self.cursor)
         self.lost += lost
         self.source.derived(new)
-        self._apply(new)
-        self._refresh()
+        self.doc.hold("combine")
+        try:
+            self._apply(new)
+            self._refresh()
+        finally:
+            self.doc.unhold()
 
     def _apply(self, new: dict[str, tuple[list[float], list[float]]]) -> None:
         """New samples into the lines, the band and the history of the pickable ones."""
@@ -163,14 +168,19 @@ class _Document:
                 old_v.extend(v)
 
     def _band(self, times: list[float], modes: list[float]) -> None:
+        """A new span where the mode changes (the previous one ends there); the last span
+        stretched to the newest sample, one patch per update."""
         for t, m in zip(times, modes, strict=True):
             mode = int(m)
-            if mode == self.last_mode and self.band.data["right"]:
-                self.band.patch({"right": [(len(self.band.data["right"]) - 1, t)]})
-                continue
-            self.last_mode = mode
-            self.band.stream({"left": [t], "right": [t], "colour": [
-                MODE_COLOURS.get(mode, "#999999")], "mode": [MODE_NAMES.get(mode, str(mode))]})
+            if mode != self.last_mode or not self.band.data["right"]:
+                if self.band.data["right"]:
+                    self.band.patch({"right": [(len(self.band.data["right"]) - 1, t)]})
+                self.last_mode = mode
+                self.band.stream({"left": [t], "right": [t], "colour": [
+                    MODE_COLOURS.get(mode, "#999999")],
+                    "mode": [MODE_NAMES.get(mode, str(mode))]})
+        if times and self.band.data["right"]:
+            self.band.patch({"right": [(len(self.band.data["right"]) - 1, times[-1])]})
 
     def _on_pick(self, _attr: str, _old: list[str], new: list[str]) -> None:
         for key in new:

@@ -135,3 +135,19 @@ def test_a_second_sender_interleaving_is_an_intrusion_event(lockstep_log: Path):
     tallies = feed.snapshot()
     assert tallies["EMS_1"].intrusions == 1
     assert sum(t.intrusions for name, t in tallies.items() if name != "EMS_1") == 0
+
+
+def test_on_a_bus_without_syncs_frames_are_drawn_on_bus_time(lockstep_log: Path):
+    """No HARNESS_SYNC within 2 s of bus time: a bus without a harness; what was held is
+    drawn from the first frame on (and everything after it)."""
+    sync_id = NET.spec("HARNESS_SYNC").frame_id
+    frames = [m for m in can.LogReader(str(lockstep_log)) if m.arbitration_id != sync_id]
+    assert frames[-1].timestamp - frames[0].timestamp > 2.0
+    feed = LiveFeed()
+    listener = BusFeed(NET, feed)
+    for msg in frames:
+        listener.on_message_received(msg)
+    t, _ = feed.since(0)[0]["EMS_1.EngineSpeed"]
+    assert t[0] == pytest.approx(frames[0].timestamp - frames[0].timestamp, abs=0.02)
+    assert len(t) == feed.snapshot()["EMS_1"].count  # every frame drawn
+    assert t == sorted(t)

@@ -1,7 +1,8 @@
-"""The live view in a real browser (headless Chromium): ``hil run tip-in --realtime --live``
-prints a URL on 127.0.0.1; the page's acceleration and message table update while the run
-goes, what it drew equals the decoded log at the same simulation time, and when the run ends
-the page says so and keeps what it drew; ``hil live`` on a bus that goes away says that."""
+"""The live view in a real browser (headless Chromium). Open on ``hil live`` before a
+real-time run on its bus, the page's acceleration and message table update while the run goes
+and what it drew equals the decoded log at the same simulation time; ``hil run --live``
+prints its URL on 127.0.0.1 and, when the run ends, the page says so and keeps what it drew;
+``hil live`` on a bus that goes away says that."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import signal
 import subprocess
 import sys
 import threading
+import urllib.request
 from pathlib import Path
 from typing import Any
 
@@ -72,19 +74,53 @@ def _until(wait: WebDriverWait, what: str, condition: Any, browser: Any) -> None
                     f"{_points(browser, 'accel_m_s2')} acceleration points")
 
 
-def test_the_live_page_follows_a_real_time_run_and_outlives_it(browser, tmp_path: Path):
+class _Relay:
+    """``hil bus`` and ``hil live`` attached to it, as a user starts them (stopped on exit)."""
+
+    def __init__(self) -> None:
+        self.procs: list[subprocess.Popen[str]] = []
+        bus = self._start("bus")
+        while not (m := re.search(r"-c (127\.0\.0\.1:\d+)", self.lines[0].get(timeout=60))):
+            pass
+        self.channel = m.group(1)
+        self._start("live", "-i", "relay", "-c", self.channel)
+        self.url = _url(self.procs[1], self.lines[1])
+        self.bus = bus
+
+    def _start(self, *args: str) -> subprocess.Popen[str]:
+        proc = subprocess.Popen([sys.executable, "-m", "hil", *args],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        lines: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=_lines, args=(proc.stderr, lines), daemon=True).start()
+        self.procs.append(proc)
+        self.lines = [*getattr(self, "lines", []), lines]
+        return proc
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                p.wait(timeout=30)
+
+
+def _open_live(browser: Any, url: str) -> WebDriverWait:
+    browser.open(url)
+    wait = WebDriverWait(browser.driver, 60, poll_frequency=0.05)
+    wait.until(lambda _d: browser.driver.execute_script(READY_JS))
+    return wait
+
+
+def test_the_live_page_follows_a_real_time_run(browser, tmp_path: Path):
+    """The page open first (``hil live`` on ``hil bus``), then a real-time S1 on that bus."""
+    relay = _Relay()
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "hil", "run", "tip-in", "--realtime",
-                             "--live", "--param", "duration_s=10", "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    lines: queue.Queue[str] = queue.Queue()
-    threading.Thread(target=_lines, args=(proc.stderr, lines), daemon=True).start()
     try:
-        url = _url(proc, lines)
-        assert url.startswith("http://127.0.0.1:")
-        browser.open(url)
-        wait = WebDriverWait(browser.driver, 60, poll_frequency=0.05)
-        wait.until(lambda _d: browser.driver.execute_script(READY_JS))
+        wait = _open_live(browser, relay.url)
+        _until(wait, "the page", lambda: "waiting" in _status(browser), browser)
+        run = subprocess.Popen([sys.executable, "-m", "hil", "run", "tip-in", "--realtime",
+                                "-i", "relay", "-c", relay.channel, "--param", "duration_s=10",
+                                "--out", str(out)], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
         _until(wait, "the first points", lambda: _points(browser, "accel_m_s2") > 20, browser)
         first, before = _points(browser, "accel_m_s2"), _count(_table(browser), "EMS_1")
         seen: list[str] = []
@@ -95,16 +131,14 @@ def test_the_live_page_follows_a_real_time_run_and_outlives_it(browser, tmp_path
         assert "<b>live</b>" in seen[-1]  # ... while the run goes
         # any DBC signal, picked by name, gets a line with what arrived so far
         _js(browser, "d.get_model_by_name('signals').value = ['EMS_1.AccelPedalPos']")
-        wait.until(lambda _d: _js(browser, "const r = d.get_model_by_name('picked').renderers;"
-                                  " return r.length > 0 && r[0].data_source.data.t.length > 10"))
+        _until(wait, "the picked signal", lambda: _js(
+            browser, "const r = d.get_model_by_name('picked').renderers;"
+            " return r.length > 0 && r[0].data_source.data.t.length > 10"), browser)
         assert browser.errors() == []
-        assert proc.wait(timeout=120) == 0
-        wait.until(lambda _d: "stopped" in _status(browser))
+        assert run.wait(timeout=120) == 0
+        _until(wait, "the end of the run", lambda: "run ended" in _status(browser), browser)
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=30)
-    assert "run ended" in _status(browser)
+        relay.close()
     # what the page drew is the log, sample for sample, on simulation time
     t, v = _js(browser, "const s = d.get_model_by_name('accel_m_s2').data; return [Array.from("
                         "s.t), Array.from(s.v)]")
@@ -118,35 +152,45 @@ def test_the_live_page_follows_a_real_time_run_and_outlives_it(browser, tmp_path
     for (tp, vp), (tl, vl) in zip(page, log, strict=False):
         assert vp == pytest.approx(vl, abs=1e-9)
         gaps.append(abs(tp - tl))  # two listeners' receive times of the same frame
-    assert max(gaps) < 0.05 and sorted(gaps)[len(gaps) // 2] < 0.005
+    # the live process stamps on receipt and is no real-time process: up to 120 ms seen
+    assert max(gaps) < 0.25 and sorted(gaps)[len(gaps) // 2] < 0.005
     modes = _js(browser, "return Array.from(d.get_model_by_name('mode_band').data.mode)")
-    assert modes[:3] == ["Idle", "TipIn", "ReEngage"]  # the band, as the run went
+    # the band, as the run went (the ECU's start-up before the first sync, drawn before it)
+    assert modes[modes.index("Idle"):][:3] == ["Idle", "TipIn", "ReEngage"]
+
+
+def test_hil_run_live_serves_its_run_and_stops_with_it(browser):
+    """``hil run --live``: the URL on stderr, the page fills, and when the run ends the page
+    says so and that the server stopped, and keeps what it drew."""
+    proc = subprocess.Popen([sys.executable, "-m", "hil", "run", "tip-in", "--realtime",
+                             "--live", "--param", "duration_s=6"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=_lines, args=(proc.stderr, lines), daemon=True).start()
+    try:
+        url = _url(proc, lines)
+        assert url.startswith("http://127.0.0.1:")
+        wait = _open_live(browser, url)
+        assert proc.wait(timeout=120) == 0
+        _until(wait, "the server's last word", lambda: "stopped" in _status(browser), browser)
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+    assert "run ended" in _status(browser)
+    assert _points(browser, "accel_m_s2") > 300  # kept after the server went
+    with pytest.raises(Exception):  # noqa: B017 - the server is gone, whatever the error
+        urllib.request.urlopen(url, timeout=5)
 
 
 def test_hil_live_says_when_its_bus_goes_away(browser):
-    bus = subprocess.Popen([sys.executable, "-m", "hil", "bus"], stdout=subprocess.DEVNULL,
-                           stderr=subprocess.PIPE, text=True)
-    bus_lines: queue.Queue[str] = queue.Queue()
-    threading.Thread(target=_lines, args=(bus.stderr, bus_lines), daemon=True).start()
-    live = None
+    relay = _Relay()
     try:
-        while not (m := re.search(r"-c (127\.0\.0\.1:\d+)", bus_lines.get(timeout=60))):
-            pass
-        live = subprocess.Popen([sys.executable, "-m", "hil", "live", "-i", "relay", "-c",
-                                 m.group(1)], stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE, text=True)
-        live_lines: queue.Queue[str] = queue.Queue()
-        threading.Thread(target=_lines, args=(live.stderr, live_lines), daemon=True).start()
-        browser.open(_url(live, live_lines))
-        wait = WebDriverWait(browser.driver, 60, poll_frequency=0.05)
-        wait.until(lambda _d: browser.driver.execute_script(READY_JS))
-        wait.until(lambda _d: "waiting" in _status(browser))
-        bus.send_signal(signal.SIGINT)
-        assert bus.wait(timeout=30) == 0
-        wait.until(lambda _d: "went away" in _status(browser))
-        assert live.poll() is None  # the server stays up: the page keeps telling
+        wait = _open_live(browser, relay.url)
+        _until(wait, "the page", lambda: "waiting" in _status(browser), browser)
+        relay.bus.send_signal(signal.SIGINT)
+        assert relay.bus.wait(timeout=30) == 0
+        _until(wait, "the bus gone", lambda: "went away" in _status(browser), browser)
+        assert relay.procs[1].poll() is None  # the server stays up: the page keeps telling
     finally:
-        for p in (live, bus):
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                p.wait(timeout=30)
+        relay.close()
