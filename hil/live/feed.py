@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 __all__ = ["LiveFeed", "MessageTally"]
 
-_ERROR_FIELDS = {"e2e": "e2e_errors", "secoc": "secoc_errors", "intrusion": "intrusions"}
+_ERROR_FIELDS = {"e2e": "e2e_errors", "intrusion": "intrusions"}
 
 
 @dataclass
@@ -29,7 +29,6 @@ class MessageTally:
     gap_mean_s: float = 0.0
     gap_m2: float = 0.0  # Welford's sum of squares, for the jitter
     e2e_errors: int = 0
-    secoc_errors: int = 0
     intrusions: int = 0
 
     def add_frame(self, t_s: float) -> None:
@@ -81,7 +80,8 @@ class LiveFeed:
                 self._last += 1
 
     def count_error(self, message: str, kind: str) -> None:
-        """An ``e2e``, ``secoc`` or ``intrusion`` event on ``message``."""
+        """An ``e2e`` or ``intrusion`` event on ``message`` (no SecOC: the viewer has no key,
+        the page shows the ECU's own counters)."""
         field_name = _ERROR_FIELDS[kind]
         with self._lock:
             tally = self.tallies.setdefault(message, MessageTally())

@@ -50,6 +50,6 @@ def test_errors_are_counted_per_message_and_kind():
     feed.count_error("EMS_1", "intrusion")
     feed.count_error("EMS_1", "e2e")
     t = feed.snapshot()["EMS_1"]
-    assert (t.e2e_errors, t.intrusions, t.secoc_errors, t.count) == (2, 1, 0, 0)
+    assert (t.e2e_errors, t.intrusions, t.count) == (2, 1, 0)
     with pytest.raises(KeyError):
         feed.count_error("EMS_1", "nonsense")
