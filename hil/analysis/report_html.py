@@ -14,6 +14,7 @@ import html
 import json
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,8 @@ from hil.analysis.decode import DecodedLog, decode_log
 from hil.errors import HilError
 from plant.params import default_params
 
-__all__ = ["MODE_COLOURS", "PANELS", "mode_changes", "report_figures", "write_report"]
+__all__ = ["MODE_COLOURS", "PANELS", "html_table", "mode_changes", "report_figures",
+           "write_report"]
 
 #: panel name -> its y-axis label
 PANELS = {
@@ -140,12 +142,17 @@ def report_figures(trace: dict[str, np.ndarray], open_loop: dict[str, np.ndarray
     return figs
 
 
-def _table(title: str, header: list[str], rows: list[list[str]], name: str) -> Div:
+def html_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A bordered HTML table (the report's and the live page's), every cell escaped."""
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
                    for r in rows)
-    return Div(name=name, text=f"<h3>{html.escape(title)}</h3><table border='1' "
-               f"cellpadding='3' style='border-collapse:collapse'><tr>{head}</tr>{body}</table>")
+    return (f"<table border='1' cellpadding='3' style='border-collapse:collapse'><tr>{head}"
+            f"</tr>{body}</table>")
+
+
+def _table(title: str, header: list[str], rows: list[list[str]], name: str) -> Div:
+    return Div(name=name, text=f"<h3>{html.escape(title)}</h3>{html_table(header, rows)}")
 
 
 def _fmt(v: Any) -> str:

@@ -100,9 +100,8 @@ class BusFeed(can.Listener):
         if self.periods == "time":
             self._tick(t)
         self.ids.on_frame(spec.frame_id, data)
-        by_message = self.ids.stats.by_message
-        if sum(by_message.values()) > self._ids_seen:
-            self._ids_seen = sum(by_message.values())
+        if self.ids.stats.events > self._ids_seen:  # this frame gave itself away
+            self._ids_seen = self.ids.stats.events
             self.feed.count_error(spec.name, "intrusion")
         checker = self.checkers.get(spec.frame_id)
         if checker is not None and checker.check(data, sim) not in (E2EStatus.OK,

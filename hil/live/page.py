@@ -13,7 +13,6 @@ most :data:`ROLLOVER` points per line whatever the run's length.
 
 from __future__ import annotations
 
-import html
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -24,7 +23,7 @@ from bokeh.models.widgets import Div, MultiChoice
 from bokeh.plotting import figure
 
 from dbc.contract import MODE_NAMES
-from hil.analysis.report_html import MODE_COLOURS
+from hil.analysis.report_html import MODE_COLOURS, html_table
 from hil.live.feed import LiveFeed
 
 __all__ = ["LINES", "ROLLOVER", "UPDATE_MS", "PageSource", "build_document"]
@@ -192,13 +191,9 @@ class _Document:
 
     def _refresh(self) -> None:
         tallies = self.source.feed.snapshot()
-        rows = "".join(
-            f"<tr><td>{html.escape(name)}</td><td>{t.count}</td><td>{_fmt(t.cycle_ms)}</td>"
-            f"<td>{_fmt(t.jitter_ms)}</td><td>{t.e2e_errors}</td><td>{t.intrusions}</td></tr>"
-            for name, t in sorted(tallies.items()))
-        head = "".join(f"<th>{h}</th>" for h in _TABLE)
-        self.table.text = (f"<table border='1' cellpadding='3' style='border-collapse:"
-                           f"collapse'><tr>{head}</tr>{rows}</table>")
+        self.table.text = html_table(_TABLE, [
+            [name, str(t.count), _fmt(t.cycle_ms), _fmt(t.jitter_ms), str(t.e2e_errors),
+             str(t.intrusions)] for name, t in sorted(tallies.items())])
         sec = {k.split(".")[1]: (v[-1] if v else None)
                for k, (_t, v) in ((k, self.history.get(k, ((), ()))) for k in _ECU_SEC)}
         self.ecu_sec.text = "ECU's own SecOC counters: " + ", ".join(

@@ -25,20 +25,22 @@ def _hil(*args: str, timeout: float = 180) -> subprocess.CompletedProcess[str]:
                           timeout=timeout)
 
 
-@pytest.fixture(scope="module")
-def mil_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    d = tmp_path_factory.mktemp("mil") / "run"
-    r = _hil("run", "tip-in", "--mil", "--param", "duration_s=2", "--out", str(d))
+def _run_dir(factory: pytest.TempPathFactory, mode: str) -> Path:
+    """``hil run tip-in --MODE --out D`` as a user runs it."""
+    d = factory.mktemp(mode) / "run"
+    r = _hil("run", "tip-in", f"--{mode}", "--param", "duration_s=2", "--out", str(d))
     assert r.returncode == 0, r.stderr
     return d
+
+
+@pytest.fixture(scope="module")
+def mil_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _run_dir(tmp_path_factory, "mil")
 
 
 @pytest.fixture(scope="module")
 def bus_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    d = tmp_path_factory.mktemp("bus") / "run"
-    r = _hil("run", "tip-in", "--lockstep", "--param", "duration_s=2", "--out", str(d))
-    assert r.returncode == 0, r.stderr
-    return d
+    return _run_dir(tmp_path_factory, "lockstep")
 
 
 def test_every_out_folder_has_a_report_and_says_so(mil_dir: Path, bus_dir: Path):

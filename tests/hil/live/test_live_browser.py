@@ -79,6 +79,7 @@ class _Relay:
 
     def __init__(self) -> None:
         self.procs: list[subprocess.Popen[str]] = []
+        self.lines: list[queue.Queue[str]] = []  # each process's stderr lines
         bus = self._start("bus")
         while not (m := re.search(r"-c (127\.0\.0\.1:\d+)", self.lines[0].get(timeout=60))):
             pass
@@ -93,7 +94,7 @@ class _Relay:
         lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=_lines, args=(proc.stderr, lines), daemon=True).start()
         self.procs.append(proc)
-        self.lines = [*getattr(self, "lines", []), lines]
+        self.lines.append(lines)
         return proc
 
     def close(self) -> None:
