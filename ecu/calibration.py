@@ -25,13 +25,22 @@ Every value the paper does not give is chosen here once, with its reason in a co
 from __future__ import annotations
 
 import json
-import math
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from ecu.event_constants import event_constants
 from ecu.limits import LIMITS, SUPPORTED_PERIODS_US, CalibrationError, check
+from ecu.units import (
+    ACCEL_LSB,
+    CLAMP_LSB_N,
+    CNM,
+    GAIN_LSB,
+    GRADE_LSB_RAD,
+    SLIP_LSB_RAD_S,
+    UNM,
+    WHEEL_SUM_LSB_RAD_S,
+)
 
 __all__ = ["LIMITS", "Calibration", "CalibrationError", "GearCal", "VehicleData", "calibrate",
            "check", "desired_accel_gains"]
@@ -44,14 +53,6 @@ FORM_GAIN_AFTER = 1  # Tc = K(t) * integral of e dt
 LAW_PAPER = 0  # Tc from the I-law alone, started at the torque the locked clutch carries
 LAW_FEEDFORWARD = 1  # Tc = the torque that gives the desired acceleration + an I-correction
 
-WHEEL_SUM_LSB_RAD_S = 0.0025 / 2  # WheelSpeedFL + WheelSpeedFR raw, as one sum
-ACCEL_LSB = 1e-3  # rad/s^2
-UNM = 1e-6  # N m
-CNM = 1e-2  # N m
-GAIN_LSB = 0.1  # N m s/rad
-CLAMP_LSB_N = 0.1
-SLIP_LSB_RAD_S = 0.25 * math.pi / 30.0
-GRADE_LSB_RAD = 1e-4
 #: s of actuator lag + sensing delay above which the servo acts: a 2 ms actuator rings with
 #: it, 20 ms behind 10 ms gains nothing, 50 ms gains (measured on the matrix: docs/ecu.md)
 SERVO_MIN_LAG_S = 0.05
@@ -184,6 +185,7 @@ class Calibration:
     slip_target_raw: int = 0
     slip_kp_unm: int = 0
     slip_release_q16: int = 65536
+    slip_push_max_q8: int = 0  # controller.slip_push: 0 = no limit
     # clamp-force servo (controller.servo_command, servo_engaged): 0 is open loop
     actuator_kf_q8: int = 0
     servo_gate_q8: int = 0
@@ -193,6 +195,12 @@ class Calibration:
     close_rate_control_raw: int = 0
     close_rate_reengage_raw: int = 0
     close_rate_rise_q8: int = 0
+    # the friction learnt in events (ecu.friction, _friction_learning): gain 0 = never
+    friction_gain_q16: int = 0
+    friction_slip_min_raw: int = 76
+    friction_if_unm: int = 0
+    friction_stribeck_q16: int = 0
+    friction_deadband_q12: int = 0
 
     def __post_init__(self) -> None:
         check(self)
@@ -295,7 +303,7 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
         clamp_per_unm_q32=_q(UNM / (mu_c * v.clutch_radius_m) / CLAMP_LSB_N, 32),
         clamp_max_raw=int(round(v.clamp_force_max_n / CLAMP_LSB_N)),
         mu_c_milli=int(round(mu_c * 1000)),
-        **_event_constants(steps, task_period_s),
+        **event_constants(steps, task_period_s),
         # JSON's form (object keys are strings), so a saved and loaded calibration is equal
         vehicle={k: ({str(g): r for g, r in val.items()} if isinstance(val, dict) else val)
                  for k, val in asdict(v).items()},
@@ -327,6 +335,9 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         control_steps=max(1, int(round(72 / per))),  # 0.72 s of control before re-engaging
         slip_target_raw=352, slip_kp_unm=10_653,  # 9.2 rad/s micro-slip, 0.41 N m per rad/s
         slip_release_q16=rate(1_349),  # the micro-slip target falls to 0 over 0.49 s
+        # 6.25 %: swept on the matrix (misses: 0 133, 3 % 88, 5-6 % 74, 8-10 % 77, 15 % 90,
+        # no limit 92); below ~5 % a large slip no longer closes in control and humps later
+        slip_push_max_q8=16,
         actuator_kf_q8=384,  # 1.5: a 0.1 s actuator then follows like 40 ms
         servo_gate_q8=_q(cal.task_period_us * 1e-6 / SERVO_MIN_LAG_S, 8),
         servo_evidence_raw=1000,  # 100 N moved: a period's delay makes one step look stuck
@@ -334,7 +345,22 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         # S1's step) doubling in 1.28 s: swept on the matrix, 131 -> 108 misses (docs/ecu.md)
         close_rate_control_raw=rate(2), close_rate_reengage_raw=rate(10),
         close_rate_rise_q8=max(1, int(round(20 * per * per))),
+        **_friction_learning(cal),
     )
+
+
+def _friction_learning(cal: Calibration) -> dict[str, Any]:
+    """ecu.friction's constants: the flywheel, the paper's Stribeck curve, the learning rate."""
+    v, period_s = cal.vehicle, cal.task_period_us * 1e-6
+    # the paper's mu(s) = mu_slip + (mu_stick - mu_slip) exp(-3 s / vS) falls 3 (mu_stick -
+    # mu_slip) / (mu_stick vS) per rad/s below slip ~50 rad/s: the clamp a torque needs rises so
+    stribeck = 3.0 * (0.30 - 0.24) / (0.30 * 600.0)
+    return dict(
+        friction_gain_q16=5752,  # 30 % of the error of a 1400 N clamp (S1's) per period
+        friction_slip_min_raw=76,  # 2 rad/s: a slip clear of the lock band and its noise
+        friction_if_unm=int(round(v["flywheel_inertia_kg_m2"] * SLIP_LSB_RAD_S / period_s / UNM)),
+        friction_stribeck_q16=_q(4096 * stribeck * SLIP_LSB_RAD_S, 16),
+        friction_deadband_q12=82)  # 2 %: ~5x the estimate's spread on the nominal clutch
 
 
 def _check_choices(task_period_s: float, schedule: str, gain_form: str) -> None:
@@ -365,36 +391,3 @@ def _gear_table(v: VehicleData, gear_scaling: bool = False) -> tuple[GearCal, ..
             jwn_q8=_q(v.vehicle_inertia_kg_m2 / v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
         ))
     return tuple(gears)
-
-
-def _event_constants(steps: Callable[[float], int], task_period_s: float) -> dict[str, int]:
-    """Event detection, re-engagement and fault recovery: the choices the paper leaves open,
-    each with its reason."""
-    return dict(
-        pedal_window_steps=steps(0.020),  # 20 ms: the paper's 0.1 s ramp moves 10 % in it
-        pedal_rate_threshold_raw=8,  # 3.2 % in 20 ms = 160 %/s: a brisk press, 8x pedal noise
-        debounce_steps=2,  # two windows in a row: one noisy sample cannot start an event
-        backlash_accel_threshold=50,  # 0.05 rad/s^2 = 0.016 m/s^2, above sensor noise
-        control_steps=steps(0.40),  # shunt is over in < 0.3 s (paper §4.1); 0.1 s margin
-        # tip-out: 70 % of the locked torque keeps the clutch slipping forward (engine ahead),
-        # so the wheels get +capacity, never the negative swing that crosses the backlash
-        tip_out_margin_q8=_q(0.70, 8),
-        torque_settled_cnm=50,  # 0.5 Nm per step: the EMS torque has stopped ramping
-        # plausibility: over the pedal window and the debounce (40 ms at 10 ms) the engine
-        # torque must move >= 3 Nm with the pedal, else the pedal event is no tip-in/out: a
-        # genuine 0.1 s tip-in moves it ~30 Nm there; 3 Nm is 30 LSB, far above its noise
-        torque_follow_cnm=300,
-        # 0.18 rad/s^2: the bump (with the estimator's bias) stays inside S1's +-5 % band
-        reengage_du_max=180,
-        reengage_du_min=120,  # > 2x the estimator's bias; lock-up step only 0.04 m/s^2
-        reengage_slip_low_raw=int(round(2.0 / SLIP_LSB_RAD_S)),  # 2 rad/s: final approach
-        reengage_du_rate=max(1, int(round(2.0 * task_period_s / ACCEL_LSB))),  # 2 rad/s^3
-        lock_slip_raw=20,  # 5 rpm: 20 LSB of 0.25 rpm, well above quantisation
-        lock_confirm_steps=steps(0.03),
-        clamp_ramp_raw=int(round(10_000.0 * task_period_s / CLAMP_LSB_N)),  # 10 kN/s
-        reengage_escalate_steps=steps(3.0),  # overdue: du rises until the clutch locks
-        # 1 s of escalation later, full clamp: the bound for a calibration too weak to close
-        # the slip at all (a gain near 0); no accepted calibration relocks later
-        reengage_timeout_steps=steps(4.0),
-        recover_steps=steps(0.10),  # 100 ms of good inputs before intervening again
-    )

@@ -36,12 +36,17 @@ UNITS = {
     "ff_ramp_q16": "fraction per period, Q16", "ff_start_tip_out_q8": "fraction, Q8",
     "ff_ramp_tip_out_q16": "fraction per period, Q16", "slip_target_raw": "0.25 rpm",
     "slip_kp_unm": "1e-6 N m per 0.25 rpm", "slip_release_q16": "fraction per period, Q16",
+    "slip_push_max_q8": "fraction of the feed-forward torque, Q8 (0: no limit)",
     "actuator_kf_q8": "0.1 N per 0.1 N of force error, Q8 (0: open loop)",
     "servo_gate_q8": "the servo acts below this response per period, Q8 of the error",
     "servo_evidence_raw": "0.1 N the actuator must have moved before the gate opens",
     "close_rate_control_raw": "0.25 rpm per period (0: off)",
     "close_rate_reengage_raw": "0.25 rpm per period (0: off)",
     "close_rate_rise_q8": "0.25 rpm per period per period, Q8",
+    "friction_gain_q16": "Q12 of the friction factor per 0.1 N of clamp error, Q16 (0: off)",
+    "friction_slip_min_raw": "0.25 rpm", "friction_if_unm": "1e-6 N m per 0.25 rpm per period",
+    "friction_stribeck_q16": "Q12 of the factor per 0.25 rpm of slip, Q16",
+    "friction_deadband_q12": "the factor's band around 1 left unapplied, Q12",
 }
 GEAR_UNITS = {
     "gear": "GearEngaged", "gf_q16": "mrad/s^2 per 0.01 N m, Q16",

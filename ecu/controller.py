@@ -28,7 +28,8 @@ __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_resp
            "clamp_command", "closing_too_fast", "corrected_torque", "feedforward_torque",
            "gain", "idle_clamp", "integrate", "integrator_for", "locked_torque",
            "reengage_accel_offset",
-           "servo_command", "servo_engaged", "slip_closing", "slip_error", "slip_torque",
+           "servo_command", "servo_engaged", "slip_closing", "slip_error", "slip_push",
+           "slip_torque",
            "tip_out_feedforward", "torque_from_integrator"]
 
 TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
@@ -160,6 +161,19 @@ def slip_error(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> i
 def slip_torque(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> int:
     """The micro-slip term (uNm, either sign): ``slip_kp_unm`` per LSB of :func:`slip_error`."""
     return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal.slip_kp_unm)
+
+
+def slip_push(slip_torque_unm: int, feedforward_unm: int, cal: Calibration) -> int:
+    """The micro-slip term in control, its push at most ``slip_push_max_q8`` (Q8; 0: no
+    limit) of the feed-forward torque. Any torque above the feed-forward one lifts the car
+    above the acceleration it will settle at (the first peak): a slip well above the target
+    (S2 crosses the backlash with 30 rad/s) pushed 8.5 N m, 14 % of its torque, onto the
+    wheels. Pulling back (a slip below the target) is not limited."""
+    if cal.slip_push_max_q8 <= 0 or slip_torque_unm <= 0:
+        return slip_torque_unm
+    limit = mul_shift_round(feedforward_unm if feedforward_unm > 0 else 0,
+                            cal.slip_push_max_q8, 8)
+    return slip_torque_unm if slip_torque_unm < limit else limit
 
 
 def servo_command(target_raw: int, actual_raw: int, cal: Calibration) -> int:

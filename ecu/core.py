@@ -13,6 +13,8 @@ a slightly higher acceleration that closes the slip (escalating without a cap af
 ``lock_confirm_steps`` the clamp ramps back to full -> IDLE. After ``reengage_timeout_steps``
 the clamp ramps to full whatever the slip: the bound on relock for any calibration.
 
+Through events the clutch's friction is learnt (:mod:`ecu.friction`) and scales every clamp.
+
 Faults: if the pedal, engine, wheel-speed or transmission inputs are invalid (the receiver's
 E2E, timeout and range checks) the ECU drops any intervention, ramps the clamp back to full
 and reports FAULT; it returns to IDLE after ``recover_steps`` good cycles at full clamp. An
@@ -44,11 +46,13 @@ from ecu.controller import (
     servo_command,
     servo_engaged,
     slip_closing,
+    slip_push,
     slip_torque,
     tip_out_feedforward,
     torque_from_integrator,
 )
 from ecu.fixed import clamp, mul_shift_round
+from ecu.friction import carried_torque, friction_scale, scaled_clamp
 from ecu.modes import (
     FAULT,
     IDLE,
@@ -168,6 +172,7 @@ def _signals(st: EcuState, x: EcuInputs, cal: Calibration) -> _Signals:
 def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOutputs]:
     """One task period: read the inputs, run the mode machine, build the outputs."""
     s = _signals(st, x, cal)
+    st = _learn_friction(st, s, x, cal)
     w = st._replace(steps=st.steps + 1, event_steps=clamp(st.event_steps + 1, 0, 1 << 20),
                     wheel_hist=s.wheel_hist, pedal_hist=s.pedal_hist, torque_hist=s.torque_hist,
                     lock_count=s.lock_count,
@@ -181,7 +186,8 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
     if w.mode in (IDLE, INIT):
         w = w._replace(gain=0, tc_unm=0)
     new = w._replace(steps=clamp(w.steps, 0, 1 << 20), debounce=clamp(s.debounce, -255, 255),
-                     tf_prev_cnm=s.tf_cnm, slip_prev_raw=s.slip)
+                     tf_prev_cnm=s.tf_cnm, slip_prev_raw=s.slip,
+                     speed_prev_raw=clamp(x.engine_speed_raw, 0, 65535) if x.engine_ok else -1)
     if _measured(x) and new.mode in _SERVO_MODES:  # learn the actuator's lag in events
         moved, lag = actuator_response(new.clamp_seen_raw, new.clamp_sent_raw,
                                        x.clamp_actual_raw, new.clamp_moved_raw, new.clamp_lag_raw)
@@ -193,9 +199,31 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
     return new._replace(clamp_sent_raw=out.clamp_force_req_raw), out
 
 
+def _learn_friction(st: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuState:
+    """Last period's evidence on the friction (:mod:`ecu.friction`), in events only."""
+    if st.mode not in _SERVO_MODES or st.clamp_seen_raw < 0 or st.speed_prev_raw < 0 \
+            or not (x.engine_ok and _measured(x)):
+        return st
+    carried = carried_torque(st.tf_prev_cnm + s.tf_cnm, x.engine_speed_raw, st.speed_prev_raw,
+                             cal)
+    mean_clamp = mul_shift_round(st.clamp_seen_raw + clamp(x.clamp_actual_raw, 0, 65535), 1, 1)
+    return st._replace(friction_scale_q12=friction_scale(
+        st.friction_scale_q12, carried, mean_clamp, st.slip_prev_raw, s.slip, cal))
+
+
 def _measured(x: EcuInputs) -> bool:
     """TCU_1 is valid and says the actuator follows."""
     return x.actuator_ok and x.actuator_status_raw == 0
+
+
+def _clamp_for(tc_unm: int, w: EcuState, cal: Calibration) -> int:
+    """The clamp request for a torque capacity, at the friction learnt."""
+    return scaled_clamp(clamp_command(tc_unm, cal), w.friction_scale_q12, cal)
+
+
+def _idle_clamp_for(w: EcuState, s: _Signals, cal: Calibration) -> int:
+    """The idle clamp, at the friction learnt."""
+    return scaled_clamp(idle_clamp(s.tf_cnm, s.y, s.gear, cal), w.friction_scale_q12, cal)
 
 
 def _ramp_up(clamp_raw: int, cal: Calibration) -> int:
@@ -228,7 +256,7 @@ def _fault(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 
 def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     """The idle clamp; a debounced pedal event starts an intervention, bumplessly."""
-    w = w._replace(clamp_raw=idle_clamp(s.tf_cnm, s.y, s.gear, cal))
+    w = w._replace(clamp_raw=_idle_clamp_for(w, s, cal))
     gear = s.gear
     event = classify_event(s.debounce, s.y_pre, cal)
     if event == IDLE or gear is None:
@@ -243,7 +271,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         tc = clamp(mul_shift_round(locked_torque(s.tf_cnm, s.y, gear), start, 8), 0, TC_MAX_UNM)
         return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,
                           feedforward=False, integ=0, tc_unm=tc, ff_start_unm=tc,
-                          clamp_raw=clamp_command(tc, cal))
+                          clamp_raw=_clamp_for(tc, w, cal))
     if event == TIP_OUT:
         tc = tip_out_feedforward(s.tf_cnm, s.u, gear, cal)
     else:  # bumpless: the torque the locked clutch carries now, Tf - If*n*y
@@ -252,7 +280,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     tc = torque_from_integrator(integ, k, cal)
     return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,
                       feedforward=event == TIP_OUT, integ=integ, tc_unm=tc,
-                      clamp_raw=clamp_command(tc, cal))  # ramping, du: cleared on the way in
+                      clamp_raw=_clamp_for(tc, w, cal))  # ramping, du: cleared on the way in
 
 
 def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
@@ -265,8 +293,9 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                           w.clamp_raw >= cal.clamp_max_raw
                           or closing_too_fast(w.slip_prev_raw, s.slip, None, cal),
                           w.tc_unm <= 0, cal)
-        tc = corrected_torque(_feedforward(w, s, 0, cal)
-                              + slip_torque(s.slip, None, cal), integ, k, cal)
+        ff = _feedforward(w, s, 0, cal)
+        tc = corrected_torque(ff + slip_push(slip_torque(s.slip, None, cal), ff, cal),
+                              integ, k, cal)
     elif feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
                         or w.steps <= cal.debounce_steps):
         # tip-out, engine torque still falling: capacity just below the locked torque, so
@@ -279,7 +308,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                           w.tc_unm <= 0, cal)
     if cal.law != LAW_FEEDFORWARD:
         tc = torque_from_integrator(integ, k, cal)
-    w = w._replace(gain=k, integ=integ, tc_unm=tc, clamp_raw=clamp_command(tc, cal),
+    w = w._replace(gain=k, integ=integ, tc_unm=tc, clamp_raw=_clamp_for(tc, w, cal),
                    feedforward=feedforward)
     if w.steps >= cal.control_steps:
         w = w._replace(mode=REENGAGE, steps=0, reengage_du=0,
@@ -297,7 +326,7 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     if overdue:
         w = w._replace(ramping=True)
     if w.ramping:
-        target = full if overdue else idle_clamp(s.tf_cnm, s.y, s.gear, cal)
+        target = full if overdue else _idle_clamp_for(w, s, cal)
         clamp_raw = min(_ramp_up(w.clamp_raw, cal), max(target, w.clamp_raw))
         if clamp_raw >= target and (not overdue or s.lock_count >= cal.lock_confirm_steps):
             # (gain and torque: step() reports 0 in IDLE)
@@ -317,7 +346,7 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                               integ, k, cal)
     else:
         tc = torque_from_integrator(integ, k, cal)
-    clamp_raw = clamp_command(tc, cal)
+    clamp_raw = _clamp_for(tc, w, cal)
     return w._replace(gain=k, reengage_du=du, integ=integ, tc_unm=tc, clamp_raw=clamp_raw,
                       ramping=s.lock_count >= cal.lock_confirm_steps or clamp_raw >= full)
 

@@ -59,12 +59,18 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "ff_ramp_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
     "ff_ramp_tip_out_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
     "slip_release_q16": (1, 65_536, "a fall of 1 to 65536 periods"),
+    "slip_push_max_q8": (0, 256, "0 (no limit) to 1.0 of the feed-forward torque"),
     "actuator_kf_q8": (0, 1024, "0 (open loop) to 4.0: above it the nominal actuator rings"),
     "servo_gate_q8": (0, 256, "0 (never) to 1.0 (any actuator that lags at all)"),
     "servo_evidence_raw": (0, 65_535, "0 to a full clamp's travel"),
     "close_rate_control_raw": (0, 32_767, "0 (off) to a slip magnitude per period"),
     "close_rate_reengage_raw": (0, 32_767, "0 (off) to a slip magnitude per period"),
     "close_rate_rise_q8": (0, 1 << 16, "0 to 256 slip LSB per period per period"),
+    # the learning step at full clamp (39 kN raw) stays below the error itself: no overshoot
+    "friction_gain_q16": (0, 6_800, "0 (off) to 6800: at most 1.0 of the error per period"),
+    "friction_slip_min_raw": (1, 32_767, "a slip magnitude of at least 1 LSB"),
+    "friction_stribeck_q16": (0, 1 << 20, "0 to 16 Q12 LSB of the factor per slip LSB"),
+    "friction_deadband_q12": (0, 1_229, "0 to 0.3 of the factor"),
     "backlash_accel_threshold": (-32_767, 32_767, "an acceleration in mrad/s^2"),
     "grade_q8": (-(1 << 31) + 1, (1 << 31) - 1, "a torque per gradient LSB"),
 }

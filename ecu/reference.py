@@ -3,11 +3,11 @@
 Plain, readable physics units (rad/s^2, N m, N, s) and the same state machine as
 :mod:`ecu.core`, driven by the same raw inputs and the same :class:`Calibration` (its integer
 constants converted back to physical values here, so both implement one design). Not used by
-any node: it exists so the tests can show the fixed-point code implements the design.
-"""
+any node: it shows the fixed-point code implements the design."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -25,9 +25,11 @@ from ecu.calibration import (
 from ecu.controller import RESPONSE_SUM_MAX
 from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
+from ecu.reference_friction import applied_friction, learnt_friction
 from ecu.signals import ACCEL_LIMIT
 
 __all__ = ["ReferenceEcu", "ReferenceOutputs"]
+_EVENT_MODES = (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE)  # the friction is learnt in them
 
 _WHEEL_LSB = 0.0025
 
@@ -78,6 +80,8 @@ class ReferenceEcu:
     sent_n: float = 0.0  # the request sent last period
     moved_n: float = 0.0  # how far the measured force moved through events ...
     lag_n: float = 0.0  # ... and how far it was from the request then
+    speed_prev: float | None = None  # engine speed last period, rad/s
+    friction: float = 1.0  # mu_c / the friction learnt
 
     def __post_init__(self) -> None:
         c = self.cal
@@ -168,14 +172,29 @@ class ReferenceEcu:
         if reengage_steps is None:
             limit = float(c.close_rate_control_raw)
         else:
-            limit = (c.close_rate_reengage_raw + reengage_steps * c.close_rate_rise_q8 / 256.0
-                     if c.close_rate_reengage_raw > 0 else 0.0)
+            # a whole number of slip LSB per period: the slips it compares are whole LSB
+            rise = math.floor(reengage_steps * c.close_rate_rise_q8 / 256.0 + 0.5)
+            limit = float(c.close_rate_reengage_raw + rise) if c.close_rate_reengage_raw > 0 \
+                else 0.0
         rate = (abs(self.slip_prev_raw) - abs(slip_raw)) * SLIP_LSB_RAD_S / self.dt
         return limit > 0 and rate > limit * SLIP_LSB_RAD_S / self.dt + 1e-9
 
     def _clamp_for(self, tc: float, full: float) -> float:
-        return min(max(tc / (self.cal.mu_c_milli / 1000.0 * self.cal.vehicle[
+        applied = applied_friction(self.cal, self.friction)
+        return min(max(tc * applied / (self.cal.mu_c_milli / 1000.0 * self.cal.vehicle[
             "clutch_radius_m"]), 0.0), full)
+
+    def _learn_friction(self, x: EcuInputs, tf: float, slip_raw: int) -> None:
+        """ecu.friction, in floats: last period's evidence, in events only."""
+        speed = x.engine_speed_raw * SLIP_LSB_RAD_S if x.engine_ok else None
+        prev, self.speed_prev = self.speed_prev, speed
+        if (self.seen_n is None or prev is None or speed is None or not x.actuator_ok or
+                x.actuator_status_raw or self.mode not in _EVENT_MODES):
+            return
+        actual_n = min(max(x.clamp_actual_raw, 0), 65535) * CLAMP_LSB_N
+        self.friction = learnt_friction(
+            self.cal, self.friction, (self.tf_prev + tf) / 2.0, (speed - prev) / self.dt,
+            (self.seen_n + actual_n) / 2.0, self.slip_prev_raw, slip_raw)
 
     def _signals(self, x: EcuInputs, ok: bool) -> tuple[float, float, float, float, int]:
         """Update the histories and counters; (y, y_pre, tf, u, slip_raw) of this period."""
@@ -227,6 +246,7 @@ class ReferenceEcu:
         self.slip_scale = gear.slip_scale_q8 / 256.0 if gear is not None else 1.0
         self.gear_raw = x.gear_raw
         y, y_pre, tf, u, slip_raw = self._signals(x, ok)
+        self._learn_friction(x, tf, slip_raw)
         ramp_n = c.clamp_ramp_raw * CLAMP_LSB_N
         if not ok and self.mode != INIT:
             if self.mode != FAULT:
@@ -254,7 +274,7 @@ class ReferenceEcu:
             self.gain = self.tc_nm = 0.0
         limit = ACCEL_LIMIT * ACCEL_LSB  # what the frame's signal can carry
         request = self.clamp_n
-        event = self.mode in (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE)
+        event = self.mode in _EVENT_MODES
         actual = min(max(x.clamp_actual_raw, 0), 65535) * CLAMP_LSB_N
         if x.actuator_ok and x.actuator_status_raw == 0 and event:
             self._learn_actuator(actual)
@@ -322,8 +342,11 @@ class ReferenceEcu:
             settled = (self.event_steps - c.accel_window_steps) * self._ramp_q16() >= 65536
             self._integrate(u - y if settled else 0.0, k, full,
                             self._closing_too_fast(self.slip_raw, None))
-            self.tc_nm = max(0.0, self._ff(g, tf, u, 0.0) + self._slip_torque(self.slip_raw, False)
-                             + self._correction(k))
+            ff = self._ff(g, tf, u, 0.0)
+            push = self._slip_torque(self.slip_raw, False)
+            if c.slip_push_max_q8 > 0 and push > 0:
+                push = min(push, max(ff, 0.0) * c.slip_push_max_q8 / 256.0)
+            self.tc_nm = max(0.0, ff + push + self._correction(k))
         elif self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
                                  or self.steps <= c.debounce_steps):
             tc = self._feedforward(tf, u, g) if g else 0.0

@@ -41,6 +41,8 @@ class EcuState(NamedTuple):
     clamp_moved_raw: int = 0  # the actuator's response sums (controller.actuator_response)
     clamp_lag_raw: int = 0
     slip_prev_raw: int = 0  # the slip last period (0.25 rpm): how fast it closes
+    speed_prev_raw: int = -1  # EngineSpeed last period (0.25 rpm; -1: invalid)
+    friction_scale_q12: int = 4096  # mu_c / the friction learnt (ecu.friction), Q12
 
 
 def history_lengths(cal: Calibration) -> tuple[int, int, int]:

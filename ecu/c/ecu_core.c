@@ -267,6 +267,16 @@ static int64_t slip_torque(int64_t slip_raw, int64_t reengage_steps, const ecu_c
     return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal->slip_kp_unm);
 }
 
+static int64_t slip_push(int64_t slip_torque_unm, int64_t feedforward_unm, const ecu_cal_t *cal)
+{
+    if ((cal->slip_push_max_q8 <= 0) || (slip_torque_unm <= 0)) {
+        return slip_torque_unm;
+    }
+    int64_t limit = mul_shift_round((feedforward_unm > 0) ? feedforward_unm : 0,
+                                    cal->slip_push_max_q8, 8);
+    return (slip_torque_unm < limit) ? slip_torque_unm : limit;
+}
+
 static int64_t servo_command(int64_t target_raw, int64_t actual_raw, const ecu_cal_t *cal)
 {
     int64_t error = clamp(target_raw, 0, 65535) - clamp(actual_raw, 0, 65535);
@@ -320,6 +330,54 @@ static bool closing_too_fast(int64_t slip_prev_raw, int64_t slip_raw, int64_t re
                 mul_shift_round(clamp(reengage_steps, 0, 1048576), cal->close_rate_rise_q8, 8);
     }
     return (limit > 0) && ((abs64(slip_prev_raw) - abs64(slip_raw)) > limit);
+}
+
+/* ecu/friction.py: the clutch's friction learnt from the engine's side */
+static int64_t carried_torque(int64_t tf_sum_cnm, int64_t speed_raw, int64_t speed_prev_raw,
+                              const ecu_cal_t *cal)
+{
+    int64_t dw = clamp(speed_raw, 0, 65535) - clamp(speed_prev_raw, 0, 65535);
+    return sat_s32((tf_sum_cnm * 5000) - (dw * cal->friction_if_unm));
+}
+
+static int64_t friction_scale(int64_t scale_q12, int64_t carried_unm, int64_t clamp_raw,
+                              int64_t slip_prev_raw, int64_t slip_raw, const ecu_cal_t *cal)
+{
+    if ((cal->friction_gain_q16 <= 0) || (clamp_raw <= 0)) {
+        return scale_q12;
+    }
+    int64_t needed = clamp(mul_shift_round(abs64(carried_unm), cal->clamp_per_unm_q32, 32), 0,
+                           1048576);
+    int64_t kinetic_q12 = 4096 + mul_shift_round(clamp(abs64(slip_prev_raw), 0, 32767),
+                                                 cal->friction_stribeck_q16, 16);
+    needed = mul_shift_round(needed, kinetic_q12, 12);
+    int64_t error = clamp_raw - mul_shift_round(needed, scale_q12, 12);
+    int64_t low = cal->friction_slip_min_raw;
+    int64_t band = cal->lock_slip_raw;
+    bool slipping = ((slip_prev_raw >= low) && (slip_raw >= low) && (carried_unm > 0)) ||
+                    ((slip_prev_raw <= -low) && (slip_raw <= -low) && (carried_unm < 0));
+    bool stuck = (-band <= slip_prev_raw) && (slip_prev_raw <= band) && (-band <= slip_raw) &&
+                 (slip_raw <= band);
+    if (!(slipping || (stuck && (error < 0)))) {
+        return scale_q12;
+    }
+    return clamp(scale_q12 + mul_shift_round(error, cal->friction_gain_q16, 16),
+                 ECU_FRICTION_SCALE_MIN_Q12, ECU_FRICTION_SCALE_MAX_Q12);
+}
+
+static int64_t scaled_clamp(int64_t clamp_raw, int64_t scale_q12, const ecu_cal_t *cal)
+{
+    int64_t band = cal->friction_deadband_q12;
+    int64_t one = ECU_FRICTION_SCALE_ONE_Q12;
+    int64_t applied = one;
+    if (scale_q12 > (one + band)) {
+        applied = scale_q12 - band;
+    } else if (scale_q12 < (one - band)) {
+        applied = scale_q12 + band;
+    } else {
+        applied = one;
+    }
+    return clamp(mul_shift_round(clamp_raw, applied, 12), 0, cal->clamp_max_raw);
 }
 
 static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_gear_cal_t *g,
@@ -383,6 +441,12 @@ static bool is_event_mode(int32_t mode)
 }
 
 /* reads the inputs and pushes them onto the histories of *w */
+/* the clamp request for a torque capacity, at the friction learnt */
+static int64_t clamp_for(int64_t tc_unm, const ecu_state_t *w, const ecu_cal_t *cal)
+{
+    return scaled_clamp(clamp_command(tc_unm, cal), w->friction_scale_q12, cal);
+}
+
 static void read_signals(ecu_state_t *w, const ecu_inputs_t *x, const ecu_cal_t *cal,
                          signals_t *s)
 {
@@ -414,6 +478,22 @@ static void read_signals(ecu_state_t *w, const ecu_inputs_t *x, const ecu_cal_t 
                                   (int64_t)w->pedal_hist[w->n_pedal - 1] - w->pedal_hist[0], cal);
     s->filled = clamp((int64_t)w->filled + (s->inputs_ok ? 1 : 0), 0, 65536);
     s->good = s->inputs_ok ? clamp((int64_t)w->good_count + 1, 0, 65536) : 0;
+}
+
+/* core.py _learn_friction: last period's evidence on the clutch's friction, in events only */
+static void learn_friction(ecu_state_t *w, const signals_t *s, const ecu_inputs_t *x,
+                           const ecu_cal_t *cal)
+{
+    if (!is_event_mode(w->mode) || (w->clamp_seen_raw < 0) || (w->speed_prev_raw < 0) ||
+        !(x->engine_ok && is_measured(x))) {
+        return;
+    }
+    int64_t carried = carried_torque((int64_t)w->tf_prev_cnm + s->tf_cnm, x->engine_speed_raw,
+                                     w->speed_prev_raw, cal);
+    int64_t mean_clamp = mul_shift_round((int64_t)w->clamp_seen_raw +
+                                         clamp(x->clamp_actual_raw, 0, 65535), 1, 1);
+    w->friction_scale_q12 = narrow(friction_scale(w->friction_scale_q12, carried, mean_clamp,
+                                                  w->slip_prev_raw, s->slip, cal));
 }
 
 static int32_t ramp_up(int32_t clamp_raw, const ecu_cal_t *cal)
@@ -484,7 +564,7 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
     int64_t k;
     int64_t tc;
     int64_t integ;
-    w->clamp_raw = narrow(idle_clamp(s->tf_cnm, s->y, g, cal));
+    w->clamp_raw = narrow(scaled_clamp(idle_clamp(s->tf_cnm, s->y, g, cal), w->friction_scale_q12, cal));
     event = classify_event(s->debounce, s->y_pre, cal);
     if (event == ECU_MODE_IDLE || g == NULL) {
         return;
@@ -504,7 +584,7 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
         w->integ = 0;
         w->tc_unm = narrow(tc);
         w->ff_start_unm = narrow(tc);
-        w->clamp_raw = narrow(clamp_command(tc, cal));
+        w->clamp_raw = narrow(clamp_for(tc, w, cal));
         return;
     }
     if (event == ECU_MODE_TIP_OUT) {
@@ -518,7 +598,7 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
     w->feedforward = (event == ECU_MODE_TIP_OUT);
     w->integ = narrow(integ);
     w->tc_unm = narrow(tc);
-    w->clamp_raw = narrow(clamp_command(tc, cal));
+    w->clamp_raw = narrow(clamp_for(tc, w, cal));
 }
 
 static int64_t ramp_q16(const ecu_state_t *w, const ecu_cal_t *cal)
@@ -553,8 +633,9 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
         integ = integrate(w->integ, settled ? s->u - s->y : 0, k,
                           sat_high || closing_too_fast(w->slip_prev_raw, s->slip, -1, cal),
                           sat_low, cal);
-        tc = corrected_torque(feedforward_now(w, s, 0, cal) + slip_torque(s->slip, -1, cal),
-                              integ, k, cal);
+        int64_t ff = feedforward_now(w, s, 0, cal);
+        tc = corrected_torque(ff + slip_push(slip_torque(s->slip, -1, cal), ff, cal), integ, k,
+                              cal);
     } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < -(int64_t)cal->torque_settled_cnm ||
                                w->steps <= cal->debounce_steps)) {
         tc = (s->gear != NULL) ? tip_out_feedforward(s->tf_cnm, s->u, s->gear, cal) : 0;
@@ -569,7 +650,7 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
     w->gain = narrow(k);
     w->integ = narrow(integ);
     w->tc_unm = narrow(tc);
-    w->clamp_raw = narrow(clamp_command(tc, cal));
+    w->clamp_raw = narrow(clamp_for(tc, w, cal));
     w->feedforward = feedforward;
     if (w->steps >= cal->control_steps) {
         w->mode = ECU_MODE_REENGAGE;
@@ -593,7 +674,8 @@ static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
         w->ramping = true;
     }
     if (w->ramping) {
-        int64_t target = overdue ? full : idle_clamp(s->tf_cnm, s->y, s->gear, cal);
+        int64_t target = overdue ? full : scaled_clamp(idle_clamp(s->tf_cnm, s->y, s->gear, cal),
+                                                     w->friction_scale_q12, cal);
         int64_t up = ramp_up(w->clamp_raw, cal);
         int64_t held = (target > w->clamp_raw) ? target : w->clamp_raw;
         clamp_raw = (up < held) ? up : held;
@@ -624,7 +706,7 @@ static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
     } else {
         tc = torque_from_integrator(integ, k, cal);
     }
-    clamp_raw = clamp_command(tc, cal);
+    clamp_raw = clamp_for(tc, w, cal);
     w->gain = narrow(k);
     w->reengage_du = narrow(du);
     w->integ = narrow(integ);
@@ -706,6 +788,8 @@ bool ecu_init(ecu_state_t *st, const ecu_cal_t *cal)
     st->clamp_moved_raw = 0;
     st->clamp_lag_raw = 0;
     st->slip_prev_raw = 0;
+    st->speed_prev_raw = -1;
+    st->friction_scale_q12 = ECU_FRICTION_SCALE_ONE_Q12;
     return true;
 }
 
@@ -715,6 +799,7 @@ void ecu_step(ecu_state_t *st, const ecu_inputs_t *in, const ecu_cal_t *cal,
     /* in place: the signals read the old counters before anything below changes them */
     signals_t s;
     read_signals(st, in, cal, &s);
+    learn_friction(st, &s, in, cal);
     st->steps = narrow((int64_t)st->steps + 1);
     st->event_steps = narrow(clamp((int64_t)st->event_steps + 1, 0, 1048576));
     st->lock_count = narrow(s.lock_count);
@@ -741,6 +826,7 @@ void ecu_step(ecu_state_t *st, const ecu_inputs_t *in, const ecu_cal_t *cal,
     st->debounce = narrow(clamp(s.debounce, -255, 255));
     st->tf_prev_cnm = narrow(s.tf_cnm);
     st->slip_prev_raw = narrow(s.slip);
+    st->speed_prev_raw = in->engine_ok ? narrow(clamp(in->engine_speed_raw, 0, 65535)) : -1;
     if (is_measured(in) && is_event_mode(st->mode)) { /* learn the actuator's lag in events */
         actuator_response(st, in->clamp_actual_raw);
         st->clamp_seen_raw = narrow(clamp(in->clamp_actual_raw, 0, 65535));

@@ -16,6 +16,10 @@
 #include <stdint.h>
 
 #define ECU_HIST_MAX 64 /* samples per history: the calibration limits keep within it */
+/* the friction learnt, mu_c / mu_true in Q12, stays within 0.7 .. 1.4 (ecu/friction.py) */
+#define ECU_FRICTION_SCALE_ONE_Q12 4096
+#define ECU_FRICTION_SCALE_MIN_Q12 2867
+#define ECU_FRICTION_SCALE_MAX_Q12 5734
 #define ECU_GEARS_MAX 8 /* calibrated gears */
 
 /* EcuMode (the DBC's values) */
@@ -91,12 +95,18 @@ typedef struct {
     int32_t slip_target_raw;
     int32_t slip_kp_unm;
     int32_t slip_release_q16;
+    int32_t slip_push_max_q8;
     int32_t actuator_kf_q8;
     int32_t servo_gate_q8;
     int32_t servo_evidence_raw;
     int32_t close_rate_control_raw;
     int32_t close_rate_reengage_raw;
     int32_t close_rate_rise_q8;
+    int32_t friction_gain_q16;
+    int32_t friction_slip_min_raw;
+    int32_t friction_if_unm;
+    int32_t friction_stribeck_q16;
+    int32_t friction_deadband_q12;
 } ecu_cal_t;
 
 /* Raw DBC values and their validity (the receiver's checks). */
@@ -169,6 +179,8 @@ typedef struct {
     int32_t clamp_moved_raw; /* the actuator's response sums (0.1 N, halved together) */
     int32_t clamp_lag_raw;
     int32_t slip_prev_raw;   /* the slip last period (0.25 rpm): how fast it closes */
+    int32_t speed_prev_raw;  /* EngineSpeed last period (0.25 rpm; -1: invalid) */
+    int32_t friction_scale_q12; /* mu_c / the friction learnt, Q12 (4096: as calibrated) */
 } ecu_state_t;
 
 /* Power-up state: INIT at full clamp. Returns false if the calibration's windows do not fit

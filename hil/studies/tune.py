@@ -103,11 +103,14 @@ def apply(base: Calibration, x: Sequence[float]) -> Calibration:
 
 
 def score(results: Sequence[tuple[robust.RobustCase, dict[str, Any]]]) -> float:
-    """Lower is better: the limits' squared excesses, then clutch wear and lock-up jerk."""
+    """Lower is better: one per missed target plus its squared excess, at most 1 (so a miss
+    the physics forces, a slow actuator's tip-out 3-4x over its limit, cannot outweigh
+    several nominal misses a calibration can avoid: with the excess alone the search traded
+    nine nominal misses for a smaller tip-out excess), then clutch wear and lock-up jerk."""
     total = 0.0
     for lim, _case, value in robust.violations(results):
-        bound = lim.worst
-        total += 4.0 if value is None else (value / bound - 1.0) ** 2 + 0.05
+        excess = 1.0 if value is None else min(1.0, (value / lim.worst - 1.0) ** 2)
+        total += 1.0 + excess
     wear = float(np.mean([k.get("slip_energy_j") or 0.0 for _, k in results]))
     jerk = float(np.mean([k.get("lockup_jerk_m_s3") or 0.0 for _, k in results]))
     return total + 0.05 * wear / 1410.0 + 0.02 * jerk

@@ -107,11 +107,12 @@ def _servo_steps(cal, **model):
 
 def test_a_slow_actuator_gets_the_servo_and_follows_faster():
     """S1 with a 0.1 s actuator: the gate opens within the event and the overshoot falls
-    below what the open-loop request gives."""
+    well below what the open-loop request gives (0.75 against 1.71 % measured, with the
+    micro-slip push limited; 0.75 against 3.6 % before that limit)."""
     engaged, servo = _servo_steps(FF, actuator_tau_s=0.1)
     _, open_loop = _servo_steps(FF.with_changes(actuator_kf_q8=0), actuator_tau_s=0.1)
     assert engaged > 10
-    assert servo["overshoot_pct"] < open_loop["overshoot_pct"] - 2.0
+    assert servo["overshoot_pct"] < 0.6 * open_loop["overshoot_pct"]
 
 
 def test_a_fast_actuator_behind_a_delay_never_gets_the_servo():

@@ -324,6 +324,19 @@ MUTANTS = [
      "mul_shift_round(w->tc_unm, 6711, 25)"),
     ("implausible count", "w->implausible = narrow(clamp((int64_t)w->implausible + 1, 0, 255));",
      "w->implausible = narrow(clamp((int64_t)w->implausible + 1, 0, 254));"),
+    ("friction: flywheel torque sign", "(tf_sum_cnm * 5000) - (dw * cal->friction_if_unm)",
+     "(tf_sum_cnm * 5000) + (dw * cal->friction_if_unm)"),
+    ("friction: stuck clutch may raise", "(slipping || (stuck && (error < 0)))",
+     "(slipping || stuck)"),
+    ("friction: no Stribeck", "needed = mul_shift_round(needed, kinetic_q12, 12);",
+     "needed = mul_shift_round(needed, 4096, 12);"),
+    ("friction: deadband ignored", "        applied = scale_q12 - band;",
+     "        applied = scale_q12;"),
+    ("friction: speed kept when invalid",
+     "st->speed_prev_raw = in->engine_ok ? narrow(clamp(in->engine_speed_raw, 0, 65535)) : -1;",
+     "st->speed_prev_raw = narrow(clamp(in->engine_speed_raw, 0, 65535));"),
+    ("slip push unlimited", "return (slip_torque_unm < limit) ? slip_torque_unm : limit;",
+     "return slip_torque_unm;"),
 ]
 
 

@@ -28,7 +28,7 @@ WHY = {
     "shunt_pct": "the first peak: the clutch is still locked while the event is detected "
                  "(40 ms), so the shaft winds up before it slips; worst with a slow actuator",
     "hump_pct": "closing the slip: S1 3rd gear gross at 5.05 % (the closing-rate limit holds it "
-                "near 5); tip-outs with a slow actuator or low friction",
+                "near 5); tip-outs with a slow actuator",
     "relock_s": "nominal relock in 1.5-1.7 s: the tuner traded it for a gentler lock-up",
     "slip_energy_j": "S1 nominal in 1st and 2nd gear, 1446 and 1451 J against 1410: 3 % more "
                      "wear than the paper's programme, for a first peak of 4.3 % instead of "

@@ -1,0 +1,72 @@
+"""The clutch's friction learnt from the engine's side while an event runs.
+
+The flywheel's balance If*dwe/dt = Tf - Tc holds whether the clutch slips or not, so the
+engine torque and speed the ECU reads give the torque the clutch carries. While it slips that
+torque *is* the capacity of the clamp the actuator reports; while it sticks it is at most
+that. A clutch stronger or weaker than the calibrated mu_c (wear, temperature: +-15 % in the
+benchmark) is then one factor on the clamp, ``friction_scale_q12`` = mu_c / mu_true (4096 =
+as calibrated), learnt by one LMS step per period: the first-peak shunt of a strong clutch came
+from the 15 % more torque it carried through the control phase until the slow I-correction
+took it back.
+"""
+
+from __future__ import annotations
+
+from ecu.calibration import Calibration
+from ecu.fixed import clamp, mul_shift_round, sat_s32
+
+__all__ = ["FRICTION_SCALE_MAX_Q12", "FRICTION_SCALE_MIN_Q12", "FRICTION_SCALE_ONE_Q12",
+           "carried_torque", "friction_scale", "scaled_clamp"]
+
+FRICTION_SCALE_ONE_Q12 = 4096
+#: mu_c / mu_true within 0.7 .. 1.4: a dry clutch's friction spans about that between a cold
+#: new facing and a hot worn one; outside it the ECU trusts no estimate
+FRICTION_SCALE_MIN_Q12 = 2867
+FRICTION_SCALE_MAX_Q12 = 5734
+
+
+def carried_torque(tf_sum_cnm: int, speed_raw: int, speed_prev_raw: int,
+                   cal: Calibration) -> int:
+    """The torque the clutch carried over the last period (uNm): the engine's (``tf_sum_cnm``
+    is this period's and the last's, summed), less what the flywheel took, If times the
+    engine speed's change."""
+    dw = clamp(speed_raw, 0, 65535) - clamp(speed_prev_raw, 0, 65535)
+    return sat_s32(tf_sum_cnm * 5_000 - dw * cal.friction_if_unm)
+
+
+def friction_scale(scale_q12: int, carried_unm: int, clamp_raw: int, slip_prev_raw: int,
+                   slip_raw: int, cal: Calibration) -> int:
+    """The next factor on the clamp, from last period's carried torque ``carried_unm`` and
+    measured clamp ``clamp_raw`` (0.1 N). While the clutch slipped (both slips beyond
+    ``friction_slip_min_raw``, one sign, the torque along them) the clamp that carries that
+    torque at the calibrated mu, times the factor, should be the measured one: the error
+    (0.1 N) moves the factor by ``friction_gain_q16``. While it stuck the factor may only
+    fall, when carrying the torque would take more clamp than there was."""
+    if cal.friction_gain_q16 <= 0 or clamp_raw <= 0:
+        return scale_q12
+    needed = clamp(mul_shift_round(carried_unm if carried_unm >= 0 else -carried_unm,
+                                   cal.clamp_per_unm_q32, 32), 0, 1 << 20)
+    slip_mag = slip_prev_raw if slip_prev_raw >= 0 else -slip_prev_raw
+    kinetic_q12 = 4096 + mul_shift_round(clamp(slip_mag, 0, 32767), cal.friction_stribeck_q16, 16)
+    needed = mul_shift_round(needed, kinetic_q12, 12)
+    error = clamp_raw - mul_shift_round(needed, scale_q12, 12)
+    low = cal.friction_slip_min_raw
+    slipping = (slip_prev_raw >= low and slip_raw >= low and carried_unm > 0) or \
+        (slip_prev_raw <= -low and slip_raw <= -low and carried_unm < 0)
+    stuck = -cal.lock_slip_raw <= slip_prev_raw <= cal.lock_slip_raw \
+        and -cal.lock_slip_raw <= slip_raw <= cal.lock_slip_raw
+    if not (slipping or (stuck and error < 0)):
+        return scale_q12
+    return clamp(scale_q12 + mul_shift_round(error, cal.friction_gain_q16, 16),
+                 FRICTION_SCALE_MIN_Q12, FRICTION_SCALE_MAX_Q12)
+
+
+def scaled_clamp(clamp_raw: int, scale_q12: int, cal: Calibration) -> int:
+    """A clamp request for the calibrated mu, for the learnt friction: the factor less
+    ``friction_deadband_q12`` towards 1, so the estimate's noise and the Stribeck fit's error
+    (a few 0.1 % on the nominal clutch) leave a calibration tuned on that clutch alone."""
+    band = cal.friction_deadband_q12
+    one = FRICTION_SCALE_ONE_Q12
+    applied = scale_q12 - band if scale_q12 > one + band else \
+        scale_q12 + band if scale_q12 < one - band else one
+    return clamp(mul_shift_round(clamp_raw, applied, 12), 0, cal.clamp_max_raw)

@@ -1,0 +1,37 @@
+"""The float reference of :mod:`ecu.friction`: the friction factor learnt from the flywheel's
+balance, in physical units (the back-to-back tests compare it with the integer core)."""
+
+from __future__ import annotations
+
+from ecu.calibration import CLAMP_LSB_N, Calibration
+from ecu.friction import FRICTION_SCALE_MAX_Q12, FRICTION_SCALE_MIN_Q12
+
+__all__ = ["applied_friction", "learnt_friction"]
+
+
+def learnt_friction(c: Calibration, friction: float, tf_nm: float, dwe_rad_s2: float,
+                    clamp_n: float, slip_prev_raw: int, slip_raw: int) -> float:
+    """The next factor mu_c / mu_true from last period's mean engine torque ``tf_nm``, engine
+    acceleration ``dwe_rad_s2`` and mean measured clamp ``clamp_n``."""
+    if c.friction_gain_q16 <= 0 or clamp_n <= 0:
+        return friction
+    carried = tf_nm - c.vehicle["flywheel_inertia_kg_m2"] * dwe_rad_s2
+    kinetic = 1.0 + abs(slip_prev_raw) * c.friction_stribeck_q16 / 65536.0 / 4096.0
+    needed = abs(carried) / (c.mu_c_milli / 1000.0 * c.vehicle["clutch_radius_m"]) * kinetic
+    error_n = clamp_n - friction * needed
+    low, band = c.friction_slip_min_raw, c.lock_slip_raw
+    slipping = (min(slip_prev_raw, slip_raw) >= low and carried > 0) or \
+        (max(slip_prev_raw, slip_raw) <= -low and carried < 0)
+    stuck = max(abs(slip_prev_raw), abs(slip_raw)) <= band
+    if not (slipping or (stuck and error_n < 0)):
+        return friction
+    step = error_n / CLAMP_LSB_N * c.friction_gain_q16 / 65536.0 / 4096.0
+    return min(max(friction + step, FRICTION_SCALE_MIN_Q12 / 4096), FRICTION_SCALE_MAX_Q12 / 4096)
+
+
+def applied_friction(c: Calibration, friction: float) -> float:
+    """The factor less the deadband towards 1 (:func:`ecu.friction.scaled_clamp`)."""
+    band = c.friction_deadband_q12 / 4096.0
+    if abs(friction - 1.0) <= band:
+        return 1.0
+    return friction - band if friction > 1.0 else friction + band

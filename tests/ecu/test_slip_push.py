@@ -1,0 +1,44 @@
+"""The micro-slip term's push in control is limited to a fraction of the feed-forward torque:
+any torque above the feed-forward one lifts the car above the acceleration it settles at, so
+a slip far above the target (S2 crosses its backlash with ~30 rad/s) must not push the whole
+P-term onto the wheels; pulling back, below the target, stays unlimited."""
+
+import pytest
+
+from ecu.calibration import calibrate
+from ecu.controller import slip_push
+from hil.analysis.kpi import trace_kpis
+from hil.rig.mil import run
+from hil.vehicle import vehicle_data
+from plant.params import default_params
+from plant.scenario import load_scenario
+
+FF = calibrate(vehicle_data(default_params()), law="feedforward")
+UNLIMITED = FF.with_changes(slip_push_max_q8=0)
+
+
+def test_the_shipped_law_limits_the_push_and_zero_means_no_limit():
+    assert 0 < FF.slip_push_max_q8 < 256
+    assert slip_push(9_000_000, 60_000_000, UNLIMITED) == 9_000_000
+
+
+@pytest.mark.parametrize("push_unm", [1_000_000, 9_000_000])
+def test_a_push_is_at_most_its_fraction_of_the_feedforward_torque(push_unm):
+    limit = round(60_000_000 * FF.slip_push_max_q8 / 256)
+    assert slip_push(push_unm, 60_000_000, FF) == min(push_unm, limit)
+
+
+def test_pulling_back_is_never_limited_and_no_feedforward_allows_no_push():
+    assert slip_push(-9_000_000, 60_000_000, FF) == -9_000_000
+    assert slip_push(5_000_000, -1_000_000, FF) == 0
+
+
+def test_s2_no_longer_overshoots_the_acceleration_it_settles_at():
+    """S2 (-10 -> 70 N m across the backlash, 1st gear): the unlimited push lifts the car
+    9 % above its final acceleration; limited, the first peak stays inside the nominal 3 %
+    target, and the clutch still relocks (at the cost of more slip: 1546 -> 1854 J)."""
+    s2 = load_scenario("tip-in-backlash").with_overrides(duration_s=3.0)
+    limited, unlimited = (trace_kpis(run(s2, cal)) for cal in (FF, UNLIMITED))
+    assert unlimited["shunt_pct"] > 8.0
+    assert limited["shunt_pct"] < 3.0
+    assert limited["relock_s"] is not None and limited["relock_s"] < 2.0
