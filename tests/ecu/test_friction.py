@@ -100,10 +100,29 @@ def test_the_clamp_scales_by_the_factor_less_its_deadband_within_full_clamp():
 def test_a_strong_clutch_on_the_plant_shunts_less_and_a_weak_one_wears_less():
     """S1 with the clutch's friction 15 % above and below the calibration's mu_c: learning
     it cuts the strong clutch's first peak (16.9 -> 11.0 % measured) and the weak one's slip
-    energy (3.8 -> 1.6 kJ), and leaves the nominal clutch as it was."""
+    energy (3.8 -> 1.8 kJ), and leaves the nominal clutch as it was."""
     learnt, fixed = ({mu: trace_kpis(run(S1, cal, mu_scale=mu)) for mu in (0.85, 1.0, 1.15)}
                      for cal in (FF, OFF))
     assert fixed[1.15]["shunt_pct"] > 14.0 and learnt[1.15]["shunt_pct"] < 12.0
     assert learnt[0.85]["slip_energy_j"] < 0.5 * fixed[0.85]["slip_energy_j"]
     assert learnt[0.85]["relock_s"] < 2.0
     assert learnt[1.0]["shunt_pct"] == pytest.approx(fixed[1.0]["shunt_pct"], abs=0.3)
+
+
+def test_the_factor_learnt_in_one_event_carries_into_idle_and_the_next():
+    """Nothing tells the ECU a clutch is strong before its first slip (S1 at +15 %: 11.0 %
+    first peak learning from mu_c, 4.3 % as nominal when the factor is known), so the factor
+    is state, kept between events, not reset at idle."""
+    from ecu.core import EcuInputs, initial_state, step
+    from ecu.modes import IDLE
+
+    fresh = initial_state(FF)
+    st = fresh._replace(mode=IDLE, filled=1000, good_count=1000, friction_scale_q12=3560,
+                        wheel_hist=(8000,) * len(fresh.wheel_hist),
+                        pedal_hist=(30,) * len(fresh.pedal_hist),
+                        torque_hist=(1000,) * len(fresh.torque_hist))
+    x = EcuInputs(pedal_raw=30, engine_speed_raw=6000, engine_torque_raw=1100,
+                  wheel_fl_raw=4000, wheel_fr_raw=4000, trans_speed_raw=6000, gear_raw=1)
+    for _ in range(50):
+        st, _ = step(st, x, FF)
+    assert st.mode == IDLE and st.friction_scale_q12 == 3560
