@@ -111,6 +111,8 @@ class GearCal:
     # the clutch torque per wheel acceleration while it slips, Ic/n: uNm per mrad/s^2, Q8
     # (the feed-forward law's extra torque for a raised desired acceleration)
     jwn_q8: int = 0
+    # the micro-slip target's share in this gear, Q8 (controller.slip_error)
+    slip_target_q8: int = 256
 
 
 @dataclass(frozen=True)
@@ -325,8 +327,13 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     def rate(q16: int) -> int:  # a fraction per step
         return max(1, int(round(q16 * per)))
 
+    # the micro-slip target's share per gear (the shunt's damper, the hump's source): in 2nd
+    # and 3rd the first peak has margin and the hump not (T50 5.2 / 7.8 %). Swept (misses, 74
+    # at 1.0): 2nd / 3rd 0.85 / 1.0 64, 0.85 / 0.9 62, 0.85 / 0.85 61 and 0.85 / 0.7 60 (both
+    # with T130's 3rd-gear first peak above 3 % nominal), 0.7 / 0.5 65 (docs/ecu.md)
+    gears = tuple(replace(g, slip_target_q8={1: 256, 2: 218}.get(g.gear, 230)) for g in cal.gears)
     return replace(
-        cal, law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
+        cal, gears=gears, law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
         gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
         idle_margin_q8=305, idle_offset_unm=24_602_864,  # 1.19 x the carried torque + 24.6 N m
         ff_start_q8=164, ff_ramp_q16=rate(8_697),  # tip-in: from 0.64 x carried, 75 ms ramp

@@ -146,11 +146,14 @@ def idle_clamp(tf_cnm: int, y: int, gear: GearCal | None, cal: Calibration) -> i
                                + cal.idle_offset_unm, 0, TC_MAX_UNM), cal)
 
 
-def slip_error(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> int:
+def slip_error(slip_raw: int, reengage_steps: int | None, cal: Calibration,
+               gear: GearCal | None = None) -> int:
     """How far the slip's magnitude is above the micro-slip target (slip LSB, either sign);
     the target falls to 0 over the re-engagement (``reengage_steps`` into it; None before).
-    More capacity closes a slip of either sign, so both count by magnitude."""
-    target = cal.slip_target_raw
+    More capacity closes a slip of either sign, so both count by magnitude. The target is
+    the gear's share (:attr:`GearCal.slip_target_q8`) of ``slip_target_raw``."""
+    target = mul_shift_round(cal.slip_target_raw,
+                             gear.slip_target_q8 if gear is not None else 256, 8)
     if reengage_steps is not None:
         left = clamp(65536 - reengage_steps * cal.slip_release_q16, 0, 65536)
         target = mul_shift_round(target, left, 16)
@@ -158,9 +161,10 @@ def slip_error(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> i
     return clamp(magnitude - target, -32767, 32767)
 
 
-def slip_torque(slip_raw: int, reengage_steps: int | None, cal: Calibration) -> int:
+def slip_torque(slip_raw: int, reengage_steps: int | None, cal: Calibration,
+                gear: GearCal | None = None) -> int:
     """The micro-slip term (uNm, either sign): ``slip_kp_unm`` per LSB of :func:`slip_error`."""
-    return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal.slip_kp_unm)
+    return sat_s32(slip_error(slip_raw, reengage_steps, cal, gear) * cal.slip_kp_unm)
 
 
 def slip_push(slip_torque_unm: int, feedforward_unm: int, cal: Calibration) -> int:
@@ -243,7 +247,7 @@ def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,
     """What the feed-forward law's re-engagement integrates: :func:`slip_error` times the
     gear's ``slip_scale_q8``, so the closing torque does not scale with the gear's gain."""
     scale = gear.slip_scale_q8 if gear is not None else 256
-    return mul_shift_round(slip_error(slip_raw, reengage_steps, cal), scale, 8)
+    return mul_shift_round(slip_error(slip_raw, reengage_steps, cal, gear), scale, 8)
 
 
 def tip_out_feedforward(tf_cnm: int, u: int, gear: GearCal, cal: Calibration) -> int:

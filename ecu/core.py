@@ -294,7 +294,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                           or closing_too_fast(w.slip_prev_raw, s.slip, None, cal),
                           w.tc_unm <= 0, cal)
         ff = _feedforward(w, s, 0, cal)
-        tc = corrected_torque(ff + slip_push(slip_torque(s.slip, None, cal), ff, cal),
+        tc = corrected_torque(ff + slip_push(slip_torque(s.slip, None, cal, s.gear), ff, cal),
                               integ, k, cal)
     elif feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
                         or w.steps <= cal.debounce_steps):
@@ -342,8 +342,8 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                       or closing_too_fast(w.slip_prev_raw, s.slip, w.steps, cal),
                       w.tc_unm <= 0, cal)
     if cal.law == LAW_FEEDFORWARD:
-        tc = corrected_torque(_feedforward(w, s, du, cal) + slip_torque(s.slip, w.steps, cal),
-                              integ, k, cal)
+        tc = corrected_torque(_feedforward(w, s, du, cal)
+                              + slip_torque(s.slip, w.steps, cal, s.gear), integ, k, cal)
     else:
         tc = torque_from_integrator(integ, k, cal)
     clamp_raw = _clamp_for(tc, w, cal)

@@ -100,6 +100,8 @@ def check(cal: Calibration) -> None:
             f"offset of at least {_MIN_IDLE_OFFSET_UNM} (2 N m)")
     for g in cal.gears:
         if not 0 <= g.gear <= 14 or min(g.gf_q16, g.gt_q16, g.ifn_q8, g.jwn_q8) < 0 \
-                or not 0 <= g.gain_scale_q8 <= 4096 or not 0 <= g.slip_scale_q8 <= 4096:
+                or not 0 <= g.gain_scale_q8 <= 4096 or not 0 <= g.slip_scale_q8 <= 4096 \
+                or not 0 <= g.slip_target_q8 <= 256:
             raise CalibrationError(f"calibration gear {g.gear}: expected a gear 0 to 14, "
-                                   f"non-negative gains and factors of 0 to 16.0")
+                                   f"non-negative gains, factors of 0 to 16.0 and a slip "
+                                   f"target share of 0 to 1.0")

@@ -141,10 +141,10 @@ class ReferenceEcu:
         return max(0.0, self.integ)
 
     def _slip_error(self, slip_raw: int, reengaging: bool) -> float:
-        """|slip| above the micro-slip target, in slip LSB (the target falls to 0 in
-        re-engagement)."""
+        """|slip| above the gear's micro-slip target, in slip LSB (falling to 0 re-engaging)."""
         c = self.cal
-        target = float(c.slip_target_raw)
+        gear = c.gear(self.gear_raw)
+        target = c.slip_target_raw * (gear.slip_target_q8 if gear is not None else 256) / 256.0
         if reengaging:
             target *= min(max(1.0 - self.steps * c.slip_release_q16 / 65536.0, 0.0), 1.0)
         return abs(slip_raw) - target

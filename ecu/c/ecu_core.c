@@ -252,9 +252,11 @@ static int64_t idle_clamp(int64_t tf_cnm, int64_t y, const ecu_gear_cal_t *g,
 }
 
 /* reengage_steps < 0: before the re-engagement (Python's None) */
-static int64_t slip_error(int64_t slip_raw, int64_t reengage_steps, const ecu_cal_t *cal)
+static int64_t slip_error(int64_t slip_raw, int64_t reengage_steps, const ecu_cal_t *cal,
+                          const ecu_gear_cal_t *g)
 {
-    int64_t target = cal->slip_target_raw;
+    int64_t target = mul_shift_round(cal->slip_target_raw, (g != NULL) ? g->slip_target_q8 : 256,
+                                     8);
     if (reengage_steps >= 0) {
         int64_t left = clamp(65536 - reengage_steps * cal->slip_release_q16, 0, 65536);
         target = mul_shift_round(target, left, 16);
@@ -262,9 +264,10 @@ static int64_t slip_error(int64_t slip_raw, int64_t reengage_steps, const ecu_ca
     return clamp(abs64(slip_raw) - target, -32767, 32767);
 }
 
-static int64_t slip_torque(int64_t slip_raw, int64_t reengage_steps, const ecu_cal_t *cal)
+static int64_t slip_torque(int64_t slip_raw, int64_t reengage_steps, const ecu_cal_t *cal,
+                           const ecu_gear_cal_t *g)
 {
-    return sat_s32(slip_error(slip_raw, reengage_steps, cal) * cal->slip_kp_unm);
+    return sat_s32(slip_error(slip_raw, reengage_steps, cal, g) * cal->slip_kp_unm);
 }
 
 static int64_t slip_push(int64_t slip_torque_unm, int64_t feedforward_unm, const ecu_cal_t *cal)
@@ -384,7 +387,7 @@ static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_
                             const ecu_cal_t *cal)
 {
     int64_t scale = (g != NULL) ? g->slip_scale_q8 : 256;
-    return mul_shift_round(slip_error(slip_raw, reengage_steps, cal), scale, 8);
+    return mul_shift_round(slip_error(slip_raw, reengage_steps, cal, g), scale, 8);
 }
 
 /* ---- core.py ---- */
@@ -634,8 +637,8 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
                           sat_high || closing_too_fast(w->slip_prev_raw, s->slip, -1, cal),
                           sat_low, cal);
         int64_t ff = feedforward_now(w, s, 0, cal);
-        tc = corrected_torque(ff + slip_push(slip_torque(s->slip, -1, cal), ff, cal), integ, k,
-                              cal);
+        tc = corrected_torque(ff + slip_push(slip_torque(s->slip, -1, cal, s->gear), ff, cal),
+                              integ, k, cal);
     } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < -(int64_t)cal->torque_settled_cnm ||
                                w->steps <= cal->debounce_steps)) {
         tc = (s->gear != NULL) ? tip_out_feedforward(s->tf_cnm, s->u, s->gear, cal) : 0;
@@ -701,7 +704,8 @@ static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
                           closing_too_fast(w->slip_prev_raw, s->slip, w->steps, cal),
                       w->tc_unm <= 0, cal);
     if (cal->law == LAW_FEEDFORWARD) {
-        tc = corrected_torque(feedforward_now(w, s, du, cal) + slip_torque(s->slip, w->steps, cal),
+        tc = corrected_torque(feedforward_now(w, s, du, cal) +
+                                  slip_torque(s->slip, w->steps, cal, s->gear),
                               integ, k, cal);
     } else {
         tc = torque_from_integrator(integ, k, cal);

@@ -39,6 +39,7 @@ typedef struct {
     int32_t gain_scale_q8; /* the gains' factor in this gear, Q8 */
     int32_t slip_scale_q8; /* the slip-closing integral's factor, Q8 */
     int32_t jwn_q8;        /* Ic/n: uNm per mrad/s^2, Q8 */
+    int32_t slip_target_q8; /* the micro-slip target's share in this gear, Q8 */
 } ecu_gear_cal_t;
 
 /* The calibration: the fields of ecu.calibration.Calibration (same names, same units). */

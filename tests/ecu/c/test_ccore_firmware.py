@@ -337,6 +337,8 @@ MUTANTS = [
      "st->speed_prev_raw = narrow(clamp(in->engine_speed_raw, 0, 65535));"),
     ("slip push unlimited", "return (slip_torque_unm < limit) ? slip_torque_unm : limit;",
      "return slip_torque_unm;"),
+    ("slip target share ignored", "(g != NULL) ? g->slip_target_q8 : 256,",
+     "(g != NULL) ? 256 : 256,"),
 ]
 
 

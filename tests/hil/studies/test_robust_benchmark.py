@@ -27,12 +27,12 @@ SLACK = 0.02
 WHY = {
     "shunt_pct": "the first peak: the clutch is still locked while the event is detected "
                  "(40 ms), so the shaft winds up before it slips; worst with a slow actuator",
-    "hump_pct": "closing the slip: S1 3rd gear gross at 5.05 % (the closing-rate limit holds it "
-                "near 5); tip-outs with a slow actuator",
+    "hump_pct": "a tip-out with a 0.1 s actuator in 1st gear (12.1 %): the late release has "
+                "already set the shaft swinging (first peak 28.8 %) when the clutch closes",
     "relock_s": "nominal relock in 1.5-1.7 s: the tuner traded it for a gentler lock-up",
-    "slip_energy_j": "S1 nominal in 1st and 2nd gear, 1446 and 1451 J against 1410: 3 % more "
-                     "wear than the paper's programme, for a first peak of 4.3 % instead of "
-                     "its 9.8 % overshoot",
+    "slip_energy_j": "S1 nominal in 1st gear, 1446 J against 1410: 3 % more wear than the "
+                     "paper's programme, for a first peak of 4.3 % instead of its 9.8 % "
+                     "overshoot",
     "lockup_jerk_m_s3": "low friction: the I-correction is still high when the clutch locks",
     "overshoot_pct": "tip-out with a slow or late actuator: the clutch opens after the shaft "
                      "has unwound into its backlash; with 0.1 s even a release oracle gets "

@@ -1,0 +1,41 @@
+"""The micro-slip target per gear: each gear's share of the calibration's target. The target
+damps the first peak and, falling to 0 as the clutch closes, is where the re-engagement hump
+comes from (the P-term rises by kp x target); above 1st gear the first peak has margin and
+the hump has not, so 2nd and 3rd gear slip less."""
+
+from dataclasses import replace
+
+from ecu.calibration import calibrate
+from ecu.controller import slip_error
+from hil.analysis.kpi import trace_kpis
+from hil.rig.mil import run
+from hil.vehicle import vehicle_data
+from plant.params import default_params
+from plant.scenario import load_scenario
+
+FF = calibrate(vehicle_data(default_params()), law="feedforward")
+FULL = FF.with_changes(gears=tuple(replace(g, slip_target_q8=256) for g in FF.gears))
+
+
+def test_first_gear_keeps_the_whole_target_and_the_higher_gears_a_share():
+    shares = {g.gear: g.slip_target_q8 for g in FF.gears}
+    assert shares[1] == 256 and 0 < shares[2] < 256 and 0 < shares[3] < 256
+    assert all(g.slip_target_q8 == 256 for g in calibrate(vehicle_data(default_params())).gears)
+
+
+def test_the_slip_error_is_measured_from_the_gears_target():
+    second = FF.gear(2)
+    target = round(FF.slip_target_raw * second.slip_target_q8 / 256)
+    assert slip_error(1000, None, FF, second) == 1000 - target
+    assert slip_error(-1000, None, FF, second) == 1000 - target  # by magnitude
+    assert slip_error(1000, None, FF) == 1000 - FF.slip_target_raw  # no gear: the whole target
+
+
+def test_a_gentle_tip_in_in_second_gear_no_longer_humps_past_the_target():
+    """T50 (10 -> 50 N m) in 2nd gear: 5.22 % hump with the whole target, 4.73 % with the
+    gear's share (measured), the first peak still 0 and the relock no later."""
+    t50 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=2, torque_to_nm=50.0)
+    shared, full = (trace_kpis(run(t50, cal)) for cal in (FF, FULL))
+    assert full["hump_pct"] > 5.0 > shared["hump_pct"]
+    assert shared["shunt_pct"] < 1.0
+    assert shared["relock_s"] <= full["relock_s"] + 0.02
