@@ -75,6 +75,9 @@ class VehicleData:
     gear_ratios: dict[int, float]
     clutch_radius_m: float
     clamp_force_max_n: float
+    clutch_mu_stick: float  # the facing's mu(s) = slip + (stick - slip) exp(-3 s / speed),
+    clutch_mu_slip: float  # Eq. 10 (the friction learnt in events follows it)
+    stribeck_speed_rad_s: float
 
     @property
     def vehicle_inertia_kg_m2(self) -> float:
@@ -263,8 +266,7 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
     ``after`` (Tc = K(t)*integral e, the default: it is the one that cuts slip area, see the
     README) or ``inside`` (Tc = integral K(t)*e). ``law`` is ``paper`` (the paper's
     controller: full clamp at idle, the I-law alone, one gain table for every gear) or
-    ``feedforward`` (:func:`_feedforward_law`).
-    """
+    ``feedforward`` (:func:`_feedforward_law`)."""
     _check_choices(task_period_s, schedule, gain_form)
     if law not in ("paper", "feedforward"):
         raise CalibrationError(f"law {law!r}: expected paper or feedforward")
@@ -319,18 +321,16 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     The clutch torque is the one that gives the desired acceleration while the clutch slips,
     so the I-law only corrects the model's errors (mass, grade, friction) with a gain low
     enough for the loop's delays (window ~20 ms, sampling 10 ms, actuator lag up to 0.1 s).
-    Found by ``hil tune --seed 1 --budget 780`` (docs/tune), the servo, the tip-out ramp and
-    the closing-rate limits swept on the whole matrix (docs/ecu.md). At 10 ms."""
+    Found by ``hil tune --seed 1 --budget 780`` (docs/tune), the rest swept on the whole
+    matrix (docs/ecu.md). At 10 ms."""
     k = 155 if k_const is None else k_const  # 15.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at
 
     def rate(q16: int) -> int:  # a fraction per step
         return max(1, int(round(q16 * per)))
 
-    # the micro-slip target's share per gear (the shunt's damper, the hump's source): in 2nd
-    # and 3rd the first peak has margin and the hump not (T50 5.2 / 7.8 %). Swept (misses, 74
-    # at 1.0): 2nd / 3rd 0.85 / 1.0 64, 0.85 / 0.9 62, 0.85 / 0.85 61 and 0.85 / 0.7 60 (both
-    # with T130's 3rd-gear first peak above 3 % nominal), 0.7 / 0.5 65 (docs/ecu.md)
+    # the micro-slip target's share per gear (the shunt's damper, the hump's source): above 1st
+    # the first peak has margin and the hump not (T50 5.2 / 7.8 %); swept in docs/ecu.md
     gears = tuple(replace(g, slip_target_q8={1: 256, 2: 218}.get(g.gear, 230)) for g in cal.gears)
     return replace(
         cal, gears=gears, law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
@@ -342,14 +342,14 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         control_steps=max(1, int(round(72 / per))),  # 0.72 s of control before re-engaging
         slip_target_raw=352, slip_kp_unm=10_653,  # 9.2 rad/s micro-slip, 0.41 N m per rad/s
         slip_release_q16=rate(1_349),  # the micro-slip target falls to 0 over 0.49 s
-        # 6.25 %: swept on the matrix (misses: 0 133, 3 % 88, 5-6 % 74, 8-10 % 77, 15 % 90,
-        # no limit 92); below ~5 % a large slip no longer closes in control and humps later
+        # 6.25 %: swept on the matrix (docs/ecu.md); below ~5 % a large slip no longer closes
+        # in control and humps later
         slip_push_max_q8=16,
         actuator_kf_q8=384,  # 1.5: a 0.1 s actuator then follows like 40 ms
         servo_gate_q8=_q(cal.task_period_us * 1e-6 / SERVO_MIN_LAG_S, 8),
         servo_evidence_raw=1000,  # 100 N moved: a period's delay makes one step look stuck
         # 5.2 rad/s^2 in control (If*r = 0.9 N m), 26 rad/s^2 re-engaging (4.4 N m, 5.5 % of
-        # S1's step) doubling in 1.28 s: swept on the matrix, 131 -> 108 misses (docs/ecu.md)
+        # S1's step) doubling in 1.28 s: swept on the matrix (docs/ecu.md)
         close_rate_control_raw=rate(2), close_rate_reengage_raw=rate(10),
         close_rate_rise_q8=max(1, int(round(20 * per * per))),
         **_friction_learning(cal),
@@ -359,9 +359,9 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
 def _friction_learning(cal: Calibration) -> dict[str, Any]:
     """ecu.friction's constants: the flywheel, the paper's Stribeck curve, the learning rate."""
     v, period_s = cal.vehicle, cal.task_period_us * 1e-6
-    # the paper's mu(s) = mu_slip + (mu_stick - mu_slip) exp(-3 s / vS) falls 3 (mu_stick -
-    # mu_slip) / (mu_stick vS) per rad/s below slip ~50 rad/s: the clamp a torque needs rises so
-    stribeck = 3.0 * (0.30 - 0.24) / (0.30 * 600.0)
+    # mu(s) falls 3 (stick - slip) / (stick speed) of itself per rad/s below ~50 rad/s (0.1 %)
+    stick, slip = v["clutch_mu_stick"], v["clutch_mu_slip"]
+    stribeck = 3.0 * (stick - slip) / (stick * v["stribeck_speed_rad_s"])
     return dict(
         friction_gain_q16=5752,  # 30 % of the error of a 1400 N clamp (S1's) per period
         friction_slip_min_raw=76,  # 2 rad/s: a slip clear of the lock band and its noise

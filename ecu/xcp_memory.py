@@ -47,6 +47,7 @@ STATE_MEASUREMENTS = (
     ("reengage_du", "rad/s^2", 1e-3, "re-engagement's extra desired acceleration"),
     ("clamp_moved_raw", "N", 0.1, "actuator response sum: how far the force moved"),
     ("clamp_lag_raw", "N", 0.1, "actuator response sum: the errors that drove it"),
+    ("friction_scale_q12", "", 1.0 / 4096, "mu_c / the clutch friction learnt (1: as calibrated)"),
 )
 
 

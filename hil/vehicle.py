@@ -17,4 +17,6 @@ def vehicle_data(p: DrivelineParams) -> VehicleData:
         rolling_coefficient=p.rolling_coefficient, drag_coefficient=p.drag_coefficient,
         frontal_area_m2=p.frontal_area_m2, air_density_kg_m3=p.air_density_kg_m3,
         gravity_m_s2=p.gravity_m_s2, gear_ratios=dict(p.gear_ratios),
-        clutch_radius_m=p.clutch_radius_m, clamp_force_max_n=p.clamp_force_max_n)
+        clutch_radius_m=p.clutch_radius_m, clamp_force_max_n=p.clamp_force_max_n,
+        clutch_mu_stick=p.mu_stick, clutch_mu_slip=p.mu_slip,
+        stribeck_speed_rad_s=p.stribeck_speed_rad_s)

@@ -443,13 +443,13 @@ static bool is_event_mode(int32_t mode)
     return is_control_mode(mode) || (mode == ECU_MODE_REENGAGE);
 }
 
-/* reads the inputs and pushes them onto the histories of *w */
 /* the clamp request for a torque capacity, at the friction learnt */
 static int64_t clamp_for(int64_t tc_unm, const ecu_state_t *w, const ecu_cal_t *cal)
 {
     return scaled_clamp(clamp_command(tc_unm, cal), w->friction_scale_q12, cal);
 }
 
+/* reads the inputs and pushes them onto the histories of *w */
 static void read_signals(ecu_state_t *w, const ecu_inputs_t *x, const ecu_cal_t *cal,
                          signals_t *s)
 {
