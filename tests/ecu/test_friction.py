@@ -6,6 +6,7 @@ calibrated gets the clamp its torque needs."""
 import pytest
 
 from ecu.calibration import calibrate
+from ecu.core import EcuInputs, initial_state, step
 from ecu.friction import (
     FRICTION_SCALE_MAX_Q12,
     FRICTION_SCALE_MIN_Q12,
@@ -14,6 +15,7 @@ from ecu.friction import (
     friction_scale,
     scaled_clamp,
 )
+from ecu.modes import IDLE
 from hil.analysis.kpi import trace_kpis
 from hil.rig.mil import run
 from hil.vehicle import vehicle_data
@@ -113,9 +115,6 @@ def test_the_factor_learnt_in_one_event_carries_into_idle_and_the_next():
     """Nothing tells the ECU a clutch is strong before its first slip (S1 at +15 %: 11.0 %
     first peak learning from mu_c, 4.3 % as nominal when the factor is known), so the factor
     is state, kept between events, not reset at idle."""
-    from ecu.core import EcuInputs, initial_state, step
-    from ecu.modes import IDLE
-
     fresh = initial_state(FF)
     st = fresh._replace(mode=IDLE, filled=1000, good_count=1000, friction_scale_q12=3560,
                         wheel_hist=(8000,) * len(fresh.wheel_hist),
