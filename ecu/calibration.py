@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ecu.event_constants import event_constants
-from ecu.limits import LIMITS, SUPPORTED_PERIODS_US, CalibrationError, check
+from ecu.limits import LIMITS, CalibrationError, check, check_choices
 from ecu.units import (
     ACCEL_LSB,
     CLAMP_LSB_N,
@@ -114,8 +114,9 @@ class GearCal:
     # the clutch torque per wheel acceleration while it slips, Ic/n: uNm per mrad/s^2, Q8
     # (the feed-forward law's extra torque for a raised desired acceleration)
     jwn_q8: int = 0
-    # the micro-slip target's share in this gear, Q8 (controller.slip_error)
-    slip_target_q8: int = 256
+    # the micro-slip target's share in this gear (controller.slip_error), and its fall's rate
+    slip_target_q8: int = 256  # in re-engagement, a factor on slip_release_q16 (both Q8)
+    slip_release_q8: int = 256
 
 
 @dataclass(frozen=True)
@@ -154,7 +155,8 @@ class Calibration:
     pedal_rate_threshold_raw: int  # pedal LSBs within the window
     debounce_steps: int
     backlash_accel_threshold: int  # mrad/s^2: pre-event y at or below -> backlash mode
-    control_steps: int  # steps of I-control before re-engagement
+    control_steps: int  # steps of I-control before re-engagement (fewer for a large tip-in:
+    # controller.control_steps_for)
     tip_out_margin_q8: int  # tip-out capacity / locked torque while the torque falls, Q8
     torque_settled_cnm: int  # engine torque change per step below which it has settled
     torque_follow_cnm: int  # a pedal event's engine torque change over the event window
@@ -191,6 +193,11 @@ class Calibration:
     slip_kp_unm: int = 0
     slip_release_q16: int = 65536
     slip_push_max_q8: int = 0  # controller.slip_push: 0 = no limit
+    # a tip-in's control shortens a period per control_cnm_per_step (0: never) of its torque
+    # step above control_knee_cnm, to control_min_steps (controller.control_steps_for)
+    control_knee_cnm: int = 0
+    control_cnm_per_step: int = 0
+    control_min_steps: int = 0
     # clamp-force servo (controller.servo_command, servo_engaged): 0 is open loop
     actuator_kf_q8: int = 0
     servo_gate_q8: int = 0
@@ -267,7 +274,7 @@ def calibrate(v: VehicleData, task_period_s: float = 0.010, *, mu_c: float = 0.3
     README) or ``inside`` (Tc = integral K(t)*e). ``law`` is ``paper`` (the paper's
     controller: full clamp at idle, the I-law alone, one gain table for every gear) or
     ``feedforward`` (:func:`_feedforward_law`)."""
-    _check_choices(task_period_s, schedule, gain_form)
+    check_choices(task_period_s, schedule, gain_form)
     if law not in ("paper", "feedforward"):
         raise CalibrationError(f"law {law!r}: expected paper or feedforward")
     robust = law == "feedforward"
@@ -329,9 +336,11 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     def rate(q16: int) -> int:  # a fraction per step
         return max(1, int(round(q16 * per)))
 
-    # the micro-slip target's share per gear (the shunt's damper, the hump's source): above 1st
-    # the first peak has margin and the hump not (T50 5.2 / 7.8 %); swept in docs/ecu.md
-    gears = tuple(replace(g, slip_target_q8={1: 256, 2: 218}.get(g.gear, 230)) for g in cal.gears)
+    # per gear (docs/ecu.md): the micro-slip target's share (above 1st the first peak has
+    # margin, the hump not) and its fall: 3rd gear slips at its target as control ends, so it
+    # closes as the target falls; over 0.67 s, not 0.49, T50's hump 7.6 -> 4.3 %
+    gears = tuple(replace(g, slip_target_q8={1: 256, 2: 218}.get(g.gear, 230),
+                          slip_release_q8=186 if g.gear >= 3 else 256) for g in cal.gears)
     return replace(
         cal, gears=gears, law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
         gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
@@ -342,9 +351,11 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         control_steps=max(1, int(round(72 / per))),  # 0.72 s of control before re-engaging
         slip_target_raw=352, slip_kp_unm=10_653,  # 9.2 rad/s micro-slip, 0.41 N m per rad/s
         slip_release_q16=rate(1_349),  # the micro-slip target falls to 0 over 0.49 s
-        # 6.25 %: swept on the matrix (docs/ecu.md); below ~5 % a large slip no longer closes
-        # in control and humps later
-        slip_push_max_q8=16,
+        slip_push_max_q8=16,  # 6.25 %: swept on the matrix (docs/ecu.md)
+        # a tip-in's step above 40 N m (T50's: no hump margin) ends control a period earlier
+        # per 6 N m, to 0.60 s: a larger slip, a larger hump budget (docs/ecu.md)
+        control_knee_cnm=4000, control_cnm_per_step=max(1, int(round(600 * per))),
+        control_min_steps=max(1, int(round(60 / per))),
         actuator_kf_q8=384,  # 1.5: a 0.1 s actuator then follows like 40 ms
         servo_gate_q8=_q(cal.task_period_us * 1e-6 / SERVO_MIN_LAG_S, 8),
         servo_evidence_raw=1000,  # 100 N moved: a period's delay makes one step look stuck
@@ -368,17 +379,6 @@ def _friction_learning(cal: Calibration) -> dict[str, Any]:
         friction_if_unm=int(round(v["flywheel_inertia_kg_m2"] * SLIP_LSB_RAD_S / period_s / UNM)),
         friction_stribeck_q16=_q(4096 * stribeck * SLIP_LSB_RAD_S, 16),
         friction_deadband_q12=82)  # 2 %: ~5x the estimate's spread on the nominal clutch
-
-
-def _check_choices(task_period_s: float, schedule: str, gain_form: str) -> None:
-    us = task_period_s * 1e6
-    if round(us) not in SUPPORTED_PERIODS_US or abs(round(us) - us) > 1e-6:
-        raise CalibrationError(f"task period {task_period_s * 1e3:g} ms: expected "
-                               f"{' or '.join(f'{p // 1000}' for p in SUPPORTED_PERIODS_US)} ms")
-    if schedule not in ("paper", "constant"):
-        raise CalibrationError(f"schedule {schedule!r}: expected paper or constant")
-    if gain_form not in ("after", "inside"):
-        raise CalibrationError(f"gain_form {gain_form!r}: expected after or inside")
 
 
 def _gear_table(v: VehicleData, gear_scaling: bool = False) -> tuple[GearCal, ...]:

@@ -37,6 +37,9 @@ UNITS = {
     "ff_ramp_tip_out_q16": "fraction per period, Q16", "slip_target_raw": "0.25 rpm",
     "slip_kp_unm": "1e-6 N m per 0.25 rpm", "slip_release_q16": "fraction per period, Q16",
     "slip_push_max_q8": "fraction of the feed-forward torque, Q8 (0: no limit)",
+    "control_knee_cnm": "0.01 N m of engine torque step",
+    "control_cnm_per_step": "0.01 N m of step per period less control (0: off)",
+    "control_min_steps": "task periods",
     "actuator_kf_q8": "0.1 N per 0.1 N of force error, Q8 (0: open loop)",
     "servo_gate_q8": "the servo acts below this response per period, Q8 of the error",
     "servo_evidence_raw": "0.1 N the actuator must have moved before the gate opens",
@@ -53,6 +56,7 @@ GEAR_UNITS = {
     "gt_q16": "mrad/s^2 per 0.01 N m, Q16", "ifn_q8": "1e-6 N m per mrad/s^2, Q8",
     "gain_scale_q8": "factor, Q8", "slip_scale_q8": "factor, Q8",
     "jwn_q8": "1e-6 N m per mrad/s^2, Q8", "slip_target_q8": "factor, Q8",
+    "slip_release_q8": "factor, Q8",
 }
 
 

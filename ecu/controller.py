@@ -25,9 +25,9 @@ from ecu.fixed import clamp, mul_shift_round, sat_s32
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_response",
-           "clamp_command", "closing_too_fast", "corrected_torque", "feedforward_torque",
-           "gain", "idle_clamp", "integrate", "integrator_for", "locked_torque",
-           "reengage_accel_offset",
+           "clamp_command", "closing_too_fast", "control_steps_for", "corrected_torque",
+           "feedforward_torque", "gain", "idle_clamp", "integrate", "integrator_for",
+           "locked_torque", "reengage_accel_offset",
            "servo_command", "servo_engaged", "slip_closing", "slip_error", "slip_push",
            "slip_torque",
            "tip_out_feedforward", "torque_from_integrator"]
@@ -102,6 +102,24 @@ def clamp_command(tc_unm: int, cal: Calibration) -> int:
     return clamp(mul_shift_round(tc_unm, cal.clamp_per_unm_q32, 32), 0, cal.clamp_max_raw)
 
 
+def control_steps_for(event_mode: int, torque_step_cnm: int, cal: Calibration) -> int:
+    """The periods an event controls for before re-engaging: a tip-out ``control_steps``, a
+    tip-in for its engine torque step (cN m, the torque now less the one before the event)
+    ``control_steps`` less a period
+    per ``control_cnm_per_step`` above ``control_knee_cnm``, at least ``control_min_steps``
+    (never more than ``control_steps``). The closing spends If x slip of angular momentum
+    as clutch torque above the locked torque; a large step slips more, and its hump budget,
+    5 % of the step, is larger: S1 (80 N m) closes its 17 rad/s within 1.5 s only starting
+    earlier, T50 (40 N m) humps if it does."""
+    if cal.control_cnm_per_step <= 0 or event_mode == TIP_OUT:
+        return cal.control_steps
+    excess = clamp(torque_step_cnm - cal.control_knee_cnm, 0, 1 << 24)
+    shortest = cal.control_min_steps if cal.control_min_steps < cal.control_steps \
+        else cal.control_steps
+    return clamp(cal.control_steps - excess // cal.control_cnm_per_step, shortest,
+                 cal.control_steps)
+
+
 def reengage_accel_offset(previous: int, slip_raw: int, escalate: bool,
                           cal: Calibration) -> int:
     """Next extra desired acceleration (mrad/s^2) of the re-engagement: ``du_max`` while the
@@ -151,11 +169,14 @@ def slip_error(slip_raw: int, reengage_steps: int | None, cal: Calibration,
     """How far the slip's magnitude is above the micro-slip target (slip LSB, either sign);
     the target falls to 0 over the re-engagement (``reengage_steps`` into it; None before).
     More capacity closes a slip of either sign, so both count by magnitude. The target is
-    the gear's share (:attr:`GearCal.slip_target_q8`) of ``slip_target_raw``."""
+    the gear's share (:attr:`GearCal.slip_target_q8`) of ``slip_target_raw``, falling at
+    its factor (:attr:`GearCal.slip_release_q8`) of ``slip_release_q16``."""
     target = mul_shift_round(cal.slip_target_raw,
                              gear.slip_target_q8 if gear is not None else 256, 8)
     if reengage_steps is not None:
-        left = clamp(65536 - reengage_steps * cal.slip_release_q16, 0, 65536)
+        rate = mul_shift_round(cal.slip_release_q16,
+                               gear.slip_release_q8 if gear is not None else 256, 8)
+        left = clamp(65536 - reengage_steps * rate, 0, 65536)
         target = mul_shift_round(target, left, 16)
     magnitude = slip_raw if slip_raw >= 0 else -slip_raw
     return clamp(magnitude - target, -32767, 32767)

@@ -7,21 +7,20 @@ in-process simulation or the CAN node, with identical results.
 Sequence of one event (modes are the DBC's ``EcuMode``):
 
 IDLE (full clamp) -> TIP_IN / TIP_IN_BACKLASH / TIP_OUT on a debounced pedal rate: the I-law
-runs for ``control_steps`` -> REENGAGE: the I-law goes on, at the gain it ended with, towards
-a slightly higher acceleration that closes the slip (escalating without a cap after
-``reengage_escalate_steps``); once the slip stays under ``lock_slip_raw`` for
-``lock_confirm_steps`` the clamp ramps back to full -> IDLE. After ``reengage_timeout_steps``
-the clamp ramps to full whatever the slip: the bound on relock for any calibration.
+runs for ``control_steps`` (fewer after a large tip-in) -> REENGAGE: the I-law goes on, at
+the gain it ended with, towards a slightly higher acceleration that closes the slip
+(escalating without a cap after ``reengage_escalate_steps``); once the slip stays under
+``lock_slip_raw`` for ``lock_confirm_steps`` the clamp ramps back to full -> IDLE. After
+``reengage_timeout_steps`` the clamp ramps to full whatever the slip: the bound on relock.
 
 Through events the clutch's friction is learnt (:mod:`ecu.friction`) and scales every clamp.
 
 Faults: if the pedal, engine, wheel-speed or transmission inputs are invalid (the receiver's
 E2E, timeout and range checks) the ECU drops any intervention, ramps the clamp back to full
 and reports FAULT; it returns to IDLE after ``recover_steps`` good cycles at full clamp. An
-invalid gradient only sets its flag (the estimate assumes a level road).
-
-Limits: one event at a time (a pedal event during an intervention is ignored until IDLE);
-gears without calibration (neutral, 4th+) never intervene.
+invalid gradient only sets its flag (the estimate assumes a level road). Limits: one event
+at a time (a pedal event during an intervention is ignored until IDLE); gears without
+calibration (neutral, 4th+) never intervene.
 """
 
 from __future__ import annotations
@@ -35,6 +34,7 @@ from ecu.controller import (
     actuator_response,
     clamp_command,
     closing_too_fast,
+    control_steps_for,
     corrected_torque,
     feedforward_torque,
     gain,
@@ -271,7 +271,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         tc = clamp(mul_shift_round(locked_torque(s.tf_cnm, s.y, gear), start, 8), 0, TC_MAX_UNM)
         return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,
                           feedforward=False, integ=0, tc_unm=tc, ff_start_unm=tc,
-                          clamp_raw=_clamp_for(tc, w, cal))
+                          event_tf_cnm=s.torque_hist[0], clamp_raw=_clamp_for(tc, w, cal))
     if event == TIP_OUT:
         tc = tip_out_feedforward(s.tf_cnm, s.u, gear, cal)
     else:  # bumpless: the torque the locked clutch carries now, Tf - If*n*y
@@ -310,7 +310,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         tc = torque_from_integrator(integ, k, cal)
     w = w._replace(gain=k, integ=integ, tc_unm=tc, clamp_raw=_clamp_for(tc, w, cal),
                    feedforward=feedforward)
-    if w.steps >= cal.control_steps:
+    if w.steps >= control_steps_for(w.event_mode, s.tf_cnm - w.event_tf_cnm, cal):
         w = w._replace(mode=REENGAGE, steps=0, reengage_du=0,
                        ramping=s.lock_count >= cal.lock_confirm_steps)
     return w

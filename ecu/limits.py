@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from ecu.calibration import Calibration
 
-__all__ = ["LIMITS", "SUPPORTED_PERIODS_US", "CalibrationError", "check"]
+__all__ = ["LIMITS", "SUPPORTED_PERIODS_US", "CalibrationError", "check", "check_choices"]
 
 
 class CalibrationError(ValueError):
@@ -60,6 +60,9 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "ff_ramp_tip_out_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
     "slip_release_q16": (1, 65_536, "a fall of 1 to 65536 periods"),
     "slip_push_max_q8": (0, 256, "0 (no limit) to 1.0 of the feed-forward torque"),
+    "control_knee_cnm": (0, 100_000, "0 to 1000 N m of engine torque step"),
+    "control_cnm_per_step": (0, 100_000, "0 (off) to 1000 N m of step per period"),
+    "control_min_steps": (0, 100_000, "0 to 1000 s at 10 ms"),
     "actuator_kf_q8": (0, 1024, "0 (open loop) to 4.0: above it the nominal actuator rings"),
     "servo_gate_q8": (0, 256, "0 (never) to 1.0 (any actuator that lags at all)"),
     "servo_evidence_raw": (0, 65_535, "0 to a full clamp's travel"),
@@ -101,7 +104,20 @@ def check(cal: Calibration) -> None:
     for g in cal.gears:
         if not 0 <= g.gear <= 14 or min(g.gf_q16, g.gt_q16, g.ifn_q8, g.jwn_q8) < 0 \
                 or not 0 <= g.gain_scale_q8 <= 4096 or not 0 <= g.slip_scale_q8 <= 4096 \
-                or not 0 <= g.slip_target_q8 <= 256:
+                or not 0 <= g.slip_target_q8 <= 256 or not 1 <= g.slip_release_q8 <= 1024:
             raise CalibrationError(f"calibration gear {g.gear}: expected a gear 0 to 14, "
-                                   f"non-negative gains, factors of 0 to 16.0 and a slip "
-                                   f"target share of 0 to 1.0")
+                                   f"non-negative gains, factors of 0 to 16.0, a slip "
+                                   f"target share of 0 to 1.0 and its fall's factor of "
+                                   f"1/256 to 4.0")
+
+
+def check_choices(task_period_s: float, schedule: str, gain_form: str) -> None:
+    """The choices :func:`ecu.calibration.calibrate` takes, or a CalibrationError."""
+    us = task_period_s * 1e6
+    if round(us) not in SUPPORTED_PERIODS_US or abs(round(us) - us) > 1e-6:
+        raise CalibrationError(f"task period {task_period_s * 1e3:g} ms: expected "
+                               f"{' or '.join(f'{p // 1000}' for p in SUPPORTED_PERIODS_US)} ms")
+    if schedule not in ("paper", "constant"):
+        raise CalibrationError(f"schedule {schedule!r}: expected paper or constant")
+    if gain_form not in ("after", "inside"):
+        raise CalibrationError(f"gain_form {gain_form!r}: expected after or inside")

@@ -2,8 +2,7 @@
 
 Plain, readable physics units (rad/s^2, N m, N, s) and the same state machine as
 :mod:`ecu.core`, driven by the same raw inputs and the same :class:`Calibration` (its integer
-constants converted back to physical values here, so both implement one design). Not used by
-any node: it shows the fixed-point code implements the design."""
+constants converted back to physical values, so both implement one design). No node uses it."""
 
 from __future__ import annotations
 
@@ -26,11 +25,11 @@ from ecu.controller import RESPONSE_SUM_MAX
 from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 from ecu.reference_friction import applied_friction, learnt_friction
+from ecu.reference_phase import control_periods
 from ecu.signals import ACCEL_LIMIT
 
 __all__ = ["ReferenceEcu", "ReferenceOutputs"]
 _EVENT_MODES = (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE)  # the friction is learnt in them
-
 _WHEEL_LSB = 0.0025
 
 
@@ -82,6 +81,7 @@ class ReferenceEcu:
     lag_n: float = 0.0  # ... and how far it was from the request then
     speed_prev: float | None = None  # engine speed last period, rad/s
     friction: float = 1.0  # mu_c / the friction learnt
+    event_tf: float = 0.0  # N m, the engine torque before the event
 
     def __post_init__(self) -> None:
         c = self.cal
@@ -110,9 +110,8 @@ class ReferenceEcu:
         c = self.cal
         if c.idle_margin_q8 <= 0 or g is None:
             return full
-        carried = abs(tf - g[2] * y)
-        return self._clamp_for(carried * c.idle_margin_q8 / 256.0 + c.idle_offset_unm * UNM,
-                               full)
+        return self._clamp_for(abs(tf - g[2] * y) * c.idle_margin_q8 / 256.0
+                               + c.idle_offset_unm * UNM, full)
 
     def _ff(self, g: tuple[float, float, float] | None, tf: float, u: float, du: float) -> float:
         """The feed-forward law's torque: from its start to the desired acceleration's."""
@@ -142,11 +141,11 @@ class ReferenceEcu:
 
     def _slip_error(self, slip_raw: int, reengaging: bool) -> float:
         """|slip| above the gear's micro-slip target, in slip LSB (falling to 0 re-engaging)."""
-        c = self.cal
-        gear = c.gear(self.gear_raw)
+        c, gear = self.cal, self.cal.gear(self.gear_raw)
         target = c.slip_target_raw * (gear.slip_target_q8 if gear is not None else 256) / 256.0
-        if reengaging:
-            target *= min(max(1.0 - self.steps * c.slip_release_q16 / 65536.0, 0.0), 1.0)
+        if reengaging:  # the gear's factor (Q8) on the fall's rate (Q16)
+            target *= min(max(1.0 - self.steps * c.slip_release_q16 * (
+                gear.slip_release_q8 if gear is not None else 256) / 2.0**24, 0.0), 1.0)
         return abs(slip_raw) - target
 
     def _slip_torque(self, slip_raw: int, reengaging: bool) -> float:
@@ -325,6 +324,7 @@ class ReferenceEcu:
             start = c.ff_start_tip_out_q8 if event == TIP_OUT else c.ff_start_q8
             self.tc_nm = self.ff_start = max(0.0, tf - g[2] * y) * start / 256.0
             self.integ, self.feedforward, self.ramping, self.du = 0.0, False, False, 0.0
+            self.event_tf = self.torque[0]
             self.clamp_n = self._clamp_for(self.tc_nm, full)
             return
         self.feedforward = event == TIP_OUT
@@ -357,7 +357,7 @@ class ReferenceEcu:
         if c.law != LAW_FEEDFORWARD:
             self.tc_nm = self._torque(k)
         self.clamp_n = self._clamp_for(self.tc_nm, full)
-        if self.steps >= c.control_steps:
+        if self.steps >= control_periods(c, self.event_mode, tf - self.event_tf):
             self.mode, self.steps, self.du = REENGAGE, 0, 0.0
             self.ramping = self.lock_count >= c.lock_confirm_steps
 

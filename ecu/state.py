@@ -43,6 +43,7 @@ class EcuState(NamedTuple):
     slip_prev_raw: int = 0  # the slip last period (0.25 rpm): how fast it closes
     speed_prev_raw: int = -1  # EngineSpeed last period (0.25 rpm; -1: invalid)
     friction_scale_q12: int = 4096  # mu_c / the friction learnt (ecu.friction), Q12
+    event_tf_cnm: int = 0  # engine torque before the event (the torque window's oldest)
 
 
 def history_lengths(cal: Calibration) -> tuple[int, int, int]:

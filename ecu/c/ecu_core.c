@@ -206,6 +206,20 @@ static int64_t clamp_command(int64_t tc_unm, const ecu_cal_t *cal)
     return clamp(mul_shift_round(tc_unm, cal->clamp_per_unm_q32, 32), 0, cal->clamp_max_raw);
 }
 
+/* controller.control_steps_for: fewer periods of control after a large tip-in */
+static int64_t control_steps_for(int64_t event_mode, int64_t torque_step_cnm, const ecu_cal_t *cal)
+{
+    int64_t steps = cal->control_steps;
+    if ((cal->control_cnm_per_step > 0) && (event_mode != ECU_MODE_TIP_OUT)) {
+        int64_t excess = clamp(torque_step_cnm - cal->control_knee_cnm, 0, 16777216);
+        int64_t shortest = (cal->control_min_steps < cal->control_steps) ? cal->control_min_steps
+                                                                         : cal->control_steps;
+        steps = clamp(cal->control_steps - (excess / cal->control_cnm_per_step), shortest,
+                      cal->control_steps);
+    }
+    return steps;
+}
+
 static int64_t reengage_accel_offset(int64_t previous, int64_t slip_raw, bool escalate,
                                      const ecu_cal_t *cal)
 {
@@ -258,7 +272,9 @@ static int64_t slip_error(int64_t slip_raw, int64_t reengage_steps, const ecu_ca
     int64_t target = mul_shift_round(cal->slip_target_raw, (g != NULL) ? g->slip_target_q8 : 256,
                                      8);
     if (reengage_steps >= 0) {
-        int64_t left = clamp(65536 - reengage_steps * cal->slip_release_q16, 0, 65536);
+        int64_t rate = mul_shift_round(cal->slip_release_q16,
+                                       (g != NULL) ? g->slip_release_q8 : 256, 8);
+        int64_t left = clamp(65536 - (reengage_steps * rate), 0, 65536);
         target = mul_shift_round(target, left, 16);
     }
     return clamp(abs64(slip_raw) - target, -32767, 32767);
@@ -587,6 +603,7 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
         w->integ = 0;
         w->tc_unm = narrow(tc);
         w->ff_start_unm = narrow(tc);
+        w->event_tf_cnm = w->torque_hist[0];
         w->clamp_raw = narrow(clamp_for(tc, w, cal));
         return;
     }
@@ -655,7 +672,7 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
     w->tc_unm = narrow(tc);
     w->clamp_raw = narrow(clamp_for(tc, w, cal));
     w->feedforward = feedforward;
-    if (w->steps >= cal->control_steps) {
+    if (w->steps >= control_steps_for(w->event_mode, s->tf_cnm - w->event_tf_cnm, cal)) {
         w->mode = ECU_MODE_REENGAGE;
         w->steps = 0;
         w->reengage_du = 0;
@@ -794,6 +811,7 @@ bool ecu_init(ecu_state_t *st, const ecu_cal_t *cal)
     st->slip_prev_raw = 0;
     st->speed_prev_raw = -1;
     st->friction_scale_q12 = ECU_FRICTION_SCALE_ONE_Q12;
+    st->event_tf_cnm = 0;
     return true;
 }
 

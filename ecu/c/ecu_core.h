@@ -40,6 +40,7 @@ typedef struct {
     int32_t slip_scale_q8; /* the slip-closing integral's factor, Q8 */
     int32_t jwn_q8;        /* Ic/n: uNm per mrad/s^2, Q8 */
     int32_t slip_target_q8; /* the micro-slip target's share in this gear, Q8 */
+    int32_t slip_release_q8; /* its fall's rate re-engaging, a factor on slip_release_q16, Q8 */
 } ecu_gear_cal_t;
 
 /* The calibration: the fields of ecu.calibration.Calibration (same names, same units). */
@@ -97,6 +98,9 @@ typedef struct {
     int32_t slip_kp_unm;
     int32_t slip_release_q16;
     int32_t slip_push_max_q8;
+    int32_t control_knee_cnm;
+    int32_t control_cnm_per_step;
+    int32_t control_min_steps;
     int32_t actuator_kf_q8;
     int32_t servo_gate_q8;
     int32_t servo_evidence_raw;
@@ -182,6 +186,7 @@ typedef struct {
     int32_t slip_prev_raw;   /* the slip last period (0.25 rpm): how fast it closes */
     int32_t speed_prev_raw;  /* EngineSpeed last period (0.25 rpm; -1: invalid) */
     int32_t friction_scale_q12; /* mu_c / the friction learnt, Q12 (4096: as calibrated) */
+    int32_t event_tf_cnm;    /* engine torque before the event (the torque window's oldest) */
 } ecu_state_t;
 
 /* Power-up state: INIT at full clamp. Returns false if the calibration's windows do not fit

@@ -102,15 +102,22 @@ def apply(base: Calibration, x: Sequence[float]) -> Calibration:
         slip_release_q16=max(1, int(round(65536 / max(1.0, v["slip_release_s"] * steps)))))
 
 
+#: a missed target of the nominal car counts this many corner-case misses: the nominal car is
+#: the one driven every day and its targets are the issue's first (shunt 3 %, relock 1.5 s);
+#: with equal weights the search traded 6 more nominal misses for 10 fewer corner ones
+NOMINAL_WEIGHT = 10.0
+
+
 def score(results: Sequence[tuple[robust.RobustCase, dict[str, Any]]]) -> float:
-    """Lower is better: one per missed target plus its squared excess, at most 1 (so a miss
-    the physics forces, a slow actuator's tip-out 3-4x over its limit, cannot outweigh
-    several nominal misses a calibration can avoid: with the excess alone the search traded
-    nine nominal misses for a smaller tip-out excess), then clutch wear and lock-up jerk."""
+    """Lower is better: one per missed target (:data:`NOMINAL_WEIGHT` on the nominal car)
+    plus its squared excess, at most 1 (so a miss the physics forces, a slow actuator's
+    tip-out 3-4x over its limit, cannot outweigh several nominal misses a calibration can
+    avoid: with the excess alone the search traded nine nominal misses for a smaller tip-out
+    excess), then clutch wear and lock-up jerk."""
     total = 0.0
-    for lim, _case, value in robust.violations(results):
+    for lim, case, value in robust.violations(results):
         excess = 1.0 if value is None else min(1.0, (value / lim.worst - 1.0) ** 2)
-        total += 1.0 + excess
+        total += (1.0 + excess) * (NOMINAL_WEIGHT if case.perturbation == "nominal" else 1.0)
     wear = float(np.mean([k.get("slip_energy_j") or 0.0 for _, k in results]))
     jerk = float(np.mean([k.get("lockup_jerk_m_s3") or 0.0 for _, k in results]))
     return total + 0.05 * wear / 1410.0 + 0.02 * jerk

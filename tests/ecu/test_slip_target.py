@@ -39,3 +39,25 @@ def test_a_gentle_tip_in_in_second_gear_no_longer_humps_past_the_target():
     assert full["hump_pct"] > 5.0 > shared["hump_pct"]
     assert shared["shunt_pct"] < 1.0
     assert shared["relock_s"] <= full["relock_s"] + 0.02
+
+
+def test_third_gears_target_falls_slower_than_the_lower_gears():
+    factors = {g.gear: g.slip_release_q8 for g in FF.gears}
+    assert factors[1] == factors[2] == 256 and 0 < factors[3] < 256
+    third, first = FF.gear(3), FF.gear(1)
+    steps = 30  # into the re-engagement
+    target3 = 1000 - slip_error(1000, steps, FF, third)
+    target1 = 1000 - slip_error(1000, steps, FF, first)
+    whole3 = 1000 - slip_error(1000, None, FF, third)
+    whole1 = 1000 - slip_error(1000, None, FF, first)
+    assert target3 / whole3 > target1 / whole1 > 0.0  # a larger share of it left
+
+
+def test_a_gentle_tip_in_in_third_gear_closes_over_the_slower_fall_without_a_hump():
+    """T50 in 3rd gear slips at its target when control ends, so it closes as the target
+    falls: over 0.49 s a 7.59 % hump, over 0.67 s 4.33 % (measured), relocked by 1.35 s."""
+    t50 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=3, torque_to_nm=50.0)
+    fast = FF.with_changes(gears=tuple(replace(g, slip_release_q8=256) for g in FF.gears))
+    slow, quick = (trace_kpis(run(t50, cal)) for cal in (FF, fast))
+    assert quick["hump_pct"] > 7.0 and slow["hump_pct"] < 5.0
+    assert quick["relock_s"] < slow["relock_s"] <= 1.5

@@ -111,7 +111,8 @@ def corner_calibrations() -> dict[str, object]:
     gain (the window difference's limit; with a backlash threshold of 48 = 8 x a steady
     drift of 6, its equality), a very high
     gain (full clamp while slipping), a feed-forward law with a huge micro-slip target
-    and a ramp that divides 65536, and one with the clamp-force servo on."""
+    and a ramp that divides 65536, one with the clamp-force servo on, and one whose control
+    phase shortens to its floor on S1."""
     cals = calibrations()
     paper, ff = cals["paper-constant-10ms"], cals["feedforward-10ms"]
     return {
@@ -126,6 +127,8 @@ def corner_calibrations() -> dict[str, object]:
         "ff-servo-ungated": ff.with_changes(servo_gate_q8=256, servo_evidence_raw=0),
         "ff-servo-half-gate": ff.with_changes(servo_gate_q8=128, servo_evidence_raw=1),
         "ff-servo-evidence": ff.with_changes(servo_evidence_raw=first_move(ff)),
+        "ff-short-control": ff.with_changes(control_knee_cnm=0, control_cnm_per_step=100,
+                                            control_min_steps=40),
     }
 
 
@@ -295,8 +298,8 @@ MUTANTS = [
      "                                   cal->idle_offset_unm,",
      "mul_shift_round(carried, cal->idle_margin_q8, 8) +\n"
      "                                   0,"),
-    ("slip target release", "int64_t left = clamp(65536 - reengage_steps * cal->slip_release_q16",
-     "int64_t left = clamp(65535 - reengage_steps * cal->slip_release_q16"),
+    ("slip target release", "int64_t left = clamp(65536 - (reengage_steps * rate)",
+     "int64_t left = clamp(65535 - (reengage_steps * rate)"),
     ("lock band", "locked = (-(int64_t)cal->lock_slip_raw <= s->slip)",
      "locked = (-(int64_t)cal->lock_slip_raw < s->slip)"),
     ("torque offset",
@@ -311,8 +314,15 @@ MUTANTS = [
     ("feed-forward settle", "* ramp_q16(w, cal) >= 65536;", "* ramp_q16(w, cal) > 65536;"),
     ("tip-out feed-forward kept", "    } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < ",
      "    } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm <= "),
-    ("control time", "if (w->steps >= cal->control_steps) {",
-     "if (w->steps > cal->control_steps) {"),
+    ("control time", "if (w->steps >= control_steps_for(",
+     "if (w->steps > control_steps_for("),
+    ("control phase never shortened", "steps = clamp(cal->control_steps - (excess /",
+     "steps = clamp(cal->control_steps - (0 * excess /"),
+    ("control phase's floor ignored", "steps = clamp(cal->control_steps - (excess / "
+     "cal->control_cnm_per_step), shortest,", "steps = clamp(cal->control_steps - (excess / "
+     "cal->control_cnm_per_step), 0,"),
+    ("event torque not kept", "w->event_tf_cnm = w->torque_hist[0];",
+     "w->event_tf_cnm = w->torque_hist[1];"),
     ("timeout never", "bool overdue = w->steps >= cal->reengage_timeout_steps;",
      "bool overdue = w->steps > cal->reengage_timeout_steps;"),
     ("ramping needs lock",
@@ -339,6 +349,8 @@ MUTANTS = [
      "return slip_torque_unm;"),
     ("slip target share ignored", "(g != NULL) ? g->slip_target_q8 : 256,",
      "(g != NULL) ? 256 : 256,"),
+    ("slip release factor ignored", "(g != NULL) ? g->slip_release_q8 : 256, 8);",
+     "(g != NULL) ? 256 : 256, 8);"),
 ]
 
 

@@ -85,6 +85,21 @@ def test_the_knobs_land_in_the_calibration_in_its_units():
     assert len(x) == len(tune.PARAMETERS)
 
 
+def test_a_missed_nominal_target_outweighs_several_corner_misses():
+    """The score counts a nominal miss NOMINAL_WEIGHT times: a calibration that meets the
+    nominal car's relock target and misses it on a heavy car beats the reverse."""
+    late = {"relock_s": 2.7}  # a miss on any car
+    nominal_miss = [(_case("S1/g1/nominal"), late), (_case("S1/g1/gross"), {"relock_s": 1.0})]
+    corner_misses = [(_case("S1/g1/nominal"), {"relock_s": 1.0})] + [
+        (_case(f"S1/g1/{p}"), late) for p in ("gross", "curb", "grade+5%")]
+    assert 1.0 < tune.NOMINAL_WEIGHT
+    assert tune.score(corner_misses) < tune.score(nominal_miss)
+    one = tune.score([(_case("S1/g1/gross"), late)]) - tune.score([(_case("S1/g1/gross"),
+                                                                     {"relock_s": 1.0})])
+    assert tune.score(nominal_miss) - tune.score(corner_misses[:1]) == pytest.approx(
+        tune.NOMINAL_WEIGHT * one)
+
+
 def test_the_tuner_is_deterministic_for_its_seed():
     base = build_calibration({"law": "feedforward"})
     cases = robust.cases(["S1"], [1], ["nominal"])
