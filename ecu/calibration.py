@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ecu.event_constants import event_constants
+from ecu.gear_choices import feedforward_gears
 from ecu.limits import LIMITS, CalibrationError, check, check_choices
 from ecu.units import (
     ACCEL_LSB,
@@ -117,6 +118,7 @@ class GearCal:
     # the micro-slip target's share in this gear (controller.slip_error), and its fall's rate
     slip_target_q8: int = 256  # in re-engagement, a factor on slip_release_q16 (both Q8)
     slip_release_q8: int = 256
+    control_cut_q8: int = 256  # the control phase's cuts here, Q8 (controller.control_steps_for)
 
 
 @dataclass(frozen=True)
@@ -336,13 +338,8 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     def rate(q16: int) -> int:  # a fraction per step
         return max(1, int(round(q16 * per)))
 
-    # per gear (docs/ecu.md): the micro-slip target's share (above 1st the first peak has
-    # margin, the hump not) and its fall: 3rd gear slips at its target as control ends, so it
-    # closes as the target falls; over 0.67 s, not 0.49, T50's hump 7.6 -> 4.3 %
-    gears = tuple(replace(g, slip_target_q8={1: 256, 2: 218}.get(g.gear, 230),
-                          slip_release_q8=186 if g.gear >= 3 else 256) for g in cal.gears)
     return replace(
-        cal, gears=gears, law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
+        cal, gears=feedforward_gears(cal.gears), law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
         gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
         idle_margin_q8=305, idle_offset_unm=24_602_864,  # 1.19 x the carried torque + 24.6 N m
         ff_start_q8=164, ff_ramp_q16=rate(8_697),  # tip-in: from 0.64 x carried, 75 ms ramp

@@ -56,7 +56,7 @@ GEAR_UNITS = {
     "gt_q16": "mrad/s^2 per 0.01 N m, Q16", "ifn_q8": "1e-6 N m per mrad/s^2, Q8",
     "gain_scale_q8": "factor, Q8", "slip_scale_q8": "factor, Q8",
     "jwn_q8": "1e-6 N m per mrad/s^2, Q8", "slip_target_q8": "factor, Q8",
-    "slip_release_q8": "factor, Q8",
+    "slip_release_q8": "factor, Q8", "control_cut_q8": "factor, Q8",
 }
 
 

@@ -102,22 +102,24 @@ def clamp_command(tc_unm: int, cal: Calibration) -> int:
     return clamp(mul_shift_round(tc_unm, cal.clamp_per_unm_q32, 32), 0, cal.clamp_max_raw)
 
 
-def control_steps_for(event_mode: int, torque_step_cnm: int, cal: Calibration) -> int:
+def control_steps_for(event_mode: int, torque_step_cnm: int, cal: Calibration,
+                      gear: GearCal | None = None) -> int:
     """The periods an event controls for before re-engaging: a tip-out ``control_steps``, a
     tip-in for its engine torque step (cN m, the torque now less the one before the event)
-    ``control_steps`` less a period
-    per ``control_cnm_per_step`` above ``control_knee_cnm``, at least ``control_min_steps``
-    (never more than ``control_steps``). The closing spends If x slip of angular momentum
+    ``control_steps`` less a period per ``control_cnm_per_step`` above ``control_knee_cnm``,
+    at least ``control_min_steps`` (never more than ``control_steps``), both cuts times the
+    gear's :attr:`GearCal.control_cut_q8`. The closing spends If x slip of angular momentum
     as clutch torque above the locked torque; a large step slips more, and its hump budget,
     5 % of the step, is larger: S1 (80 N m) closes its 17 rad/s within 1.5 s only starting
     earlier, T50 (40 N m) humps if it does."""
     if cal.control_cnm_per_step <= 0 or event_mode == TIP_OUT:
         return cal.control_steps
+    factor = gear.control_cut_q8 if gear is not None else 256
     excess = clamp(torque_step_cnm - cal.control_knee_cnm, 0, 1 << 24)
-    shortest = cal.control_min_steps if cal.control_min_steps < cal.control_steps \
-        else cal.control_steps
-    return clamp(cal.control_steps - excess // cal.control_cnm_per_step, shortest,
-                 cal.control_steps)
+    most = mul_shift_round(clamp(cal.control_steps - cal.control_min_steps, 0, 1 << 20),
+                           factor, 8)
+    cut = excess * factor // (cal.control_cnm_per_step * 256)
+    return cal.control_steps - clamp(cut, 0, clamp(most, 0, cal.control_steps))
 
 
 def reengage_accel_offset(previous: int, slip_raw: int, escalate: bool,

@@ -310,7 +310,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         tc = torque_from_integrator(integ, k, cal)
     w = w._replace(gain=k, integ=integ, tc_unm=tc, clamp_raw=_clamp_for(tc, w, cal),
                    feedforward=feedforward)
-    if w.steps >= control_steps_for(w.event_mode, s.tf_cnm - w.event_tf_cnm, cal):
+    if w.steps >= control_steps_for(w.event_mode, s.tf_cnm - w.event_tf_cnm, cal, s.gear):
         w = w._replace(mode=REENGAGE, steps=0, reengage_du=0,
                        ramping=s.lock_count >= cal.lock_confirm_steps)
     return w

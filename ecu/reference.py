@@ -357,7 +357,7 @@ class ReferenceEcu:
         if c.law != LAW_FEEDFORWARD:
             self.tc_nm = self._torque(k)
         self.clamp_n = self._clamp_for(self.tc_nm, full)
-        if self.steps >= control_periods(c, self.event_mode, tf - self.event_tf):
+        if self.steps >= control_periods(c, self.event_mode, tf - self.event_tf, self.gear_raw):
             self.mode, self.steps, self.du = REENGAGE, 0, 0.0
             self.ramping = self.lock_count >= c.lock_confirm_steps
 

@@ -9,12 +9,16 @@ from ecu.modes import TIP_OUT
 __all__ = ["control_periods"]
 
 
-def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float) -> int:
+def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
+                    gear_raw: int = -1) -> int:
     """Periods of control before re-engaging: ``control_steps``, a period fewer per
-    ``control_cnm_per_step`` of a tip-in's engine torque step (N m) above the knee, at least
-    ``control_min_steps``."""
+    ``control_cnm_per_step`` of a tip-in's engine torque step (N m) above the knee, at most
+    ``control_steps - control_min_steps`` fewer, both times the gear's (``gear_raw``) factor."""
     if cal.control_cnm_per_step <= 0 or event_mode == TIP_OUT:
         return cal.control_steps
+    gear = cal.gear(gear_raw)
+    factor = (gear.control_cut_q8 if gear is not None else 256) / 256.0
     excess_cnm = max(0.0, torque_step_nm * 100.0 - cal.control_knee_cnm)
-    shortest = min(cal.control_min_steps, cal.control_steps)
-    return max(shortest, cal.control_steps - int(excess_cnm // cal.control_cnm_per_step))
+    most = min(round(max(0, cal.control_steps - cal.control_min_steps) * factor),
+               cal.control_steps)
+    return cal.control_steps - min(int(excess_cnm * factor // cal.control_cnm_per_step), most)

@@ -207,15 +207,17 @@ static int64_t clamp_command(int64_t tc_unm, const ecu_cal_t *cal)
 }
 
 /* controller.control_steps_for: fewer periods of control after a large tip-in */
-static int64_t control_steps_for(int64_t event_mode, int64_t torque_step_cnm, const ecu_cal_t *cal)
+static int64_t control_steps_for(int64_t event_mode, int64_t torque_step_cnm, const ecu_cal_t *cal,
+                                 const ecu_gear_cal_t *g)
 {
     int64_t steps = cal->control_steps;
     if ((cal->control_cnm_per_step > 0) && (event_mode != ECU_MODE_TIP_OUT)) {
+        int64_t factor = (g != NULL) ? g->control_cut_q8 : 256;
         int64_t excess = clamp(torque_step_cnm - cal->control_knee_cnm, 0, 16777216);
-        int64_t shortest = (cal->control_min_steps < cal->control_steps) ? cal->control_min_steps
-                                                                         : cal->control_steps;
-        steps = clamp(cal->control_steps - (excess / cal->control_cnm_per_step), shortest,
-                      cal->control_steps);
+        int64_t most = mul_shift_round(clamp(cal->control_steps - cal->control_min_steps, 0,
+                                             1048576), factor, 8);
+        int64_t cut = (excess * factor) / ((int64_t)cal->control_cnm_per_step * 256);
+        steps = cal->control_steps - clamp(cut, 0, clamp(most, 0, cal->control_steps));
     }
     return steps;
 }
@@ -672,7 +674,7 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
     w->tc_unm = narrow(tc);
     w->clamp_raw = narrow(clamp_for(tc, w, cal));
     w->feedforward = feedforward;
-    if (w->steps >= control_steps_for(w->event_mode, s->tf_cnm - w->event_tf_cnm, cal)) {
+    if (w->steps >= control_steps_for(w->event_mode, s->tf_cnm - w->event_tf_cnm, cal, s->gear)) {
         w->mode = ECU_MODE_REENGAGE;
         w->steps = 0;
         w->reengage_du = 0;

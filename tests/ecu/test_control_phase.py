@@ -4,6 +4,8 @@ re-engages a period earlier per ``control_cnm_per_step`` of it, never before
 above the locked torque; a large step slips more and has the larger hump budget (5 % of the
 step), and it relocks within 1.5 s only if the closing starts earlier."""
 
+from dataclasses import replace
+
 from ecu.calibration import calibrate
 from ecu.controller import control_steps_for
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
@@ -37,6 +39,17 @@ def test_the_phase_never_falls_below_its_floor_nor_grows_past_control_steps():
     assert control_steps_for(TIP_IN, 10**9, longer_floor) == FF.control_steps
 
 
+def test_first_gear_cuts_its_control_phase_one_and_a_half_times_as_much():
+    first, second = FF.gear(1), FF.gear(2)
+    assert first.control_cut_q8 == 384 and second.control_cut_q8 == FF.gear(3).control_cut_q8 == 256
+    above = FF.control_knee_cnm + 4 * FF.control_cnm_per_step
+    assert control_steps_for(TIP_IN, above, FF, second) == FF.control_steps - 4
+    assert control_steps_for(TIP_IN, above, FF, first) == FF.control_steps - 6
+    most = FF.control_steps - FF.control_min_steps
+    assert control_steps_for(TIP_IN, 10**9, FF, first) == FF.control_steps - round(most * 1.5)
+    assert control_steps_for(TIP_IN, 10**9, FF, second) == FF.control_min_steps
+
+
 def test_a_tip_out_and_the_papers_law_keep_the_fixed_phase():
     assert control_steps_for(TIP_OUT, 10**6, FF) == FF.control_steps
     paper = calibrate(vehicle_data(default_params()))
@@ -45,10 +58,11 @@ def test_a_tip_out_and_the_papers_law_keep_the_fixed_phase():
 
 
 def test_the_float_twin_counts_the_same_periods():
-    for step_cnm in range(-2000, 20_000, 37):
-        assert control_periods(FF, TIP_IN, step_cnm / 100) == control_steps_for(
-            TIP_IN, step_cnm, FF)
-    assert control_periods(FF, TIP_OUT, 150.0) == FF.control_steps
+    for gear in (1, 2, 3):
+        for step_cnm in range(-2000, 20_000, 37):
+            assert control_periods(FF, TIP_IN, step_cnm / 100, gear) == control_steps_for(
+                TIP_IN, step_cnm, FF, FF.gear(gear)), (gear, step_cnm)
+    assert control_periods(FF, TIP_OUT, 150.0, 1) == FF.control_steps
 
 
 def test_a_large_tip_in_in_second_gear_relocks_within_the_target_only_closing_earlier():
@@ -58,6 +72,17 @@ def test_a_large_tip_in_in_second_gear_relocks_within_the_target_only_closing_ea
     short, fixed = (trace_kpis(run(s1, cal)) for cal in (FF, FIXED))
     assert fixed["relock_s"] > 1.5 >= short["relock_s"]
     assert short["hump_pct"] < 5.0
+
+
+def test_first_gear_relocks_within_the_target_only_with_its_larger_cut():
+    """S1 and T130 in 1st gear: 1.53 / 1.55 s to relock with 2nd gear's cut, 1.48 / 1.50 s
+    with 1st gear's (measured), the hump below 5 %."""
+    even = FF.with_changes(gears=tuple(replace(g, control_cut_q8=256) for g in FF.gears))
+    for over in ({}, {"torque_to_nm": 130.0, "engine_speed_rpm": 1000.0}):
+        tip_in = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, **over)
+        cut, plain = (trace_kpis(run(tip_in, cal)) for cal in (FF, even))
+        assert plain["relock_s"] > 1.5 >= cut["relock_s"]
+        assert cut["hump_pct"] < 5.0
 
 
 def test_a_gentle_tip_in_at_the_knee_runs_exactly_as_with_the_fixed_phase():

@@ -316,11 +316,12 @@ MUTANTS = [
      "    } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm <= "),
     ("control time", "if (w->steps >= control_steps_for(",
      "if (w->steps > control_steps_for("),
-    ("control phase never shortened", "steps = clamp(cal->control_steps - (excess /",
-     "steps = clamp(cal->control_steps - (0 * excess /"),
-    ("control phase's floor ignored", "steps = clamp(cal->control_steps - (excess / "
-     "cal->control_cnm_per_step), shortest,", "steps = clamp(cal->control_steps - (excess / "
-     "cal->control_cnm_per_step), 0,"),
+    ("control phase never shortened", "steps = cal->control_steps - clamp(cut, 0,",
+     "steps = cal->control_steps - clamp(0 * cut, 0,"),
+    ("control phase's floor ignored", "clamp(cut, 0, clamp(most, 0, cal->control_steps))",
+     "clamp(cut, 0, cal->control_steps)"),
+    ("control cut per gear ignored", "int64_t factor = (g != NULL) ? g->control_cut_q8 : 256;",
+     "int64_t factor = (g != NULL) ? 256 : 256;"),
     ("event torque not kept", "w->event_tf_cnm = w->torque_hist[0];",
      "w->event_tf_cnm = w->torque_hist[1];"),
     ("timeout never", "bool overdue = w->steps >= cal->reengage_timeout_steps;",

@@ -1,0 +1,30 @@
+"""The feed-forward law's choices per gear (:class:`ecu.calibration.GearCal`'s Q8 factors),
+each measured on the robustness matrix (docs/ecu.md)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ecu.calibration import GearCal
+
+__all__ = ["feedforward_gears"]
+
+
+def feedforward_gears(gears: tuple[GearCal, ...]) -> tuple[GearCal, ...]:
+    """``gears`` with the feed-forward law's per-gear factors."""
+    return tuple(replace(
+        g,
+        # the micro-slip target's share: the first peak's damper and, falling to 0 as the
+        # clutch closes, the hump's source; above 1st gear the first peak has margin and the
+        # hump not (T50 5.2 / 7.8 % in 2nd / 3rd with the whole target)
+        slip_target_q8={1: 256, 2: 218}.get(g.gear, 230),
+        # its fall: 3rd gear slips at its target when control ends (T50 8.3 rad/s), so it
+        # closes as the target falls; over 0.67 s, not 0.49 s, T50's hump 7.6 -> 4.3 %
+        slip_release_q8=186 if g.gear >= 3 else 256,
+        # the control phase's cut for a large tip-in: 1st gear ends control with the most
+        # slip (S1 17.2 / 14.7 / 14.7 rad/s in 1st-3rd, S2 29.9 / 19.6 / 16.0, T130 25.1 /
+        # 20.9 / 21.1), so its closing takes longest: 1.5x (a period per 4 N m, to 0.54 s)
+        control_cut_q8=384 if g.gear == 1 else 256,
+    ) for g in gears)
