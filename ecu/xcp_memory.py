@@ -48,6 +48,7 @@ STATE_MEASUREMENTS = (
     ("clamp_moved_raw", "N", 0.1, "actuator response sum: how far the force moved"),
     ("clamp_lag_raw", "N", 0.1, "actuator response sum: the errors that drove it"),
     ("friction_scale_q12", "", 1.0 / 4096, "mu_c / the clutch friction learnt (1: as calibrated)"),
+    ("event_tf_cnm", "N m", 0.01, "engine torque before the event (its step sets the control)"),
 )
 
 
