@@ -64,23 +64,31 @@ def _command_s(plant: str) -> float:
 
 
 def _ecu_share(compiled: bool) -> tuple[float, int]:
-    """Seconds in the ECU core's step over one 60 s run, and its steps."""
+    """Seconds in the ECU core's step over one 60 s run, and its steps (the core the loop
+    makes, its step timed)."""
     spent = [0.0, 0]
-    real = mil.ecu_step
+    real = mil.make_core
 
-    def timed(*args):  # type: ignore[no-untyped-def]
-        t0 = time.perf_counter()
-        out = real(*args)
-        spent[0] += time.perf_counter() - t0
-        spent[1] += 1
-        return out
+    def timed_core(cal, name=None):  # type: ignore[no-untyped-def]
+        core = real(cal, name)
+        step = core.step
 
-    mil.ecu_step = timed
+        def timed(x):  # type: ignore[no-untyped-def]
+            t0 = time.perf_counter()
+            out = step(x)
+            spent[0] += time.perf_counter() - t0
+            spent[1] += 1
+            return out
+
+        core.step = timed  # type: ignore[method-assign]
+        return core
+
+    mil.make_core = timed_core  # type: ignore[assignment]
     try:
         mil.run(load_scenario("tip-in").with_overrides(duration_s=DURATION_S),
                 build_calibration(dict(_ECU)), compiled=compiled)
     finally:
-        mil.ecu_step = real
+        mil.make_core = real  # type: ignore[assignment]
     return spent[0], spent[1]
 
 
