@@ -106,9 +106,11 @@ def control_steps_for(event_mode: int, torque_step_cnm: int, cal: Calibration,
                       gear: GearCal | None = None) -> int:
     """The periods an event controls for before re-engaging: a tip-out ``control_steps``, a
     tip-in for its engine torque step (cN m, the torque now less the one before the event)
-    ``control_steps`` less a period per ``control_cnm_per_step`` above ``control_knee_cnm``,
-    at least ``control_min_steps`` (never more than ``control_steps``), both cuts times the
-    gear's :attr:`GearCal.control_cut_q8`. The closing spends If x slip of angular momentum
+    ``control_steps`` less a period per ``control_cnm_per_step`` above ``control_knee_cnm``
+    and at most ``control_steps - control_min_steps`` less (never more than
+    ``control_steps``), both the cut and its most times the gear's
+    :attr:`GearCal.control_cut_q8` (1st gear 1.5x: a period per 4 N m, to 0.54 s). The
+    closing spends If x slip of angular momentum
     as clutch torque above the locked torque; a large step slips more, and its hump budget,
     5 % of the step, is larger: S1 (80 N m) closes its 17 rad/s within 1.5 s only starting
     earlier, T50 (40 N m) humps if it does."""
