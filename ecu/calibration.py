@@ -115,9 +115,9 @@ class GearCal:
     # the clutch torque per wheel acceleration while it slips, Ic/n: uNm per mrad/s^2, Q8
     # (the feed-forward law's extra torque for a raised desired acceleration)
     jwn_q8: int = 0
-    # the micro-slip target's share in this gear (controller.slip_error), and its fall's rate
-    slip_target_q8: int = 256  # in re-engagement, a factor on slip_release_q16 (both Q8)
-    slip_release_q8: int = 256
+    # the micro-slip target's share in this gear, Q8 (controller.slip_error)
+    slip_target_q8: int = 256
+    slip_release_q8: int = 256  # its fall's rate re-engaging, a factor on slip_release_q16, Q8
     control_cut_q8: int = 256  # the control phase's cuts here, Q8 (controller.control_steps_for)
 
 

@@ -279,8 +279,8 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     integ = integrator_for(tc, k, cal)
     tc = torque_from_integrator(integ, k, cal)
     return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,
-                      feedforward=event == TIP_OUT, integ=integ, tc_unm=tc,
-                      clamp_raw=_clamp_for(tc, w, cal))  # ramping, du: cleared on the way in
+                      feedforward=event == TIP_OUT, integ=integ, tc_unm=tc,  # ramping/du set later
+                      event_tf_cnm=s.torque_hist[0], clamp_raw=_clamp_for(tc, w, cal))
 
 
 def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:

@@ -319,12 +319,12 @@ class ReferenceEcu:
         if (change > -follow + 1e-9) if event == TIP_OUT else (change < follow - 1e-9):
             return
         self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
+        self.event_tf = self.torque[0]  # N m before the event (its step cuts the control)
         k = self.gain = self._gain(event, 0)
         if c.law == LAW_FEEDFORWARD:
             start = c.ff_start_tip_out_q8 if event == TIP_OUT else c.ff_start_q8
             self.tc_nm = self.ff_start = max(0.0, tf - g[2] * y) * start / 256.0
             self.integ, self.feedforward, self.ramping, self.du = 0.0, False, False, 0.0
-            self.event_tf = self.torque[0]
             self.clamp_n = self._clamp_for(self.tc_nm, full)
             return
         self.feedforward = event == TIP_OUT

@@ -576,6 +576,7 @@ static void start_event(ecu_state_t *w, int32_t event, int64_t k)
     w->event_mode = event;
     w->event_steps = 0;
     w->gain = narrow(k);
+    w->event_tf_cnm = w->torque_hist[0]; /* the step the control phase is cut for */
 }
 
 static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
@@ -605,7 +606,6 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
         w->integ = 0;
         w->tc_unm = narrow(tc);
         w->ff_start_unm = narrow(tc);
-        w->event_tf_cnm = w->torque_hist[0];
         w->clamp_raw = narrow(clamp_for(tc, w, cal));
         return;
     }
