@@ -37,6 +37,7 @@ UNITS = {
     "ff_ramp_tip_out_q16": "fraction per period, Q16", "slip_target_raw": "0.25 rpm",
     "slip_kp_unm": "1e-6 N m per 0.25 rpm", "slip_release_q16": "fraction per period, Q16",
     "slip_push_max_q8": "fraction of the feed-forward torque, Q8 (0: no limit)",
+    "slip_push_ahead_q8": "fraction of the feed-forward torque, Q8 (0: slip_push_max_q8)",
     "control_knee_cnm": "0.01 N m of engine torque step",
     "control_cnm_per_step": "0.01 N m of step per period less control (0: off)",
     "control_min_steps": "task periods",

@@ -192,16 +192,22 @@ def slip_torque(slip_raw: int, reengage_steps: int | None, cal: Calibration,
     return sat_s32(slip_error(slip_raw, reengage_steps, cal, gear) * cal.slip_kp_unm)
 
 
-def slip_push(slip_torque_unm: int, feedforward_unm: int, cal: Calibration) -> int:
+def slip_push(slip_torque_unm: int, feedforward_unm: int, cal: Calibration,
+              ahead: bool = False) -> int:
     """The micro-slip term in control, its push at most ``slip_push_max_q8`` (Q8; 0: no
-    limit) of the feed-forward torque. Any torque above the feed-forward one lifts the car
-    above the acceleration it will settle at (the first peak): a slip well above the target
-    (S2 crosses the backlash with 30 rad/s) pushed 8.5 N m, 14 % of its torque, onto the
-    wheels. Pulling back (a slip below the target) is not limited."""
-    if cal.slip_push_max_q8 <= 0 or slip_torque_unm <= 0:
+    limit) of the feed-forward torque, or ``slip_push_ahead_q8`` (if not 0) when ``ahead``
+    (a tip-in whose car accelerates above the desired acceleration). Any torque above the
+    feed-forward one lifts the car above the acceleration it will settle at (the first
+    peak): a slip well above the target (S2 crosses the backlash with 30 rad/s) pushed
+    8.5 N m, 14 % of its torque, onto the wheels. A car that lags its target (heavier than
+    the model, uphill) needs the push to hold the slip, one ahead of it only peaks: 4.7 %
+    there takes T130's 1st-gear first peak from 4.3 to 2.7 %. Pulling back (a slip below
+    the target) is not limited."""
+    share = cal.slip_push_ahead_q8 if ahead and cal.slip_push_ahead_q8 > 0 \
+        else cal.slip_push_max_q8
+    if share <= 0 or slip_torque_unm <= 0:
         return slip_torque_unm
-    limit = mul_shift_round(feedforward_unm if feedforward_unm > 0 else 0,
-                            cal.slip_push_max_q8, 8)
+    limit = mul_shift_round(feedforward_unm if feedforward_unm > 0 else 0, share, 8)
     return slip_torque_unm if slip_torque_unm < limit else limit
 
 

@@ -12,7 +12,6 @@ the gain it ended with, towards a slightly higher acceleration that closes the s
 (escalating without a cap after ``reengage_escalate_steps``); once the slip stays under
 ``lock_slip_raw`` for ``lock_confirm_steps`` the clamp ramps back to full -> IDLE. After
 ``reengage_timeout_steps`` the clamp ramps to full whatever the slip: the bound on relock.
-
 Through events the clutch's friction is learnt (:mod:`ecu.friction`) and scales every clamp.
 
 Faults: if the pedal, engine, wheel-speed or transmission inputs are invalid (the receiver's
@@ -294,8 +293,9 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                           or closing_too_fast(w.slip_prev_raw, s.slip, None, cal),
                           w.tc_unm <= 0, cal)
         ff = _feedforward(w, s, 0, cal)
-        tc = corrected_torque(ff + slip_push(slip_torque(s.slip, None, cal, s.gear), ff, cal),
-                              integ, k, cal)
+        push = slip_push(slip_torque(s.slip, None, cal, s.gear), ff, cal,
+                         w.event_mode == TIP_IN and s.y > s.u)
+        tc = corrected_torque(ff + push, integ, k, cal)
     elif feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
                         or w.steps <= cal.debounce_steps):
         # tip-out, engine torque still falling: capacity just below the locked torque, so

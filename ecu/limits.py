@@ -60,6 +60,7 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "ff_ramp_tip_out_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
     "slip_release_q16": (1, 65_536, "a fall of 1 to 65536 periods"),
     "slip_push_max_q8": (0, 256, "0 (no limit) to 1.0 of the feed-forward torque"),
+    "slip_push_ahead_q8": (0, 256, "0 (slip_push_max_q8) to 1.0 of the feed-forward torque"),
     "control_knee_cnm": (0, 100_000, "0 to 1000 N m of engine torque step"),
     "control_cnm_per_step": (0, 100_000, "0 (off) to 1000 N m of step per period"),
     "control_min_steps": (0, 100_000, "0 to 1000 s at 10 ms"),

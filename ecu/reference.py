@@ -25,7 +25,7 @@ from ecu.controller import RESPONSE_SUM_MAX
 from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 from ecu.reference_friction import applied_friction, learnt_friction
-from ecu.reference_phase import control_periods
+from ecu.reference_phase import control_periods, slip_push_nm
 from ecu.signals import ACCEL_LIMIT
 
 __all__ = ["ReferenceEcu", "ReferenceOutputs"]
@@ -343,9 +343,8 @@ class ReferenceEcu:
             self._integrate(u - y if settled else 0.0, k, full,
                             self._closing_too_fast(self.slip_raw, None))
             ff = self._ff(g, tf, u, 0.0)
-            push = self._slip_torque(self.slip_raw, False)
-            if c.slip_push_max_q8 > 0 and push > 0:
-                push = min(push, max(ff, 0.0) * c.slip_push_max_q8 / 256.0)
+            push = slip_push_nm(c, self._slip_torque(self.slip_raw, False), ff,
+                                self.event_mode, y, u)
             self.tc_nm = max(0.0, ff + push + self._correction(k))
         elif self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
                                  or self.steps <= c.debounce_steps):

@@ -1,12 +1,13 @@
-"""The float twin's length of an event's control phase (:func:`ecu.controller.control_steps_for`
-in physical units), for :mod:`ecu.reference`."""
+"""The float twin's length of an event's control phase (:func:`ecu.controller.control_steps_for`)
+and its limit on the micro-slip push (:func:`ecu.controller.slip_push`), in physical units, for
+:mod:`ecu.reference`."""
 
 from __future__ import annotations
 
 from ecu.calibration import Calibration
-from ecu.modes import TIP_OUT
+from ecu.modes import TIP_IN, TIP_OUT
 
-__all__ = ["control_periods"]
+__all__ = ["control_periods", "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -22,3 +23,15 @@ def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
     most = min(round(max(0, cal.control_steps - cal.control_min_steps) * factor),
                cal.control_steps)
     return cal.control_steps - min(int(excess_cnm * factor // cal.control_cnm_per_step), most)
+
+
+def slip_push_nm(cal: Calibration, push_nm: float, feedforward_nm: float, event_mode: int,
+                 y: float, u: float) -> float:
+    """The micro-slip push (N m) at most its share of the feed-forward torque: the share
+    ``slip_push_ahead_q8`` (if not 0) in a tip-in whose car is ahead of the desired
+    acceleration (``y > u``), else ``slip_push_max_q8``; 0 is no limit."""
+    ahead = event_mode == TIP_IN and y > u and cal.slip_push_ahead_q8 > 0
+    share = cal.slip_push_ahead_q8 if ahead else cal.slip_push_max_q8
+    if share <= 0 or push_nm <= 0:
+        return push_nm
+    return min(push_nm, max(feedforward_nm, 0.0) * share / 256.0)

@@ -288,13 +288,16 @@ static int64_t slip_torque(int64_t slip_raw, int64_t reengage_steps, const ecu_c
     return sat_s32(slip_error(slip_raw, reengage_steps, cal, g) * cal->slip_kp_unm);
 }
 
-static int64_t slip_push(int64_t slip_torque_unm, int64_t feedforward_unm, const ecu_cal_t *cal)
+/* the push's limit is slip_push_ahead_q8 (if not 0) in a tip-in ahead of its target */
+static int64_t slip_push(int64_t slip_torque_unm, int64_t feedforward_unm, const ecu_cal_t *cal,
+                         bool ahead)
 {
-    if ((cal->slip_push_max_q8 <= 0) || (slip_torque_unm <= 0)) {
+    int64_t share = (ahead && (cal->slip_push_ahead_q8 > 0)) ? cal->slip_push_ahead_q8
+                                                              : cal->slip_push_max_q8;
+    if ((share <= 0) || (slip_torque_unm <= 0)) {
         return slip_torque_unm;
     }
-    int64_t limit = mul_shift_round((feedforward_unm > 0) ? feedforward_unm : 0,
-                                    cal->slip_push_max_q8, 8);
+    int64_t limit = mul_shift_round((feedforward_unm > 0) ? feedforward_unm : 0, share, 8);
     return (slip_torque_unm < limit) ? slip_torque_unm : limit;
 }
 
@@ -656,8 +659,9 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
                           sat_high || closing_too_fast(w->slip_prev_raw, s->slip, -1, cal),
                           sat_low, cal);
         int64_t ff = feedforward_now(w, s, 0, cal);
-        tc = corrected_torque(ff + slip_push(slip_torque(s->slip, -1, cal, s->gear), ff, cal),
-                              integ, k, cal);
+        int64_t push = slip_push(slip_torque(s->slip, -1, cal, s->gear), ff, cal,
+                                 (w->event_mode == ECU_MODE_TIP_IN) && (s->y > s->u));
+        tc = corrected_torque(ff + push, integ, k, cal);
     } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < -(int64_t)cal->torque_settled_cnm ||
                                w->steps <= cal->debounce_steps)) {
         tc = (s->gear != NULL) ? tip_out_feedforward(s->tf_cnm, s->u, s->gear, cal) : 0;

@@ -99,6 +99,7 @@ typedef struct {
     int32_t slip_kp_unm;
     int32_t slip_release_q16;
     int32_t slip_push_max_q8;
+    int32_t slip_push_ahead_q8;
     int32_t control_knee_cnm;
     int32_t control_cnm_per_step;
     int32_t control_min_steps;

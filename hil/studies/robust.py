@@ -25,8 +25,8 @@ from hil.studies.engine import ClusterSpec
 from hil.studies.sweep import Case, run_cases
 
 __all__ = ["GEARS", "KPIS", "LIMITS", "MATRIX_VERSION", "PERTURBATIONS", "SCENARIOS", "Limit",
-           "RobustCase", "cases", "replay_command", "run_matrix", "summary", "violations",
-           "worst"]
+           "RobustCase", "bound_for", "cases", "replay_command", "run_matrix", "summary",
+           "violations", "worst"]
 
 #: bump when a scenario, gear or perturbation of the matrix changes
 MATRIX_VERSION = 2  # 2: the fast-actuator corner (fast-delay)
@@ -149,6 +149,12 @@ def _applies(limit: Limit, case: RobustCase) -> bool:
             and (not limit.perturbations or case.perturbation in limit.perturbations))
 
 
+def bound_for(limit: Limit, case: RobustCase) -> float:
+    """The value ``case`` must stay at or below: the nominal target on the nominal car."""
+    return limit.nominal if (limit.nominal is not None
+                             and case.perturbation == "nominal") else limit.worst
+
+
 def violations(results: Sequence[tuple[RobustCase, dict[str, Any]]]
                ) -> list[tuple[Limit, RobustCase, float | None]]:
     """Every (limit, case, value) that misses its target (null: the KPI's event did not
@@ -159,8 +165,7 @@ def violations(results: Sequence[tuple[RobustCase, dict[str, Any]]]
             if not _applies(limit, case):
                 continue
             value = kpis.get(limit.kpi)
-            bound = limit.nominal if (limit.nominal is not None
-                                      and case.perturbation == "nominal") else limit.worst
+            bound = bound_for(limit, case)
             if (value is None and limit.null_is_miss) or (value is not None and value > bound):
                 out.append((limit, case, value))
     return out

@@ -116,7 +116,8 @@ def score(results: Sequence[tuple[robust.RobustCase, dict[str, Any]]]) -> float:
     excess), then clutch wear and lock-up jerk."""
     total = 0.0
     for lim, case, value in robust.violations(results):
-        excess = 1.0 if value is None else min(1.0, (value / lim.worst - 1.0) ** 2)
+        bound = robust.bound_for(lim, case)
+        excess = 1.0 if value is None else min(1.0, (value / bound - 1.0) ** 2)
         total += (1.0 + excess) * (NOMINAL_WEIGHT if case.perturbation == "nominal" else 1.0)
     wear = float(np.mean([k.get("slip_energy_j") or 0.0 for _, k in results]))
     jerk = float(np.mean([k.get("lockup_jerk_m_s3") or 0.0 for _, k in results]))

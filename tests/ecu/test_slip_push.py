@@ -1,7 +1,9 @@
 """The micro-slip term's push in control is limited to a fraction of the feed-forward torque:
 any torque above the feed-forward one lifts the car above the acceleration it settles at, so
 a slip far above the target (S2 crosses its backlash with ~30 rad/s) must not push the whole
-P-term onto the wheels; pulling back, below the target, stays unlimited."""
+P-term onto the wheels; pulling back, below the target, stays unlimited. In a tip-in whose
+car already accelerates above its target the limit is lower: the push there only lifts the
+car (the first peak), while a car behind its target (heavier than the model) needs it."""
 
 import pytest
 
@@ -31,6 +33,39 @@ def test_a_push_is_at_most_its_fraction_of_the_feedforward_torque(push_unm):
 def test_pulling_back_is_never_limited_and_no_feedforward_allows_no_push():
     assert slip_push(-9_000_000, 60_000_000, FF) == -9_000_000
     assert slip_push(5_000_000, -1_000_000, FF) == 0
+
+
+def test_a_car_ahead_of_its_target_gets_the_lower_share_and_zero_means_the_same():
+    assert 0 < FF.slip_push_ahead_q8 < FF.slip_push_max_q8
+    ahead = round(60_000_000 * FF.slip_push_ahead_q8 / 256)
+    assert slip_push(9_000_000, 60_000_000, FF, ahead=True) == ahead
+    same = FF.with_changes(slip_push_ahead_q8=0)
+    assert slip_push(9_000_000, 60_000_000, same, ahead=True) == \
+        slip_push(9_000_000, 60_000_000, FF, ahead=False) > ahead
+
+
+T130 = load_scenario("tip-in").with_overrides(duration_s=3.0, torque_to_nm=130.0,
+                                              engine_speed_rpm=1000.0)
+
+
+def test_the_lower_share_ahead_takes_t130s_first_peak_inside_the_nominal_target():
+    """T130 (10 -> 130 N m, 1st gear): the push at 6.25 % lifts the car 4.3 % above the
+    acceleration it settles at; at 4.7 % once ahead of the target, 2.7 %."""
+    shipped, same = (trace_kpis(run(T130, cal)) for cal in
+                     (FF, FF.with_changes(slip_push_ahead_q8=0)))
+    assert same["shunt_pct"] > 4.0
+    assert shipped["shunt_pct"] < 3.0
+
+
+def test_a_heavy_car_behind_its_target_keeps_the_whole_push():
+    """S1 in a fully loaded car (1850 kg against the ECU's 1400): the lower share in every
+    case leaves the slip larger and the closing humps 5.4 %; the car lags its target, so
+    the shipped law keeps the 6.25 % there and the hump stays 4.1 %."""
+    s1 = load_scenario("tip-in").with_overrides(duration_s=3.0)
+    always_low = FF.with_changes(slip_push_max_q8=FF.slip_push_ahead_q8, slip_push_ahead_q8=0)
+    shipped, low = (trace_kpis(run(s1, cal, mass_kg=1850.0)) for cal in (FF, always_low))
+    assert low["hump_pct"] > 5.0
+    assert shipped["hump_pct"] < 4.5
 
 
 def test_s2_no_longer_overshoots_the_acceleration_it_settles_at():

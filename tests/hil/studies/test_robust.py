@@ -94,10 +94,22 @@ def test_a_missed_nominal_target_outweighs_several_corner_misses():
         (_case(f"S1/g1/{p}"), late) for p in ("gross", "curb", "grade+5%")]
     assert 1.0 < tune.NOMINAL_WEIGHT
     assert tune.score(corner_misses) < tune.score(nominal_miss)
+    # a miss counts 1 plus its squared excess over the bound it missed: 2.5 s on a heavy
+    # car, 1.5 s on the nominal one
     one = tune.score([(_case("S1/g1/gross"), late)]) - tune.score([(_case("S1/g1/gross"),
                                                                      {"relock_s": 1.0})])
+    assert one == pytest.approx(1.0 + (2.7 / 2.5 - 1.0) ** 2)
     assert tune.score(nominal_miss) - tune.score(corner_misses[:1]) == pytest.approx(
-        tune.NOMINAL_WEIGHT * one)
+        tune.NOMINAL_WEIGHT * (1.0 + (2.7 / 1.5 - 1.0) ** 2))
+
+
+def test_a_nominal_miss_nearer_its_target_scores_better():
+    """A nominal miss's excess is over the nominal target (3 %), not the worst-case one
+    (8 %): measured against 8 %, a first peak of 3.4 % scored worse than one of 4.4 %."""
+    nearer, further = (tune.score([(_case("S1/g1/nominal"), {"shunt_pct": pct})])
+                       for pct in (3.4, 4.4))
+    assert nearer < further
+    assert tune.score([(_case("S1/g1/nominal"), {"shunt_pct": 2.9})]) < nearer
 
 
 def test_the_tuner_is_deterministic_for_its_seed():
