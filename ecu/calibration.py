@@ -195,7 +195,7 @@ class Calibration:
     slip_kp_unm: int = 0
     slip_release_q16: int = 65536
     slip_push_max_q8: int = 0  # controller.slip_push: 0 = no limit
-    slip_push_ahead_q8: int = 0  # ... in a tip-in once the car is at its target: 0 = the same
+    slip_push_ahead_q8: int = 0  # ... in a tip-in ahead of its target (a fast actuator): 0 = same
     # a tip-in's control shortens a period per control_cnm_per_step (0: never) of its torque
     # step above control_knee_cnm, to control_min_steps (controller.control_steps_for)
     control_knee_cnm: int = 0
@@ -350,7 +350,7 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         slip_target_raw=352, slip_kp_unm=10_653,  # 9.2 rad/s micro-slip, 0.41 N m per rad/s
         slip_release_q16=rate(1_349),  # the micro-slip target falls to 0 over 0.49 s
         slip_push_max_q8=16,  # 6.25 %: swept on the matrix (docs/ecu.md)
-        slip_push_ahead_q8=12,  # 4.7 % once the car is at u: swept on the matrix (docs/ecu.md)
+        slip_push_ahead_q8=10,  # 3.9 % once the car is at u: swept on the matrix (docs/ecu.md)
         # a tip-in's step above 40 N m (T50's: no hump margin) ends control a period earlier
         # per 6 N m, to 0.60 s: a larger slip, a larger hump budget (docs/ecu.md)
         control_knee_cnm=4000, control_cnm_per_step=max(1, int(round(600 * per))),

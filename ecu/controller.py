@@ -109,7 +109,7 @@ def control_steps_for(event_mode: int, torque_step_cnm: int, cal: Calibration,
     ``control_steps`` less a period per ``control_cnm_per_step`` above ``control_knee_cnm``
     and at most ``control_steps - control_min_steps`` less (never more than
     ``control_steps``), both the cut and its most times the gear's
-    :attr:`GearCal.control_cut_q8` (1st gear 1.5x: a period per 4 N m, to 0.54 s). The
+    :attr:`GearCal.control_cut_q8` (1st gear 1.875x: a period per 3.2 N m, to 0.49 s). The
     closing spends If x slip of angular momentum
     as clutch torque above the locked torque; a large step slips more, and its hump budget,
     5 % of the step, is larger: S1 (80 N m) closes its 17 rad/s within 1.5 s only starting
@@ -196,12 +196,13 @@ def slip_push(slip_torque_unm: int, feedforward_unm: int, cal: Calibration,
               ahead: bool = False) -> int:
     """The micro-slip term in control, its push at most ``slip_push_max_q8`` (Q8; 0: no
     limit) of the feed-forward torque, or ``slip_push_ahead_q8`` (if not 0) when ``ahead``
-    (a tip-in whose car accelerates above the desired acceleration). Any torque above the
-    feed-forward one lifts the car above the acceleration it will settle at (the first
-    peak): a slip well above the target (S2 crosses the backlash with 30 rad/s) pushed
-    8.5 N m, 14 % of its torque, onto the wheels. A car that lags its target (heavier than
-    the model, uphill) needs the push to hold the slip, one ahead of it only peaks: 4.7 %
-    there takes T130's 1st-gear first peak from 4.3 to 2.7 %. Pulling back (a slip below
+    (a tip-in whose car accelerates above the desired acceleration, its actuator not known
+    to be slow). Any torque above the feed-forward one lifts the car above the acceleration
+    it will settle at (the first peak): a slip well above the target (S2 crosses the
+    backlash with 30 rad/s) pushed 8.5 N m, 14 % of its torque, onto the wheels. A car that
+    lags its target (heavier than the model, uphill) needs the push to hold the slip, one
+    ahead of it only peaks: 3.9 % there takes T130's 1st-gear first peak from 4.3 to 1.9 %;
+    a slow actuator closes late, so its larger slip would hump. Pulling back (a slip below
     the target) is not limited."""
     share = cal.slip_push_ahead_q8 if ahead and cal.slip_push_ahead_q8 > 0 \
         else cal.slip_push_max_q8

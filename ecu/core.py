@@ -294,7 +294,8 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                           w.tc_unm <= 0, cal)
         ff = _feedforward(w, s, 0, cal)
         push = slip_push(slip_torque(s.slip, None, cal, s.gear), ff, cal,
-                         w.event_mode == TIP_IN and s.y > s.u)
+                         w.event_mode == TIP_IN and s.y > s.u  # a slow actuator: the whole
+                         and not servo_engaged(w.clamp_moved_raw, w.clamp_lag_raw, cal))
         tc = corrected_torque(ff + push, integ, k, cal)
     elif feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
                         or w.steps <= cal.debounce_steps):
@@ -317,8 +318,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 
 
 def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
-    """Close the slip at the event's gain, then ramp the clamp to the idle clamp and go
-    IDLE."""
+    """Close the slip at the event's gain, then ramp the clamp to the idle clamp; IDLE."""
     full = cal.clamp_max_raw
     k = gain(w.event_mode, w.event_steps, cal, _scale(s.gear))
     # overdue for good: ramp to full clamp, and IDLE only once the clutch is locked there

@@ -25,6 +25,7 @@ def feedforward_gears(gears: tuple[GearCal, ...]) -> tuple[GearCal, ...]:
         slip_release_q8=186 if g.gear >= 3 else 256,
         # the control phase's cut for a large tip-in: 1st gear ends control with the most
         # slip (S1 17.2 / 14.7 / 14.7 rad/s in 1st-3rd, S2 29.9 / 19.6 / 16.0, T130 25.1 /
-        # 20.9 / 21.1), so its closing takes longest: 1.5x (a period per 4 N m, to 0.54 s)
-        control_cut_q8=384 if g.gear == 1 else 256,
+        # 20.9 / 21.1), more with the push's lower share ahead of the target, so its
+        # closing takes longest: 1.875x (a period per 3.2 N m, to 0.49 s)
+        control_cut_q8=480 if g.gear == 1 else 256,
     ) for g in gears)

@@ -343,8 +343,8 @@ class ReferenceEcu:
             self._integrate(u - y if settled else 0.0, k, full,
                             self._closing_too_fast(self.slip_raw, None))
             ff = self._ff(g, tf, u, 0.0)
-            push = slip_push_nm(c, self._slip_torque(self.slip_raw, False), ff,
-                                self.event_mode, y, u)
+            ahead = self.event_mode == TIP_IN and y > u and not self._slow_actuator()
+            push = slip_push_nm(c, self._slip_torque(self.slip_raw, False), ff, ahead)
             self.tc_nm = max(0.0, ff + push + self._correction(k))
         elif self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01
                                  or self.steps <= c.debounce_steps):

@@ -4,8 +4,10 @@ and its limit on the micro-slip push (:func:`ecu.controller.slip_push`), in phys
 
 from __future__ import annotations
 
+import math
+
 from ecu.calibration import Calibration
-from ecu.modes import TIP_IN, TIP_OUT
+from ecu.modes import TIP_OUT
 
 __all__ = ["control_periods", "slip_push_nm"]
 
@@ -20,18 +22,19 @@ def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
     gear = cal.gear(gear_raw)
     factor = (gear.control_cut_q8 if gear is not None else 256) / 256.0
     excess_cnm = max(0.0, torque_step_nm * 100.0 - cal.control_knee_cnm)
-    most = min(round(max(0, cal.control_steps - cal.control_min_steps) * factor),
+    # half up, as the integer core's mul_shift_round (round() would go to the even one)
+    most = min(math.floor(max(0, cal.control_steps - cal.control_min_steps) * factor + 0.5),
                cal.control_steps)
     return cal.control_steps - min(int(excess_cnm * factor // cal.control_cnm_per_step), most)
 
 
-def slip_push_nm(cal: Calibration, push_nm: float, feedforward_nm: float, event_mode: int,
-                 y: float, u: float) -> float:
+def slip_push_nm(cal: Calibration, push_nm: float, feedforward_nm: float, ahead: bool) -> float:
     """The micro-slip push (N m) at most its share of the feed-forward torque: the share
-    ``slip_push_ahead_q8`` (if not 0) in a tip-in whose car is ahead of the desired
-    acceleration (``y > u``), else ``slip_push_max_q8``; 0 is no limit."""
-    ahead = event_mode == TIP_IN and y > u and cal.slip_push_ahead_q8 > 0
-    share = cal.slip_push_ahead_q8 if ahead else cal.slip_push_max_q8
+    ``slip_push_ahead_q8`` (if not 0) when ``ahead`` (a tip-in whose car is above its
+    desired acceleration, with an actuator not known to be slow), else
+    ``slip_push_max_q8``; 0 is no limit."""
+    share = cal.slip_push_ahead_q8 if ahead and cal.slip_push_ahead_q8 > 0 \
+        else cal.slip_push_max_q8
     if share <= 0 or push_nm <= 0:
         return push_nm
     return min(push_nm, max(feedforward_nm, 0.0) * share / 256.0)

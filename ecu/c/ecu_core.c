@@ -288,7 +288,8 @@ static int64_t slip_torque(int64_t slip_raw, int64_t reengage_steps, const ecu_c
     return sat_s32(slip_error(slip_raw, reengage_steps, cal, g) * cal->slip_kp_unm);
 }
 
-/* the push's limit is slip_push_ahead_q8 (if not 0) in a tip-in ahead of its target */
+/* the push's limit is slip_push_ahead_q8 (if not 0) in a tip-in ahead of its target, with an
+ * actuator not known to be slow */
 static int64_t slip_push(int64_t slip_torque_unm, int64_t feedforward_unm, const ecu_cal_t *cal,
                          bool ahead)
 {
@@ -660,7 +661,8 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
                           sat_low, cal);
         int64_t ff = feedforward_now(w, s, 0, cal);
         int64_t push = slip_push(slip_torque(s->slip, -1, cal, s->gear), ff, cal,
-                                 (w->event_mode == ECU_MODE_TIP_IN) && (s->y > s->u));
+                                 (w->event_mode == ECU_MODE_TIP_IN) && (s->y > s->u) &&
+                                     !servo_engaged(w, cal));
         tc = corrected_torque(ff + push, integ, k, cal);
     } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < -(int64_t)cal->torque_settled_cnm ||
                                w->steps <= cal->debounce_steps)) {

@@ -6,7 +6,7 @@ step), and it relocks within 1.5 s only if the closing starts earlier."""
 
 from dataclasses import replace
 
-from ecu.calibration import calibrate
+from ecu.calibration import Calibration, calibrate
 from ecu.controller import control_steps_for
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 from ecu.reference_phase import control_periods
@@ -39,14 +39,15 @@ def test_the_phase_never_falls_below_its_floor_nor_grows_past_control_steps():
     assert control_steps_for(TIP_IN, 10**9, longer_floor) == FF.control_steps
 
 
-def test_first_gear_cuts_its_control_phase_one_and_a_half_times_as_much():
+def test_first_gear_cuts_its_control_phase_one_and_seven_eighths_times_as_much():
     first, second = FF.gear(1), FF.gear(2)
-    assert first.control_cut_q8 == 384 and second.control_cut_q8 == FF.gear(3).control_cut_q8 == 256
+    assert first.control_cut_q8 == 480 and second.control_cut_q8 == FF.gear(3).control_cut_q8 == 256
     above = FF.control_knee_cnm + 4 * FF.control_cnm_per_step
     assert control_steps_for(TIP_IN, above, FF, second) == FF.control_steps - 4
-    assert control_steps_for(TIP_IN, above, FF, first) == FF.control_steps - 6
-    most = FF.control_steps - FF.control_min_steps
-    assert control_steps_for(TIP_IN, 10**9, FF, first) == FF.control_steps - round(most * 1.5)
+    assert control_steps_for(TIP_IN, above, FF, first) == FF.control_steps - 7  # 7.5 down
+    most = FF.control_steps - FF.control_min_steps  # 12 periods in 2nd gear, 22.5 in 1st
+    assert control_steps_for(TIP_IN, 10**9, FF, first) == FF.control_steps - 23 == \
+        FF.control_steps - (most * 480 + 128) // 256  # half up
     assert control_steps_for(TIP_IN, 10**9, FF, second) == FF.control_min_steps
 
 
@@ -75,14 +76,19 @@ def test_a_large_tip_in_in_second_gear_relocks_within_the_target_only_closing_ea
 
 
 def test_first_gear_relocks_within_the_target_only_with_its_larger_cut():
-    """S1 and T130 in 1st gear: 1.53 / 1.55 s to relock with 2nd gear's cut, 1.48 / 1.50 s
-    with 1st gear's (measured), the hump below 5 %."""
-    even = FF.with_changes(gears=tuple(replace(g, control_cut_q8=256) for g in FF.gears))
-    for over in ({}, {"torque_to_nm": 130.0, "engine_speed_rpm": 1000.0}):
-        tip_in = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, **over)
-        cut, plain = (trace_kpis(run(tip_in, cal)) for cal in (FF, even))
-        assert plain["relock_s"] > 1.5 >= cut["relock_s"]
-        assert cut["hump_pct"] < 5.0
+    """T130 (10 -> 130 N m) in 1st gear: 1.60 s to relock with 2nd gear's cut and 1.52 s
+    with 1.5x, 1.47 s with the shipped 1.875x (measured), the hump below 5 %; S1 too."""
+    def with_cut(q8: int) -> Calibration:
+        return FF.with_changes(gears=tuple(replace(g, control_cut_q8=q8) if g.gear == 1
+                                           else g for g in FF.gears))
+    t130 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, torque_to_nm=130.0,
+                                                  engine_speed_rpm=1000.0)
+    cut = trace_kpis(run(t130, FF))
+    for weaker in (256, 384):
+        assert trace_kpis(run(t130, with_cut(weaker)))["relock_s"] > 1.5 >= cut["relock_s"]
+    s1 = trace_kpis(run(load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1), FF))
+    for kpis in (cut, s1):
+        assert kpis["relock_s"] <= 1.5 and kpis["hump_pct"] < 5.0
 
 
 def test_a_gentle_tip_in_at_the_knee_runs_exactly_as_with_the_fixed_phase():

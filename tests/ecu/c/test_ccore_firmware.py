@@ -165,6 +165,10 @@ def kill_suite() -> tuple[tuple[object, tuple[EcuInputs, ...]], ...]:
     for name in KILL_CALS:
         events = [x for sc in SCENARIOS for g in (1, 3) for x in event_inputs(name, sc, g)]
         suite.append((cals[name], tuple(events + random_trace(rng, 1500))))
+    # a backlash event from power-up: in the events run one after another the jumps where two
+    # runs meet make the actuator look slow by then, and a slow one keeps the whole push
+    suite.append((cals["feedforward-10ms"],
+                  event_inputs("feedforward-10ms", "tip-in-backlash", 1)))
     for name, cal in corner_calibrations().items():
         log = _corner_log(cal, slow=name in SLOW_ACTUATOR_CORNERS)
         drive = driving_trace(rng, 6000)
@@ -350,7 +354,8 @@ MUTANTS = [
      "return slip_torque_unm;"),
     ("slip push ahead ignored", "(ahead && (cal->slip_push_ahead_q8 > 0))",
      "(false && (cal->slip_push_ahead_q8 > 0))"),
-    ("slip push ahead when behind", "(s->y > s->u));", "(s->y < s->u));"),
+    ("slip push ahead when behind", "(s->y > s->u) &&", "(s->y < s->u) &&"),
+    ("slip push ahead with a slow actuator", "!servo_engaged(w, cal));", "true);"),
     ("slip push ahead across backlash", "(w->event_mode == ECU_MODE_TIP_IN) && (s->y",
      "(w->event_mode != ECU_MODE_TIP_OUT) && (s->y"),
     ("slip target share ignored", "(g != NULL) ? g->slip_target_q8 : 256,",
