@@ -113,12 +113,13 @@ class GearCal:
     # slip wants the same torque, not the gear's gain
     slip_scale_q8: int = 256
     # the clutch torque per wheel acceleration while it slips, Ic/n: uNm per mrad/s^2, Q8
-    # (the feed-forward law's extra torque for a raised desired acceleration)
-    jwn_q8: int = 0
-    # the micro-slip target's share in this gear, Q8 (controller.slip_error)
-    slip_target_q8: int = 256
+    jwn_q8: int = 0  # (the feed-forward law's extra torque for a raised desired acceleration)
+    slip_target_q8: int = 256  # the micro-slip target's share here, Q8 (controller.slip_error)
     slip_release_q8: int = 256  # its fall's rate re-engaging, a factor on slip_release_q16, Q8
     control_cut_q8: int = 256  # the control phase's cuts here, Q8 (controller.control_steps_for)
+    # a tip-out's feed-forward start and ramp rate here, factors on the law's, Q8
+    tip_out_start_q8: int = 256
+    tip_out_ramp_q8: int = 256
 
 
 @dataclass(frozen=True)

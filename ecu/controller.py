@@ -26,8 +26,8 @@ from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_response",
            "clamp_command", "closing_too_fast", "control_steps_for", "corrected_torque",
-           "feedforward_torque", "gain", "idle_clamp", "integrate", "integrator_for",
-           "locked_torque", "reengage_accel_offset",
+           "feedforward_ramp_q16", "feedforward_start_q8", "feedforward_torque", "gain",
+           "idle_clamp", "integrate", "integrator_for", "locked_torque", "reengage_accel_offset",
            "servo_command", "servo_engaged", "slip_closing", "slip_error", "slip_push",
            "slip_torque",
            "tip_out_feedforward", "torque_from_integrator"]
@@ -280,6 +280,25 @@ def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,
     gear's ``slip_scale_q8``, so the closing torque does not scale with the gear's gain."""
     scale = gear.slip_scale_q8 if gear is not None else 256
     return mul_shift_round(slip_error(slip_raw, reengage_steps, cal, gear), scale, 8)
+
+
+def feedforward_start_q8(event_mode: int, cal: Calibration, gear: GearCal) -> int:
+    """The share (Q8) of the carried torque the feed-forward law's clutch drops to at an
+    event: ``ff_start_q8``, or at a tip-out ``ff_start_tip_out_q8`` times the gear's
+    :attr:`GearCal.tip_out_start_q8`."""
+    if event_mode != TIP_OUT:
+        return cal.ff_start_q8
+    return mul_shift_round(cal.ff_start_tip_out_q8, gear.tip_out_start_q8, 8)
+
+
+def feedforward_ramp_q16(event_mode: int, cal: Calibration, gear: GearCal | None) -> int:
+    """The feed-forward ramp's rate (of its span per period, Q16): ``ff_ramp_q16``, or at a
+    tip-out ``ff_ramp_tip_out_q16`` times the gear's :attr:`GearCal.tip_out_ramp_q8`."""
+    if event_mode != TIP_OUT:
+        return cal.ff_ramp_q16
+    factor = gear.tip_out_ramp_q8 if gear is not None else 256
+    rate = mul_shift_round(cal.ff_ramp_tip_out_q16, factor, 8)
+    return rate if rate > 1 else 1
 
 
 def tip_out_feedforward(tf_cnm: int, u: int, gear: GearCal, cal: Calibration) -> int:

@@ -35,6 +35,8 @@ from ecu.controller import (
     closing_too_fast,
     control_steps_for,
     corrected_torque,
+    feedforward_ramp_q16,
+    feedforward_start_q8,
     feedforward_torque,
     gain,
     idle_clamp,
@@ -266,7 +268,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         return w
     k = gain(event, 0, cal, gear.gain_scale_q8)
     if cal.law == LAW_FEEDFORWARD:  # from below the carried torque; the correction from 0
-        start = cal.ff_start_tip_out_q8 if event == TIP_OUT else cal.ff_start_q8
+        start = feedforward_start_q8(event, cal, gear)
         tc = clamp(mul_shift_round(locked_torque(s.tf_cnm, s.y, gear), start, 8), 0, TC_MAX_UNM)
         return w._replace(mode=event, steps=0, event_mode=event, event_steps=0, gain=k,
                           feedforward=False, integ=0, tc_unm=tc, ff_start_unm=tc,
@@ -287,7 +289,8 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     k = gain(w.mode, w.steps, cal, _scale(s.gear))
     feedforward = w.feedforward
     if cal.law == LAW_FEEDFORWARD:  # the correction waits for the ramp and the window
-        settled = (w.event_steps - cal.accel_window_steps) * _ramp_q16(w, cal) >= 65536
+        settled = (w.event_steps - cal.accel_window_steps) \
+            * feedforward_ramp_q16(w.event_mode, cal, s.gear) >= 65536
         integ = integrate(w.integ, s.u - s.y if settled else 0, k,
                           w.clamp_raw >= cal.clamp_max_raw
                           or closing_too_fast(w.slip_prev_raw, s.slip, None, cal),
@@ -357,13 +360,8 @@ def _feedforward(w: EcuState, s: _Signals, du: int, cal: Calibration) -> int:
     if s.gear is None:
         return 0
     target = feedforward_torque(s.tf_cnm, s.u, du, s.gear)
-    frac = clamp(w.event_steps * _ramp_q16(w, cal), 0, 65536)
+    frac = clamp(w.event_steps * feedforward_ramp_q16(w.event_mode, cal, s.gear), 0, 65536)
     return w.ff_start_unm + mul_shift_round(target - w.ff_start_unm, frac, 16)
-
-
-def _ramp_q16(w: EcuState, cal: Calibration) -> int:
-    """The feed-forward ramp's rate for the event being handled."""
-    return cal.ff_ramp_tip_out_q16 if w.event_mode == TIP_OUT else cal.ff_ramp_q16
 
 
 def _scale(gear: GearCal | None) -> int:

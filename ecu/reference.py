@@ -25,7 +25,7 @@ from ecu.controller import RESPONSE_SUM_MAX
 from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 from ecu.reference_friction import applied_friction, learnt_friction
-from ecu.reference_phase import control_periods, slip_push_nm
+from ecu.reference_phase import control_periods, feedforward_ramp, feedforward_start, slip_push_nm
 from ecu.signals import ACCEL_LIMIT
 
 __all__ = ["ReferenceEcu", "ReferenceOutputs"]
@@ -151,9 +151,8 @@ class ReferenceEcu:
     def _slip_torque(self, slip_raw: int, reengaging: bool) -> float:
         return self._slip_error(slip_raw, reengaging) * self.cal.slip_kp_unm * UNM
 
-    def _ramp_q16(self) -> int:
-        c = self.cal
-        return c.ff_ramp_tip_out_q16 if self.event_mode == TIP_OUT else c.ff_ramp_q16
+    def _ramp_q16(self) -> float:
+        return feedforward_ramp(self.cal, self.event_mode, self.gear_raw)
 
     def _correction(self, k: float) -> float:
         """The feed-forward law's I-correction, either sign (N m)."""
@@ -322,7 +321,7 @@ class ReferenceEcu:
         self.event_tf = self.torque[0]  # N m before the event (its step cuts the control)
         k = self.gain = self._gain(event, 0)
         if c.law == LAW_FEEDFORWARD:
-            start = c.ff_start_tip_out_q8 if event == TIP_OUT else c.ff_start_q8
+            start = feedforward_start(c, event, self.gear_raw)
             self.tc_nm = self.ff_start = max(0.0, tf - g[2] * y) * start / 256.0
             self.integ, self.feedforward, self.ramping, self.du = 0.0, False, False, 0.0
             self.clamp_n = self._clamp_for(self.tc_nm, full)

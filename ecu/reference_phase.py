@@ -1,6 +1,6 @@
-"""The float twin's length of an event's control phase (:func:`ecu.controller.control_steps_for`)
-and its limit on the micro-slip push (:func:`ecu.controller.slip_push`), in physical units, for
-:mod:`ecu.reference`."""
+"""The float twin's length of an event's control phase (:func:`ecu.controller.control_steps_for`),
+its limit on the micro-slip push (:func:`ecu.controller.slip_push`) and its feed-forward start
+and ramp per gear, in physical units, for :mod:`ecu.reference`."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 from ecu.calibration import Calibration
 from ecu.modes import TIP_OUT
 
-__all__ = ["control_periods", "slip_push_nm"]
+__all__ = ["control_periods", "feedforward_ramp", "feedforward_start", "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -38,3 +38,22 @@ def slip_push_nm(cal: Calibration, push_nm: float, feedforward_nm: float, ahead:
     if share <= 0 or push_nm <= 0:
         return push_nm
     return min(push_nm, max(feedforward_nm, 0.0) * share / 256.0)
+
+
+def feedforward_start(cal: Calibration, event_mode: int, gear_raw: int) -> float:
+    """The share (Q8) of the carried torque an event's clutch drops to: ``ff_start_q8``, at a
+    tip-out ``ff_start_tip_out_q8`` times the gear's ``tip_out_start_q8``."""
+    gear = cal.gear(gear_raw)
+    if event_mode != TIP_OUT:
+        return float(cal.ff_start_q8)
+    return cal.ff_start_tip_out_q8 * (gear.tip_out_start_q8 if gear is not None else 256) / 256.0
+
+
+def feedforward_ramp(cal: Calibration, event_mode: int, gear_raw: int) -> float:
+    """The feed-forward ramp's rate (of its span per period, Q16): ``ff_ramp_q16``, at a
+    tip-out ``ff_ramp_tip_out_q16`` times the gear's ``tip_out_ramp_q8``, at least 1."""
+    gear = cal.gear(gear_raw)
+    if event_mode != TIP_OUT:
+        return float(cal.ff_ramp_q16)
+    factor = (gear.tip_out_ramp_q8 if gear is not None else 256) / 256.0
+    return max(1.0, cal.ff_ramp_tip_out_q16 * factor)

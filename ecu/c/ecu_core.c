@@ -603,7 +603,9 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
     }
     k = gain(event, 0, cal, g->gain_scale_q8);
     if (cal->law == LAW_FEEDFORWARD) {
-        int64_t start = (event == ECU_MODE_TIP_OUT) ? cal->ff_start_tip_out_q8 : cal->ff_start_q8;
+        int64_t start = (event == ECU_MODE_TIP_OUT)
+                            ? mul_shift_round(cal->ff_start_tip_out_q8, g->tip_out_start_q8, 8)
+                            : cal->ff_start_q8;
         tc = clamp(mul_shift_round(locked_torque(s->tf_cnm, s->y, g), start, 8), 0, TC_MAX_UNM);
         start_event(w, event, k);
         w->feedforward = false;
@@ -627,9 +629,16 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
     w->clamp_raw = narrow(clamp_for(tc, w, cal));
 }
 
-static int64_t ramp_q16(const ecu_state_t *w, const ecu_cal_t *cal)
+/* the feed-forward ramp's rate (controller.py's feedforward_ramp_q16) */
+static int64_t ramp_q16(const ecu_state_t *w, const ecu_cal_t *cal, const ecu_gear_cal_t *g)
 {
-    return (w->event_mode == ECU_MODE_TIP_OUT) ? cal->ff_ramp_tip_out_q16 : cal->ff_ramp_q16;
+    int64_t rate = cal->ff_ramp_q16;
+    if (w->event_mode == ECU_MODE_TIP_OUT) {
+        int64_t factor = (g != NULL) ? g->tip_out_ramp_q8 : 256;
+        rate = mul_shift_round(cal->ff_ramp_tip_out_q16, factor, 8);
+        rate = (rate > 1) ? rate : 1;
+    }
+    return rate;
 }
 
 static int64_t feedforward_now(const ecu_state_t *w, const signals_t *s, int64_t du,
@@ -641,7 +650,7 @@ static int64_t feedforward_now(const ecu_state_t *w, const signals_t *s, int64_t
         return 0;
     }
     target = feedforward_torque(s->tf_cnm, s->u, du, s->gear);
-    frac = clamp((int64_t)w->event_steps * ramp_q16(w, cal), 0, 65536);
+    frac = clamp((int64_t)w->event_steps * ramp_q16(w, cal, s->gear), 0, 65536);
     return (int64_t)w->ff_start_unm + mul_shift_round(target - w->ff_start_unm, frac, 16);
 }
 
@@ -655,7 +664,8 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
     int64_t tc = 0;
     if (cal->law == LAW_FEEDFORWARD) { /* the correction waits for the ramp and the window */
         bool settled =
-            ((int64_t)w->event_steps - cal->accel_window_steps) * ramp_q16(w, cal) >= 65536;
+            ((int64_t)w->event_steps - cal->accel_window_steps) * ramp_q16(w, cal, s->gear) >=
+            65536;
         integ = integrate(w->integ, settled ? s->u - s->y : 0, k,
                           sat_high || closing_too_fast(w->slip_prev_raw, s->slip, -1, cal),
                           sat_low, cal);

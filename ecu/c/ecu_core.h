@@ -42,6 +42,8 @@ typedef struct {
     int32_t slip_target_q8; /* the micro-slip target's share in this gear, Q8 */
     int32_t slip_release_q8; /* its fall's rate re-engaging, a factor on slip_release_q16, Q8 */
     int32_t control_cut_q8;  /* the control phase's cuts in this gear, Q8 */
+    int32_t tip_out_start_q8; /* a tip-out's feed-forward start here, a factor on the law's, Q8 */
+    int32_t tip_out_ramp_q8;  /* ... and its ramp's rate, Q8 */
 } ecu_gear_cal_t;
 
 /* The calibration: the fields of ecu.calibration.Calibration (same names, same units). */

@@ -25,6 +25,11 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   (below) after the first-peak window (0.5 s after the event), % of the step: the extra
   acceleration while the clutch closes, a separate thing from the shunt (against a_final it
   would count the aero drag the car gains meanwhile). 0.0 when a never rises above it.
+  Lenient for a late closing: the trend's half includes the closing's end when the clutch
+  relocks after it starts (S1 in 1st gear, relock 1.41 s: 4.1 %, against 5.8-8.0 % for a
+  line fitted 0.1-0.4 s after relock and 7.6 % against a_final); ``overshoot_pct``, against
+  a_final, bounds it from above. The 2.5 s after the event leave too short a locked tail
+  (~1 s, under two shuffle periods in 1st gear) to fit the trend there instead.
 * ``residual_shuffle_pct``: half the peak-to-peak swing of a about the straight line fitted
   from 1 s after the event to the end, % of the step: what shuffle is left.
 * ``overshoot_qs_pct``: the overshoot against the quasi-static acceleration at the peak's
