@@ -29,7 +29,8 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   relocks after it starts (S1 in 1st gear, relock 1.41 s: 4.1 %, against 5.8-8.0 % for a
   line fitted 0.1-0.4 s after relock and 7.6 % against a_final); ``overshoot_pct``, against
   a_final, bounds it from above. The 2.5 s after the event leave too short a locked tail
-  (~1 s, under two shuffle periods in 1st gear) to fit the trend there instead.
+  (~1 s, under two shuffle periods in 1st gear) to fit the trend there instead (every
+  nominal tip-in's three readings: ``python bench/bench_momentum_budget.py``).
 * ``residual_shuffle_pct``: half the peak-to-peak swing of a about the straight line fitted
   from 1 s after the event to the end, % of the step: what shuffle is left.
 * ``overshoot_qs_pct``: the overshoot against the quasi-static acceleration at the peak's
