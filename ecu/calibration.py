@@ -351,7 +351,7 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         slip_target_raw=352, slip_kp_unm=10_653,  # 9.2 rad/s micro-slip, 0.41 N m per rad/s
         slip_release_q16=rate(1_349),  # the micro-slip target falls to 0 over 0.49 s
         slip_push_max_q8=16,  # 6.25 %: swept on the matrix (docs/ecu.md)
-        slip_push_ahead_q8=10,  # 3.9 % once the car is at u: swept on the matrix (docs/ecu.md)
+        slip_push_ahead_q8=10,  # 3.9 % once the car is above u: swept on the matrix (docs/ecu.md)
         # a tip-in's step above 40 N m (T50's: no hump margin) ends control a period earlier
         # per 6 N m, to 0.60 s: a larger slip, a larger hump budget (docs/ecu.md)
         control_knee_cnm=4000, control_cnm_per_step=max(1, int(round(600 * per))),

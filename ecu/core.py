@@ -296,9 +296,10 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                           or closing_too_fast(w.slip_prev_raw, s.slip, None, cal),
                           w.tc_unm <= 0, cal)
         ff = _feedforward(w, s, 0, cal)
-        push = slip_push(slip_torque(s.slip, None, cal, s.gear), ff, cal,
-                         w.event_mode == TIP_IN and s.y > s.u  # a slow actuator: the whole
-                         and not servo_engaged(w.clamp_moved_raw, w.clamp_lag_raw, cal))
+        # the lower share ahead of the target, not with a slow actuator (it closes late)
+        ahead = w.event_mode == TIP_IN and s.y > s.u \
+            and not servo_engaged(w.clamp_moved_raw, w.clamp_lag_raw, cal)
+        push = slip_push(slip_torque(s.slip, None, cal, s.gear), ff, cal, ahead)
         tc = corrected_torque(ff + push, integ, k, cal)
     elif feedforward and (s.tf_cnm - w.tf_prev_cnm < -cal.torque_settled_cnm
                         or w.steps <= cal.debounce_steps):

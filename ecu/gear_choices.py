@@ -28,7 +28,7 @@ def feedforward_gears(gears: tuple[GearCal, ...]) -> tuple[GearCal, ...]:
         # 20.9 / 21.1), more with the push's lower share ahead of the target, so its
         # closing takes longest: 1.875x (a period per 3.2 N m, to 0.49 s)
         control_cut_q8=480 if g.gear == 1 else 256,
-        # a tip-out in 3rd gear opens the clutch at once (0 x 0.09 of the carried torque) and
+        # a tip-out in 3rd gear opens the clutch at once (0, not 0.09, of the carried torque) and
         # ramps in 0.10 s, not 0.15 s: its shaft unwinds faster, and the slow ramp let the
         # car decelerate 3.4 % past where it settles (S3: 2.6 %; swept, docs/ecu.md)
         tip_out_start_q8=0 if g.gear >= 3 else 256,
