@@ -33,6 +33,10 @@ def test_a_push_is_at_most_its_fraction_of_the_feedforward_torque(push_unm):
 def test_pulling_back_is_never_limited_and_no_feedforward_allows_no_push():
     assert slip_push(-9_000_000, 60_000_000, FF) == -9_000_000
     assert slip_push(5_000_000, -1_000_000, FF) == 0
+    assert slip_push(1, -1_000_000, FF) == 0  # not even 1 uNm
+    whole = FF.with_changes(slip_push_max_q8=256)  # a share of 1.0: the push <= the torque
+    assert slip_push(5, -1, whole) == 0
+    assert slip_push(5, 1, whole) == 1
 
 
 def test_a_car_ahead_of_its_target_gets_the_lower_share_and_zero_means_the_same():
@@ -42,6 +46,14 @@ def test_a_car_ahead_of_its_target_gets_the_lower_share_and_zero_means_the_same(
     same = FF.with_changes(slip_push_ahead_q8=0)
     assert slip_push(9_000_000, 60_000_000, same, ahead=True) == \
         slip_push(9_000_000, 60_000_000, FF, ahead=False) > ahead
+
+
+def test_the_smallest_share_still_limits():
+    """A share of 1/256, ahead or not, limits the push to 1/256 of the feed-forward torque."""
+    tiny_ahead = FF.with_changes(slip_push_ahead_q8=1)
+    tiny = FF.with_changes(slip_push_max_q8=1, slip_push_ahead_q8=0)
+    assert slip_push(9_000_000, 60_000_000, tiny_ahead, ahead=True) == round(60_000_000 / 256)
+    assert slip_push(9_000_000, 60_000_000, tiny) == round(60_000_000 / 256)
 
 
 T130 = load_scenario("tip-in").with_overrides(duration_s=3.0, torque_to_nm=130.0,

@@ -32,11 +32,17 @@ def test_third_gear_opens_at_once_and_ramps_faster_at_a_tip_out_only():
         assert feedforward_ramp_q16(TIP_IN, FF, gear) == FF.ff_ramp_q16
 
 
-def test_a_ramp_never_stalls():
+def test_a_ramp_never_stalls_and_a_slow_one_keeps_its_rate():
     slow = FF.with_changes(ff_ramp_tip_out_q16=1,
                            gears=tuple(replace(g, tip_out_ramp_q8=1) for g in FF.gears))
     assert feedforward_ramp_q16(TIP_OUT, slow, slow.gear(1)) == 1
     assert feedforward_ramp(slow, TIP_OUT, 1) == 1.0
+    two = FF.with_changes(ff_ramp_tip_out_q16=2)
+    assert feedforward_ramp_q16(TIP_OUT, two, two.gear(1)) == 2
+
+
+def test_without_a_gear_the_tip_out_ramp_is_the_laws():
+    assert feedforward_ramp_q16(TIP_OUT, FF, None) == FF.ff_ramp_tip_out_q16
 
 
 def test_the_float_twin_uses_the_same_start_and_ramp():
