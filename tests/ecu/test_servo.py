@@ -32,6 +32,9 @@ def test_the_servo_adds_its_gain_times_the_measured_force_error_within_the_clamp
     assert servo_command(39_000, 20_000, cal) == cal.clamp_max_raw  # never beyond full
     assert servo_command(1_000, 30_000, cal) == 0
     assert servo_command(10_000, 6_000, cal.with_changes(actuator_kf_q8=0)) == 10_000
+    # a request and a force of 0 are errors from 0, not from 1 (0.1 N)
+    assert servo_command(0, 0, FF) == 0
+    assert servo_command(100, 0, FF) == 100 + round(100 * FF.actuator_kf_q8 / 256)
 
 
 def test_the_response_sums_add_the_move_and_the_error_that_drove_it():

@@ -6,7 +6,7 @@ the hump has not, so 2nd and 3rd gear slip less."""
 from dataclasses import replace
 
 from ecu.calibration import calibrate
-from ecu.controller import slip_error
+from ecu.controller import slip_closing, slip_error
 from hil.analysis.kpi import trace_kpis
 from hil.rig.mil import run
 from hil.vehicle import vehicle_data
@@ -39,6 +39,17 @@ def test_a_gentle_tip_in_in_second_gear_no_longer_humps_past_the_target():
     assert full["hump_pct"] > 5.0 > shared["hump_pct"]
     assert shared["shunt_pct"] < 1.0
     assert shared["relock_s"] <= full["relock_s"] + 0.02
+
+
+def test_without_a_gear_the_target_falls_and_closes_at_the_laws_rate():
+    """No valid gear: the fall's factor and the closing integral's scale are 1.0."""
+    steps = 30
+    left = max(0, 65536 - steps * FF.slip_release_q16)
+    assert slip_error(1000, steps, FF) == 1000 - round(FF.slip_target_raw * left / 65536)
+    assert slip_closing(1000, steps, None, FF) == slip_error(1000, steps, FF)
+    rescaled = FF.with_changes(gears=tuple(replace(g, slip_scale_q8=512) for g in FF.gears))
+    assert slip_closing(1000, steps, rescaled.gear(1), rescaled) == \
+        2 * slip_error(1000, steps, rescaled, rescaled.gear(1))
 
 
 def test_third_gears_target_falls_slower_than_the_lower_gears():
