@@ -28,8 +28,12 @@ from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig.mil import run
 from hil.studies import robust
 
-FIRST_PEAK_SHARE, HUMP_SHARE = 0.03, 0.05  # robust.LIMITS' nominal first peak and hump
-FIRST_PEAK_END_S, RELOCK_S = 0.5, 1.5  # the first-peak window (hil.analysis.kpi), relock
+_NOMINAL = {lim.kpi: lim.nominal if lim.nominal is not None else lim.worst
+            for lim in robust.LIMITS if not lim.scenarios}  # the targets every tip-in has
+FIRST_PEAK_SHARE = _NOMINAL["shunt_pct"] / 100.0
+HUMP_SHARE = _NOMINAL["hump_pct"] / 100.0
+RELOCK_S = _NOMINAL["relock_s"]
+FIRST_PEAK_END_S = 0.5  # the first-peak window (hil.analysis.kpi)
 
 
 def budget(trace: Any, kpis: dict[str, Any], flywheel_kg_m2: float) -> dict[str, float]:

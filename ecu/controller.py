@@ -110,10 +110,9 @@ def control_steps_for(event_mode: int, torque_step_cnm: int, cal: Calibration,
     and at most ``control_steps - control_min_steps`` less (never more than
     ``control_steps``), both the cut and its most times the gear's
     :attr:`GearCal.control_cut_q8` (1st gear 1.875x: a period per 3.2 N m, to 0.49 s). The
-    closing spends If x slip of angular momentum
-    as clutch torque above the locked torque; a large step slips more, and its hump budget,
-    5 % of the step, is larger: S1 (80 N m) closes its 17 rad/s within 1.5 s only starting
-    earlier, T50 (40 N m) humps if it does."""
+    closing spends If x slip of angular momentum as clutch torque above the locked torque; a
+    large step slips more, and its hump budget, 5 % of the step, is larger: S1 (80 N m)
+    closes its 17 rad/s within 1.5 s only starting earlier, T50 (40 N m) humps if it does."""
     if cal.control_cnm_per_step <= 0 or event_mode == TIP_OUT:
         return cal.control_steps
     factor = gear.control_cut_q8 if gear is not None else 256
