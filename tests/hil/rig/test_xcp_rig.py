@@ -59,15 +59,15 @@ class Recorder:
 
 
 @contextlib.contextmanager
-def _s1_on(broker: Broker, key_file, duration_s: float):
-    """A real-time S1 run of ``duration_s`` on ``broker`` with XCP keys from ``key_file``,
-    and a recorder of the bus, once the ECU is sending."""
+def _s1_on(broker: Broker, key_file, duration_s: float, event_s: float = 0.5):
+    """A real-time S1 run of ``duration_s`` (tip-in at ``event_s``) on ``broker`` with XCP
+    keys from ``key_file``, and a recorder of the bus, once the ECU is sending."""
     rec_bus = can.Bus(interface=broker.interface, channel=broker.channel)
     rec = Recorder(rec_bus)
     run = subprocess.Popen(
         [sys.executable, "-m", "hil", "run", "tip-in", "--realtime", "-i", broker.interface,
          "-c", broker.channel, "--xcp-key", str(key_file), "--param",
-         f"duration_s={duration_s:g}", "--json"],
+         f"duration_s={duration_s:g}", "--param", f"event_s={event_s:g}", "--json"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert rec.first_diag.wait(60), "the ECU never sent CLUTCH_DIAG"
@@ -339,21 +339,24 @@ def test_a_pyxcp_recording_converts_to_mdf4_with_every_step_in_it(tmp_path):
 def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_process(tmp_path):
     """The micro-slip target downloaded during the pre-roll (352 -> 100 LSB, 9.2 -> 2.6
     rad/s): the real-time run's slip energy is the in-process run's with the new value (the
-    rig follows the in-process loop closely), not the shipped value's."""
+    rig follows the in-process loop closely), not the shipped value's. The pre-roll is 2 s,
+    so that pyXCP's start-up fits in it on a loaded machine; that the download came before
+    the tip-in is read back from the ECU itself (its mode, uploaded after the download)."""
     from hil.analysis.kpi import trace_kpis
     from hil.rig.mil import run as run_mil
     from plant.scenario import load_scenario
 
     cal = build_calibration({})
-    scenario = load_scenario("tip-in").with_overrides(duration_s=3.0)
+    event_s, duration_s = 2.0, 4.5  # the tip-in's 2.5 s as in a 3 s S1
+    scenario = load_scenario("tip-in").with_overrides(duration_s=duration_s, event_s=event_s)
     shipped = trace_kpis(run_mil(scenario, cal))["slip_energy_j"]
     expected = trace_kpis(run_mil(scenario, cal.with_changes(slip_target_raw=100)))[
         "slip_energy_j"]
     assert expected < 0.9 * shipped  # the change is one the KPI shows
     key_file = tmp_path / "xcp.key"
     SecOCKey.generate(key_file)
-    target = CHARS["slip_target_raw"]
-    with Broker() as broker, _s1_on(broker, key_file, 3.0) as (run, rec):
+    target, mode = CHARS["slip_target_raw"], MEAS["EcuMode"]
+    with Broker() as broker, _s1_on(broker, key_file, duration_s, event_s) as (run, rec):
         new_bus = lambda: can.Bus(interface=broker.interface,  # noqa: E731
                                   channel=broker.channel)
         with _master(new_bus) as x:
@@ -364,14 +367,10 @@ def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_proces
             x.unlock(len(key), key)
             x.setMta(target.address)
             x.download(struct.pack("<i", 100))
-            modes = [m for fid, m in rec.snapshot()
-                     if fid == NET.spec("CLUTCH_STATUS").frame_id]
+            mode_after = bytes(x.shortUpload(mode.size, mode.address))[0]
             x.disconnect()
         out, err = run.communicate(timeout=120)
     assert run.returncode == 0, err
-    idle = NET.spec("CLUTCH_STATUS").signals["EcuMode"]
-    status = NET.db.get_message_by_frame_id(NET.spec("CLUTCH_STATUS").frame_id)
-    assert all(status.decode(m, decode_choices=False)[idle.name] in (0, 1)
-               for m in modes)  # downloaded before the tip-in
+    assert mode_after in (0, 1), mode_after  # still idle: downloaded before the tip-in
     got = json.loads(out)["slip_energy_j"]
     assert abs(got - expected) < 0.05 * expected, (got, expected, shipped)
