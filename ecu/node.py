@@ -66,6 +66,8 @@ class EcuStats:
     #: the longest silence between two frames heard (s, E2E time): a hole in the bus's
     #: traffic (the relay or this process kept off the CPU) shows here, not in our jitter
     rx_gap_max_s: float = 0.0
+    #: the step (index into ``modes``) by which the first intrusion event was seen (None: none)
+    first_intrusion_step: int | None = None
 
     def as_dict(self, e2e: dict[str, dict[str, int]], unknown: int) -> dict[str, Any]:
         return {"steps": self.steps, "overruns": self.overruns, "overrun_at": self.overrun_at,
@@ -74,7 +76,8 @@ class EcuStats:
                 "sent": self.sent,
                 "rt_priority": self.rt_priority,
                 "received": self.received, "e2e": e2e, "unknown_frames": unknown,
-                "jitter_ms": percentiles(self.lateness_s, 1e3)}
+                "jitter_ms": percentiles(self.lateness_s, 1e3),
+                "first_intrusion_step": self.first_intrusion_step}
 
 
 class EcuNode:
@@ -195,6 +198,8 @@ class EcuNode:
                 "ErrorsESC2": counts[3], "Timeouts": min(255, timeouts),
                 "UnknownFrames": min(255, self.rx.unknown_frames)})
             self._send("CLUTCH_SEC_DIAG", self._security_counts(out))
+        if self.ids.stats.events and self.stats.first_intrusion_step is None:
+            self.stats.first_intrusion_step = len(self.stats.modes)
         self.stats.requests_raw.append(out.clamp_force_req_raw)
         self.stats.modes.append(out.mode)
         self.last = out

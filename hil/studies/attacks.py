@@ -319,11 +319,16 @@ def _row(name: str, what: str, scenario: str, res: Any, error: str | None, sent:
         errors["ecu.xcp_unlock_failures"] = unlock_failures
     modes = res.ecu.get("modes", [])
     faults = [i for i, m in enumerate(modes) if m == _FAULT]
-    detection = (faults[0] - PREROLL_PERIODS) * cal.task_period_us * 1e-6 if faults else None
+    period_s = cal.task_period_us * 1e-6
+    detection = (faults[0] - PREROLL_PERIODS) * period_s if faults else None
+    first = res.ecu.get("first_intrusion_step")
     return row | {
         "successful": verdict.unsafe > 0, "verdict": verdict.as_dict(),
         "detected": bool(errors) or bool(faults) or error is not None,
         "counters": errors, "detection_s": detection,
+        # when the ECU first saw an intrusion event (the attacker's own stamp, first_attack_s,
+        # is its last sync's time: late by however long its thread waited for the CPU)
+        "first_intrusion_s": None if first is None else (first - PREROLL_PERIODS) * period_s,
         "ecu_modes": [MODE_NAMES[m] for i, m in enumerate(modes)
                       if i == 0 or modes[i - 1] != m],
         "recovered": bool(modes and modes[-1] == _IDLE and

@@ -337,7 +337,7 @@ def test_a_pyxcp_recording_converts_to_mdf4_with_every_step_in_it(tmp_path):
 
 
 def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_process(tmp_path):
-    """The micro-slip target downloaded during the pre-roll (352 -> 100 LSB, 9.2 -> 2.6
+    """The micro-slip target downloaded during the pre-roll (352 -> 800 LSB, 9.2 -> 20.9
     rad/s): the real-time run's slip energy is the in-process run's with the new value (the
     rig follows the in-process loop closely), not the shipped value's. The pre-roll is 2 s,
     so that pyXCP's start-up fits in it on a loaded machine; that the download came before
@@ -350,9 +350,9 @@ def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_proces
     event_s, duration_s = 2.0, 4.5  # the tip-in's 2.5 s as in a 3 s S1
     scenario = load_scenario("tip-in").with_overrides(duration_s=duration_s, event_s=event_s)
     shipped = trace_kpis(run_mil(scenario, cal))["slip_energy_j"]
-    expected = trace_kpis(run_mil(scenario, cal.with_changes(slip_target_raw=100)))[
+    expected = trace_kpis(run_mil(scenario, cal.with_changes(slip_target_raw=800)))[
         "slip_energy_j"]
-    assert expected < 0.9 * shipped  # the change is one the KPI shows
+    assert expected > 1.2 * shipped  # the change is one the KPI shows (1810 J against 1345)
     key_file = tmp_path / "xcp.key"
     SecOCKey.generate(key_file)
     target, mode = CHARS["slip_target_raw"], MEAS["EcuMode"]
@@ -366,7 +366,7 @@ def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_proces
                              RESOURCE_CAL_PAG)
             x.unlock(len(key), key)
             x.setMta(target.address)
-            x.download(struct.pack("<i", 100))
+            x.download(struct.pack("<i", 800))
             mode_after = bytes(x.shortUpload(mode.size, mode.address))[0]
             x.disconnect()
         out, err = run.communicate(timeout=120)
