@@ -217,15 +217,13 @@ class Calibration:
     friction_if_unm: int = 0
     friction_stribeck_q16: int = 0
     friction_deadband_q12: int = 0
+    friction_hedge_q12: int = 4096  # the factor's share until an event slips (4096: none)
 
     def __post_init__(self) -> None:
         check(self)
 
     def gear(self, gear_raw: int) -> GearCal | None:
-        for g in self.gears:
-            if g.gear == gear_raw:
-                return g
-        return None
+        return next((g for g in self.gears if g.gear == gear_raw), None)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2)
@@ -378,7 +376,8 @@ def _friction_learning(cal: Calibration) -> dict[str, Any]:
         friction_slip_min_raw=76,  # 2 rad/s: a slip clear of the lock band and its noise
         friction_if_unm=int(round(v["flywheel_inertia_kg_m2"] * SLIP_LSB_RAD_S / period_s / UNM)),
         friction_stribeck_q16=_q(4096 * stribeck * SLIP_LSB_RAD_S, 16),
-        friction_deadband_q12=82)  # 2 %: ~5x the estimate's spread on the nominal clutch
+        friction_deadband_q12=82,  # 2 %: ~5x the estimate's spread on the nominal clutch
+        friction_hedge_q12=3900)  # 5 % more friction until it slips: swept (docs/ecu.md)
 
 
 def _gear_table(v: VehicleData, gear_scaling: bool = False) -> tuple[GearCal, ...]:

@@ -51,6 +51,7 @@ UNITS = {
     "friction_slip_min_raw": "0.25 rpm", "friction_if_unm": "1e-6 N m per 0.25 rpm per period",
     "friction_stribeck_q16": "Q12 of the factor per 0.25 rpm of slip, Q16",
     "friction_deadband_q12": "the factor's band around 1 left unapplied, Q12",
+    "friction_hedge_q12": "the factor's share until an event slips, Q12 (4096: none)",
 }
 GEAR_UNITS = {
     "gear": "GearEngaged", "gf_q16": "mrad/s^2 per 0.01 N m, Q16",

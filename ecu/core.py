@@ -24,7 +24,6 @@ calibration (neutral, 4th+) never intervene.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 from ecu.calibration import LAW_FEEDFORWARD, Calibration, GearCal
@@ -53,7 +52,7 @@ from ecu.controller import (
     torque_from_integrator,
 )
 from ecu.fixed import clamp, mul_shift_round
-from ecu.friction import carried_torque, friction_scale, scaled_clamp
+from ecu.friction import carried_torque, friction_scale, hedged, scaled_clamp
 from ecu.modes import (
     FAULT,
     IDLE,
@@ -66,6 +65,7 @@ from ecu.modes import (
     torque_follows,
     update_debounce,
 )
+from ecu.ports import EcuInputs, EcuOutputs
 from ecu.signals import ACCEL_LIMIT, desired_accel, load_torque_cnm, measured_accel
 from ecu.state import EcuState, initial_state
 
@@ -76,48 +76,6 @@ _CONTROL_MODES = (TIP_IN, TIP_IN_BACKLASH, TIP_OUT)
 _SERVO_MODES = (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE)
 _TORQUE_OFFSET_RAW = 1000  # EngineTorqueActual: 0.1 Nm LSB, offset -100 Nm
 _SLIP_LIMIT = 32767
-
-
-@dataclass(frozen=True, slots=True)
-class EcuInputs:
-    """Raw DBC values and their validity (from the receiver's checks)."""
-
-    pedal_raw: int  # AccelPedalPos, 0.4 %
-    engine_speed_raw: int  # EngineSpeed, 0.25 rpm
-    engine_torque_raw: int  # EngineTorqueActual, 0.1 Nm offset -100 Nm
-    wheel_fl_raw: int  # WheelSpeedFL, 0.0025 rad/s
-    wheel_fr_raw: int  # WheelSpeedFR
-    trans_speed_raw: int  # TransInputSpeed, 0.25 rpm
-    gear_raw: int  # GearEngaged
-    grade_raw: int = 0  # RoadGradient, 1e-4 rad
-    clamp_actual_raw: int = 0  # ClampForceActual, 0.1 N
-    actuator_status_raw: int = 0  # ActuatorStatus
-    pedal_ok: bool = True
-    engine_ok: bool = True
-    wheels_ok: bool = True
-    trans_ok: bool = True
-    grade_ok: bool = True
-    actuator_ok: bool = True
-
-
-class EcuOutputs(NamedTuple):
-    """Raw values for CLUTCH_REQ, CLUTCH_STATUS and CLUTCH_DIAG."""
-
-    clamp_force_req_raw: int
-    intervention: int
-    mode: int
-    fault_pedal: int
-    fault_engine: int
-    fault_wheel_speed: int
-    fault_transmission: int
-    fault_gradient: int
-    fault_actuator: int
-    gain_raw: int  # 0.1 N m s/rad
-    clutch_torque_cmd_raw: int  # 0.01 N m
-    accel_desired_raw: int  # 0.001 rad/s^2
-    accel_measured_raw: int
-    slip_raw: int  # 0.25 rpm
-    implausible_events: int = 0  # pedal events the engine torque did not follow
 
 
 def _push(hist: tuple[int, ...], value: int) -> tuple[int, ...]:
@@ -201,7 +159,12 @@ def step(st: EcuState, x: EcuInputs, cal: Calibration) -> tuple[EcuState, EcuOut
 
 
 def _learn_friction(st: EcuState, s: _Signals, x: EcuInputs, cal: Calibration) -> EcuState:
-    """Last period's evidence on the friction (:mod:`ecu.friction`), in events only."""
+    """Last period's evidence on the friction (:mod:`ecu.friction`), in events only; the
+    first slip of an event hands the hedged factor to the learner."""
+    if st.mode in _SERVO_MODES and not st.event_slipped \
+            and (s.slip if s.slip >= 0 else -s.slip) >= cal.friction_slip_min_raw:
+        st = st._replace(event_slipped=True,
+                         friction_scale_q12=hedged(st.friction_scale_q12, False, cal))
     if st.mode not in _SERVO_MODES or st.clamp_seen_raw < 0 or st.speed_prev_raw < 0 \
             or not (x.engine_ok and _measured(x)):
         return st
@@ -218,8 +181,10 @@ def _measured(x: EcuInputs) -> bool:
 
 
 def _clamp_for(tc_unm: int, w: EcuState, cal: Calibration) -> int:
-    """The clamp request for a torque capacity, at the friction learnt."""
-    return scaled_clamp(clamp_command(tc_unm, cal), w.friction_scale_q12, cal)
+    """The clamp request for a torque capacity, at the friction learnt (hedged until the
+    clutch slips in the event)."""
+    return scaled_clamp(clamp_command(tc_unm, cal),
+                        hedged(w.friction_scale_q12, w.event_slipped, cal), cal)
 
 
 def _idle_clamp_for(w: EcuState, s: _Signals, cal: Calibration) -> int:
@@ -267,6 +232,7 @@ def _idle(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
             return w._replace(implausible=clamp(w.implausible + 1, 0, 255))
         return w
     k = gain(event, 0, cal, gear.gain_scale_q8)
+    w = w._replace(event_slipped=False)  # a new event: the friction hedged until it slips
     if cal.law == LAW_FEEDFORWARD:  # from below the carried torque; the correction from 0
         start = feedforward_start_q8(event, cal, gear)
         tc = clamp(mul_shift_round(locked_torque(s.tf_cnm, s.y, gear), start, 8), 0, TC_MAX_UNM)

@@ -8,6 +8,13 @@ benchmark) is then one factor on the clamp, ``friction_scale_q12`` = mu_c / mu_t
 as calibrated), learnt by one LMS step per period: the first-peak shunt of a strong clutch came
 from the 15 % more torque it carried through the control phase until the slow I-correction
 took it back.
+
+Until the clutch slips in an event the learner has no evidence from that event, and the two
+ways of being wrong are not alike: too little clamp shows at once as slip, which the learner
+measures and corrects in a few periods; too much shows only as a locked clutch carrying more
+than planned, and that is the first peak. So until it slips the clamp assumes the friction
+``friction_hedge_q12`` above the learnt one, and the learner starts from there
+(:func:`hedged`).
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ from ecu.calibration import Calibration
 from ecu.fixed import clamp, mul_shift_round, sat_s32
 
 __all__ = ["FRICTION_SCALE_MAX_Q12", "FRICTION_SCALE_MIN_Q12", "FRICTION_SCALE_ONE_Q12",
-           "carried_torque", "friction_scale", "scaled_clamp"]
+           "carried_torque", "friction_scale", "hedged", "scaled_clamp"]
 
 FRICTION_SCALE_ONE_Q12 = 4096
 #: mu_c / mu_true within 0.7 .. 1.4: a dry clutch's friction spans about that between a cold
@@ -70,3 +77,13 @@ def scaled_clamp(clamp_raw: int, scale_q12: int, cal: Calibration) -> int:
     applied = scale_q12 - band if scale_q12 > one + band else \
         scale_q12 + band if scale_q12 < one - band else one
     return clamp(mul_shift_round(clamp_raw, applied, 12), 0, cal.clamp_max_raw)
+
+
+def hedged(scale_q12: int, slipped: bool, cal: Calibration) -> int:
+    """The factor an event's clamp uses: the learnt one once the clutch has slipped in it,
+    before that ``friction_hedge_q12`` (Q12) of it (more friction than learnt). Without a
+    learner (a gain of 0) there is nothing to hand the hedge to: none."""
+    if slipped or cal.friction_gain_q16 <= 0:
+        return scale_q12
+    return clamp(mul_shift_round(scale_q12, cal.friction_hedge_q12, 12), FRICTION_SCALE_MIN_Q12,
+                 FRICTION_SCALE_MAX_Q12)

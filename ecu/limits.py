@@ -75,6 +75,7 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "friction_slip_min_raw": (1, 32_767, "a slip magnitude of at least 1 LSB"),
     "friction_stribeck_q16": (0, 1 << 20, "0 to 16 Q12 LSB of the factor per slip LSB"),
     "friction_deadband_q12": (0, 1_229, "0 to 0.3 of the factor"),
+    "friction_hedge_q12": (2_867, 4_096, "0.7 to 1.0 (none) of the factor"),
     "backlash_accel_threshold": (-32_767, 32_767, "an acceleration in mrad/s^2"),
     "grade_q8": (-(1 << 31) + 1, (1 << 31) - 1, "a torque per gradient LSB"),
 }

@@ -10,23 +10,14 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from ecu.calibration import (
-    ACCEL_LSB,
-    CLAMP_LSB_N,
-    FORM_GAIN_AFTER,
-    GAIN_LSB,
-    LAW_FEEDFORWARD,
-    SCHEDULE_PAPER,
-    SLIP_LSB_RAD_S,
-    UNM,
-    Calibration,
-)
+from ecu.calibration import FORM_GAIN_AFTER, LAW_FEEDFORWARD, SCHEDULE_PAPER, Calibration
 from ecu.controller import RESPONSE_SUM_MAX
 from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
-from ecu.reference_friction import applied_friction, learnt_friction
+from ecu.reference_friction import applied_friction, hedged_friction, learnt_friction
 from ecu.reference_phase import control_periods, feedforward_ramp, feedforward_start, slip_push_nm
 from ecu.signals import ACCEL_LIMIT
+from ecu.units import ACCEL_LSB, CLAMP_LSB_N, GAIN_LSB, SLIP_LSB_RAD_S, UNM
 
 __all__ = ["ReferenceEcu", "ReferenceOutputs"]
 _EVENT_MODES = (TIP_IN, TIP_IN_BACKLASH, TIP_OUT, REENGAGE)  # the friction is learnt in them
@@ -81,6 +72,7 @@ class ReferenceEcu:
     lag_n: float = 0.0  # ... and how far it was from the request then
     speed_prev: float | None = None  # engine speed last period, rad/s
     friction: float = 1.0  # mu_c / the friction learnt
+    slipped: bool = False  # the clutch slipped in this event (ecu.friction.hedged)
     event_tf: float = 0.0  # N m, the engine torque before the event
 
     def __post_init__(self) -> None:
@@ -111,7 +103,7 @@ class ReferenceEcu:
         if c.idle_margin_q8 <= 0 or g is None:
             return full
         return self._clamp_for(abs(tf - g[2] * y) * c.idle_margin_q8 / 256.0
-                               + c.idle_offset_unm * UNM, full)
+                               + c.idle_offset_unm * UNM, full, hedge=False)
 
     def _ff(self, g: tuple[float, float, float] | None, tf: float, u: float, du: float) -> float:
         """The feed-forward law's torque: from its start to the desired acceleration's."""
@@ -177,13 +169,17 @@ class ReferenceEcu:
         rate = (abs(self.slip_prev_raw) - abs(slip_raw)) * SLIP_LSB_RAD_S / self.dt
         return limit > 0 and rate > limit * SLIP_LSB_RAD_S / self.dt + 1e-9
 
-    def _clamp_for(self, tc: float, full: float) -> float:
-        applied = applied_friction(self.cal, self.friction)
+    def _clamp_for(self, tc: float, full: float, hedge: bool = True) -> float:
+        factor = hedged_friction(self.cal, self.friction, self.slipped or not hedge)
+        applied = applied_friction(self.cal, factor)
         return min(max(tc * applied / (self.cal.mu_c_milli / 1000.0 * self.cal.vehicle[
             "clutch_radius_m"]), 0.0), full)
 
     def _learn_friction(self, x: EcuInputs, tf: float, slip_raw: int) -> None:
-        """ecu.friction, in floats: last period's evidence, in events only."""
+        """ecu.friction, in floats: last period's evidence, in events only (hedge handed over)."""
+        if self.mode in _EVENT_MODES and not self.slipped and \
+                abs(slip_raw) >= self.cal.friction_slip_min_raw:
+            self.slipped, self.friction = True, hedged_friction(self.cal, self.friction, False)
         speed = x.engine_speed_raw * SLIP_LSB_RAD_S if x.engine_ok else None
         prev, self.speed_prev = self.speed_prev, speed
         if (self.seen_n is None or prev is None or speed is None or not x.actuator_ok or
@@ -318,7 +314,7 @@ class ReferenceEcu:
         if (change > -follow + 1e-9) if event == TIP_OUT else (change < follow - 1e-9):
             return
         self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
-        self.event_tf = self.torque[0]  # N m before the event (its step cuts the control)
+        self.event_tf, self.slipped = self.torque[0], False  # N m before it; friction hedged
         k = self.gain = self._gain(event, 0)
         if c.law == LAW_FEEDFORWARD:
             start = feedforward_start(c, event, self.gear_raw)

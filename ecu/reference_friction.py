@@ -6,7 +6,7 @@ from __future__ import annotations
 from ecu.calibration import CLAMP_LSB_N, Calibration
 from ecu.friction import FRICTION_SCALE_MAX_Q12, FRICTION_SCALE_MIN_Q12
 
-__all__ = ["applied_friction", "learnt_friction"]
+__all__ = ["applied_friction", "hedged_friction", "learnt_friction"]
 
 
 def learnt_friction(c: Calibration, friction: float, tf_nm: float, dwe_rad_s2: float,
@@ -35,3 +35,11 @@ def applied_friction(c: Calibration, friction: float) -> float:
     if abs(friction - 1.0) <= band:
         return 1.0
     return friction - band if friction > 1.0 else friction + band
+
+
+def hedged_friction(c: Calibration, friction: float, slipped: bool) -> float:
+    """The factor an event's clamp uses (:func:`ecu.friction.hedged`)."""
+    if slipped or c.friction_gain_q16 <= 0:
+        return friction
+    return min(max(friction * c.friction_hedge_q12 / 4096, FRICTION_SCALE_MIN_Q12 / 4096),
+               FRICTION_SCALE_MAX_Q12 / 4096)

@@ -44,6 +44,7 @@ class EcuState(NamedTuple):
     speed_prev_raw: int = -1  # EngineSpeed last period (0.25 rpm; -1: invalid)
     friction_scale_q12: int = 4096  # mu_c / the friction learnt (ecu.friction), Q12
     event_tf_cnm: int = 0  # engine torque before the event (the torque window's oldest)
+    event_slipped: bool = False  # the clutch slipped in this event (ecu.friction.hedged)
 
 
 def history_lengths(cal: Calibration) -> tuple[int, int, int]:

@@ -390,6 +390,18 @@ static int64_t friction_scale(int64_t scale_q12, int64_t carried_unm, int64_t cl
                  ECU_FRICTION_SCALE_MIN_Q12, ECU_FRICTION_SCALE_MAX_Q12);
 }
 
+/* the factor an event's clamp uses: the learnt one once the clutch slipped in it, before
+ * that friction_hedge_q12 of it (none without a learner) */
+static int64_t hedged(int64_t scale_q12, bool slipped, const ecu_cal_t *cal)
+{
+    int64_t scale = scale_q12;
+    if (!slipped && (cal->friction_gain_q16 > 0)) {
+        scale = clamp(mul_shift_round(scale_q12, cal->friction_hedge_q12, 12),
+                      ECU_FRICTION_SCALE_MIN_Q12, ECU_FRICTION_SCALE_MAX_Q12);
+    }
+    return scale;
+}
+
 static int64_t scaled_clamp(int64_t clamp_raw, int64_t scale_q12, const ecu_cal_t *cal)
 {
     int64_t band = cal->friction_deadband_q12;
@@ -465,10 +477,12 @@ static bool is_event_mode(int32_t mode)
     return is_control_mode(mode) || (mode == ECU_MODE_REENGAGE);
 }
 
-/* the clamp request for a torque capacity, at the friction learnt */
+/* the clamp request for a torque capacity, at the friction learnt (hedged until the clutch
+ * slips in the event) */
 static int64_t clamp_for(int64_t tc_unm, const ecu_state_t *w, const ecu_cal_t *cal)
 {
-    return scaled_clamp(clamp_command(tc_unm, cal), w->friction_scale_q12, cal);
+    return scaled_clamp(clamp_command(tc_unm, cal),
+                        hedged(w->friction_scale_q12, w->event_slipped, cal), cal);
 }
 
 /* reads the inputs and pushes them onto the histories of *w */
@@ -505,10 +519,16 @@ static void read_signals(ecu_state_t *w, const ecu_inputs_t *x, const ecu_cal_t 
     s->good = s->inputs_ok ? clamp((int64_t)w->good_count + 1, 0, 65536) : 0;
 }
 
-/* core.py _learn_friction: last period's evidence on the clutch's friction, in events only */
+/* core.py _learn_friction: last period's evidence on the clutch's friction, in events only;
+ * the first slip of an event hands the hedged factor to the learner */
 static void learn_friction(ecu_state_t *w, const signals_t *s, const ecu_inputs_t *x,
                            const ecu_cal_t *cal)
 {
+    if (is_event_mode(w->mode) && !w->event_slipped &&
+        (abs64(s->slip) >= cal->friction_slip_min_raw)) {
+        w->event_slipped = true;
+        w->friction_scale_q12 = narrow(hedged(w->friction_scale_q12, false, cal));
+    }
     if (!is_event_mode(w->mode) || (w->clamp_seen_raw < 0) || (w->speed_prev_raw < 0) ||
         !(x->engine_ok && is_measured(x))) {
         return;
@@ -581,6 +601,7 @@ static void start_event(ecu_state_t *w, int32_t event, int64_t k)
     w->event_steps = 0;
     w->gain = narrow(k);
     w->event_tf_cnm = w->torque_hist[0]; /* the step the control phase is cut for */
+    w->event_slipped = false;             /* the friction hedged until it slips */
 }
 
 static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
@@ -830,6 +851,7 @@ bool ecu_init(ecu_state_t *st, const ecu_cal_t *cal)
     st->speed_prev_raw = -1;
     st->friction_scale_q12 = ECU_FRICTION_SCALE_ONE_Q12;
     st->event_tf_cnm = 0;
+    st->event_slipped = false;
     return true;
 }
 

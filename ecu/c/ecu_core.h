@@ -116,6 +116,7 @@ typedef struct {
     int32_t friction_if_unm;
     int32_t friction_stribeck_q16;
     int32_t friction_deadband_q12;
+    int32_t friction_hedge_q12;
 } ecu_cal_t;
 
 /* Raw DBC values and their validity (the receiver's checks). */
@@ -191,6 +192,7 @@ typedef struct {
     int32_t speed_prev_raw;  /* EngineSpeed last period (0.25 rpm; -1: invalid) */
     int32_t friction_scale_q12; /* mu_c / the friction learnt, Q12 (4096: as calibrated) */
     int32_t event_tf_cnm;    /* engine torque before the event (the torque window's oldest) */
+    bool event_slipped;      /* the clutch slipped in this event (friction.py hedged) */
 } ecu_state_t;
 
 /* Power-up state: INIT at full clamp. Returns false if the calibration's windows do not fit

@@ -101,8 +101,9 @@ def test_the_clamp_scales_by_the_factor_less_its_deadband_within_full_clamp():
 
 def test_a_strong_clutch_on_the_plant_shunts_less_and_a_weak_one_wears_less():
     """S1 with the clutch's friction 15 % above and below the calibration's mu_c: learning
-    it cuts the strong clutch's first peak (16.9 -> 11.0 % measured) and the weak one's slip
-    energy (3.8 -> 1.8 kJ), and leaves the nominal clutch as it was."""
+    it cuts the strong clutch's first peak (16.9 -> 6.9 % measured; 10.9 % without the hedge
+    of test_friction_hedge) and the weak one's slip energy (4.0 -> 1.8 kJ), and leaves the
+    nominal clutch within 0.1 point of its first peak."""
     learnt, fixed = ({mu: trace_kpis(run(S1, cal, mu_scale=mu)) for mu in (0.85, 1.0, 1.15)}
                      for cal in (FF, OFF))
     assert fixed[1.15]["shunt_pct"] > 14.0 and learnt[1.15]["shunt_pct"] < 12.0
@@ -112,8 +113,8 @@ def test_a_strong_clutch_on_the_plant_shunts_less_and_a_weak_one_wears_less():
 
 
 def test_the_factor_learnt_in_one_event_carries_into_idle_and_the_next():
-    """Nothing tells the ECU a clutch is strong before its first slip (S1 at +15 %: 11.0 %
-    first peak learning from mu_c, 4.3 % as nominal when the factor is known), so the factor
+    """Nothing tells the ECU a clutch is strong before its first slip (S1 at +15 %: 10.9 %
+    first peak learning from mu_c without the hedge, 6.9 % with it), so the factor
     is state, kept between events, not reset at idle."""
     fresh = initial_state(FF)
     st = fresh._replace(mode=IDLE, filled=1000, good_count=1000, friction_scale_q12=3560,

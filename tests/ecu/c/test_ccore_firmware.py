@@ -367,6 +367,16 @@ MUTANTS = [
      "(g != NULL) ? 256 : 256,"),
     ("slip release factor ignored", "(g != NULL) ? g->slip_release_q8 : 256, 8);",
      "(g != NULL) ? 256 : 256, 8);"),
+    ("friction hedge ignored", "if (!slipped && (cal->friction_gain_q16 > 0)) {",
+     "if (false && (cal->friction_gain_q16 > 0)) {"),
+    ("friction hedge not handed over",
+     "w->friction_scale_q12 = narrow(hedged(w->friction_scale_q12, false, cal));",
+     "w->friction_scale_q12 = narrow(w->friction_scale_q12);"),
+    ("friction hedge kept after the slip",
+     "hedged(w->friction_scale_q12, w->event_slipped, cal), cal);",
+     "hedged(w->friction_scale_q12, false, cal), cal);"),
+    ("friction hedge not cleared per event", "    w->event_slipped = false;             /*",
+     "    w->event_slipped = w->event_slipped; /*"),
 ]
 
 
