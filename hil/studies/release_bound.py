@@ -14,6 +14,11 @@ from the instant the pedal moves it asks for 0 whenever the clamp is above the e
 capacity (the actuator's fastest fall) and for that capacity otherwise (time-optimal for a
 first-order actuator). Its first peak is the floor the ECU's is measured against; what the ECU
 loses beyond it is the controller's (detection, margin, delay), the rest the actuator's.
+
+The blind oracle is the same but for the clamp before the event: the one an ECU must hold that
+does not know the friction yet, enough to keep a clutch :data:`WEAKEST` of the calibrated
+friction locked on the engine torque. Behind a 50 ms actuator that costs it nothing; behind a
+0.1 s one it starts the race further above the falling torque.
 """
 
 from __future__ import annotations
@@ -30,12 +35,15 @@ from hil.studies.robust import SCENARIOS, RobustCase
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
-__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "OracleResult", "bound_rows", "oracle_tip_out",
+__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "WEAKEST", "OracleResult", "bound_rows", "oracle_tip_out",
            "slow_tip_outs"]
 
 #: the oracle's clamp above the engine torque's static capacity before the event: 2 %, the
 #: least that keeps a steady clutch locked through the plant's own torque ripple
 MARGIN = 0.02
+#: the weakest clutch the idle clamp must keep locked, as a share of the calibrated friction:
+#: the matrix's mu-15 % (nothing tells an ECU the friction before the clutch slips)
+WEAKEST = 0.85
 #: the matrix's tip-out scenarios (the falling torque the actuator has to outrun)
 TIP_OUT_SCENARIOS = ("S3",)
 
@@ -48,8 +56,11 @@ class OracleResult:
     # it never slipped)
 
 
-def oracle_tip_out(case: RobustCase) -> OracleResult:
-    """The oracle's run of ``case`` (a tip-out) on the Python plant, 1 ms at a time."""
+def oracle_tip_out(case: RobustCase, blind: bool = False) -> OracleResult:
+    """The oracle's run of ``case`` (a tip-out) on the Python plant, 1 ms at a time.
+    ``blind``: before the event it holds the clamp an ECU that does not know the friction
+    must hold, :data:`WEAKEST` below the calibrated one's capacity, instead of
+    :data:`MARGIN` above the true one's."""
     scen_over, model_over, _ = parse_params(case.params())
     model_over.pop("input_delay_s", None)  # the oracle has no delay: that is the point
     scenario = load_scenario(SCENARIOS[case.scenario][0]).with_overrides(**scen_over)
@@ -57,10 +68,14 @@ def oracle_tip_out(case: RobustCase) -> OracleResult:
     p = runner.params
     full_n = p.clamp_force_max_n
     clamp_per_nm = 1.0 / (p.mu_stick * runner.model.mu_scale * p.clutch_radius_m)
+    idle_per_nm = 1.0 / (p.mu_stick * WEAKEST * p.clutch_radius_m) if blind \
+        else clamp_per_nm * (1.0 + MARGIN)
     event_k = int(round(scenario.event_s / runner.model.step_s))
     while not runner.done:
-        target_n = min(full_n, abs(runner.engine_torque_nm) * clamp_per_nm * (1.0 + MARGIN))
-        falling = runner.k >= event_k and runner.state.clamp_force_n > target_n
+        released = runner.k >= event_k
+        target_n = min(full_n, abs(runner.engine_torque_nm) * (
+            clamp_per_nm * (1.0 + MARGIN) if released else idle_per_nm))
+        falling = released and runner.state.clamp_force_n > target_n
         runner.advance(0.0 if falling else target_n, 1)
     series = runner.arrays()
     t, slip = series["t_s"], series["slip_rad_s"]
@@ -85,11 +100,13 @@ def slow_tip_outs(selected: Sequence[RobustCase], min_tau_s: float = 0.05
 
 def bound_rows(selected: Sequence[RobustCase], shipped: dict[str, dict[str, Any]]
                ) -> list[dict[str, Any]]:
-    """Per slow-actuator tip-out: the shipped calibration's first peak and the oracle's."""
+    """Per slow-actuator tip-out: the shipped calibration's first peak, the oracle's and the
+    blind oracle's (the idle clamp of an ECU that does not know the friction)."""
     rows = []
     for case in slow_tip_outs(selected):
         oracle = oracle_tip_out(case)
         rows.append({"case": case.label, "shipped_shunt_pct": shipped[case.label]["shunt_pct"],
                      "oracle_shunt_pct": oracle.shunt_pct,
-                     "oracle_locked_s": oracle.locked_s})
+                     "oracle_locked_s": oracle.locked_s,
+                     "blind_oracle_shunt_pct": oracle_tip_out(case, blind=True).shunt_pct})
     return rows

@@ -68,15 +68,18 @@ def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
              "moves (`hil/studies/release_bound.py`): no detection, no margin, no delay. Its "
              "first peak is what the actuator leaves to any fast release; the rest of the "
              "ECU's is the controller's (it is not a proven floor: the ECU matches it within "
-             "0.1 point in places).", "",
+             "0.1 point in places). The blind oracle holds, before the event, the clamp an "
+             "ECU that does not know the friction must hold (a clutch 15 % weaker than "
+             "calibrated kept locked on the engine torque).", "",
              "| case | ECU first peak % | oracle first peak % | oracle locked for ms | "
-             "ECU minus oracle, points |", "|---|---|---|---|---|"]
+             "ECU minus oracle, points | blind oracle first peak % |", "|---|---|---|---|---|---|"]
     for r in rows:
         ecu, oracle = r["shipped_shunt_pct"], r["oracle_shunt_pct"]
         gap = "-" if ecu is None else f"{ecu - oracle:+.1f}"
         locked = r["oracle_locked_s"]
         lines.append(f"| {r['case']} | {_fmt(ecu)} | {oracle:.3g} | "
-                     f"{'never slipped' if locked is None else f'{locked * 1e3:.0f}'} | {gap} |")
+                     f"{'never slipped' if locked is None else f'{locked * 1e3:.0f}'} | {gap} | "
+                     f"{r['blind_oracle_shunt_pct']:.3g} |")
     return lines
 
 

@@ -27,6 +27,17 @@ def test_a_tenth_of_a_second_actuator_leaves_even_the_oracle_above_the_target(ge
     assert fast < medium < slow
 
 
+def test_an_ecu_blind_to_the_friction_loses_to_a_slow_actuator_only():
+    """The idle clamp that keeps a clutch 15 % weaker than calibrated locked: behind a 50 ms
+    actuator the oracle still releases in time (3.0 % as with 2 %, measured), behind a 0.1 s
+    one it starts further above the falling torque (12.6 -> 19.7 % in 1st gear)."""
+    for perturbation, worse in (("lag-50ms", False), ("lag-100ms", True)):
+        case = robust.RobustCase("S3", 1, perturbation)
+        seeing, blind = oracle_tip_out(case).shunt_pct, oracle_tip_out(case, blind=True).shunt_pct
+        assert (blind > seeing + 3.0) == worse, (perturbation, seeing, blind)
+        assert blind > seeing - 0.5
+
+
 def test_only_tip_outs_with_a_slow_actuator_are_bounded():
     chosen = {c.label for c in slow_tip_outs(robust.cases())}
     assert "S3/g1/lag-100ms" in chosen and "S3/g2/worst-slow" in chosen
@@ -43,8 +54,9 @@ def test_hil_robust_reports_the_ecu_against_the_oracle(tmp_path):
     page = (tmp_path / "README.md").read_text(encoding="utf-8")
     assert "release oracle" in page
     row = next(line for line in page.splitlines() if line.startswith("| S3/g1/lag-100ms | ")
-               and line.count("|") == 6)
+               and line.count("|") == 7)
     ecu, oracle = (float(v) for v in row.split("|")[2:4])
-    assert ecu >= oracle > 5.0
+    blind = float(row.split("|")[6])
+    assert ecu >= blind > oracle > 5.0
     index = (tmp_path / "index.html").read_text(encoding="utf-8")  # the same, as a page
     assert "release oracle" in index and 'src="heatmap.png"' in index

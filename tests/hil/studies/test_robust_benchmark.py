@@ -36,7 +36,8 @@ WHY = {
     "lockup_jerk_m_s3": "low friction: the I-correction is still high when the clutch locks",
     "overshoot_pct": "tip-out with a slow or late actuator: the clutch opens after the shaft "
                      "has unwound into its backlash; with 0.1 s even a release oracle gets "
-                     "12.6 / 10.5 / 7.1 % in gears 1-3 (hil/studies/release_bound.py)",
+                     "12.6 / 10.5 / 7.1 % in gears 1-3, 19.7 / 10.5 / 7.1 % holding the idle "
+                     "clamp an ECU blind to the friction must (hil/studies/release_bound.py)",
 }
 
 
