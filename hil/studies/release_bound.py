@@ -56,11 +56,14 @@ class OracleResult:
     # it never slipped)
 
 
-def oracle_tip_out(case: RobustCase, blind: bool = False) -> OracleResult:
+def oracle_tip_out(case: RobustCase, blind: bool = False, detect_s: float = 0.0,
+                   idle_factor: float | None = None) -> OracleResult:
     """The oracle's run of ``case`` (a tip-out) on the Python plant, 1 ms at a time.
     ``blind``: before the event it holds the clamp an ECU that does not know the friction
     must hold, :data:`WEAKEST` below the calibrated one's capacity, instead of
-    :data:`MARGIN` above the true one's."""
+    :data:`MARGIN` above the true one's; ``idle_factor``: that clamp as a multiple of the
+    engine torque's capacity instead. ``detect_s``: it starts the release that long after
+    the pedal moves (an ECU's detection; bench/bench_release_race.py)."""
     scen_over, model_over, _ = parse_params(case.params())
     model_over.pop("input_delay_s", None)  # the oracle has no delay: that is the point
     scenario = load_scenario(SCENARIOS[case.scenario][0]).with_overrides(**scen_over)
@@ -70,7 +73,9 @@ def oracle_tip_out(case: RobustCase, blind: bool = False) -> OracleResult:
     clamp_per_nm = 1.0 / (p.mu_stick * runner.model.mu_scale * p.clutch_radius_m)
     idle_per_nm = 1.0 / (p.mu_stick * WEAKEST * p.clutch_radius_m) if blind \
         else clamp_per_nm * (1.0 + MARGIN)
-    event_k = int(round(scenario.event_s / runner.model.step_s))
+    if idle_factor is not None:
+        idle_per_nm = clamp_per_nm * idle_factor
+    event_k = int(round((scenario.event_s + detect_s) / runner.model.step_s))
     while not runner.done:
         released = runner.k >= event_k
         target_n = min(full_n, abs(runner.engine_torque_nm) * (

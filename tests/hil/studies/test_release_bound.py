@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from hil.studies import robust
-from hil.studies.release_bound import oracle_tip_out, slow_tip_outs
+from hil.studies.release_bound import MARGIN, oracle_tip_out, slow_tip_outs
 
 
 def test_with_the_nominal_actuator_the_oracle_isolates_the_tip_out():
@@ -36,6 +36,19 @@ def test_an_ecu_blind_to_the_friction_loses_to_a_slow_actuator_only():
         seeing, blind = oracle_tip_out(case).shunt_pct, oracle_tip_out(case, blind=True).shunt_pct
         assert (blind > seeing + 3.0) == worse, (perturbation, seeing, blind)
         assert blind > seeing - 0.5
+
+
+def test_the_ecus_detection_and_idle_clamp_together_lose_the_race_to_a_50_ms_actuator():
+    """bench/bench_release_race.py's finding: the oracle given the ECU's 21 ms detection and
+    its idle clamp (1.28x the engine torque's capacity in 1st gear) peaks as the ECU does
+    (12.6 %, measured), either alone about as the oracle (3.0 -> 4.2 / 3.1 %)."""
+    case = robust.RobustCase("S3", 1, "lag-50ms")
+    base = oracle_tip_out(case).shunt_pct
+    assert oracle_tip_out(case, idle_factor=1.0 + MARGIN).shunt_pct == base
+    late, high = (oracle_tip_out(case, detect_s=0.021).shunt_pct,
+                  oracle_tip_out(case, idle_factor=1.28).shunt_pct)
+    both = oracle_tip_out(case, detect_s=0.021, idle_factor=1.28).shunt_pct
+    assert max(late, high) < base + 2.0 < both - 5.0
 
 
 def test_only_tip_outs_with_a_slow_actuator_are_bounded():
