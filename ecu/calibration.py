@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ecu.event_constants import event_constants
+from ecu.friction_constants import friction_constants
 from ecu.gear_choices import feedforward_gears
 from ecu.limits import LIMITS, CalibrationError, check, check_choices
 from ecu.units import (
@@ -38,7 +39,6 @@ from ecu.units import (
     CNM,
     GAIN_LSB,
     GRADE_LSB_RAD,
-    SLIP_LSB_RAD_S,
     UNM,
     WHEEL_SUM_LSB_RAD_S,
 )
@@ -53,6 +53,8 @@ FORM_GAIN_INSIDE = 0  # Tc = integral of K(t)*e dt
 FORM_GAIN_AFTER = 1  # Tc = K(t) * integral of e dt
 LAW_PAPER = 0  # Tc from the I-law alone, started at the torque the locked clutch carries
 LAW_FEEDFORWARD = 1  # Tc = the torque that gives the desired acceleration + an I-correction
+IDLE_SUM = 0  # idle clamp: margin x carried + offset
+IDLE_LARGER = 1  # the larger of margin x carried + 2 N m and carried + offset
 
 #: s of actuator lag + sensing delay above which the servo acts: a 2 ms actuator rings with
 #: it, 20 ms behind 10 ms gains nothing, 50 ms gains (measured on the matrix: docs/ecu.md)
@@ -179,9 +181,12 @@ class Calibration:
     recover_steps: int
     vehicle: dict[str, Any] = field(default_factory=dict)  # the physical data, for the record
     law: int = 0  # LAW_PAPER (the paper's I-law) or LAW_FEEDFORWARD (_feedforward_law)
-    # idle clamp (controller.idle_clamp): 0 = full clamp (the paper)
+    # idle clamp (controller.idle_clamp): 0 = full clamp (the paper); idle_form IDLE_SUM or
+    # IDLE_LARGER; a tip-out starts after tip_out_debounce_steps windows (0: debounce_steps)
     idle_margin_q8: int = 0
     idle_offset_unm: int = 0
+    idle_form: int = 0
+    tip_out_debounce_steps: int = 0
     # feed-forward law: at the event the clutch torque drops to ff_start_q8 (Q8) of what it
     # carries (it slips at once), then ramps to the desired acceleration's (Q16 per step)
     ff_start_q8: int = 256
@@ -342,6 +347,10 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         cal, gears=feedforward_gears(cal.gears), law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
         gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
         idle_margin_q8=305, idle_offset_unm=24_602_864,  # 1.19 x the carried torque + 24.6 N m
+        # ... the larger of the two: the margin covers the friction, the offset the torque's
+        # rise before an event starts, both and not their sum (docs/ecu.md)
+        idle_form=IDLE_LARGER,
+        tip_out_debounce_steps=1,  # the engine torque's fall confirms a tip-out: 10 ms sooner
         ff_start_q8=164, ff_ramp_q16=rate(8_697),  # tip-in: from 0.64 x carried, 75 ms ramp
         ff_start_tip_out_q8=23, ff_ramp_tip_out_q16=rate(4_369),  # 0.09 x, 0.15 s (docs/ecu.md)
         reengage_du_max=55, reengage_du_min=55,  # 0.055 rad/s^2 while closing
@@ -361,23 +370,8 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         # S1's step) doubling in 1.28 s: swept on the matrix (docs/ecu.md)
         close_rate_control_raw=rate(2), close_rate_reengage_raw=rate(10),
         close_rate_rise_q8=max(1, int(round(20 * per * per))),
-        **_friction_learning(cal),
+        **friction_constants(cal.vehicle, cal.task_period_us * 1e-6),
     )
-
-
-def _friction_learning(cal: Calibration) -> dict[str, Any]:
-    """ecu.friction's constants: the flywheel, the paper's Stribeck curve, the learning rate."""
-    v, period_s = cal.vehicle, cal.task_period_us * 1e-6
-    # mu(s) falls 3 (stick - slip) / (stick speed) of itself per rad/s below ~50 rad/s (0.1 %)
-    stick, slip = v["clutch_mu_stick"], v["clutch_mu_slip"]
-    stribeck = 3.0 * (stick - slip) / (stick * v["stribeck_speed_rad_s"])
-    return dict(
-        friction_gain_q16=5752,  # 30 % of the error of a 1400 N clamp (S1's) per period
-        friction_slip_min_raw=76,  # 2 rad/s: a slip clear of the lock band and its noise
-        friction_if_unm=int(round(v["flywheel_inertia_kg_m2"] * SLIP_LSB_RAD_S / period_s / UNM)),
-        friction_stribeck_q16=_q(4096 * stribeck * SLIP_LSB_RAD_S, 16),
-        friction_deadband_q12=82,  # 2 %: ~5x the estimate's spread on the nominal clutch
-        friction_hedge_q12=3900)  # 5 % more friction until it slips: swept (docs/ecu.md)
 
 
 def _gear_table(v: VehicleData, gear_scaling: bool = False) -> tuple[GearCal, ...]:

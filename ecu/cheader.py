@@ -52,6 +52,8 @@ UNITS = {
     "friction_stribeck_q16": "Q12 of the factor per 0.25 rpm of slip, Q16",
     "friction_deadband_q12": "the factor's band around 1 left unapplied, Q12",
     "friction_hedge_q12": "the factor's share until an event slips, Q12 (4096: none)",
+    "idle_form": "0 margin x carried + offset, 1 the larger of the two",
+    "tip_out_debounce_steps": "windows (0: debounce_steps)",
 }
 GEAR_UNITS = {
     "gear": "GearEngaged", "gf_q16": "mrad/s^2 per 0.01 N m, Q16",

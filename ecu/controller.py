@@ -20,8 +20,9 @@
 
 from __future__ import annotations
 
-from ecu.calibration import FORM_GAIN_AFTER, SCHEDULE_PAPER, Calibration, GearCal
+from ecu.calibration import FORM_GAIN_AFTER, IDLE_LARGER, SCHEDULE_PAPER, Calibration, GearCal
 from ecu.fixed import clamp, mul_shift_round, sat_s32
+from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_response",
@@ -158,13 +159,16 @@ def corrected_torque(feedforward_unm: int, integ: int, k: int, cal: Calibration)
 
 def idle_clamp(tf_cnm: int, y: int, gear: GearCal | None, cal: Calibration) -> int:
     """The clamp (raw) while no event runs: full (the paper), or with ``idle_margin_q8`` the
-    torque the locked clutch carries times the margin plus ``idle_offset_unm``."""
+    torque the locked clutch carries times the margin plus ``idle_offset_unm``; in the form
+    IDLE_LARGER the larger of that times the margin plus 2 N m and that plus the offset."""
     if cal.idle_margin_q8 <= 0 or gear is None:
         return cal.clamp_max_raw
     carried = locked_torque(tf_cnm, y, gear)
     carried = carried if carried >= 0 else -carried
-    return clamp_command(clamp(mul_shift_round(carried, cal.idle_margin_q8, 8)
-                               + cal.idle_offset_unm, 0, TC_MAX_UNM), cal)
+    scaled = mul_shift_round(carried, cal.idle_margin_q8, 8)
+    torque = scaled + cal.idle_offset_unm if cal.idle_form != IDLE_LARGER else \
+        max(scaled + IDLE_FLOOR_UNM, carried + cal.idle_offset_unm)
+    return clamp_command(clamp(torque, 0, TC_MAX_UNM), cal)
 
 
 def slip_error(slip_raw: int, reengage_steps: int | None, cal: Calibration,

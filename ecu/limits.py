@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from ecu.calibration import Calibration
 
-__all__ = ["LIMITS", "SUPPORTED_PERIODS_US", "CalibrationError", "check", "check_choices"]
+__all__ = ["IDLE_FLOOR_UNM", "LIMITS", "SUPPORTED_PERIODS_US", "CalibrationError", "check",
+           "check_choices"]
 
 
 class CalibrationError(ValueError):
@@ -76,10 +77,12 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "friction_stribeck_q16": (0, 1 << 20, "0 to 16 Q12 LSB of the factor per slip LSB"),
     "friction_deadband_q12": (0, 1_229, "0 to 0.3 of the factor"),
     "friction_hedge_q12": (2_867, 4_096, "0.7 to 1.0 (none) of the factor"),
+    "idle_form": (0, 1, "0 (margin x carried + offset) or 1 (the larger of the two)"),
+    "tip_out_debounce_steps": (0, 255, "0 (debounce_steps) to 255 windows"),
     "backlash_accel_threshold": (-32_767, 32_767, "an acceleration in mrad/s^2"),
     "grade_q8": (-(1 << 31) + 1, (1 << 31) - 1, "a torque per gradient LSB"),
 }
-_MIN_IDLE_OFFSET_UNM = 2_000_000  # 2 N m above the margin (20 LSB of the EMS torque): the
+IDLE_FLOOR_UNM = 2_000_000  # 2 N m above the margin (20 LSB of the EMS torque): the
 # torque-following clamp's floor over the carried-torque estimate's quantisation, so an idle
 # clutch never sits at the edge of slip (the tuner searches 2 to 40 N m)
 
@@ -98,11 +101,11 @@ def check(cal: Calibration) -> None:
             raise CalibrationError(f"calibration {f.name} = {val!r}: expected {lo} to {hi} "
                                    f"({why})")
     if cal.idle_margin_q8 and not (256 <= cal.idle_margin_q8 <= 1024
-                                   and cal.idle_offset_unm >= _MIN_IDLE_OFFSET_UNM):
+                                   and cal.idle_offset_unm >= IDLE_FLOOR_UNM):
         raise CalibrationError(
             f"calibration idle_margin_q8 = {cal.idle_margin_q8}, idle_offset_unm = "
             f"{cal.idle_offset_unm}: expected 0 (full clamp at idle), or 256 to 1024 with an "
-            f"offset of at least {_MIN_IDLE_OFFSET_UNM} (2 N m)")
+            f"offset of at least {IDLE_FLOOR_UNM} (2 N m)")
     for g in cal.gears:
         if not 0 <= g.gear <= 14 or min(g.gf_q16, g.gt_q16, g.ifn_q8, g.jwn_q8) < 0 \
                 or not 0 <= g.gain_scale_q8 <= 4096 or not 0 <= g.slip_scale_q8 <= 4096 \

@@ -39,7 +39,7 @@ def classify_event(count: int, pre_event_accel: int, cal: Calibration) -> int:
     """The event the debounce count signals (or IDLE for none)."""
     if count >= cal.debounce_steps:
         return TIP_IN if pre_event_accel > cal.backlash_accel_threshold else TIP_IN_BACKLASH
-    if count <= -cal.debounce_steps:
+    if count <= -(cal.tip_out_debounce_steps or cal.debounce_steps):
         return TIP_OUT
     return IDLE
 

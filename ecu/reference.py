@@ -15,7 +15,13 @@ from ecu.controller import RESPONSE_SUM_MAX
 from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 from ecu.reference_friction import applied_friction, hedged_friction, learnt_friction
-from ecu.reference_phase import control_periods, feedforward_ramp, feedforward_start, slip_push_nm
+from ecu.reference_phase import (
+    control_periods,
+    feedforward_ramp,
+    feedforward_start,
+    idle_torque_nm,
+    slip_push_nm,
+)
 from ecu.signals import ACCEL_LIMIT
 from ecu.units import ACCEL_LSB, CLAMP_LSB_N, GAIN_LSB, SLIP_LSB_RAD_S, UNM
 
@@ -102,8 +108,7 @@ class ReferenceEcu:
         c = self.cal
         if c.idle_margin_q8 <= 0 or g is None:
             return full
-        return self._clamp_for(abs(tf - g[2] * y) * c.idle_margin_q8 / 256.0
-                               + c.idle_offset_unm * UNM, full, hedge=False)
+        return self._clamp_for(idle_torque_nm(c, abs(tf - g[2] * y)), full, hedge=False)
 
     def _ff(self, g: tuple[float, float, float] | None, tf: float, u: float, du: float) -> float:
         """The feed-forward law's torque: from its start to the desired acceleration's."""
@@ -305,7 +310,7 @@ class ReferenceEcu:
         if self.debounce >= c.debounce_steps:
             thr = c.backlash_accel_threshold * ACCEL_LSB
             event = TIP_IN if y_pre > thr + 1e-9 else TIP_IN_BACKLASH
-        elif self.debounce <= -c.debounce_steps:
+        elif self.debounce <= -(c.tip_out_debounce_steps or c.debounce_steps):
             event = TIP_OUT
         else:
             return

@@ -1,15 +1,18 @@
 """The float twin's length of an event's control phase (:func:`ecu.controller.control_steps_for`),
-its limit on the micro-slip push (:func:`ecu.controller.slip_push`) and its feed-forward start
-and ramp per gear, in physical units, for :mod:`ecu.reference`."""
+its limit on the micro-slip push (:func:`ecu.controller.slip_push`), its feed-forward start
+and ramp per gear and its idle clamp's torque, in physical units, for :mod:`ecu.reference`."""
 
 from __future__ import annotations
 
 import math
 
-from ecu.calibration import Calibration
+from ecu.calibration import IDLE_LARGER, Calibration
+from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_OUT
+from ecu.units import UNM
 
-__all__ = ["control_periods", "feedforward_ramp", "feedforward_start", "slip_push_nm"]
+__all__ = ["control_periods", "feedforward_ramp", "feedforward_start", "idle_torque_nm",
+           "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -57,3 +60,12 @@ def feedforward_ramp(cal: Calibration, event_mode: int, gear_raw: int) -> float:
         return float(cal.ff_ramp_q16)
     factor = (gear.tip_out_ramp_q8 if gear is not None else 256) / 256.0
     return max(1.0, cal.ff_ramp_tip_out_q16 * factor)
+
+
+def idle_torque_nm(cal: Calibration, carried_nm: float) -> float:
+    """The torque the idle clamp is for (:func:`ecu.controller.idle_clamp`): the carried
+    torque times the margin plus the offset, or (IDLE_LARGER) the larger of the two."""
+    scaled = carried_nm * cal.idle_margin_q8 / 256.0
+    if cal.idle_form == IDLE_LARGER:
+        return max(scaled + IDLE_FLOOR_UNM * UNM, carried_nm + cal.idle_offset_unm * UNM)
+    return scaled + cal.idle_offset_unm * UNM

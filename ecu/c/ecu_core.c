@@ -21,6 +21,8 @@
 #define SCHEDULE_PAPER 1
 #define FORM_GAIN_AFTER 1
 #define LAW_FEEDFORWARD 1
+#define IDLE_LARGER 1                   /* calibration.py IDLE_LARGER */
+#define IDLE_FLOOR_UNM 2000000LL        /* limits.py IDLE_FLOOR_UNM: 2 N m */
 
 /* ---- fixed.py ---- */
 
@@ -116,7 +118,9 @@ static int32_t classify_event(int64_t count, int64_t pre_event_accel, const ecu_
         return (pre_event_accel > cal->backlash_accel_threshold) ? ECU_MODE_TIP_IN
                                                                  : ECU_MODE_TIP_IN_BACKLASH;
     }
-    if (count <= -(int64_t)cal->debounce_steps) {
+    int64_t tip_out_windows = (cal->tip_out_debounce_steps > 0) ? cal->tip_out_debounce_steps
+                                                                : cal->debounce_steps;
+    if (count <= -tip_out_windows) {
         return ECU_MODE_TIP_OUT;
     }
     return ECU_MODE_IDLE;
@@ -257,14 +261,20 @@ static int64_t idle_clamp(int64_t tf_cnm, int64_t y, const ecu_gear_cal_t *g,
                           const ecu_cal_t *cal)
 {
     int64_t carried;
+    int64_t scaled;
+    int64_t torque;
     if (cal->idle_margin_q8 <= 0 || g == NULL) {
         return cal->clamp_max_raw;
     }
     carried = abs64(locked_torque(tf_cnm, y, g));
-    return clamp_command(clamp(mul_shift_round(carried, cal->idle_margin_q8, 8) +
-                                   cal->idle_offset_unm,
-                               0, TC_MAX_UNM),
-                         cal);
+    scaled = mul_shift_round(carried, cal->idle_margin_q8, 8);
+    torque = scaled + cal->idle_offset_unm;
+    if (cal->idle_form == IDLE_LARGER) { /* the larger of margin x carried + 2 N m, + offset */
+        int64_t with_floor = scaled + IDLE_FLOOR_UNM;
+        int64_t with_offset = carried + cal->idle_offset_unm;
+        torque = (with_floor > with_offset) ? with_floor : with_offset;
+    }
+    return clamp_command(clamp(torque, 0, TC_MAX_UNM), cal);
 }
 
 /* reengage_steps < 0: before the re-engagement (Python's None) */

@@ -93,6 +93,8 @@ typedef struct {
     int32_t law;
     int32_t idle_margin_q8;
     int32_t idle_offset_unm;
+    int32_t idle_form;
+    int32_t tip_out_debounce_steps;
     int32_t ff_start_q8;
     int32_t ff_ramp_q16;
     int32_t ff_start_tip_out_q8;

@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from ecu.calibration import GAIN_LSB, SLIP_LSB_RAD_S, UNM, Calibration
+from ecu.calibration import Calibration
+from ecu.units import GAIN_LSB, SLIP_LSB_RAD_S, UNM
 from hil.studies import robust
 from hil.studies.engine import ClusterSpec, dask_client
 from hil.studies.sweep import run_case

@@ -6,7 +6,14 @@ waits for the ramp, gains scaled per gear; checked through whole events on the i
 
 import pytest
 
-from ecu.calibration import LAW_FEEDFORWARD, LAW_PAPER, CalibrationError, calibrate
+from ecu.calibration import (
+    IDLE_LARGER,
+    IDLE_SUM,
+    LAW_FEEDFORWARD,
+    LAW_PAPER,
+    CalibrationError,
+    calibrate,
+)
 from ecu.controller import (
     corrected_torque,
     feedforward_torque,
@@ -43,12 +50,24 @@ def test_the_law_is_a_choice_of_the_calibration_and_the_paper_law_is_unchanged()
         calibrate(VEHICLE, law="fast")
 
 
-def test_at_idle_the_clamp_follows_the_carried_torque_with_its_margin():
+def _clamp_nm(capacity_nm: float) -> int:
+    return int(round(capacity_nm / (0.30 * VEHICLE.clutch_radius_m) / 0.1))
+
+
+def test_at_idle_the_clamp_follows_the_carried_torque_with_its_margin_and_its_offset():
+    """The larger of margin x carried + 2 N m and carried + offset (IDLE_LARGER, shipped):
+    the margin covers the friction's spread, the offset the torque's rise before an event
+    starts, and a clutch needs both, not their sum (IDLE_SUM: 1.28x the engine torque's
+    capacity at S3's 90 N m)."""
     g1 = FF.gear(1)
-    # 50 N m carried, not accelerating: the margin times 50 N m plus the offset
-    capacity_nm = 50.0 * FF.idle_margin_q8 / 256 + FF.idle_offset_unm * 1e-6
-    expected = int(round(capacity_nm / (0.30 * VEHICLE.clutch_radius_m) / 0.1))
-    assert abs(idle_clamp(5000, 0, g1, FF) - expected) <= 1
+    assert FF.idle_form == IDLE_LARGER
+    cal = FF.with_changes(idle_margin_q8=320, idle_offset_unm=10_000_000)  # 1.25x, 10 N m
+    assert abs(idle_clamp(5000, 0, g1, cal) - _clamp_nm(50 * 1.25 + 2)) <= 1  # the margin
+    assert abs(idle_clamp(2000, 0, g1, cal) - _clamp_nm(20 + 10)) <= 1  # the offset
+    summed = cal.with_changes(idle_form=IDLE_SUM)
+    assert abs(idle_clamp(5000, 0, g1, summed) - _clamp_nm(50 * 1.25 + 10)) <= 1
+    assert abs(idle_clamp(5000, 0, g1, FF) - _clamp_nm(max(
+        50 * FF.idle_margin_q8 / 256 + 2, 50 + FF.idle_offset_unm * 1e-6))) <= 1
     assert idle_clamp(-5000, 0, g1, FF) == idle_clamp(5000, 0, g1, FF)  # coasting: |torque|
     assert idle_clamp(5000, 0, g1, PAPER) == PAPER.clamp_max_raw  # the paper: full clamp
     assert idle_clamp(5000, 0, None, FF) == FF.clamp_max_raw  # no gear: full clamp

@@ -54,10 +54,14 @@ def test_the_float_twin_uses_the_same_start_and_ramp():
 
 
 def test_a_third_gear_tip_out_stays_inside_its_targets_only_with_its_own_ramp():
-    """S3 (90 -> 10 N m) in 3rd gear: with the law's start and ramp the car decelerates
-    3.4 % past where it settles (nominal target 3 %) and 5.0 % with one period of sensor
-    delay (target 5 %); with 3rd gear's, 2.6 % and 4.3 % (measured)."""
+    """S3 (90 -> 10 N m) in 3rd gear behind a 50 ms actuator: with the law's start and ramp
+    the car decelerates 6.5 % past where it settles (tip-out target 5 %), with 3rd gear's
+    4.9 % (measured). Nominal and with a period of sensor delay both are inside (0.8 / 2.2 %
+    with its own, 1.1 / 2.6 % with the law's): the tip-out detected a period sooner and the
+    idle clamp's margin and offset no longer summed took the rest (docs/ecu.md)."""
     s3 = load_scenario("tip-out").with_overrides(duration_s=3.0, gear=3)
+    own, laws = (trace_kpis(run(s3, cal, actuator_tau_s=0.05)) for cal in (FF, LAWS))
+    assert laws["shunt_pct"] > 5.0 > own["shunt_pct"]
     for delay_s, limit in ((0.0, 3.0), (0.010, 5.0)):
         own, laws = (trace_kpis(run(s3, cal, input_delay_s=delay_s)) for cal in (FF, LAWS))
-        assert laws["shunt_pct"] > limit > own["shunt_pct"]
+        assert own["shunt_pct"] < min(limit, laws["shunt_pct"])

@@ -298,10 +298,14 @@ MUTANTS = [
     ("flywheel torque sign",
      "return sat_s32(tf_cnm * 10000 - mul_shift_round(accel, g->ifn_q8, 8));",
      "return sat_s32(tf_cnm * 10000 + mul_shift_round(accel, g->ifn_q8, 8));"),
-    ("idle margin offset dropped", "mul_shift_round(carried, cal->idle_margin_q8, 8) +\n"
-     "                                   cal->idle_offset_unm,",
-     "mul_shift_round(carried, cal->idle_margin_q8, 8) +\n"
-     "                                   0,"),
+    ("idle margin offset dropped", "int64_t with_offset = carried + cal->idle_offset_unm;",
+     "int64_t with_offset = carried + 0;"),
+    ("idle margin's floor dropped", "int64_t with_floor = scaled + IDLE_FLOOR_UNM;",
+     "int64_t with_floor = scaled;"),
+    ("idle clamp's larger form ignored", "if (cal->idle_form == IDLE_LARGER) {",
+     "if (cal->idle_form == 2) {"),
+    ("tip-out debounce ignored", "(cal->tip_out_debounce_steps > 0) ? cal->tip_out_debounce_steps",
+     "(cal->tip_out_debounce_steps > 9) ? cal->tip_out_debounce_steps"),
     ("slip target release", "int64_t left = clamp(65536 - (reengage_steps * rate)",
      "int64_t left = clamp(65535 - (reengage_steps * rate)"),
     ("lock band", "locked = (-(int64_t)cal->lock_slip_raw <= s->slip)",

@@ -39,9 +39,10 @@ def test_an_ecu_blind_to_the_friction_loses_to_a_slow_actuator_only():
 
 
 def test_the_ecus_detection_and_idle_clamp_together_lose_the_race_to_a_50_ms_actuator():
-    """bench/bench_release_race.py's finding: the oracle given the ECU's 21 ms detection and
-    its idle clamp (1.28x the engine torque's capacity in 1st gear) peaks as the ECU does
-    (12.6 %, measured), either alone about as the oracle (3.0 -> 4.2 / 3.1 %)."""
+    """bench/bench_release_race.py's finding: the oracle given the ECU's former 21 ms
+    detection and idle clamp (1.28x the engine torque's capacity in 1st gear) peaked as that
+    ECU did (12.6 %, measured), either alone about as the oracle (3.0 -> 4.2 / 3.1 %): the
+    reason the feed-forward law now starts a tip-out a window sooner from a lower clamp."""
     case = robust.RobustCase("S3", 1, "lag-50ms")
     base = oracle_tip_out(case).shunt_pct
     assert oracle_tip_out(case, idle_factor=1.0 + MARGIN).shunt_pct == base

@@ -1,0 +1,59 @@
+"""A tip-out behind a slow actuator is a race: the clutch slips only while its capacity is
+below the falling engine torque, and a first-order actuator lowers it at most at C/tau. The
+feed-forward law starts the race sooner and closer: it starts a tip-out after one window of
+falling pedal (the engine torque's fall confirms it: ecu.modes.torque_follows), and its
+idle clamp is the larger of margin x carried + 2 N m and carried + offset, not their sum
+(hil/studies/release_bound.py and bench/bench_release_race.py measure the race)."""
+
+from ecu.calibration import IDLE_SUM, calibrate
+from ecu.core import EcuInputs, initial_state, step
+from ecu.modes import IDLE, TIP_OUT
+from hil.analysis.kpi import trace_kpis
+from hil.rig.mil import run
+from hil.vehicle import vehicle_data
+from plant.params import default_params
+from plant.scenario import load_scenario
+
+FF = calibrate(vehicle_data(default_params()), law="feedforward")
+PAPER = calibrate(vehicle_data(default_params()))
+SUM_FORM = FF.with_changes(idle_form=IDLE_SUM)
+TWO_WINDOWS = FF.with_changes(tip_out_debounce_steps=0)
+BEFORE = FF.with_changes(idle_form=IDLE_SUM, tip_out_debounce_steps=0)
+
+
+def _windows_to_tip_out(cal) -> int:
+    """Periods from the first fast pedal fall to TIP_OUT, the engine torque falling with it."""
+    fresh = initial_state(cal)
+    st = fresh._replace(mode=IDLE, filled=1000, good_count=1000,
+                        wheel_hist=(8000,) * len(fresh.wheel_hist),
+                        pedal_hist=(200,) * len(fresh.pedal_hist),
+                        torque_hist=(9000,) * len(fresh.torque_hist))  # cN m: 90 N m
+    pedal, torque = 200, 1900
+    for n in range(1, 20):
+        pedal, torque = max(pedal - 30, 30), max(torque - 200, 1100)
+        x = EcuInputs(pedal_raw=pedal, engine_speed_raw=6000, engine_torque_raw=torque,
+                      wheel_fl_raw=4000, wheel_fr_raw=4000, trans_speed_raw=6000, gear_raw=1)
+        st, _ = step(st, x, cal)
+        if st.mode == TIP_OUT:
+            return n
+    raise AssertionError("no tip-out")
+
+
+def test_the_feedforward_law_starts_a_tip_out_a_window_sooner_than_the_papers():
+    assert FF.tip_out_debounce_steps == 1 < FF.debounce_steps
+    assert _windows_to_tip_out(FF) == 1
+    assert _windows_to_tip_out(PAPER) == _windows_to_tip_out(TWO_WINDOWS) == 2
+
+
+def test_a_tip_out_behind_a_50_ms_actuator_stays_inside_its_target_in_every_gear():
+    """S3 with a 50 ms actuator: inside the 5 % tip-out target in gears 1-3 with both the
+    sooner start and the idle clamp's larger form (3.8 / 4.1 / 4.9 %, measured), outside it
+    with either alone in 2nd gear and before both (12.6 / 10.5 / 7.4 %)."""
+    for gear in (1, 2, 3):
+        s3 = load_scenario("tip-out").with_overrides(duration_s=3.0, gear=gear)
+        peaks = {name: trace_kpis(run(s3, cal, actuator_tau_s=0.05))["shunt_pct"]
+                 for name, cal in (("ff", FF), ("before", BEFORE), ("sum", SUM_FORM),
+                                   ("two", TWO_WINDOWS))}
+        assert peaks["ff"] < 5.0 < peaks["before"], (gear, peaks)
+        if gear == 2:
+            assert min(peaks["sum"], peaks["two"]) > 5.0, peaks
