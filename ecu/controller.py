@@ -159,8 +159,10 @@ def corrected_torque(feedforward_unm: int, integ: int, k: int, cal: Calibration)
 
 def idle_clamp(tf_cnm: int, y: int, gear: GearCal | None, cal: Calibration) -> int:
     """The clamp (raw) while no event runs: full (the paper), or with ``idle_margin_q8`` the
-    torque the locked clutch carries times the margin plus ``idle_offset_unm``; in the form
-    IDLE_LARGER the larger of that times the margin plus 2 N m and that plus the offset."""
+    torque the locked clutch carries times the margin plus ``idle_offset_unm`` (IDLE_SUM);
+    in the form IDLE_LARGER the larger of the carried torque times the margin plus 2 N m
+    (the friction's spread) and the carried torque plus the offset (its rise before an
+    event starts)."""
     if cal.idle_margin_q8 <= 0 or gear is None:
         return cal.clamp_max_raw
     carried = locked_torque(tf_cnm, y, gear)
