@@ -15,14 +15,13 @@ import argparse
 
 import numpy as np
 
+from ecu.modes import TIP_OUT
 from hil.analysis.kpi import trace_kpis
 from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig.mil import run
 from hil.studies.release_bound import oracle_tip_out
 from hil.studies.robust import SCENARIOS, RobustCase
 from plant.params import default_params
-
-_TIP_OUT = 4  # EcuMode TipOut
 
 
 def _ecu(case: RobustCase) -> tuple[float, float, float]:
@@ -36,7 +35,7 @@ def _ecu(case: RobustCase) -> tuple[float, float, float]:
     t = tr["t_s"]
     k = int(np.searchsorted(t, scenario.event_s))
     factor = float(tr["clamp_force_n"][k] / (abs(tr["engine_torque_nm"][k]) * per_nm))
-    detect = float(t[np.flatnonzero(tr["ecu_mode"] == _TIP_OUT)[0]] - scenario.event_s)
+    detect = float(t[np.flatnonzero(tr["ecu_mode"] == TIP_OUT)[0]] - scenario.event_s)
     return float(trace_kpis(tr)["shunt_pct"]), factor, detect
 
 

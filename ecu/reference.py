@@ -175,7 +175,7 @@ class ReferenceEcu:
         return limit > 0 and rate > limit * SLIP_LSB_RAD_S / self.dt + 1e-9
 
     def _clamp_for(self, tc: float, full: float, hedge: bool = True) -> float:
-        factor = hedged_friction(self.cal, self.friction, self.slipped or not hedge)
+        factor = hedged_friction(self.cal, self.friction, self.slipped) if hedge else self.friction
         applied = applied_friction(self.cal, factor)
         return min(max(tc * applied / (self.cal.mu_c_milli / 1000.0 * self.cal.vehicle[
             "clutch_radius_m"]), 0.0), full)

@@ -71,15 +71,18 @@ def oracle_tip_out(case: RobustCase, blind: bool = False, detect_s: float = 0.0,
     p = runner.params
     full_n = p.clamp_force_max_n
     clamp_per_nm = 1.0 / (p.mu_stick * runner.model.mu_scale * p.clutch_radius_m)
-    idle_per_nm = 1.0 / (p.mu_stick * WEAKEST * p.clutch_radius_m) if blind \
-        else clamp_per_nm * (1.0 + MARGIN)
+    release_per_nm = clamp_per_nm * (1.0 + MARGIN)
     if idle_factor is not None:
         idle_per_nm = clamp_per_nm * idle_factor
+    elif blind:
+        idle_per_nm = 1.0 / (p.mu_stick * WEAKEST * p.clutch_radius_m)
+    else:
+        idle_per_nm = release_per_nm
     event_k = int(round((scenario.event_s + detect_s) / runner.model.step_s))
     while not runner.done:
         released = runner.k >= event_k
         target_n = min(full_n, abs(runner.engine_torque_nm) * (
-            clamp_per_nm * (1.0 + MARGIN) if released else idle_per_nm))
+            release_per_nm if released else idle_per_nm))
         falling = released and runner.state.clamp_force_n > target_n
         runner.advance(0.0 if falling else target_n, 1)
     series = runner.arrays()

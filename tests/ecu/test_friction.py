@@ -4,9 +4,10 @@ factor on the clamp (mu_c / mu_true) follows, bounded, and a clutch stronger or 
 calibrated gets the clamp its torque needs."""
 
 import pytest
+from settled import settled
 
 from ecu.calibration import calibrate
-from ecu.core import EcuInputs, initial_state, step
+from ecu.core import EcuInputs, step
 from ecu.friction import (
     FRICTION_SCALE_MAX_Q12,
     FRICTION_SCALE_MIN_Q12,
@@ -116,11 +117,7 @@ def test_the_factor_learnt_in_one_event_carries_into_idle_and_the_next():
     """Nothing tells the ECU a clutch is strong before its first slip (S1 at +15 %: 10.9 %
     first peak learning from mu_c without the hedge, 6.9 % with it), so the factor
     is state, kept between events, not reset at idle."""
-    fresh = initial_state(FF)
-    st = fresh._replace(mode=IDLE, filled=1000, good_count=1000, friction_scale_q12=3560,
-                        wheel_hist=(8000,) * len(fresh.wheel_hist),
-                        pedal_hist=(30,) * len(fresh.pedal_hist),
-                        torque_hist=(1000,) * len(fresh.torque_hist))
+    st = settled(FF, IDLE, 30, 1000, friction_scale_q12=3560)
     x = EcuInputs(pedal_raw=30, engine_speed_raw=6000, engine_torque_raw=1100,
                   wheel_fl_raw=4000, wheel_fr_raw=4000, trans_speed_raw=6000, gear_raw=1)
     for _ in range(50):

@@ -4,9 +4,11 @@ shows at once as slip, which the learner measures and corrects; too much shows o
 locked clutch carrying more than planned, and that is the first peak. At the first slip the
 learner takes over from the hedged factor, so the clamp does not jump back."""
 
+from settled import settled
+
 from ecu.calibration import calibrate
 from ecu.controller import clamp_command
-from ecu.core import EcuInputs, initial_state, step
+from ecu.core import EcuInputs, step
 from ecu.fixed import mul_shift_round
 from ecu.friction import FRICTION_SCALE_MIN_Q12, FRICTION_SCALE_ONE_Q12, hedged, scaled_clamp
 from ecu.modes import IDLE, TIP_IN, TIP_IN_BACKLASH
@@ -38,12 +40,8 @@ def test_before_a_slip_the_factor_is_hedged_after_it_as_learnt():
 
 def _tip_in(scale_q12: int, slipped: bool):
     """A state in the control phase of a tip-in in 1st gear, inputs steady."""
-    fresh = initial_state(FF)
-    return fresh._replace(mode=TIP_IN, event_mode=TIP_IN, filled=1000, good_count=1000,
-                          friction_scale_q12=scale_q12, event_slipped=slipped, tc_unm=50_000_000,
-                          wheel_hist=(8000,) * len(fresh.wheel_hist),
-                          pedal_hist=(200,) * len(fresh.pedal_hist),
-                          torque_hist=(1900,) * len(fresh.torque_hist))
+    return settled(FF, TIP_IN, 200, 1900, event_mode=TIP_IN, friction_scale_q12=scale_q12,
+                   event_slipped=slipped, tc_unm=50_000_000)
 
 
 def _inputs(slip_raw: int) -> EcuInputs:
@@ -73,11 +71,7 @@ def test_a_factor_learnt_once_the_clutch_slipped_is_not_hedged_again_in_that_eve
 def test_a_new_event_hedges_again():
     """A tip-in from idle after an event that slipped (a level car: the backlash mode): the
     flag is cleared at its start."""
-    fresh = initial_state(FF)
-    st = fresh._replace(mode=IDLE, filled=1000, good_count=1000, event_slipped=True,
-                        wheel_hist=(8000,) * len(fresh.wheel_hist),
-                        pedal_hist=(30,) * len(fresh.pedal_hist),
-                        torque_hist=(1100,) * len(fresh.torque_hist))
+    st = settled(FF, IDLE, 30, 1100, event_slipped=True)
     torque = 1100
     for _ in range(40):
         torque = min(torque + 200, 1900)

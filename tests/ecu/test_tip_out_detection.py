@@ -5,8 +5,10 @@ falling pedal (the engine torque's fall confirms it: ecu.modes.torque_follows), 
 idle clamp is the larger of margin x carried + 2 N m and carried + offset, not their sum
 (hil/studies/release_bound.py and bench/bench_release_race.py measure the race)."""
 
+from settled import settled
+
 from ecu.calibration import IDLE_SUM, calibrate
-from ecu.core import EcuInputs, initial_state, step
+from ecu.core import EcuInputs, step
 from ecu.modes import IDLE, TIP_OUT
 from hil.analysis.kpi import trace_kpis
 from hil.rig.mil import run
@@ -23,11 +25,7 @@ BEFORE = FF.with_changes(idle_form=IDLE_SUM, tip_out_debounce_steps=0)
 
 def _windows_to_tip_out(cal) -> int:
     """Periods from the first fast pedal fall to TIP_OUT, the engine torque falling with it."""
-    fresh = initial_state(cal)
-    st = fresh._replace(mode=IDLE, filled=1000, good_count=1000,
-                        wheel_hist=(8000,) * len(fresh.wheel_hist),
-                        pedal_hist=(200,) * len(fresh.pedal_hist),
-                        torque_hist=(9000,) * len(fresh.torque_hist))  # cN m: 90 N m
+    st = settled(cal, IDLE, 200, 9000)  # 90 N m
     pedal, torque = 200, 1900
     for n in range(1, 20):
         pedal, torque = max(pedal - 30, 30), max(torque - 200, 1100)
