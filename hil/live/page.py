@@ -8,23 +8,26 @@ and transmission input speed, the ECU mode as a band; a picker of any DBC signal
 one more panel; a table per message (count, cycle, jitter, E2E errors, intrusion events, and
 the ECU's own SecOC counters); a status line. A periodic callback (every
 :data:`UPDATE_MS`) streams what arrived into the plots with a rollover, so a tab holds at
-most :data:`ROLLOVER` points per line whatever the run's length.
+most :data:`ROLLOVER` points per line whatever the run's length; a tab that draws slower
+gets fewer, larger updates (:mod:`hil.live.pacing`).
 """
 
 from __future__ import annotations
 
+import time
 from collections import deque
 from collections.abc import Callable
 from typing import Any
 
 from bokeh.layouts import column, gridplot
-from bokeh.models import ColumnDataSource
+from bokeh.models import ColumnDataSource, CustomJS
 from bokeh.models.widgets import Div, MultiChoice
 from bokeh.plotting import figure
 
 from dbc.contract import MODE_NAMES
 from hil.analysis.report_html import MODE_COLOURS, html_table
 from hil.live.feed import LiveFeed
+from hil.live.pacing import Pacer
 
 __all__ = ["LINES", "ROLLOVER", "UPDATE_MS", "PageSource", "build_document"]
 
@@ -32,6 +35,8 @@ UPDATE_MS = 100  # 10 updates a second, the issue's floor
 ROLLOVER = 20_000  # points per line a tab keeps: 200 s of a 10 ms message
 _WIDTH, _HEIGHT = 900, 170
 _PICKED = "picked"
+# the browser's side of the pacing: echo a push's number after the next paint
+_ECHO_JS = "const n = cb_obj.data.n[0]; requestAnimationFrame(() => { echo.data = {n: [n]} })"
 
 #: panel -> (y label, [(line name, "MESSAGE.Signal" or a derived name, colour)])
 LINES: dict[str, tuple[str, list[tuple[str, str, str]]]] = {
@@ -123,9 +128,27 @@ class _Document:
         grid = gridplot([[f] for f in figs], merge_tools=True, toolbar_location="right")
         doc.add_root(column(self.status, grid, self.chooser, table, self.ecu_sec))
         doc.title = "anti-shuffle rig: live"
+        self._pace(doc)
         self.last_mode: int | None = None
         self.cursor = 0  # the feed's samples drawn so far
         self.lost = 0  # samples this tab fell too far behind to draw
+
+    def _pace(self, doc: Any) -> None:
+        """Two one-number sources (``pushed``: the server's, ``drawn``: the browser's echo)
+        for :class:`Pacer`; roots, drawn nowhere."""
+        self.pacer = Pacer()
+        self.pushed = ColumnDataSource({"n": [0]}, name="pushed")
+        drawn = ColumnDataSource({"n": [0]}, name="drawn")
+        self.pushed.js_on_change("data", CustomJS(args={"echo": drawn}, code=_ECHO_JS))
+        drawn.on_change("data", self._on_echo)
+        doc.add_root(self.pushed)
+        doc.add_root(drawn)
+
+    def _on_echo(self, _attr: str, _old: Any, new: Any) -> None:
+        """The browser's ``drawn`` source changed: whatever it holds goes to the pacer,
+        which ignores what is no push number."""
+        numbers = new.get("n") if isinstance(new, dict) else None
+        self.pacer.echo(numbers[0] if isinstance(numbers, list) and numbers else None)
 
     @staticmethod
     def _figure(name: str, label: str, x_range: Any) -> Any:
@@ -136,7 +159,10 @@ class _Document:
 
     def update(self) -> None:
         """Stream what arrived since this document's cursor; refresh table and status, as one
-        message to the browser (``hold("combine")``)."""
+        message to the browser (``hold("combine")``), once the browser drew the last."""
+        now_s = time.monotonic()
+        if not self.pacer.due(now_s):
+            return
         new, self.cursor, lost = self.source.feed.since(self.cursor)
         self.lost += lost
         self.source.derived(new)
@@ -144,6 +170,7 @@ class _Document:
         try:
             self._apply(new)
             self._refresh()
+            self.pushed.data = {"n": [self.pacer.push(now_s)]}
         finally:
             self.doc.unhold()
 
