@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
 __all__ = ["PARENT_PID_ENV", "CpuMeter", "ParentWatch", "StopRequestedError", "child_env",
-           "percentiles", "realtime_section", "run_node", "stop_on_sigterm"]
+           "fifo_priority", "percentiles", "realtime_section", "run_node", "stop_on_sigterm"]
 
 
 class StopRequestedError(Exception):
@@ -79,33 +79,42 @@ def run_node(main: Callable[[Sequence[str] | None, ParentWatch], int],
 
 
 @contextmanager
-def realtime_section(priority: int = 10) -> Iterator[bool]:
-    """What a real-time loop needs from the OS and the interpreter: a real-time scheduling
-    class (SCHED_FIFO at ``priority``, where the process may ask for it: root or
-    CAP_SYS_NICE; yields whether it got it) and no pause for a full garbage collection (collect
-    and freeze what exists, then run without the cyclic collector: the loops make no cycles).
-    Both loops sleep between deadlines, so the priority cannot starve the machine. Memory is
-    locked (``mlockall``, where allowed), as real-time Linux guides ask, so no page fault of
-    the node's own memory can stall a step (on our VMs the host's stalls dominate: no
-    measurable change in missed periods, 7 runs with it against 3 without)."""
-    locked = _lock_memory()
-    policy = None
+def fifo_priority(priority: int) -> Iterator[bool]:
+    """SCHED_FIFO at ``priority`` where the process may ask for it (root or CAP_SYS_NICE;
+    yields whether it got it), the former policy restored after. Only for a loop that sleeps
+    between its work, or it starves the machine."""
     try:
         policy = os.sched_getscheduler(0), os.sched_getparam(0)
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        got = True
     except (AttributeError, OSError):
-        got = False
+        yield False
+        return
+    try:
+        yield True
+    finally:
+        os.sched_setscheduler(0, policy[0], policy[1])
+
+
+@contextmanager
+def realtime_section(priority: int = 10) -> Iterator[bool]:
+    """What a real-time loop needs from the OS and the interpreter: a real-time scheduling
+    class (:func:`fifo_priority`; yields whether it got it) and no pause for a full garbage
+    collection (collect and freeze what exists, then run without the cyclic collector: the
+    loops make no cycles). Both loops sleep between deadlines, so the priority cannot starve
+    the machine. Memory is locked (``mlockall``, where allowed), as real-time Linux guides
+    ask, so no page fault of the node's own memory can stall a step (on our VMs the host's
+    stalls dominate: no measurable change in missed periods, 7 runs with it against 3
+    without)."""
+    locked = _lock_memory()
     gc.collect()
     gc.freeze()
     gc.disable()
     try:
-        yield got
+        with fifo_priority(priority) as got:
+            yield got
     finally:
         gc.enable()
         gc.unfreeze()
-        if got and policy is not None:
-            os.sched_setscheduler(0, policy[0], policy[1])
         if locked:
             _libc().munlockall()
 

@@ -1,13 +1,24 @@
-"""``hil bus [--host H] [--port P]``: the loopback bus on its own, for other tools to share."""
+"""``hil bus [--host H] [--port P]``: the loopback bus on its own, for other tools to share.
+
+It runs under SCHED_FIFO where the process may ask for it, above the rig's nodes, as the
+rig's own bus does (``hil.rig.brokerd --realtime``): a real-time run on it is only as
+punctual as its relay, and a relay at normal priority beside a busy browser left the plant's
+frames 41 ms apart and the ECU faulted on timeouts. It sleeps between frames, so the
+priority cannot starve the machine; unlike the rig's nodes it keeps the garbage collector (it
+may run for days)."""
 
 from __future__ import annotations
 
 import argparse
 import ipaddress
 import sys
+from collections.abc import Callable
 from typing import Any
 
+from canlink.realtime import fifo_priority
 from hil.errors import UsageError
+
+_BUS_PRIORITY = 12  # the rig's own bus's (hil.rig.brokerd): above the plant (11), the ECU (10)
 
 
 def add_parser(sub: Any) -> None:
@@ -41,18 +52,23 @@ def run(args: argparse.Namespace) -> int:
               flush=True)
 
     try:
-        if args.remote:
-            from hil.rig.brokerd import serve
-            serve(args.host, args.port, ready=ready)
-        else:
-            from canlink.relay import serve as relay_serve
-            relay_serve(args.host, args.port, ready=ready)
+        with fifo_priority(_BUS_PRIORITY):
+            _serve(args, ready)
     except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP at any point: how a bus is stopped
         return 0
     except OSError as exc:
         raise UsageError(f"hil bus: cannot bind {args.host}:{args.port} "
                          f"({exc.strerror})") from None
     return 0
+
+
+def _serve(args: argparse.Namespace, ready: Callable[[int], None]) -> None:
+    if args.remote:
+        from hil.rig.brokerd import serve
+        serve(args.host, args.port, ready=ready)
+    else:
+        from canlink.relay import serve as relay_serve
+        relay_serve(args.host, args.port, ready=ready)
 
 
 def _is_loopback(host: str) -> bool:

@@ -1,6 +1,7 @@
 """The command line, run as a user runs it: a separate process of the installed program."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -124,6 +125,23 @@ def test_bus_prints_one_line_to_attach_with_and_serves_it():
         proc.terminate()
         code = proc.wait(10)
         assert code == 0, (code, proc.stderr.read())  # SIGTERM stops it as Ctrl-C does
+
+
+def test_bus_outranks_the_rig_nodes_where_the_machine_allows_it():
+    """``hil bus`` relays a real-time run: SCHED_FIFO above the plant, where allowed."""
+    from canlink.realtime import fifo_priority
+
+    with fifo_priority(1) as allowed:
+        pass
+    proc = subprocess.Popen([sys.executable, "-m", "hil", "bus"], stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        assert "attach with" in proc.stderr.readline()
+        policy = os.sched_getscheduler(proc.pid), os.sched_getparam(proc.pid).sched_priority
+        assert policy == ((os.SCHED_FIFO, 12) if allowed else (os.SCHED_OTHER, 0))
+    finally:
+        proc.terminate()
+        assert proc.wait(10) == 0
 
 
 @pytest.mark.parametrize(("args", "needle"), [
