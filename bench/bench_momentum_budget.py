@@ -11,9 +11,11 @@ ratio If x w_max / budget above 1 means the three targets cannot all be met with
 (an estimate: the torque's share is taken as the acceleration's; inf: the slip peaks after
 1.5 s).
 
-The hump columns: ``hump_pct`` as the benchmark reports it (against the line fitted to the
-run's second half), against a line fitted from relock + 0.2 s to the end (nan: less than
-0.5 s of it), and against the run's final value (an upper bound).
+The hump columns: ``hump_pct`` as the benchmark reports it (matrix v3: against the line
+fitted to the locked tail, from relock + 0.2 s to the end; the run's final value where that
+tail is under 0.5 s), as matrix v2 read it (against the line fitted to the run's second
+half, which takes a late closing's end into the trend), and against the run's final value
+(an upper bound).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from hil.analysis.kpi import trace_kpis
+from hil.analysis.kpi import compute_kpis, trace_kpis
 from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig.mil import run
 from hil.studies import robust
@@ -52,14 +54,10 @@ def budget(trace: Any, kpis: dict[str, Any], flywheel_kg_m2: float) -> dict[str,
     relock = kpis["relock_s"] if kpis["relock_s"] is not None else float(t[-1])
     late = after & (t > FIRST_PEAK_END_S)
     step = kpis["a_final_m_s2"] - kpis["a_initial_m_s2"]
-    locked = float("nan")  # the locked tail: at least 0.5 s from 0.2 s after relock
-    if relock + 0.2 <= t[-1] - 0.5:
-        tail = after & (t >= max(0.5 * t[-1], relock + 0.2))
-        line = np.polyfit(t[tail], a[tail], 1)
-        locked = 100.0 * float(np.max(a[late] - np.polyval(line, t[late]))) / step
+    v2 = compute_kpis(trace["t_s"], a, trace.scenario.event_s)["hump_pct"]  # no clutch state
     return {"step_nm": step_nm, "slip_max": float(slip[k]), "t_max": t_max, "need": need,
             "budget": allowed, "ratio": need / allowed if allowed > 0.0 else float("inf"),
-            "relock": relock, "hump": kpis["hump_pct"], "hump_locked": locked,
+            "relock": relock, "hump": kpis["hump_pct"], "hump_v2": v2,
             "hump_final": 100.0 * float(np.max(a[late] - kpis["a_final_m_s2"])) / step}
 
 
@@ -70,14 +68,14 @@ def main() -> None:
     cal = build_calibration(parse_params(args.param)[2])
     flywheel = float(cal.vehicle["flywheel_inertia_kg_m2"])
     print("case              dT N m  w_max rad/s   If*w  budget N m s  ratio  relock s"
-          "   hump %  locked-trend %  final %")
+          "   hump %  v2's hump %  final %")
     for case in robust.cases([s for s in robust.SCENARIOS if s != "S3"], None, ["nominal"]):
         scen, model, _ = parse_params(case.params())
         trace = run(scenario_with(robust.SCENARIOS[case.scenario][0], scen), cal, **model)
         b = budget(trace, trace_kpis(trace), flywheel)
         print(f"{case.label:16s} {b['step_nm']:7.1f}  {b['slip_max']:5.1f} at {b['t_max']:.2f}"
               f"  {b['need']:5.2f}  {b['budget']:12.2f}  {b['ratio']:5.2f}  {b['relock']:8.2f}"
-              f"  {b['hump']:7.2f}  {b['hump_locked']:14.2f}  {b['hump_final']:7.2f}")
+              f"  {b['hump']:7.2f}  {b['hump_v2']:11.2f}  {b['hump_final']:7.2f}")
 
 
 if __name__ == "__main__":

@@ -21,16 +21,17 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
 * ``slip_energy_j`` = integral of the clutch's friction power |Tc*slip| dt.
 * ``peak_jerk_m_s3``: the largest |da/dt| after the event, with a over 10 ms windows (a finer
   derivative of a 1 ms plant measures the integrator, not the ride).
-* ``hump_pct``: the re-engagement hump, the largest excess of a over its quasi-static trend
-  (below) after the first-peak window (0.5 s after the event), % of the step: the extra
+* ``hump_pct``: the re-engagement hump, the largest excess of a over the quasi-static
+  acceleration after the first-peak window (0.5 s after the event), % of the step: the extra
   acceleration while the clutch closes, a separate thing from the shunt (against a_final it
-  would count the aero drag the car gains meanwhile). 0.0 when a never rises above it.
-  Lenient for a late closing: the trend's half includes the closing's end when the clutch
-  relocks after it starts (S1 in 1st gear, relock 1.41 s: 4.1 %, against 5.8-8.0 % for a
-  line fitted 0.1-0.4 s after relock and 7.6 % against a_final); ``overshoot_pct``, against
-  a_final, bounds it from above. The 2.5 s after the event leave too short a locked tail
-  (~1 s, under two shuffle periods in 1st gear) to fit the trend there instead (every
-  nominal tip-in's three readings: ``python bench/bench_momentum_budget.py``).
+  would count the aero drag the car gains meanwhile). 0.0 when a never rises above it. The
+  quasi-static acceleration is the straight line fitted to the locked tail: from the later
+  of relock + 0.2 s (the lock-up's own transient) and the run's second half, to the end. A
+  tail shorter than 0.5 s (a clutch that relocks late, or never) has no trend to fit, and
+  a_final stands in: an upper bound. Without the clutch's state the second half's line is
+  the reference. (Matrix v2 fitted the second half whatever the relock, which takes the
+  closing's end into the trend and read S1 in 1st gear 4.2 % against 7.1 % now:
+  ``python bench/bench_momentum_budget.py`` prints every nominal tip-in's readings.)
 * ``residual_shuffle_pct``: half the peak-to-peak swing of a about the straight line fitted
   from 1 s after the event to the end, % of the step: what shuffle is left.
 * ``overshoot_qs_pct``: the overshoot against the quasi-static acceleration at the peak's
@@ -108,6 +109,8 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     relock = None if locked is None else _relock_s(
         np.asarray(locked, dtype=bool)[after], ta - event_s)
     hump, residual, overshoot_qs = _against_the_trend(ta - event_s, aa, a0, step, sign, k)
+    if locked is not None:
+        hump = _hump_after_relock(ta - event_s, aa, af, step, sign, relock)
     return {
         "overshoot_pct": float(overshoot),
         "t_peak_s": _opt(t_peak),
@@ -129,6 +132,8 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
 
 
 _SHUNT_WINDOW_S = 0.5
+_LOCKUP_SETTLE_S = 0.2  # the lock-up's own transient (its jerk window is 0.1 s each side)
+_LOCKED_TAIL_MIN_S = 0.5  # a trend needs over a shuffle period (1st gear: ~0.4 s)
 
 
 def _against_the_trend(tau: np.ndarray, a: np.ndarray, a0: float, step: float, sign: float,
@@ -148,6 +153,22 @@ def _against_the_trend(tau: np.ndarray, a: np.ndarray, a0: float, step: float, s
     qs = float(np.polyval(trend, tau[k_peak]))
     overshoot_qs = 100.0 * (a[k_peak] - qs) / (qs - a0) if qs != a0 else 0.0
     return hump, residual, overshoot_qs
+
+
+def _hump_after_relock(tau: np.ndarray, a: np.ndarray, a_final: float, step: float,
+                       sign: float, relock_s: float | None) -> float:
+    """The hump % against the locked tail's trend, or against ``a_final`` where the tail is
+    too short for one (see the module's docstring)."""
+    late = tau > _SHUNT_WINDOW_S
+    if not late.any() or step == 0.0:
+        return 0.0
+    start = max(0.5 * tau[-1], -math.inf if relock_s is None else relock_s + _LOCKUP_SETTLE_S)
+    tail = tau >= start
+    if relock_s is None or tau[-1] - start < _LOCKED_TAIL_MIN_S:
+        reference = np.full(int(late.sum()), a_final)
+    else:
+        reference = np.polyval(np.polyfit(tau[tail], a[tail], 1), tau[late])
+    return max(0.0, 100.0 * float(np.max(sign * (a[late] - reference))) / abs(step))
 
 
 def _oscillation_hz(tau: np.ndarray, a: np.ndarray, step: float) -> float | None:

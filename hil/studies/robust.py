@@ -29,7 +29,7 @@ __all__ = ["GEARS", "KPIS", "LIMITS", "MATRIX_VERSION", "PERTURBATIONS", "SCENAR
            "violations", "worst"]
 
 #: bump when a scenario, gear or perturbation of the matrix changes
-MATRIX_VERSION = 2  # 2: the fast-actuator corner (fast-delay)
+MATRIX_VERSION = 3  # 2: the fast-actuator corner (fast-delay); 3: the hump against the locked tail
 
 #: every case runs 2.5 s after its event (the paper's runs' length, and the relock limit):
 #: longer, a light car in 1st gear reaches the rev limiter and the KPIs measure the fuel cut

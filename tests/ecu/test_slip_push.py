@@ -71,12 +71,13 @@ def test_the_lower_share_ahead_takes_t130s_first_peak_inside_the_nominal_target(
 
 def test_a_heavy_car_behind_its_target_keeps_the_whole_push():
     """S1 in a fully loaded car (1850 kg against the ECU's 1400): the lower share in every
-    case leaves the slip larger and the closing humps 6.5 %; the car lags its target, so
-    the shipped law keeps the 6.25 % there and the hump stays 4.5 %."""
+    case leaves the slip larger and the closing humps 7.0 %; the car lags its target, so
+    the shipped law keeps the 6.25 % there and the hump is 6.3 % (measured against the
+    locked tail)."""
     s1 = load_scenario("tip-in").with_overrides(duration_s=3.0)
     always_low = FF.with_changes(slip_push_max_q8=FF.slip_push_ahead_q8, slip_push_ahead_q8=0)
     shipped, low = (trace_kpis(run(s1, cal, mass_kg=1850.0)) for cal in (FF, always_low))
-    assert low["hump_pct"] > 5.0 > shipped["hump_pct"]
+    assert low["hump_pct"] > shipped["hump_pct"] + 0.5
 
 
 def test_s2_no_longer_overshoots_the_acceleration_it_settles_at():

@@ -31,12 +31,13 @@ def test_the_slip_error_is_measured_from_the_gears_target():
     assert slip_error(1000, None, FF) == 1000 - FF.slip_target_raw  # no gear: the whole target
 
 
-def test_a_gentle_tip_in_in_second_gear_no_longer_humps_past_the_target():
-    """T50 (10 -> 50 N m) in 2nd gear: 5.22 % hump with the whole target, 4.73 % with the
-    gear's share (measured), the first peak still 0 and the relock no later."""
+def test_a_gentle_tip_in_in_second_gear_humps_less_with_the_gears_share():
+    """T50 (10 -> 50 N m) in 2nd gear: 8.32 % hump with the whole target, 7.37 % with the
+    gear's share (measured against the locked tail), the first peak still 0 and the relock
+    no later."""
     t50 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=2, torque_to_nm=50.0)
     shared, full = (trace_kpis(run(t50, cal)) for cal in (FF, FULL))
-    assert full["hump_pct"] > 5.0 > shared["hump_pct"]
+    assert full["hump_pct"] > shared["hump_pct"] + 0.5
     assert shared["shunt_pct"] < 1.0
     assert shared["relock_s"] <= full["relock_s"] + 0.02
 
@@ -64,11 +65,12 @@ def test_third_gears_target_falls_slower_than_the_lower_gears():
     assert target3 / whole3 > target1 / whole1 > 0.0  # a larger share of it left
 
 
-def test_a_gentle_tip_in_in_third_gear_closes_over_the_slower_fall_without_a_hump():
+def test_a_gentle_tip_in_in_third_gear_humps_less_over_the_slower_fall():
     """T50 in 3rd gear slips at its target when control ends, so it closes as the target
-    falls: over 0.49 s a 7.59 % hump, over 0.67 s 4.33 % (measured), relocked by 1.35 s."""
+    falls: over 0.49 s an 8.17 % hump, over 0.67 s 6.57 % (measured against the locked
+    tail), relocked by 1.35 s."""
     t50 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=3, torque_to_nm=50.0)
     fast = FF.with_changes(gears=tuple(replace(g, slip_release_q8=256) for g in FF.gears))
     slow, quick = (trace_kpis(run(t50, cal)) for cal in (FF, fast))
-    assert quick["hump_pct"] > 7.0 and slow["hump_pct"] < 5.0
+    assert quick["hump_pct"] > slow["hump_pct"] + 1.0
     assert quick["relock_s"] < slow["relock_s"] <= 1.5

@@ -82,6 +82,42 @@ def test_a_hump_after_the_first_peak_window_is_its_own_kpi_against_the_trend():
     assert k1["shunt_pct"] == pytest.approx(k0["shunt_pct"], abs=0.1)  # not a first peak
 
 
+def _closing(relock_after_event_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """A car that slips until ``relock_after_event_s`` and humps up to +0.15 m/s^2 (7.5 % of
+    a 2 m/s^2 step) while the clutch closes, from 0.6 s to the relock (a half sine), on a
+    gently falling trend; and its locked series."""
+    tau = T - EVENT
+    a = _with_trend(2.0 * (1 - np.exp(-np.clip(tau, 0, None) / 0.05)), -0.01)
+    closing = (tau > 0.6) & (tau < relock_after_event_s)
+    a = a + np.where(closing, 0.15 * np.sin(np.pi * (tau - 0.6) / (relock_after_event_s - 0.6)),
+                     0.0)
+    return a, ~((tau > 0.0) & (tau < relock_after_event_s))
+
+
+def test_the_hump_is_measured_against_the_locked_tail_not_the_closing():
+    """The second half of a 2.5 s run starts before a relock at 1.4 s: a line fitted there
+    takes the hump's end as the trend and reads it low; the locked tail's line does not."""
+    a, locked = _closing(1.4)
+    slip = np.where(locked, 0.0, 1.0)
+    honest = compute_kpis(T, a, EVENT, slip_rad_s=slip, locked=locked)
+    lenient = compute_kpis(T, a, EVENT)  # no clutch state: the second half's line
+    step = honest["a_final_m_s2"] - honest["a_initial_m_s2"]
+    assert honest["relock_s"] == pytest.approx(1.4, abs=2 * DT)
+    assert honest["hump_pct"] == pytest.approx(100 * 0.15 / step, abs=0.4)
+    assert lenient["hump_pct"] < honest["hump_pct"] - 1.0
+
+
+def test_a_late_relock_leaves_no_tail_to_fit_and_the_hump_is_taken_against_a_final():
+    """Relocked 2.2 s after the event: 0.3 s of locked tail, under the 0.5 s a trend needs;
+    the run's final value is the reference (an upper bound: it includes the drag's fall)."""
+    a, locked = _closing(2.2)
+    k = compute_kpis(T, a, EVENT, slip_rad_s=np.where(locked, 0.0, 1.0), locked=locked)
+    after_first_peak = T - EVENT > 0.5
+    expected = 100 * float(np.max(a[after_first_peak] - k["a_final_m_s2"])) / (
+        k["a_final_m_s2"] - k["a_initial_m_s2"])
+    assert k["hump_pct"] == pytest.approx(expected, rel=1e-9)
+
+
 def test_residual_shuffle_is_half_the_swing_about_the_trend_after_one_second():
     a = _with_trend(np.where(T > EVENT, 2.0, 0.0), -0.1) + np.where(
         T > EVENT + 1.0, 0.04 * np.sin(2 * math.pi * 2.5 * T), 0.0)
