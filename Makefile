@@ -23,7 +23,7 @@ demo: $(BIN)/python
 test: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[test]'
 	$(BIN)/python ecu/c/build_ffi.py > /dev/null || echo "make: the C core did not build in place: its tests skip"
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=20
 
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[test]'
