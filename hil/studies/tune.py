@@ -63,6 +63,9 @@ PARAMETERS: tuple[Knob, ...] = (
     Knob("slip_target", 1.0, 10.0, "rad/s", "the micro-slip held through the event"),
     Knob("slip_kp", 0.0, 2.0, "N m s/rad", "clutch torque per rad/s of slip above it"),
     Knob("slip_release_s", 0.05, 1.0, "s", "the micro-slip target's fall to 0 when closing"),
+    # the closing rate sets the hump: the clutch torque above the locked one is If x rate
+    Knob("close_rate", 5.0, 50.0, "rad/s^2", "the slip's fastest fall the I-law follows, closing"),
+    Knob("close_rate_rise", 0.0, 80.0, "rad/s^3", "... rising so a slip still closes in time"),
 )
 
 #: the scenarios and perturbations the search scores (all gears); the rest is held out
@@ -100,7 +103,9 @@ def apply(base: Calibration, x: Sequence[float]) -> Calibration:
         control_steps=max(1, int(round(v["control_s"] * steps))),
         slip_target_raw=int(round(v["slip_target"] / SLIP_LSB_RAD_S)),
         slip_kp_unm=int(round(v["slip_kp"] * SLIP_LSB_RAD_S / UNM)),
-        slip_release_q16=max(1, int(round(65536 / max(1.0, v["slip_release_s"] * steps)))))
+        slip_release_q16=max(1, int(round(65536 / max(1.0, v["slip_release_s"] * steps)))),
+        close_rate_reengage_raw=max(1, int(round(v["close_rate"] / (SLIP_LSB_RAD_S * steps)))),
+        close_rate_rise_q8=int(round(v["close_rate_rise"] * 256 / (SLIP_LSB_RAD_S * steps**2))))
 
 
 #: a missed target of the nominal car counts this many corner-case misses: the nominal car is
@@ -152,7 +157,9 @@ def knobs_of(cal: Calibration) -> list[float]:
          "control_s": cal.control_steps / steps,
          "slip_target": cal.slip_target_raw * SLIP_LSB_RAD_S,
          "slip_kp": cal.slip_kp_unm * UNM / SLIP_LSB_RAD_S,
-         "slip_release_s": 65536 / cal.slip_release_q16 / steps}
+         "slip_release_s": 65536 / cal.slip_release_q16 / steps,
+         "close_rate": cal.close_rate_reengage_raw * SLIP_LSB_RAD_S * steps,
+         "close_rate_rise": cal.close_rate_rise_q8 / 256 * SLIP_LSB_RAD_S * steps**2}
     return [min(max(v[k.name], k.low), k.high) for k in PARAMETERS]
 
 
@@ -167,7 +174,7 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
     from scipy.optimize import differential_evolution
 
     bounds = [(k.low, k.high) for k in PARAMETERS]
-    popsize = 4  # x 13 knobs = 52 candidates per generation
+    popsize = 4  # x 15 knobs = 60 candidates per generation
     per_generation = popsize * len(PARAMETERS)
     maxiter = max(1, budget // per_generation - 1)
     evaluated: list[dict[str, Any]] = []
