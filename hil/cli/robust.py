@@ -63,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
     from hil.studies.release_bound import bound_rows  # the slow-actuator tip-outs' floor
 
     summary["release_oracle"] = bound_rows(selected, {c["case"]: c for c in summary["cases"]})
+    from hil.studies.hump_floor import floor_rows  # what the nominal tip-ins' slip allows
+
+    summary["hump_floor"] = floor_rows(selected, cal)
     if args.out:
         write_report(Path(args.out), summary, "hil " + " ".join(sys.argv[1:]))
     if args.json:

@@ -46,6 +46,7 @@ def write_report(out: Path, summary: dict[str, Any], command: str) -> None:
     for kpi, w in summary["worst"].items():
         lines.append(f"| `{kpi}` | {_fmt(w['value'])} | {w['case']} | `{w['replay']}` |")
     lines += _oracle_section(summary.get("release_oracle", []))
+    lines += _floor_section(summary.get("hump_floor", []))
     lines += ["", "![heat-map](heatmap.png)", "", "## Every case", "",
               "| case | " + " | ".join(f"`{k}`" for k in KPIS) + " |",
               "|---|" + "---|" * len(KPIS)]
@@ -80,6 +81,28 @@ def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
         lines.append(f"| {r['case']} | {_fmt(ecu)} | {oracle:.3g} | "
                      f"{'never slipped' if locked is None else f'{locked * 1e3:.0f}'} | {gap} | "
                      f"{r['blind_oracle_shunt_pct']:.3g} |")
+    return lines
+
+
+def _floor_section(rows: list[dict[str, Any]]) -> list[str]:
+    """The nominal tip-ins' humps against the least hump a closing of their slip could give
+    (hil/studies/hump_floor.py)."""
+    if not rows:
+        return []
+    lines = ["", "## Re-engagement humps against the floor of their slip", "",
+             "The slip's momentum If x w_max is spent as clutch torque above the locked "
+             "torque before the relock, and the car feels it as the hump. The floor is the "
+             "least hump that spends it within the nominal targets: 3 % of the step until the "
+             "first-peak window ends (0.5 s), then a constant excess until the 1.5 s relock "
+             "(`hil/studies/hump_floor.py`; an estimate, the torque's share taken as the "
+             "acceleration's). A floor above the 5 % target: no closing of that slip meets "
+             "both; below it, the gap is the closing's shape.", "",
+             "| case | hump % | floor % | largest slip rad/s at s | relock s |",
+             "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['case']} | {_fmt(r['hump_pct'])} | {r['floor_pct']:.3g} | "
+                     f"{r['slip_max_rad_s']:.3g} at {r['t_max_s']:.2f} | "
+                     f"{_fmt(r['relock_s'])} |")
     return lines
 
 

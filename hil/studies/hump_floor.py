@@ -1,0 +1,77 @@
+"""The re-engagement hump's floor: the least hump any closing could give with the slip a
+case's controller left, if the clutch must relock by the nominal relock target.
+
+The slip's angular momentum If x w_max (w_max the largest slip after the event) is spent as
+clutch torque above the locked torque before the clutch relocks, and the car feels that
+torque as the hump. With at most the first-peak target's share of the clutch torque step dT
+above it until the first-peak window ends (0.5 s), the rest spent as a constant excess from
+then (or from the slip's peak, if later) to the relock target, the excess is
+
+    floor = (If x w_max - dT x 0.03 x (0.5 - t_max)) / (dT x (1.5 - max(0.5, t_max)))
+
+of the step. A hump target below it cannot be met together with the relock target by any
+closing of that slip: only a smaller slip (a larger first peak) or a later relock can. An
+estimate: the torque's share of the step is taken as the acceleration's. ``ratio`` is the
+same sum against what the 3 % first peak and the 5 % hump allow together (above 1: the three
+targets do not fit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from hil.analysis.kpi import trace_kpis
+from hil.studies import robust
+
+__all__ = ["FIRST_PEAK_END_S", "budget", "floor_rows"]
+
+_NOMINAL = {lim.kpi: lim.nominal if lim.nominal is not None else lim.worst
+            for lim in robust.LIMITS if not lim.scenarios}  # the targets every tip-in has
+FIRST_PEAK_SHARE = _NOMINAL["shunt_pct"] / 100.0
+HUMP_SHARE = _NOMINAL["hump_pct"] / 100.0
+RELOCK_S = _NOMINAL["relock_s"]
+FIRST_PEAK_END_S = 0.5  # the first-peak window (hil.analysis.kpi)
+
+
+def budget(trace: Any, flywheel_kg_m2: float) -> dict[str, float]:
+    """The momentum to spend (N m s), the budget the targets leave, their ratio and the
+    floor (% of the step) for one recorded tip-in (see the module's docstring)."""
+    t = np.asarray(trace["t_s"]) - trace.scenario.event_s
+    slip = np.abs(np.asarray(trace["slip_rad_s"]))
+    tc = np.asarray(trace["clutch_torque_nm"])
+    k = int(np.argmax(np.where(t > 0.0, slip, 0.0)))
+    step_nm = float(tc[t > t[-1] - 0.5].mean() - tc[(t > -0.1) & (t <= 0.0)].mean())
+    t_max = float(t[k])
+    window_s = RELOCK_S - max(FIRST_PEAK_END_S, t_max)
+    first_peak_nm_s = step_nm * FIRST_PEAK_SHARE * max(0.0, FIRST_PEAK_END_S - t_max)
+    allowed = max(0.0, first_peak_nm_s + step_nm * HUMP_SHARE * window_s)
+    need = flywheel_kg_m2 * float(slip[k])
+    floor = (100.0 * max(0.0, need - first_peak_nm_s) / (step_nm * window_s)
+             if window_s > 0.0 and step_nm > 0.0 else float("inf"))
+    return {"step_nm": step_nm, "slip_max_rad_s": float(slip[k]), "t_max_s": t_max,
+            "need_nm_s": need, "budget_nm_s": allowed, "floor_pct": floor,
+            "ratio": need / allowed if allowed > 0.0 else float("inf")}
+
+
+def floor_rows(selected: Sequence[robust.RobustCase], calibration: Any
+               ) -> list[dict[str, Any]]:
+    """Per nominal tip-in among ``selected`` (run in process with ``calibration``): its
+    hump, relock and floor."""
+    from hil.params import parse_params, scenario_with
+    from hil.rig.mil import run
+
+    flywheel = float(calibration.vehicle["flywheel_inertia_kg_m2"])
+    rows = []
+    for case in selected:
+        if case.perturbation != "nominal" or case.scenario == "S3":
+            continue
+        scen, model, _ = parse_params(case.params())
+        trace = run(scenario_with(robust.SCENARIOS[case.scenario][0], scen), calibration,
+                    **model)
+        kpis = trace_kpis(trace)
+        rows.append({"case": case.label, "hump_pct": kpis["hump_pct"],
+                     "relock_s": kpis["relock_s"], **budget(trace, flywheel)})
+    return rows
