@@ -28,6 +28,8 @@ import can
 import numpy as np
 from bokeh.application import Application
 from bokeh.application.handlers.function import FunctionHandler
+from bokeh.core.validation import silence
+from bokeh.core.validation.warnings import MISSING_RENDERERS
 from bokeh.server.server import Server
 
 from dbc.network import Network, load_network
@@ -58,6 +60,9 @@ def serve(bus: can.BusABC, *, port: int = 0, net: Network | None = None,
     """Serve the live page for ``bus`` on 127.0.0.1:``port`` (0: a free one) until SIGTERM
     or Ctrl-C; ``open_loop``: (time s, acceleration m/s^2) of the run without control."""
     net = net or load_network()
+    # the picked-signals panel has no line until a user picks a signal: by design, not a
+    # warning on every page opened
+    silence(MISSING_RENDERERS, True)
     feed = LiveFeed()
     listener = BusFeed(net, feed, periods, harness)
     notifier = can.Notifier(bus, [listener])

@@ -44,6 +44,14 @@ def _url(proc: subprocess.Popen[str], lines: queue.Queue[str]) -> str:
             return m.group(1)
 
 
+def _rest(lines: queue.Queue[str]) -> list[str]:
+    """What a process that has ended wrote on stderr after what was read of it."""
+    out = []
+    while line := lines.get(timeout=30):
+        out.append(line)
+    return out
+
+
 def _js(browser: Any, script: str) -> Any:
     return browser.driver.execute_script("const d = Bokeh.documents[0]; " + script)
 
@@ -195,3 +203,5 @@ def test_hil_live_says_when_its_bus_goes_away(browser):
         assert relay.procs[1].poll() is None  # the server stays up: the page keeps telling
     finally:
         relay.close()
+    # the page opened without a warning (an empty picked-signals panel is by design)
+    assert not [line for line in _rest(relay.lines[1]) if "WARNING" in line or "Error" in line]
