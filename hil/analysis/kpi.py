@@ -108,15 +108,14 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     slip_energy = float(np.sum(clutch_loss_w) * dt) if clutch_loss_w is not None else None
     relock = None if locked is None else _relock_s(
         np.asarray(locked, dtype=bool)[after], ta - event_s)
-    hump, residual, overshoot_qs = _against_the_trend(ta - event_s, aa, a0, step, sign, k)
-    if locked is not None:
-        hump = _hump_after_relock(ta - event_s, aa, af, step, sign, relock)
+    residual, overshoot_qs = _against_the_trend(ta - event_s, aa, a0, step, k)
+    hump = _hump(ta - event_s, aa, af, step, sign, locked is not None, relock)
     return {
         "overshoot_pct": float(overshoot),
         "t_peak_s": _opt(t_peak),
         "shunt_pct": shunt,
         "t_shunt_s": t_shunt,
-        "hump_pct": max(hump, 0.0),
+        "hump_pct": hump,
         "residual_shuffle_pct": residual,
         "overshoot_qs_pct": float(overshoot_qs) if overshoot > 0.0 else 0.0,
         "oscillation_hz": _opt(freq),
@@ -136,15 +135,12 @@ _LOCKUP_SETTLE_S = 0.2  # the lock-up's own transient (its jerk window is 0.1 s 
 _LOCKED_TAIL_MIN_S = 0.5  # a trend needs over a shuffle period (1st gear: ~0.4 s)
 
 
-def _against_the_trend(tau: np.ndarray, a: np.ndarray, a0: float, step: float, sign: float,
-                       k_peak: int) -> tuple[float, float, float]:
-    """(hump %, residual shuffle %, overshoot against the quasi-static value %): see the
-    module's docstring. The quasi-static trend is the line fitted to the run's second half."""
+def _against_the_trend(tau: np.ndarray, a: np.ndarray, a0: float, step: float,
+                       k_peak: int) -> tuple[float, float]:
+    """(residual shuffle %, overshoot against the quasi-static value %): see the module's
+    docstring. The quasi-static trend is the line fitted to the run's second half."""
     late_half = tau >= 0.5 * tau[-1]
     trend = np.polyfit(tau[late_half], a[late_half], 1)
-    late = tau > _SHUNT_WINDOW_S
-    hump = 100.0 * float(np.max(sign * (a[late] - np.polyval(trend, tau[late])))) / abs(
-        step) if (late.any() and step != 0.0) else 0.0
     resid = tau >= 1.0
     residual = 0.0
     if resid.sum() > 2 and step != 0.0:  # about the straight line of that window itself
@@ -152,19 +148,22 @@ def _against_the_trend(tau: np.ndarray, a: np.ndarray, a0: float, step: float, s
         residual = 50.0 * float(np.ptp(dev)) / abs(step)
     qs = float(np.polyval(trend, tau[k_peak]))
     overshoot_qs = 100.0 * (a[k_peak] - qs) / (qs - a0) if qs != a0 else 0.0
-    return hump, residual, overshoot_qs
+    return residual, overshoot_qs
 
 
-def _hump_after_relock(tau: np.ndarray, a: np.ndarray, a_final: float, step: float,
-                       sign: float, relock_s: float | None) -> float:
-    """The hump % against the locked tail's trend, or against ``a_final`` where the tail is
-    too short for one (see the module's docstring)."""
+def _hump(tau: np.ndarray, a: np.ndarray, a_final: float, step: float, sign: float,
+          locked_known: bool, relock_s: float | None) -> float:
+    """The hump % against the locked tail's trend, against ``a_final`` where the tail is too
+    short for one, or (``locked_known`` False) against the second half's line (see the
+    module's docstring)."""
     late = tau > _SHUNT_WINDOW_S
     if not late.any() or step == 0.0:
         return 0.0
-    start = max(0.5 * tau[-1], -math.inf if relock_s is None else relock_s + _LOCKUP_SETTLE_S)
+    start = 0.5 * tau[-1]
+    if locked_known and relock_s is not None:
+        start = max(start, relock_s + _LOCKUP_SETTLE_S)
     tail = tau >= start
-    if relock_s is None or tau[-1] - start < _LOCKED_TAIL_MIN_S:
+    if locked_known and (relock_s is None or tau[-1] - start < _LOCKED_TAIL_MIN_S):
         reference = np.full(int(late.sum()), a_final)
     else:
         reference = np.polyval(np.polyfit(tau[tail], a[tail], 1), tau[late])
