@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from ecu.closing_constants import closing_constants
 from ecu.event_constants import event_constants
 from ecu.friction_constants import friction_constants
 from ecu.gear_choices import feedforward_gears
@@ -151,8 +152,7 @@ class Calibration:
     sched_bl_steps: int
     sched_bl_slope_q8: int
     dt_q8: int  # task period / 10 ms, Q8 (K*e*T in uNm)
-    # clamp-force command, Eq. 20
-    clamp_per_unm_q32: int  # 0.1 N per uNm of Tc: 1e-5/(mu_c*r_c), Q32
+    clamp_per_unm_q32: int  # clamp command (Eq. 20): 0.1 N per uNm of Tc, 1e-5/(mu_c*r_c), Q32
     clamp_max_raw: int
     mu_c_milli: int  # the mu_c used, for the record
     # mode detection
@@ -165,8 +165,7 @@ class Calibration:
     tip_out_margin_q8: int  # tip-out capacity / locked torque while the torque falls, Q8
     torque_settled_cnm: int  # engine torque change per step below which it has settled
     torque_follow_cnm: int  # a pedal event's engine torque change over the event window
-    # re-engagement
-    reengage_du_max: int  # mrad/s^2
+    reengage_du_max: int  # re-engagement, mrad/s^2
     reengage_du_min: int
     reengage_slip_low_raw: int  # slip below which du drops to du_min
     reengage_du_rate: int  # mrad/s^2 per step
@@ -177,8 +176,7 @@ class Calibration:
     # overdue for good: the clamp ramps to full whatever the law and gains, so relock is
     # bounded for every calibration :func:`check` accepts
     reengage_timeout_steps: int
-    # fault handling
-    recover_steps: int
+    recover_steps: int  # fault handling
     vehicle: dict[str, Any] = field(default_factory=dict)  # the physical data, for the record
     law: int = 0  # LAW_PAPER (the paper's I-law) or LAW_FEEDFORWARD (_feedforward_law)
     # idle clamp (controller.idle_clamp): 0 = full clamp (the paper); idle_form IDLE_SUM or
@@ -216,6 +214,14 @@ class Calibration:
     close_rate_control_raw: int = 0
     close_rate_reengage_raw: int = 0
     close_rate_rise_q8: int = 0
+    # a tip-in's planned closing (controller.closing_plan, ecu.closing_constants; plan 0: off)
+    close_plan_steps: int = 0
+    close_start_steps: int = 0
+    close_up_steps: int = 0
+    close_land_steps: int = 0
+    close_kp_unm: int = 0
+    close_kp_quick_unm: int = 0
+    close_quick_q8: int = 0
     # the friction learnt in events (ecu.friction, _friction_learning): gain 0 = never
     friction_gain_q16: int = 0
     friction_slip_min_raw: int = 76
@@ -371,6 +377,7 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         close_rate_control_raw=rate(2), close_rate_reengage_raw=rate(10),
         close_rate_rise_q8=max(1, int(round(20 * per * per))),
         **friction_constants(cal.vehicle, cal.task_period_us * 1e-6),
+        **closing_constants(lambda s: max(1, int(round(s * 100 / per)))),
     )
 
 

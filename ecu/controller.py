@@ -25,8 +25,10 @@ from ecu.fixed import clamp, mul_shift_round, sat_s32
 from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
-__all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_response",
-           "clamp_command", "closing_too_fast", "control_steps_for", "corrected_torque",
+__all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_quick",
+           "actuator_response",
+           "clamp_command", "closing_plan", "closing_too_fast", "control_steps_for",
+           "corrected_torque",
            "feedforward_ramp_q16", "feedforward_start_q8", "feedforward_torque", "gain",
            "idle_clamp", "integrate", "integrator_for", "locked_torque", "reengage_accel_offset",
            "servo_command", "servo_engaged", "slip_closing", "slip_error", "slip_push",
@@ -113,7 +115,10 @@ def control_steps_for(event_mode: int, torque_step_cnm: int, cal: Calibration,
     :attr:`GearCal.control_cut_q8` (1st gear 1.875x: a period per 3.2 N m, to 0.49 s). The
     closing spends If x slip of angular momentum as clutch torque above the locked torque; a
     large step slips more, and its hump budget, 5 % of the step, is larger: S1 (80 N m)
-    closes its 17 rad/s within 1.5 s only starting earlier, T50 (40 N m) humps if it does."""
+    closes its 17 rad/s within 1.5 s only starting earlier, T50 (40 N m) humps if it does.
+    With a planned closing (``close_plan_steps``) a tip-in controls ``close_start_steps``."""
+    if event_mode != TIP_OUT and cal.close_plan_steps > 0:
+        return cal.close_start_steps  # the planned closing starts after the first peak
     if cal.control_cnm_per_step <= 0 or event_mode == TIP_OUT:
         return cal.control_steps
     factor = gear.control_cut_q8 if gear is not None else 256
@@ -277,6 +282,38 @@ def closing_too_fast(slip_prev_raw: int, slip_raw: int, reengage_steps: int | No
     before = slip_prev_raw if slip_prev_raw >= 0 else -slip_prev_raw
     now = slip_raw if slip_raw >= 0 else -slip_raw
     return limit > 0 and before - now > limit
+
+
+def actuator_quick(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
+    """Whether the actuator is known (``servo_evidence_raw`` moved) to follow more than
+    ``close_quick_q8`` of its error per period (the response sums: :func:`actuator_response`):
+    the planned closing's slip term then sees a driveline mode through the delay and rings
+    it, so :attr:`Calibration.close_kp_quick_unm` applies."""
+    return (cal.close_quick_q8 > 0 and moved_raw >= cal.servo_evidence_raw
+            and moved_raw * 256 > lag_raw * cal.close_quick_q8)
+
+
+def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
+                 ) -> tuple[int, int]:
+    """The planned slip magnitude (slip LSB) ``steps`` into the re-engagement and its planned
+    fall (slip LSB per period, Q8): from ``from_raw`` at the entry to 0 after ``plan_steps``,
+    at a constant rate but for its rise over ``close_up_steps`` and its fall to 0 over
+    ``close_land_steps``. The clutch torque above the locked one that closes the slip at a
+    rate r is If*r, the hump: constant, it is the least that closes the slip in time."""
+    n = clamp(plan_steps, 1, 1 << 20)
+    land = clamp(cal.close_land_steps, 0, n)
+    up = clamp(cal.close_up_steps, 0, n - land)
+    start = clamp(from_raw, 0, 32767)
+    rate_q8 = start * 512 // (2 * n - land - up)  # the area under the rate is the slip
+    if steps >= n or steps < 0:
+        return 0, 0
+    if steps < up:
+        return clamp(start - (rate_q8 * steps * steps // (2 * up) >> 8), 0, start), \
+            rate_q8 * steps // up
+    if steps <= n - land:
+        return clamp(start - (rate_q8 * (2 * steps - up) // 2 >> 8), 0, start), rate_q8
+    left = n - steps
+    return clamp(rate_q8 * left * left // (2 * land) >> 8, 0, start), rate_q8 * left // land
 
 
 def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,

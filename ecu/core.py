@@ -29,8 +29,10 @@ from typing import NamedTuple
 from ecu.calibration import LAW_FEEDFORWARD, Calibration, GearCal
 from ecu.controller import (
     TC_MAX_UNM,
+    actuator_quick,
     actuator_response,
     clamp_command,
+    closing_plan,
     closing_too_fast,
     control_steps_for,
     corrected_torque,
@@ -283,6 +285,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                    feedforward=feedforward)
     if w.steps >= control_steps_for(w.event_mode, s.tf_cnm - w.event_tf_cnm, cal, s.gear):
         w = w._replace(mode=REENGAGE, steps=0, reengage_du=0,
+                       close_from_raw=clamp(s.slip if s.slip >= 0 else -s.slip, 0, 32767),
                        ramping=s.lock_count >= cal.lock_confirm_steps)
     return w
 
@@ -305,6 +308,8 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
         return w._replace(gain=k, clamp_raw=clamp_raw)
     du = reengage_accel_offset(w.reengage_du, s.slip,
                                w.steps >= cal.reengage_escalate_steps, cal)
+    if cal.law == LAW_FEEDFORWARD and cal.close_plan_steps > 0 and w.event_mode != TIP_OUT:
+        return _planned(w, s, du, k, cal)
     # the feed-forward law's correction integrates the slip now: the slip surely closes
     error = (slip_closing(s.slip, w.steps, s.gear, cal) if cal.law == LAW_FEEDFORWARD
              else s.u + du - s.y)
@@ -321,6 +326,26 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                       ramping=s.lock_count >= cal.lock_confirm_steps or clamp_raw >= full)
 
 
+def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> EcuState:
+    """A tip-in's planned closing: the feed-forward torque, If times the planned rate, and a
+    P- and an I-term on how far the slip is behind the plan; then the ramp to idle."""
+    entry = w.event_steps - w.steps  # the event's periods before the re-engagement
+    plan_steps = max(cal.close_plan_steps - entry, cal.close_up_steps + cal.close_land_steps)
+    planned, rate_q8 = closing_plan(w.steps, w.close_from_raw, plan_steps, cal)
+    behind = clamp((s.slip if s.slip >= 0 else -s.slip) - planned, -32767, 32767)
+    integ = integrate(w.integ, mul_shift_round(behind, _slip_scale(s.gear), 8), k,
+                      w.clamp_raw >= cal.clamp_max_raw, w.tc_unm <= 0, cal)
+    kp = cal.close_kp_quick_unm if actuator_quick(w.clamp_moved_raw, w.clamp_lag_raw, cal) \
+        else cal.close_kp_unm
+    push = clamp(behind * kp + mul_shift_round(rate_q8, cal.friction_if_unm, 8),
+                 -TC_MAX_UNM, TC_MAX_UNM)
+    tc = corrected_torque(_feedforward(w, s, du, cal) + push, integ, k, cal)
+    clamp_raw = _clamp_for(tc, w, cal)
+    return w._replace(gain=k, reengage_du=du, integ=integ, tc_unm=tc, clamp_raw=clamp_raw,
+                      ramping=s.lock_count >= cal.lock_confirm_steps
+                      or clamp_raw >= cal.clamp_max_raw)
+
+
 def _feedforward(w: EcuState, s: _Signals, du: int, cal: Calibration) -> int:
     """The feed-forward law's torque this period: from where the event started it to the
     desired acceleration's along the ramp (none without a calibrated gear)."""
@@ -329,6 +354,11 @@ def _feedforward(w: EcuState, s: _Signals, du: int, cal: Calibration) -> int:
     target = feedforward_torque(s.tf_cnm, s.u, du, s.gear)
     frac = clamp(w.event_steps * feedforward_ramp_q16(w.event_mode, cal, s.gear), 0, 65536)
     return w.ff_start_unm + mul_shift_round(target - w.ff_start_unm, frac, 16)
+
+
+def _slip_scale(gear: GearCal | None) -> int:
+    """The engaged gear's slip-closing factor (1.0 without a valid gear)."""
+    return gear.slip_scale_q8 if gear is not None else 256
 
 
 def _scale(gear: GearCal | None) -> int:

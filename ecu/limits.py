@@ -71,6 +71,13 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "close_rate_control_raw": (0, 32_767, "0 (off) to a slip magnitude per period"),
     "close_rate_reengage_raw": (0, 32_767, "0 (off) to a slip magnitude per period"),
     "close_rate_rise_q8": (0, 1 << 16, "0 to 256 slip LSB per period per period"),
+    "close_plan_steps": (0, 100_000, "0 (off) to 1000 s at 10 ms"),
+    "close_start_steps": (0, 100_000, "0 to 1000 s at 10 ms"),
+    "close_up_steps": (0, 100_000, "0 to 1000 s at 10 ms"),
+    "close_land_steps": (0, 100_000, "0 to 1000 s at 10 ms"),
+    "close_kp_unm": (0, 1_000_000, "0 to 38 N m per rad/s: e * it stays below 2**35"),
+    "close_kp_quick_unm": (0, 1_000_000, "0 to 38 N m per rad/s: e * it stays below 2**35"),
+    "close_quick_q8": (0, 256, "0 (never) to 1.0 of its error per period"),
     # the learning step at full clamp (39 kN raw) stays below the error itself: no overshoot
     "friction_gain_q16": (0, 6_800, "0 (off) to 6800: at most 1.0 of the error per period"),
     "friction_slip_min_raw": (1, 32_767, "a slip magnitude of at least 1 LSB"),

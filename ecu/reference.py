@@ -6,7 +6,6 @@ constants converted back to physical values, so both implement one design). No n
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -16,10 +15,12 @@ from ecu.core import EcuInputs
 from ecu.modes import FAULT, IDLE, INIT, REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 from ecu.reference_friction import applied_friction, hedged_friction, learnt_friction
 from ecu.reference_phase import (
+    closing_too_fast,
     control_periods,
     feedforward_ramp,
     feedforward_start,
     idle_torque_nm,
+    planned_push,
     slip_push_nm,
 )
 from ecu.signals import ACCEL_LIMIT
@@ -80,6 +81,7 @@ class ReferenceEcu:
     friction: float = 1.0  # mu_c / the friction learnt
     slipped: bool = False  # the clutch slipped in this event (ecu.friction.hedged)
     event_tf: float = 0.0  # N m, the engine torque before the event
+    close_from: int = 0  # slip LSB, its magnitude entering REENGAGE (the planned closing's start)
 
     def __post_init__(self) -> None:
         c = self.cal
@@ -160,19 +162,6 @@ class ReferenceEcu:
             return
         self.integ += (e * self.dt) if self.cal.gain_form == FORM_GAIN_AFTER else (
             k * e * self.dt)
-
-    def _closing_too_fast(self, slip_raw: int, reengage_steps: int | None) -> bool:
-        """The slip's magnitude falls faster than the limit (rad/s^2; none at 0)."""
-        c = self.cal
-        if reengage_steps is None:
-            limit = float(c.close_rate_control_raw)
-        else:
-            # a whole number of slip LSB per period: the slips it compares are whole LSB
-            rise = math.floor(reengage_steps * c.close_rate_rise_q8 / 256.0 + 0.5)
-            limit = float(c.close_rate_reengage_raw + rise) if c.close_rate_reengage_raw > 0 \
-                else 0.0
-        rate = (abs(self.slip_prev_raw) - abs(slip_raw)) * SLIP_LSB_RAD_S / self.dt
-        return limit > 0 and rate > limit * SLIP_LSB_RAD_S / self.dt + 1e-9
 
     def _clamp_for(self, tc: float, full: float, hedge: bool = True) -> float:
         factor = hedged_friction(self.cal, self.friction, self.slipped) if hedge else self.friction
@@ -341,7 +330,7 @@ class ReferenceEcu:
         if c.law == LAW_FEEDFORWARD:
             settled = (self.event_steps - c.accel_window_steps) * self._ramp_q16() >= 65536
             self._integrate(u - y if settled else 0.0, k, full,
-                            self._closing_too_fast(self.slip_raw, None))
+                            closing_too_fast(c, self.slip_prev_raw, self.slip_raw, None, self.dt))
             ff = self._ff(g, tf, u, 0.0)
             ahead = self.event_mode == TIP_IN and y > u and not self._slow_actuator()
             push = slip_push_nm(c, self._slip_torque(self.slip_raw, False), ff, ahead)
@@ -358,6 +347,7 @@ class ReferenceEcu:
         self.clamp_n = self._clamp_for(self.tc_nm, full)
         if self.steps >= control_periods(c, self.event_mode, tf - self.event_tf, self.gear_raw):
             self.mode, self.steps, self.du = REENGAGE, 0, 0.0
+            self.close_from = min(abs(self.slip_raw), 32767)
             self.ramping = self.lock_count >= c.lock_confirm_steps
 
     def _reengage(self, g: tuple[float, float, float] | None, y: float, tf: float, u: float,
@@ -382,14 +372,20 @@ class ReferenceEcu:
             low = abs(slip_raw) <= c.reengage_slip_low_raw
             target = (c.reengage_du_min if low else c.reengage_du_max) * ACCEL_LSB
             self.du = min(max(target, self.du - rate), self.du + rate)
-        self._integrate(self._slip_error(slip_raw, True) * ACCEL_LSB * self.slip_scale
-                        if c.law == LAW_FEEDFORWARD else u + self.du - y, k, full,
-                        self._closing_too_fast(slip_raw, self.steps))
-        if c.law == LAW_FEEDFORWARD:
-            self.tc_nm = max(0.0, self._ff(g, tf, u, self.du) + self._slip_torque(slip_raw, True)
-                             + self._correction(k))
+        if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
+            behind, push = planned_push(c, self.steps, self.event_steps, self.close_from, slip_raw,
+                                        self.moved_n >= c.servo_evidence_raw * CLAMP_LSB_N
+                                        and self.moved_n * 256 > self.lag_n * c.close_quick_q8)
+            self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
+            self.tc_nm = max(0.0, self._ff(g, tf, u, self.du) + push + self._correction(k))
         else:
-            self.tc_nm = self._torque(k)
+            self._integrate(self._slip_error(slip_raw, True) * ACCEL_LSB * self.slip_scale
+                            if c.law == LAW_FEEDFORWARD else u + self.du - y, k, full,
+                            closing_too_fast(c, self.slip_prev_raw, slip_raw, self.steps,
+                                             self.dt))
+            self.tc_nm = (max(0.0, self._ff(g, tf, u, self.du)
+                              + self._slip_torque(slip_raw, True) + self._correction(k))
+                          if c.law == LAW_FEEDFORWARD else self._torque(k))
         self.clamp_n = self._clamp_for(self.tc_nm, full)
         if self.lock_count >= c.lock_confirm_steps or self.clamp_n >= full:
             self.ramping = True

@@ -1,6 +1,7 @@
 """The float twin's length of an event's control phase (:func:`ecu.controller.control_steps_for`),
 its limit on the micro-slip push (:func:`ecu.controller.slip_push`), its feed-forward start
-and ramp per gear and its idle clamp's torque, in physical units, for :mod:`ecu.reference`."""
+and ramp per gear, its idle clamp's torque, its closing-rate limit and its planned closing
+(:func:`ecu.controller.closing_plan`), in physical units, for :mod:`ecu.reference`."""
 
 from __future__ import annotations
 
@@ -9,10 +10,10 @@ import math
 from ecu.calibration import IDLE_LARGER, Calibration
 from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_OUT
-from ecu.units import UNM
+from ecu.units import SLIP_LSB_RAD_S, UNM
 
-__all__ = ["control_periods", "feedforward_ramp", "feedforward_start", "idle_torque_nm",
-           "slip_push_nm"]
+__all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_ramp",
+           "feedforward_start", "idle_torque_nm", "planned_push", "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -20,6 +21,8 @@ def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
     """Periods of control before re-engaging: ``control_steps``, a period fewer per
     ``control_cnm_per_step`` of a tip-in's engine torque step (N m) above the knee, at most
     ``control_steps - control_min_steps`` fewer, both times the gear's (``gear_raw``) factor."""
+    if event_mode != TIP_OUT and cal.close_plan_steps > 0:
+        return cal.close_start_steps
     if cal.control_cnm_per_step <= 0 or event_mode == TIP_OUT:
         return cal.control_steps
     gear = cal.gear(gear_raw)
@@ -69,3 +72,49 @@ def idle_torque_nm(cal: Calibration, carried_nm: float) -> float:
     if cal.idle_form == IDLE_LARGER:
         return max(scaled + IDLE_FLOOR_UNM * UNM, carried_nm + cal.idle_offset_unm * UNM)
     return scaled + cal.idle_offset_unm * UNM
+
+
+def closing_too_fast(cal: Calibration, slip_prev_raw: int, slip_raw: int,
+                     reengage_steps: int | None, dt_s: float) -> bool:
+    """The slip's magnitude falls faster than the limit (rad/s^2; none at 0)."""
+    if reengage_steps is None:
+        limit = float(cal.close_rate_control_raw)
+    else:
+        # a whole number of slip LSB per period: the slips it compares are whole LSB
+        rise = math.floor(reengage_steps * cal.close_rate_rise_q8 / 256.0 + 0.5)
+        limit = float(cal.close_rate_reengage_raw + rise) if cal.close_rate_reengage_raw > 0 \
+            else 0.0
+    rate = (abs(slip_prev_raw) - abs(slip_raw)) * SLIP_LSB_RAD_S / dt_s
+    return limit > 0 and rate > limit * SLIP_LSB_RAD_S / dt_s + 1e-9
+
+
+def closing_plan(cal: Calibration, steps: int, from_raw: float, plan_steps: int
+                 ) -> tuple[float, float]:
+    """The planned slip magnitude (slip LSB) ``steps`` into the re-engagement and its fall
+    (slip LSB per period): from ``from_raw`` to 0 after ``plan_steps``, the rate rising over
+    ``close_up_steps``, constant, and falling to 0 over ``close_land_steps``."""
+    n = max(plan_steps, 1)
+    land = min(cal.close_land_steps, n)
+    up = min(cal.close_up_steps, n - land)
+    rate = 2.0 * from_raw / (2 * n - land - up)  # the area under the rate is the slip
+    if not 0 <= steps < n:
+        return 0.0, 0.0
+    if steps < up:
+        return from_raw - rate * steps * steps / (2 * up), rate * steps / up
+    if steps <= n - land:
+        return from_raw - rate * (steps - up / 2.0), rate
+    left = n - steps
+    return rate * left * left / (2 * land), rate * left / land
+
+
+def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float,
+                 slip_raw: int, quick: bool) -> tuple[float, float]:
+    """(how far the slip is behind the plan, slip LSB; the torque above the feed-forward's,
+    N m: close_kp per LSB behind, close_kp_quick with a ``quick`` actuator, plus If times
+    the planned rate)."""
+    entry = event_steps - steps
+    plan = max(cal.close_plan_steps - entry, cal.close_up_steps + cal.close_land_steps)
+    planned, rate = closing_plan(cal, steps, from_raw, plan)
+    behind = abs(slip_raw) - planned
+    kp = cal.close_kp_quick_unm if quick and cal.close_quick_q8 > 0 else cal.close_kp_unm
+    return behind, (behind * kp + rate * cal.friction_if_unm) * UNM

@@ -45,6 +45,7 @@ class EcuState(NamedTuple):
     friction_scale_q12: int = 4096  # mu_c / the friction learnt (ecu.friction), Q12
     event_tf_cnm: int = 0  # engine torque before the event (the torque window's oldest)
     event_slipped: bool = False  # the clutch slipped in this event (ecu.friction.hedged)
+    close_from_raw: int = 0  # the slip's magnitude entering REENGAGE (0.25 rpm): the plan's start
 
 
 def history_lengths(cal: Calibration) -> tuple[int, int, int]:

@@ -215,13 +215,17 @@ static int64_t control_steps_for(int64_t event_mode, int64_t torque_step_cnm, co
                                  const ecu_gear_cal_t *g)
 {
     int64_t steps = cal->control_steps;
-    if ((cal->control_cnm_per_step > 0) && (event_mode != ECU_MODE_TIP_OUT)) {
+    if ((event_mode != ECU_MODE_TIP_OUT) && (cal->close_plan_steps > 0)) {
+        steps = cal->close_start_steps; /* the planned closing starts after the first peak */
+    } else if ((cal->control_cnm_per_step > 0) && (event_mode != ECU_MODE_TIP_OUT)) {
         int64_t factor = (g != NULL) ? g->control_cut_q8 : 256;
         int64_t excess = clamp(torque_step_cnm - cal->control_knee_cnm, 0, 16777216);
         int64_t most = mul_shift_round(clamp(cal->control_steps - cal->control_min_steps, 0,
                                              1048576), factor, 8);
         int64_t cut = (excess * factor) / ((int64_t)cal->control_cnm_per_step * 256);
         steps = cal->control_steps - clamp(cut, 0, clamp(most, 0, cal->control_steps));
+    } else {
+        /* a tip-out, or a calibration without the cut: the whole control phase */
     }
     return steps;
 }
@@ -346,6 +350,13 @@ static bool servo_engaged(const ecu_state_t *w, const ecu_cal_t *cal)
            (((int64_t)w->clamp_moved_raw * 256) < ((int64_t)w->clamp_lag_raw * cal->servo_gate_q8));
 }
 
+/* controller.actuator_quick: known to follow more than close_quick_q8 of its error */
+static bool actuator_quick(const ecu_state_t *w, const ecu_cal_t *cal)
+{
+    return (cal->close_quick_q8 > 0) && (w->clamp_moved_raw >= cal->servo_evidence_raw) &&
+           (((int64_t)w->clamp_moved_raw * 256) > ((int64_t)w->clamp_lag_raw * cal->close_quick_q8));
+}
+
 static bool is_measured(const ecu_inputs_t *x)
 {
     return x->actuator_ok && (x->actuator_status_raw == 0);
@@ -432,6 +443,33 @@ static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_
 {
     int64_t scale = (g != NULL) ? g->slip_scale_q8 : 256;
     return mul_shift_round(slip_error(slip_raw, reengage_steps, cal, g), scale, 8);
+}
+
+/* controller.closing_plan: the planned slip magnitude (slip LSB) and its fall (LSB per
+ * period, Q8) steps into the re-engagement; every operand is non-negative, so / is floor */
+static void closing_plan(int64_t steps, int64_t from_raw, int64_t plan_steps,
+                         const ecu_cal_t *cal, int64_t *planned, int64_t *rate)
+{
+    int64_t n = clamp(plan_steps, 1, 1048576);
+    int64_t land = clamp(cal->close_land_steps, 0, n);
+    int64_t up = clamp(cal->close_up_steps, 0, n - land);
+    int64_t start = clamp(from_raw, 0, 32767);
+    int64_t rate_q8 = (start * 512) / ((2 * n) - land - up);
+    *planned = 0;
+    *rate = 0;
+    if ((steps >= 0) && (steps < n)) {
+        if (steps < up) {
+            *planned = clamp(start - (((rate_q8 * steps * steps) / (2 * up)) / 256), 0, start);
+            *rate = (rate_q8 * steps) / up;
+        } else if (steps <= (n - land)) {
+            *planned = clamp(start - (((rate_q8 * ((2 * steps) - up)) / 2) / 256), 0, start);
+            *rate = rate_q8;
+        } else {
+            int64_t left = n - steps;
+            *planned = clamp(((rate_q8 * left * left) / (2 * land)) / 256, 0, start);
+            *rate = (rate_q8 * left) / land;
+        }
+    }
 }
 
 /* ---- core.py ---- */
@@ -725,8 +763,48 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
         w->mode = ECU_MODE_REENGAGE;
         w->steps = 0;
         w->reengage_du = 0;
+        w->close_from_raw = narrow(clamp(abs64(s->slip), 0, 32767));
         w->ramping = s->lock_count >= cal->lock_confirm_steps;
     }
+}
+
+/* core._reengage and core._planned: the state after a period that closes the slip */
+static void store_closing(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal, int64_t k,
+                          int64_t du, int64_t integ, int64_t tc)
+{
+    int64_t clamp_raw = clamp_for(tc, w, cal);
+    w->gain = narrow(k);
+    w->reengage_du = narrow(du);
+    w->integ = narrow(integ);
+    w->tc_unm = narrow(tc);
+    w->clamp_raw = narrow(clamp_raw);
+    w->ramping = s->lock_count >= cal->lock_confirm_steps || clamp_raw >= cal->clamp_max_raw;
+}
+
+/* core._planned: a tip-in's planned closing (the caller then ramps to idle as it does) */
+static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int64_t k,
+                            const ecu_cal_t *cal)
+{
+    int64_t entry = (int64_t)w->event_steps - w->steps;
+    int64_t plan_steps = (int64_t)cal->close_plan_steps - entry;
+    int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
+    int64_t planned;
+    int64_t rate_q8;
+    int64_t behind;
+    int64_t integ;
+    int64_t push;
+    int64_t tc;
+    int64_t scale = (s->gear != NULL) ? s->gear->slip_scale_q8 : 256;
+    closing_plan(w->steps, w->close_from_raw, (plan_steps > least) ? plan_steps : least, cal,
+                 &planned, &rate_q8);
+    behind = clamp(abs64(s->slip) - planned, -32767, 32767);
+    integ = integrate(w->integ, mul_shift_round(behind, scale, 8), k,
+                      w->clamp_raw >= cal->clamp_max_raw, w->tc_unm <= 0, cal);
+    push = clamp((behind * (actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm)) +
+                     mul_shift_round(rate_q8, cal->friction_if_unm, 8),
+                 -TC_MAX_UNM, TC_MAX_UNM);
+    tc = corrected_torque(feedforward_now(w, s, du, cal) + push, integ, k, cal);
+    store_closing(w, s, cal, k, du, integ, tc);
 }
 
 static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
@@ -763,6 +841,11 @@ static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
     }
     du = reengage_accel_offset(w->reengage_du, s->slip, w->steps >= cal->reengage_escalate_steps,
                                cal);
+    if ((cal->law == LAW_FEEDFORWARD) && (cal->close_plan_steps > 0) &&
+        (w->event_mode != ECU_MODE_TIP_OUT)) {
+        planned_closing(w, s, du, k, cal);
+        return;
+    }
     error = (cal->law == LAW_FEEDFORWARD) ? slip_closing(s->slip, w->steps, s->gear, cal)
                                           : s->u + du - s->y;
     integ = integrate(w->integ, error, k,
@@ -776,13 +859,7 @@ static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
     } else {
         tc = torque_from_integrator(integ, k, cal);
     }
-    clamp_raw = clamp_for(tc, w, cal);
-    w->gain = narrow(k);
-    w->reengage_du = narrow(du);
-    w->integ = narrow(integ);
-    w->tc_unm = narrow(tc);
-    w->clamp_raw = narrow(clamp_raw);
-    w->ramping = s->lock_count >= cal->lock_confirm_steps || clamp_raw >= full;
+    store_closing(w, s, cal, k, du, integ, tc);
 }
 
 static int32_t flag(bool set)
@@ -862,6 +939,7 @@ bool ecu_init(ecu_state_t *st, const ecu_cal_t *cal)
     st->friction_scale_q12 = ECU_FRICTION_SCALE_ONE_Q12;
     st->event_tf_cnm = 0;
     st->event_slipped = false;
+    st->close_from_raw = 0;
     return true;
 }
 

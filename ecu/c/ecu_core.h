@@ -113,6 +113,13 @@ typedef struct {
     int32_t close_rate_control_raw;
     int32_t close_rate_reengage_raw;
     int32_t close_rate_rise_q8;
+    int32_t close_plan_steps;
+    int32_t close_start_steps;
+    int32_t close_up_steps;
+    int32_t close_land_steps;
+    int32_t close_kp_unm;
+    int32_t close_kp_quick_unm;
+    int32_t close_quick_q8;
     int32_t friction_gain_q16;
     int32_t friction_slip_min_raw;
     int32_t friction_if_unm;
@@ -195,6 +202,7 @@ typedef struct {
     int32_t friction_scale_q12; /* mu_c / the friction learnt, Q12 (4096: as calibrated) */
     int32_t event_tf_cnm;    /* engine torque before the event (the torque window's oldest) */
     bool event_slipped;      /* the clutch slipped in this event (friction.py hedged) */
+    int32_t close_from_raw;  /* the slip's magnitude entering REENGAGE (0.25 rpm) */
 } ecu_state_t;
 
 /* Power-up state: INIT at full clamp. Returns false if the calibration's windows do not fit

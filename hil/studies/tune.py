@@ -66,6 +66,10 @@ PARAMETERS: tuple[Knob, ...] = (
     # the closing rate sets the hump: the clutch torque above the locked one is If x rate
     Knob("close_rate", 5.0, 50.0, "rad/s^2", "the slip's fastest fall the I-law follows, closing"),
     Knob("close_rate_rise", 0.0, 80.0, "rad/s^3", "... rising so a slip still closes in time"),
+    # a tip-in's planned closing (controller.closing_plan): when the slip reaches 0, and the
+    # torque per rad/s the slip lags the plan
+    Knob("close_plan_s", 1.2, 1.5, "s", "a tip-in's slip planned to 0 this long after it"),
+    Knob("close_kp", 0.2, 2.0, "N m s/rad", "clutch torque per rad/s behind the plan"),
 )
 
 #: the scenarios and perturbations the search scores (all gears); the rest is held out
@@ -105,7 +109,9 @@ def apply(base: Calibration, x: Sequence[float]) -> Calibration:
         slip_kp_unm=int(round(v["slip_kp"] * SLIP_LSB_RAD_S / UNM)),
         slip_release_q16=max(1, int(round(65536 / max(1.0, v["slip_release_s"] * steps)))),
         close_rate_reengage_raw=max(1, int(round(v["close_rate"] / (SLIP_LSB_RAD_S * steps)))),
-        close_rate_rise_q8=int(round(v["close_rate_rise"] * 256 / (SLIP_LSB_RAD_S * steps**2))))
+        close_rate_rise_q8=int(round(v["close_rate_rise"] * 256 / (SLIP_LSB_RAD_S * steps**2))),
+        close_plan_steps=max(1, int(round(v["close_plan_s"] * steps))),
+        close_kp_unm=int(round(v["close_kp"] * SLIP_LSB_RAD_S / UNM)))
 
 
 #: a missed target of the nominal car counts this many corner-case misses: the nominal car is
@@ -159,7 +165,9 @@ def knobs_of(cal: Calibration) -> list[float]:
          "slip_kp": cal.slip_kp_unm * UNM / SLIP_LSB_RAD_S,
          "slip_release_s": 65536 / cal.slip_release_q16 / steps,
          "close_rate": cal.close_rate_reengage_raw * SLIP_LSB_RAD_S * steps,
-         "close_rate_rise": cal.close_rate_rise_q8 / 256 * SLIP_LSB_RAD_S * steps**2}
+         "close_rate_rise": cal.close_rate_rise_q8 / 256 * SLIP_LSB_RAD_S * steps**2,
+         "close_plan_s": cal.close_plan_steps / steps,
+         "close_kp": cal.close_kp_unm * UNM / SLIP_LSB_RAD_S}
     return [min(max(v[k.name], k.low), k.high) for k in PARAMETERS]
 
 

@@ -16,7 +16,9 @@ from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
 
-FF = calibrate(vehicle_data(default_params()), law="feedforward")
+# without the planned closing (close_plan_steps 0; tests/ecu/test_closing_plan): the
+# mechanism here still closes every tip-out, and every tip-in of a calibration without a plan
+FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(close_plan_steps=0)
 FIXED = FF.with_changes(control_cnm_per_step=0)
 
 

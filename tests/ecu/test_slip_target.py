@@ -13,7 +13,9 @@ from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
 
-FF = calibrate(vehicle_data(default_params()), law="feedforward")
+# without the planned closing (close_plan_steps 0; tests/ecu/test_closing_plan): the
+# mechanism here still closes every tip-out, and every tip-in of a calibration without a plan
+FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(close_plan_steps=0)
 FULL = FF.with_changes(gears=tuple(replace(g, slip_target_q8=256) for g in FF.gears))
 
 

@@ -111,8 +111,9 @@ def corner_calibrations() -> dict[str, object]:
     gain (the window difference's limit; with a backlash threshold of 48 = 8 x a steady
     drift of 6, its equality), a very high
     gain (full clamp while slipping), a feed-forward law with a huge micro-slip target
-    and a ramp that divides 65536, one with the clamp-force servo on, and one whose control
-    phase shortens to its floor on S1."""
+    and a ramp that divides 65536, one with the clamp-force servo on, one whose control
+    phase shortens to its floor on S1 (without the planned closing), plans without a rise
+    and landing or shorter than them, and one whose every actuator is a quick one."""
     cals = calibrations()
     paper, ff = cals["paper-constant-10ms"], cals["feedforward-10ms"]
     return {
@@ -127,8 +128,16 @@ def corner_calibrations() -> dict[str, object]:
         "ff-servo-ungated": ff.with_changes(servo_gate_q8=256, servo_evidence_raw=0),
         "ff-servo-half-gate": ff.with_changes(servo_gate_q8=128, servo_evidence_raw=1),
         "ff-servo-evidence": ff.with_changes(servo_evidence_raw=first_move(ff)),
+        # without the planned closing: the control cut and the falling micro-slip target
         "ff-short-control": ff.with_changes(control_knee_cnm=0, control_cnm_per_step=100,
-                                            control_min_steps=40),
+                                            control_min_steps=40, close_plan_steps=0),
+        # a plan with neither a rise nor a landing, shorter than the event's control; one
+        # shorter than its rise and landing together
+        "ff-plan-bare": ff.with_changes(close_up_steps=0, close_land_steps=0,
+                                        close_plan_steps=10),
+        "ff-plan-short": ff.with_changes(close_plan_steps=30),
+        # every actuator that moves at all is a quick one: the planned closing's lower gain
+        "ff-quick-all": ff.with_changes(close_quick_q8=1),
     }
 
 
@@ -255,8 +264,9 @@ MUTANTS = [
      "return is_control_mode(mode);"),
     ("servo gate < to <=", "((int64_t)w->clamp_moved_raw * 256) < ((int64_t)",
      "((int64_t)w->clamp_moved_raw * 256) <= ((int64_t)"),
-    ("servo evidence >= to >", "(w->clamp_moved_raw >= cal->servo_evidence_raw)",
-     "(w->clamp_moved_raw > cal->servo_evidence_raw)"),
+    ("servo evidence >= to >",
+     "(cal->actuator_kf_q8 > 0) && (w->clamp_moved_raw >= cal->servo_evidence_raw)",
+     "(cal->actuator_kf_q8 > 0) && (w->clamp_moved_raw > cal->servo_evidence_raw)"),
     ("response lag from the new force",
      "abs64(clamp(w->clamp_sent_raw, 0, 65535) - w->clamp_seen_raw)",
      "abs64(clamp(w->clamp_sent_raw, 0, 65535) - actual)"),
@@ -336,7 +346,7 @@ MUTANTS = [
     ("timeout never", "bool overdue = w->steps >= cal->reengage_timeout_steps;",
      "bool overdue = w->steps > cal->reengage_timeout_steps;"),
     ("ramping needs lock",
-     "w->ramping = s->lock_count >= cal->lock_confirm_steps || clamp_raw >= full;",
+     "w->ramping = s->lock_count >= cal->lock_confirm_steps || clamp_raw >= cal->clamp_max_raw;",
      "w->ramping = s->lock_count >= cal->lock_confirm_steps;"),
     ("intervention flag", "flag((w->clamp_raw < cal->clamp_max_raw) && (w->mode != ECU_MODE_IDLE))",
      "flag(w->clamp_raw < cal->clamp_max_raw)"),
@@ -381,6 +391,22 @@ MUTANTS = [
      "hedged(w->friction_scale_q12, false, cal), cal);"),
     ("friction hedge not cleared per event", "    w->event_slipped = false;             /*",
      "    w->event_slipped = w->event_slipped; /*"),
+    ("plan's rate not fed forward", "mul_shift_round(rate_q8, cal->friction_if_unm, 8)",
+     "mul_shift_round(0 * rate_q8, cal->friction_if_unm, 8)"),
+    ("plan's rise skipped", "*rate = (rate_q8 * steps) / up;", "*rate = rate_q8;"),
+    ("plan's landing skipped", "*rate = (rate_q8 * left) / land;", "*rate = rate_q8;"),
+    ("plan from the event, not the entry", "int64_t entry = (int64_t)w->event_steps - w->steps;",
+     "int64_t entry = 0;"),
+    ("plan starts from 0", "w->close_from_raw = narrow(clamp(abs64(s->slip), 0, 32767));",
+     "w->close_from_raw = 0;"),
+    ("quick actuator never", "return (cal->close_quick_q8 > 0) &&",
+     "return (cal->close_quick_q8 > 256) &&"),
+    ("quick actuator's gain unused", "? cal->close_kp_quick_unm : cal->close_kp_unm",
+     "? cal->close_kp_unm : cal->close_kp_unm"),
+    ("plan's least length ignored", "(plan_steps > least) ? plan_steps : least",
+     "plan_steps"),
+    ("plan at a tip-out", "(w->event_mode != ECU_MODE_TIP_OUT)) {\n        planned_closing",
+     "(w->event_mode != -1)) {\n        planned_closing"),
 ]
 
 

@@ -337,11 +337,12 @@ def test_a_pyxcp_recording_converts_to_mdf4_with_every_step_in_it(tmp_path):
 
 
 def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_process(tmp_path):
-    """The micro-slip target downloaded during the pre-roll (352 -> 800 LSB, 9.2 -> 20.9
-    rad/s): the real-time run's slip energy is the in-process run's with the new value (the
-    rig follows the in-process loop closely), not the shipped value's. The pre-roll is 2 s,
-    so that pyXCP's start-up fits in it on a loaded machine; that the download came before
-    the tip-in is read back from the ECU itself (its mode, uploaded after the download)."""
+    """The planned closing's end downloaded during the pre-roll (150 -> 100 periods after the
+    event, 1.5 -> 1.0 s): the real-time run's slip energy is the in-process run's with the new
+    value (the rig follows the in-process loop closely), not the shipped value's. The pre-roll
+    is 2 s, so that pyXCP's start-up fits in it on a loaded machine; that the download came
+    before the tip-in is read back from the ECU itself (its mode, uploaded after the
+    download)."""
     from hil.analysis.kpi import trace_kpis
     from hil.rig.mil import run as run_mil
     from plant.scenario import load_scenario
@@ -350,12 +351,12 @@ def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_proces
     event_s, duration_s = 2.0, 4.5  # the tip-in's 2.5 s as in a 3 s S1
     scenario = load_scenario("tip-in").with_overrides(duration_s=duration_s, event_s=event_s)
     shipped = trace_kpis(run_mil(scenario, cal))["slip_energy_j"]
-    expected = trace_kpis(run_mil(scenario, cal.with_changes(slip_target_raw=800)))[
+    expected = trace_kpis(run_mil(scenario, cal.with_changes(close_plan_steps=100)))[
         "slip_energy_j"]
-    assert expected > 1.2 * shipped  # the change is one the KPI shows (1810 J against 1345)
+    assert expected < 0.8 * shipped  # the change is one the KPI shows (783 J against 1174)
     key_file = tmp_path / "xcp.key"
     SecOCKey.generate(key_file)
-    target, mode = CHARS["slip_target_raw"], MEAS["EcuMode"]
+    target, mode = CHARS["close_plan_steps"], MEAS["EcuMode"]
     with Broker() as broker, _s1_on(broker, key_file, duration_s, event_s) as (run, rec):
         new_bus = lambda: can.Bus(interface=broker.interface,  # noqa: E731
                                   channel=broker.channel)
@@ -366,7 +367,7 @@ def test_a_download_in_real_time_changes_the_run_as_the_new_value_does_in_proces
                              RESOURCE_CAL_PAG)
             x.unlock(len(key), key)
             x.setMta(target.address)
-            x.download(struct.pack("<i", 800))
+            x.download(struct.pack("<i", 100))
             mode_after = bytes(x.shortUpload(mode.size, mode.address))[0]
             x.disconnect()
         out, err = run.communicate(timeout=120)

@@ -73,7 +73,8 @@ def test_the_worst_case_per_kpi_and_a_summary_that_names_the_misses():
 
 def test_the_knobs_land_in_the_calibration_in_its_units():
     base = build_calibration({"law": "feedforward"})
-    x = [0.5, 0.2, 0.0, 0.3, 40.0, 1.5, 10.0, 0.3, 0.1, 0.5, 5.0, 1.0, 0.3, 13.09, 40.9]
+    x = [0.5, 0.2, 0.0, 0.3, 40.0, 1.5, 10.0, 0.3, 0.1, 0.5, 5.0, 1.0, 0.3, 13.09, 40.9,
+         1.3, 0.5]
     cal = tune.apply(base, x)
     assert cal.ff_start_q8 == 128 and cal.ff_ramp_q16 == round(65536 / 20)
     assert cal.ff_start_tip_out_q8 == 0 and cal.ff_ramp_tip_out_q16 == round(65536 / 30)
@@ -85,6 +86,8 @@ def test_the_knobs_land_in_the_calibration_in_its_units():
     # 13.09 rad/s^2: 5 LSB (0.0262 rad/s) per 10 ms period; 40.9 rad/s^3: 0.156 LSB more
     # per period each period (40 in Q8)
     assert cal.close_rate_reengage_raw == 5 and cal.close_rate_rise_q8 == 40
+    # the plan's end 1.3 s: 130 periods; 0.5 N m s/rad behind it: 13090 uNm per slip LSB
+    assert cal.close_plan_steps == 130 and cal.close_kp_unm == 13090
     assert len(x) == len(tune.PARAMETERS)
 
 

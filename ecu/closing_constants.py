@@ -1,0 +1,42 @@
+"""The planned closing's constants (:func:`ecu.controller.closing_plan`), each with its reason
+(read by :func:`ecu.calibration.calibrate` for the feed-forward law).
+
+A tip-in's slip holds If x slip of the flywheel's momentum, and the clutch spends it as torque
+above the locked one, If x the closing rate: that excess is the re-engagement hump. The
+least hump that still relocks in time closes at a constant rate from the first peak's end to
+the relock target, so the plan does that, with a soft start and landing."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["closing_constants"]
+
+
+def closing_constants(steps: Callable[[float], int]) -> dict[str, Any]:
+    """The plan's constants (``steps``: seconds to task periods)."""
+    return dict(
+        # the slip is planned to 0 at 1.5 s after the ECU detects the event, the nominal
+        # relock target: the landing brings it into the lock band early, and the relock is
+        # timed from the pedal, so nominal tip-ins relock at 1.37-1.48 s (1.40 s: 136 matrix
+        # misses, 1.45 s: 109, 1.48 s: 98; docs/ecu.md)
+        close_plan_steps=steps(1.50),
+        # a tip-in's control ends at 0.2 s, when its first peak is over (S1's at 0.25 s after
+        # the pedal, 0.2 s after its detection); 0.25-0.3 s humped more (docs/ecu.md)
+        close_start_steps=steps(0.20),
+        # the planned rate rises over 0.25 s: at full rate from the start the early closing
+        # lifts the first 0.5 s above the shunt limit (T50: 6.8 % against 3 %)
+        close_up_steps=steps(0.25),
+        # ... and falls to 0 over the last 0.15 s: the excess torque ends without a jerk
+        # (0.08 s: 7 jerk misses, 0.25 s: a larger hump; the matrix)
+        close_land_steps=steps(0.15),
+        # 1.22 N m per rad/s of slip behind the plan (3x the micro-slip term's): the slip
+        # follows the plan; 1x lets it lag and close late (the matrix: docs/ecu.md)
+        close_kp_unm=31_959,
+        # ... but 0.4 N m per rad/s (the micro-slip term's) behind an actuator known to follow
+        # more than 0.47 of its error per period: a 2 ms one seen through 10 ms of delay moves
+        # 0.55, the nominal 20 ms one 0.39 (a 10 ms delay: 0.30), and there the higher gain
+        # rings the driveline through the delay (S2 in 1st gear: a 42 % first peak)
+        close_kp_quick_unm=10_653, close_quick_q8=120,
+    )
