@@ -1,10 +1,10 @@
-"""Study: what the first-peak, hump and relock targets leave for closing the slip, and how
+"""Study: what the hump and relock targets leave for closing the slip, and how
 the hump KPI reads a late closing, on every nominal tip-in of the robustness matrix.
 
     python bench/bench_momentum_budget.py [--param law=paper]
 
 The momentum, the budget, their ratio and the floor: :mod:`hil.studies.hump_floor` (a ratio
-above 1: a 3 % first peak, a 5 % hump and a 1.5 s relock cannot all be met with that slip;
+above 1: a 5 % hump and a 1.5 s relock cannot both be met with that slip;
 the floor: the least hump a closing of it could give with the relock in time).
 
 The hump columns: ``hump_pct`` as the benchmark reports it (matrix v3: against the line

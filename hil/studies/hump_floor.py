@@ -3,17 +3,19 @@ case's controller left, if the clutch must relock by the nominal relock target.
 
 The slip's angular momentum If x w_max (w_max the largest slip after the event) is spent as
 clutch torque above the locked torque before the clutch relocks, and the car feels that
-torque as the hump. With at most the first-peak target's share of the clutch torque step dT
-above it until the first-peak window ends (0.5 s), the rest spent as a constant excess from
-then (or from the slip's peak, if later) to the relock target, the excess is
+torque as the hump. Spent as a constant excess from the slip's peak to the relock target,
+the excess is
 
-    floor = (If x w_max - dT x 0.03 x (0.5 - t_max)) / (dT x (1.5 - max(0.5, t_max)))
+    floor = If x w_max / (dT x (1.5 - t_max))
 
-of the step. A hump target below it cannot be met together with the relock target by any
-closing of that slip: only a smaller slip (a larger first peak) or a later relock can. An
-estimate: the torque's share of the step is taken as the acceleration's. ``ratio`` is the
-same sum against what the 3 % first peak and the 5 % hump allow together (above 1: the three
-targets do not fit).
+of the clutch torque step dT. A hump target below it cannot be met together with the relock
+target by any closing of that slip: only a smaller slip (a larger first peak) or a later
+relock can. The first-peak window needs no share of its own: an excess that rises into the
+closing is no first peak (the first-peak shunt reads 0) and the hump target bounds it.
+(The floor first allowed only the 3 % first-peak target until 0.5 s and read S2 in 1st gear
+7.85 %; the planned closing, which has no first peak, humped 6.93 %.) An estimate: the
+torque's share of the step is taken as the acceleration's. ``ratio`` is the same momentum
+against what the 5 % hump allows (above 1: the hump and relock targets do not fit).
 """
 
 from __future__ import annotations
@@ -30,7 +32,6 @@ __all__ = ["FIRST_PEAK_END_S", "budget", "floor_rows"]
 
 _NOMINAL = {lim.kpi: lim.nominal if lim.nominal is not None else lim.worst
             for lim in robust.LIMITS if not lim.scenarios}  # the targets every tip-in has
-FIRST_PEAK_SHARE = _NOMINAL["shunt_pct"] / 100.0
 HUMP_SHARE = _NOMINAL["hump_pct"] / 100.0
 RELOCK_S = _NOMINAL["relock_s"]
 FIRST_PEAK_END_S = 0.5  # the first-peak window (hil.analysis.kpi)
@@ -45,11 +46,10 @@ def budget(trace: Any, flywheel_kg_m2: float) -> dict[str, float]:
     k = int(np.argmax(np.where(t > 0.0, slip, 0.0)))
     step_nm = float(tc[t > t[-1] - 0.5].mean() - tc[(t > -0.1) & (t <= 0.0)].mean())
     t_max = float(t[k])
-    window_s = RELOCK_S - max(FIRST_PEAK_END_S, t_max)
-    first_peak_nm_s = step_nm * FIRST_PEAK_SHARE * max(0.0, FIRST_PEAK_END_S - t_max)
-    allowed = max(0.0, first_peak_nm_s + step_nm * HUMP_SHARE * window_s)
+    window_s = RELOCK_S - t_max
+    allowed = max(0.0, step_nm * HUMP_SHARE * window_s)
     need = flywheel_kg_m2 * float(slip[k])
-    floor = (100.0 * max(0.0, need - first_peak_nm_s) / (step_nm * window_s)
+    floor = (100.0 * need / (step_nm * window_s)
              if window_s > 0.0 and step_nm > 0.0 else float("inf"))
     return {"step_nm": step_nm, "slip_max_rad_s": float(slip[k]), "t_max_s": t_max,
             "need_nm_s": need, "budget_nm_s": allowed, "floor_pct": floor,

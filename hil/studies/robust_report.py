@@ -92,8 +92,8 @@ def _floor_section(rows: list[dict[str, Any]]) -> list[str]:
     lines = ["", "## Re-engagement humps against the floor of their slip", "",
              "The slip's momentum If x w_max is spent as clutch torque above the locked "
              "torque before the relock, and the car feels it as the hump. The floor is the "
-             "least hump that spends it within the nominal targets: 3 % of the step until the "
-             "first-peak window ends (0.5 s), then a constant excess until the 1.5 s relock "
+             "least hump that spends it before the nominal relock target: a constant excess "
+             "from the slip's peak to the 1.5 s relock "
              "(`hil/studies/hump_floor.py`; an estimate, the torque's share taken as the "
              "acceleration's). A floor above the 5 % target: no closing of that slip meets "
              "both; below it, the gap is the closing's shape.", "",

@@ -1,5 +1,5 @@
-"""The hump floor: the least hump a closing of a case's slip could give within the first-peak
-and relock targets. Its arithmetic on a trace whose answer is known, and on the real car: a
+"""The hump floor: the least hump a closing of a case's slip could give within the relock
+target. Its arithmetic on a trace whose answer is known, and on the real car: a
 run that relocked in time humped at least its floor."""
 
 from __future__ import annotations
@@ -29,17 +29,16 @@ def _trace(slip_peak_rad_s: float, t_peak_s: float, step_nm: float) -> _Trace:
     return _Trace(t_s=t, slip_rad_s=slip, clutch_torque_nm=torque)
 
 
-def test_the_floor_spends_the_momentum_left_after_the_first_peak_by_the_relock_target():
-    """20 rad/s at 0.25 s behind a 0.17 kg m^2 flywheel: 3.4 N m s; 3 % of a 60 N m step
-    for 0.25 s is 0.45 of it, the rest over 1.0 s is 2.95 N m, 4.92 % of the step."""
+def test_the_floor_spends_the_momentum_from_the_slips_peak_by_the_relock_target():
+    """20 rad/s at 0.25 s behind a 0.17 kg m^2 flywheel: 3.4 N m s, spent over the 1.25 s
+    to the 1.5 s relock as 2.72 N m, 4.53 % of a 60 N m step."""
     b = budget(_trace(20.0, 0.25, 60.0), flywheel_kg_m2=0.17)
     assert b["step_nm"] == pytest.approx(60.0)
     assert b["t_max_s"] == pytest.approx(0.25, abs=DT)
     assert b["need_nm_s"] == pytest.approx(3.4, rel=1e-3)
-    assert b["floor_pct"] == pytest.approx(100 * (3.4 - 60 * 0.03 * 0.25) / (60 * 1.0),
-                                           rel=1e-3)
-    # the budget: 3 % until 0.5 s and 5 % from then to 1.5 s
-    assert b["ratio"] == pytest.approx(3.4 / (60 * (0.03 * 0.25 + 0.05 * 1.0)), rel=1e-3)
+    assert b["floor_pct"] == pytest.approx(100 * 3.4 / (60 * 1.25), rel=2e-3)
+    # the budget: 5 % of the step from the peak to 1.5 s
+    assert b["ratio"] == pytest.approx(3.4 / (60 * 0.05 * 1.25), rel=2e-3)
 
 
 def test_a_slip_that_peaks_late_has_less_time_to_close():
@@ -49,9 +48,10 @@ def test_a_slip_that_peaks_late_has_less_time_to_close():
 
 def test_a_tip_in_that_relocked_in_time_humped_at_least_its_floor():
     cal = build_calibration({})
-    selected = robust.cases(["S1", "T50", "S3"], [1, 3], ["nominal", "gross"])
+    selected = robust.cases(["S1", "S2", "T50", "S3"], [1, 3], ["nominal", "gross"])
     rows = floor_rows(selected, cal)
-    assert {r["case"] for r in rows} == {"S1/g1/nominal", "S1/g3/nominal", "T50/g1/nominal",
+    assert {r["case"] for r in rows} == {"S1/g1/nominal", "S1/g3/nominal", "S2/g1/nominal",
+                                          "S2/g3/nominal", "T50/g1/nominal",
                                           "T50/g3/nominal"}  # nominal tip-ins only
     in_time = [r for r in rows if r["relock_s"] is not None and r["relock_s"] <= 1.5]
     assert len(in_time) >= 3
