@@ -29,9 +29,10 @@ def main() -> None:
     lock = trace_kpis(run(scen, cal))
     print(f"calibration: {' '.join(args.param) or 'shipped'}")
     print(f"lock-step (= in-process loop): overshoot {lock['overshoot_pct']:.2f} %, first peak "
-          f"{lock['shunt_pct']:.2f} %, slip area {lock['slip_area_rad']:.1f} rad, relock "
+          f"{lock['shunt_pct']:.2f} %, hump {lock['hump_pct']:.2f} %, slip area "
+          f"{lock['slip_area_rad']:.1f} rad, relock "
           f"{lock['relock_s']:.3f} s")
-    overs, slips, shunts = [], [], []
+    overs, slips, shunts, humps = [], [], [], []
     for i in range(args.runs):
         res = run_rig(RunSpec(scen, cal, "realtime"))
         k = trace_kpis(res.trace)
@@ -40,8 +41,9 @@ def main() -> None:
         overs.append(k["overshoot_pct"])
         slips.append(k["slip_area_rad"])
         shunts.append(k["shunt_pct"])
+        humps.append(k["hump_pct"])
         print(f"run {i + 1:2d}: overshoot {k['overshoot_pct']:6.2f} %, first peak "
-              f"{k['shunt_pct']:5.2f} %, slip area "
+              f"{k['shunt_pct']:5.2f} %, hump {k['hump_pct']:5.2f} %, slip area "
               f"{k['slip_area_rad']:5.1f} rad, relock {k['relock_s'] or float('nan'):.3f} s; "
               f"errors {errors or 'none'}; sampling delay p50 {age['p50']:.3f} ms p99 "
               f"{age['p99']:.3f} ms; plant paused {res.plant['paused_ms']:.1f} ms in "
@@ -50,7 +52,8 @@ def main() -> None:
               f"{res.reply_max_ms():.2f} ms")
     print(f"real time, {args.runs} runs: overshoot {min(overs):.2f}-{max(overs):.2f} % "
           f"(lock-step {lock['overshoot_pct']:.2f} %), first peak {min(shunts):.2f}-"
-          f"{max(shunts):.2f} % (lock-step {lock['shunt_pct']:.2f} %), slip area "
+          f"{max(shunts):.2f} % (lock-step {lock['shunt_pct']:.2f} %), hump {min(humps):.2f}-"
+          f"{max(humps):.2f} % (lock-step {lock['hump_pct']:.2f} %), slip area "
           f"{min(slips):.1f}-{max(slips):.1f} rad (lock-step {lock['slip_area_rad']:.1f})")
 
 
