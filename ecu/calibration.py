@@ -377,7 +377,7 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         close_rate_control_raw=rate(2), close_rate_reengage_raw=rate(10),
         close_rate_rise_q8=max(1, int(round(20 * per * per))),
         **friction_constants(cal.vehicle, cal.task_period_us * 1e-6),
-        **closing_constants(lambda s: max(1, int(round(s * 100 / per)))),
+        **closing_constants(lambda s: max(1, int(round(s * 100 / per))), per * 0.010),
     )
 
 

@@ -14,8 +14,9 @@ from typing import Any
 __all__ = ["closing_constants"]
 
 
-def closing_constants(steps: Callable[[float], int]) -> dict[str, Any]:
-    """The plan's constants (``steps``: seconds to task periods)."""
+def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[str, Any]:
+    """The plan's constants (``steps``: seconds to task periods) at the task period
+    ``period_s``."""
     return dict(
         # the slip is planned to 0 at 1.5 s after the ECU detects the event, the nominal
         # relock target: the landing brings it into the lock band early, and the relock is
@@ -35,8 +36,9 @@ def closing_constants(steps: Callable[[float], int]) -> dict[str, Any]:
         # follows the plan; 1x lets it lag and close late (the matrix: docs/ecu.md)
         close_kp_unm=31_959,
         # ... but 0.4 N m per rad/s (the micro-slip term's) behind an actuator known to follow
-        # more than 0.47 of its error per period: a 2 ms one seen through 10 ms of delay moves
-        # 0.55, the nominal 20 ms one 0.39 (a 10 ms delay: 0.30), and there the higher gain
-        # rings the driveline through the delay (S2 in 1st gear: a 42 % first peak)
-        close_kp_quick_unm=10_653, close_quick_q8=120,
+        # more than 0.47 of its error per 10 ms period: a 2 ms one seen through 10 ms of delay
+        # moves 0.55, the nominal 20 ms one 0.39 (a 10 ms delay: 0.30), and there the higher
+        # gain rings the driveline through the delay (S2 in 1st gear: a 42 % first peak). An
+        # actuator moves about T / (tau + delay) of its error per period T: the gate scales
+        close_kp_quick_unm=10_653, close_quick_q8=max(1, int(round(120 * period_s / 0.010))),
     )
