@@ -32,9 +32,12 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # ... and falls to 0 over the last 0.15 s: the excess torque ends without a jerk
         # (0.08 s: 7 jerk misses, 0.25 s: a larger hump; the matrix)
         close_land_steps=steps(0.15),
-        # 1.22 N m per rad/s of slip behind the plan (3x the micro-slip term's): the slip
-        # follows the plan; 1x lets it lag and close late (the matrix: docs/ecu.md)
-        close_kp_unm=31_959,
+        # 0.81 N m per rad/s of slip behind the plan (2x the micro-slip term's): the slip
+        # follows the plan; 1x lets it lag and close late. 3x met 10 more matrix targets, but
+        # over the car's tolerances (hil montecarlo tip-in --n 10000) S1 overshot 20 % in
+        # 3.6 % of the runs, a 5-10 ms or a 35-50 ms actuator behind 8-10 ms of delay ringing
+        # the driveline; 2x: 0.03 % (docs/ecu.md)
+        close_kp_unm=21_306,
         # ... but 0.4 N m per rad/s (the micro-slip term's) behind an actuator known to follow
         # more than 0.47 of its error per 10 ms period: a 2 ms one seen through 10 ms of delay
         # moves 0.55, the nominal 20 ms one 0.39 (a 10 ms delay: 0.30), and there the higher

@@ -105,9 +105,9 @@ def test_the_re_engagement_remembers_the_slip_it_starts_the_plan_from():
 
 def test_on_s1_the_plan_takes_two_points_off_the_hump_and_still_relocks_in_time():
     """S1 in 1st gear, nominal: 7.07 % hump without the plan (the falling micro-slip target
-    holds the slip until 0.62 s, then closes it at up to 30 rad/s^2), 4.85 % with it; the
-    relock 1.40 -> 1.43 s, inside the 1.5 s target, and the clutch wears less (1341 ->
-    1177 J)."""
+    holds the slip until 0.62 s, then closes it at up to 30 rad/s^2), 4.87 % with it; the
+    relock 1.40 -> 1.41 s, inside the 1.5 s target, and the clutch wears less (1341 ->
+    1184 J)."""
     planned, unplanned = (trace_kpis(run(S1, cal)) for cal in (FF, UNPLANNED))
     assert planned["hump_pct"] < unplanned["hump_pct"] - 1.5
     assert planned["relock_s"] < 1.5 and planned["relock_s"] < unplanned["relock_s"] + 0.1
