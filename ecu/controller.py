@@ -26,13 +26,11 @@ from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_quick",
-           "actuator_response",
-           "clamp_command", "closing_plan", "closing_too_fast", "control_steps_for",
-           "corrected_torque",
-           "feedforward_ramp_q16", "feedforward_start_q8", "feedforward_torque", "gain",
-           "idle_clamp", "integrate", "integrator_for", "locked_torque", "reengage_accel_offset",
-           "servo_command", "servo_engaged", "slip_closing", "slip_error", "slip_push",
-           "slip_torque",
+           "actuator_response", "clamp_command", "closing_plan", "closing_too_fast",
+           "control_steps_for", "corrected_torque", "feedforward_ramp_q16",
+           "feedforward_start_q8", "feedforward_torque", "gain", "idle_clamp", "integrate",
+           "integrator_for", "locked_torque", "reengage_accel_offset", "servo_command",
+           "servo_engaged", "slip_closing", "slip_error", "slip_push", "slip_torque",
            "tip_out_feedforward", "torque_from_integrator"]
 
 TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32

@@ -321,9 +321,7 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                               + slip_torque(s.slip, w.steps, cal, s.gear), integ, k, cal)
     else:
         tc = torque_from_integrator(integ, k, cal)
-    clamp_raw = _clamp_for(tc, w, cal)
-    return w._replace(gain=k, reengage_du=du, integ=integ, tc_unm=tc, clamp_raw=clamp_raw,
-                      ramping=s.lock_count >= cal.lock_confirm_steps or clamp_raw >= full)
+    return _closing(w, s, k, du, integ, tc, cal)
 
 
 def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> EcuState:
@@ -340,6 +338,13 @@ def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> Ecu
     push = clamp(behind * kp + mul_shift_round(rate_q8, cal.friction_if_unm, 8),
                  -TC_MAX_UNM, TC_MAX_UNM)
     tc = corrected_torque(_feedforward(w, s, du, cal) + push, integ, k, cal)
+    return _closing(w, s, k, du, integ, tc, cal)
+
+
+def _closing(w: EcuState, s: _Signals, k: int, du: int, integ: int, tc: int,
+             cal: Calibration) -> EcuState:
+    """The state after a period that closes the slip: the ramp to idle starts once the
+    clutch is locked or the clamp is full."""
     clamp_raw = _clamp_for(tc, w, cal)
     return w._replace(gain=k, reengage_du=du, integ=integ, tc_unm=tc, clamp_raw=clamp_raw,
                       ramping=s.lock_count >= cal.lock_confirm_steps

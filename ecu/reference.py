@@ -290,6 +290,12 @@ class ReferenceEcu:
         return (c.actuator_kf_q8 > 0 and self.moved_n >= c.servo_evidence_raw * CLAMP_LSB_N
                 and self.moved_n < self.lag_n * c.servo_gate_q8 / 256.0)
 
+    def _quick_actuator(self) -> bool:
+        """It moves more than close_quick_q8 of its error per period (0: never)."""
+        c = self.cal
+        return (c.close_quick_q8 > 0 and self.moved_n >= c.servo_evidence_raw * CLAMP_LSB_N
+                and self.moved_n * 256 > self.lag_n * c.close_quick_q8)
+
     def _idle(self, g: tuple[float, float, float] | None, y: float, y_pre: float, tf: float,
               u: float, full: float) -> None:
         c = self.cal
@@ -374,8 +380,7 @@ class ReferenceEcu:
             self.du = min(max(target, self.du - rate), self.du + rate)
         if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
             behind, push = planned_push(c, self.steps, self.event_steps, self.close_from, slip_raw,
-                                        self.moved_n >= c.servo_evidence_raw * CLAMP_LSB_N
-                                        and self.moved_n * 256 > self.lag_n * c.close_quick_q8)
+                                        self._quick_actuator())
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
             self.tc_nm = max(0.0, self._ff(g, tf, u, self.du) + push + self._correction(k))
         else:

@@ -116,5 +116,5 @@ def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float
     plan = max(cal.close_plan_steps - entry, cal.close_up_steps + cal.close_land_steps)
     planned, rate = closing_plan(cal, steps, from_raw, plan)
     behind = abs(slip_raw) - planned
-    kp = cal.close_kp_quick_unm if quick and cal.close_quick_q8 > 0 else cal.close_kp_unm
+    kp = cal.close_kp_quick_unm if quick else cal.close_kp_unm
     return behind, (behind * kp + rate * cal.friction_if_unm) * UNM
