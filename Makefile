@@ -19,11 +19,15 @@ demo: $(BIN)/python
 # The project is installed (not editable) so the tests run against what `pip install .` ships;
 # the C core is also built in place (ecu/_ecu_c*.so, git-ignored) for the checkout the tests
 # import. The C core's checks skip what a missing gcc or cppcheck cannot do, and say so;
-# under CI=true (.ci/run) they fail instead.
+# under CI=true (.ci/run) they fail instead. The tests timed against the wall clock (marker
+# `realtime`) run alone, after the rest has run on every core (pytest-xdist): a real-time rig
+# beside a busy test would measure the machine, not the rig.
+WORKERS ?= auto
 test: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[test]'
 	$(BIN)/python ecu/c/build_ffi.py > /dev/null || echo "make: the C core did not build in place: its tests skip"
-	$(BIN)/python -m pytest -q --durations=20
+	$(BIN)/python -m pytest -q -n $(WORKERS) -m "not realtime" --durations=15
+	$(BIN)/python -m pytest -q -m realtime --durations=10
 
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install -q '.[test]'

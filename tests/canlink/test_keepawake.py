@@ -9,7 +9,8 @@ import pytest
 
 from canlink.keepawake import KeepAwake
 
-pytestmark = pytest.mark.skipif(not hasattr(os, "SCHED_IDLE"), reason="Linux scheduling")
+pytestmark = [pytest.mark.skipif(not hasattr(os, "SCHED_IDLE"), reason="Linux scheduling"),
+              pytest.mark.realtime]
 
 
 def _wait_for_policy(pid: int) -> int:

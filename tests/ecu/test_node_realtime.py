@@ -6,6 +6,7 @@ import threading
 import time
 
 import can
+import pytest
 
 from dbc.codec import Transmitter
 from dbc.network import load_network
@@ -14,6 +15,8 @@ from ecu.calibration import calibrate
 from ecu.node import END_OF_RUN, PROBE, EcuNode
 from hil.vehicle import vehicle_data
 from plant.params import default_params
+
+pytestmark = pytest.mark.realtime  # its steps are timed against the wall clock
 
 NET = load_network()
 CAL = calibrate(vehicle_data(default_params()), 0.010)
@@ -29,10 +32,10 @@ def _ecu_on(channel: str, key: SecOCKey | None = None):
     return node, bus, thread
 
 
-def _next(harness: can.BusABC, frame_id: int) -> can.Message:
+def _next(harness: can.BusABC, frame_id: int, timeout_s: float = 2.0) -> can.Message:
     while True:
-        msg = harness.recv(timeout=2.0)
-        assert msg is not None, f"no frame 0x{frame_id:X} within 2 s"
+        msg = harness.recv(timeout=timeout_s)
+        assert msg is not None, f"no frame 0x{frame_id:X} within {timeout_s} s"
         if msg.arbitration_id == frame_id:
             return msg
 
@@ -43,7 +46,10 @@ def test_the_ecu_steps_once_per_marker_right_after_it():
     tx = Transmitter(NET)
     try:
         thread.start()
-        _next(harness, REQ_ID)  # free running until the first marker
+        # free running until the first marker. The first frame waits for the node's
+        # real-time section: mlockall and a full collection of this whole pytest process
+        # took over 2 s late in a full suite run
+        _next(harness, REQ_ID, timeout_s=30.0)
         # markers 15 ms apart: a free-running 10 ms ECU would step 1.5 times per marker. The
         # first ones may fall within half a period of a free-running step and then belong to
         # it (no double step): the schedule has locked on after three.
@@ -78,7 +84,7 @@ def test_a_probe_is_answered_with_the_freshness_hint_first():
     tx = Transmitter(NET)
     try:
         thread.start()
-        _next(harness, REQ_ID)
+        _next(harness, REQ_ID, timeout_s=30.0)  # after the real-time section's set-up
         receiver = SecOCReceiver(key)  # a receiver that starts after its sender
         harness.send(tx.message("HARNESS_SYNC", {"SyncStep": PROBE, "SimTime": 0}, raw=True))
         seen = []

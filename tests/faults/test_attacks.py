@@ -7,7 +7,7 @@ import pytest
 
 from hil.studies.attacks import ATTACKS, run_attack
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 
 @pytest.fixture(scope="module")

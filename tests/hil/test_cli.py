@@ -235,7 +235,8 @@ def test_decode_of_a_truncated_blf_says_so(tmp_path):
 
 
 @pytest.mark.parametrize("mode", [["--mil"], ["--lockstep"], ["--lockstep", "-i", "virtual"],
-                                  ["--realtime", "-i", "virtual"]])
+                                  pytest.param(["--realtime", "-i", "virtual"],
+                                               marks=pytest.mark.realtime)])
 def test_every_mode_shows_progress_on_stderr_and_ends_the_line(mode):
     r = hil("run", "tip-in", *mode, "--param", "duration_s=3")
     assert r.returncode == 0, r.stderr

@@ -18,12 +18,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from children import default_sigint
 from selenium.common.exceptions import TimeoutException
 from selenium.webdriver.support.ui import WebDriverWait
 
 from plant.params import default_params
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 URL = re.compile(r"live view: (http://127\.0\.0\.1:\d+/)")
 READY_JS = ("return window.Bokeh !== undefined && Bokeh.documents.length > 0 && "
@@ -98,7 +99,8 @@ class _Relay:
 
     def _start(self, *args: str) -> subprocess.Popen[str]:
         proc = subprocess.Popen([sys.executable, "-m", "hil", *args],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=default_sigint)
         lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=_lines, args=(proc.stderr, lines), daemon=True).start()
         self.procs.append(proc)
@@ -106,10 +108,19 @@ class _Relay:
         return proc
 
     def close(self) -> None:
+        """SIGINT to each, as Ctrl-C; one that has not stopped in 30 s is killed (and the
+        test fails): a failed test leaves no process behind either."""
+        hung = []
         for p in reversed(self.procs):
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
-                p.wait(timeout=30)
+                try:
+                    p.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+                    hung.append(" ".join(p.args[2:]))
+        assert not hung, f"did not stop on SIGINT within 30 s: {hung}"
 
 
 def _open_live(browser: Any, url: str) -> WebDriverWait:
@@ -173,7 +184,8 @@ def test_hil_run_live_serves_its_run_and_stops_with_it(browser):
     says so and that the server stopped, and keeps what it drew."""
     proc = subprocess.Popen([sys.executable, "-m", "hil", "run", "tip-in", "--realtime",
                              "--live", "--param", "duration_s=6"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)
     lines: queue.Queue[str] = queue.Queue()
     threading.Thread(target=_lines, args=(proc.stderr, lines), daemon=True).start()
     try:

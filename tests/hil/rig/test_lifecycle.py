@@ -10,8 +10,9 @@ import sys
 import time
 
 import pytest
+from children import default_sigint
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 
 def _children(pid: int) -> set[int]:
@@ -42,13 +43,6 @@ def _files_under(root) -> list[str]:
     return [os.path.join(d, f) for d, _, fs in os.walk(root) for f in fs]
 
 
-def _default_sigint() -> None:
-    """A suite started in the background (``.ci/run &``) inherits SIGINT ignored, as POSIX
-    shells do for background jobs, and Python keeps an ignored SIGINT ignored: give the
-    child the default, as a terminal's Ctrl-C would find it."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP,
                                  signal.SIGKILL])
 @pytest.mark.parametrize("mode", ["--realtime", "--lockstep"])
@@ -57,7 +51,7 @@ def test_a_signal_to_hil_run_stops_every_process_and_leaves_no_file(tmp_path, si
     hil = subprocess.Popen([sys.executable, "-m", "hil", "run", "tip-in", mode,
                             "--param", "duration_s=60"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                           env=env, start_new_session=True, preexec_fn=_default_sigint)
+                           env=env, start_new_session=True, preexec_fn=default_sigint)
     try:
         for line in hil.stderr:  # the nodes are up once the CLI says so
             if line.startswith("hil: started"):

@@ -27,7 +27,7 @@ from plant.node import PROBE
 from plant.params import default_params
 from plant.scenario import load_scenario
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 CAL = calibrate(vehicle_data(default_params()), 0.010)
 KPI_KEYS = ("overshoot_pct", "t_peak_s", "settling_s", "slip_area_rad", "slip_energy_j",

@@ -24,7 +24,7 @@ from ecu.xcp_memory import XcpMemory
 from hil.params import build_calibration
 from hil.rig.broker import Broker
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]
 
 NET = load_network()
 MEM = XcpMemory(build_calibration({}), NET)
