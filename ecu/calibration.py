@@ -34,15 +34,7 @@ from ecu.event_constants import event_constants
 from ecu.friction_constants import friction_constants
 from ecu.gear_choices import feedforward_gears
 from ecu.limits import LIMITS, CalibrationError, check, check_choices
-from ecu.units import (
-    ACCEL_LSB,
-    CLAMP_LSB_N,
-    CNM,
-    GAIN_LSB,
-    GRADE_LSB_RAD,
-    UNM,
-    WHEEL_SUM_LSB_RAD_S,
-)
+from ecu.units import ACCEL_LSB, CLAMP_LSB_N, CNM, GAIN_LSB, GRADE_LSB_RAD, UNM, WHEEL_SUM_LSB_RAD_S
 
 __all__ = ["LIMITS", "Calibration", "CalibrationError", "GearCal", "VehicleData", "calibrate",
            "check", "desired_accel_gains"]
@@ -186,9 +178,11 @@ class Calibration:
     idle_form: int = 0
     tip_out_debounce_steps: int = 0
     # feed-forward law: at the event the clutch torque drops to ff_start_q8 (Q8) of what it
-    # carries (it slips at once), then ramps to the desired acceleration's (Q16 per step)
+    # carries (it slips at once), then ramps to the desired acceleration's (Q16 per step);
+    # ff_rise_unm > 0: a tip-in's rises by at most that per step (the ramp then times the I-law)
     ff_start_q8: int = 256
     ff_ramp_q16: int = 65536
+    ff_rise_unm: int = 0
     # ... and for a tip-out: 0 opens the clutch as the torque falls, so the shaft unwinds
     # without crossing its backlash (12.5 -> 3.9 % with the paper's I-law, measured)
     ff_start_tip_out_q8: int = 256

@@ -1,5 +1,5 @@
-"""The planned closing's constants (:func:`ecu.controller.closing_plan`), each with its reason
-(read by :func:`ecu.calibration.calibrate` for the feed-forward law).
+"""A tip-in's rise and planned closing's constants (:func:`ecu.controller.closing_plan`), each
+with its reason (read by :func:`ecu.calibration.calibrate` for the feed-forward law).
 
 A tip-in's slip holds If x slip of the flywheel's momentum, and the clutch spends it as torque
 above the locked one, If x the closing rate: that excess is the re-engagement hump. The
@@ -18,6 +18,12 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
     """The plan's constants (``steps``: seconds to task periods) at the task period
     ``period_s``."""
     return dict(
+        # the feed-forward rises at most 1350 N m/s, faster than any engine torque in the
+        # matrix (T130: 1200 N m/s), so the clutch keeps up with the engine and the slip stops
+        # growing once it carries the desired acceleration's torque, as the closing oracle's
+        # does (bench/bench_closing_oracle.py); the 75 ms ramp still times the I-law. The ramp
+        # alone (0.075 s): 100 matrix misses, 900 N m/s: 105, 1350 N m/s and up: 87
+        ff_rise_unm=int(round(1350e6 * period_s)),
         # the slip is planned to 0 at 1.5 s after the ECU detects the event, the nominal
         # relock target: the landing brings it into the lock band early, and the relock is
         # timed from the pedal, so nominal tip-ins relock at 1.37-1.48 s (1.40 s: 136 matrix

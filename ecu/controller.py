@@ -27,7 +27,7 @@ from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
 
 __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_quick",
            "actuator_response", "clamp_command", "closing_plan", "closing_too_fast",
-           "control_steps_for", "corrected_torque", "feedforward_ramp_q16",
+           "control_steps_for", "corrected_torque", "feedforward_along", "feedforward_ramp_q16",
            "feedforward_start_q8", "feedforward_torque", "gain", "idle_clamp", "integrate",
            "integrator_for", "locked_torque", "reengage_accel_offset", "servo_command",
            "servo_engaged", "slip_closing", "slip_error", "slip_push", "slip_torque",
@@ -329,6 +329,18 @@ def feedforward_start_q8(event_mode: int, cal: Calibration, gear: GearCal) -> in
     if event_mode != TIP_OUT:
         return cal.ff_start_q8
     return mul_shift_round(cal.ff_start_tip_out_q8, gear.tip_out_start_q8, 8)
+
+
+def feedforward_along(start_unm: int, target_unm: int, event_mode: int, event_steps: int,
+                      cal: Calibration, gear: GearCal | None) -> int:
+    """The feed-forward torque (uNm) ``event_steps`` into the event, from where the event
+    started it towards ``target_unm``: a tip-in's rises by at most ``ff_rise_unm`` per period
+    (as fast as the engine's torque, so the slip stops growing once the clutch carries the
+    target); a tip-out's (and any without a rise) moves by the ramp's share of the span."""
+    if cal.ff_rise_unm > 0 and event_mode != TIP_OUT:
+        return min(target_unm, start_unm + cal.ff_rise_unm * event_steps)
+    frac = clamp(event_steps * feedforward_ramp_q16(event_mode, cal, gear), 0, 65536)
+    return start_unm + mul_shift_round(target_unm - start_unm, frac, 16)
 
 
 def feedforward_ramp_q16(event_mode: int, cal: Calibration, gear: GearCal | None) -> int:

@@ -36,6 +36,7 @@ from ecu.controller import (
     closing_too_fast,
     control_steps_for,
     corrected_torque,
+    feedforward_along,
     feedforward_ramp_q16,
     feedforward_start_q8,
     feedforward_torque,
@@ -357,8 +358,7 @@ def _feedforward(w: EcuState, s: _Signals, du: int, cal: Calibration) -> int:
     if s.gear is None:
         return 0
     target = feedforward_torque(s.tf_cnm, s.u, du, s.gear)
-    frac = clamp(w.event_steps * feedforward_ramp_q16(w.event_mode, cal, s.gear), 0, 65536)
-    return w.ff_start_unm + mul_shift_round(target - w.ff_start_unm, frac, 16)
+    return feedforward_along(w.ff_start_unm, target, w.event_mode, w.event_steps, cal, s.gear)
 
 
 def _slip_scale(gear: GearCal | None) -> int:

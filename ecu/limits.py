@@ -58,6 +58,7 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "ff_start_tip_out_q8": (0, 256, "0 to 1.0 of the carried torque"),
     "tip_out_margin_q8": (0, 256, "0 to 1.0 of the locked torque"),
     "ff_ramp_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
+    "ff_rise_unm": (0, 1_000_000_000, "0 (the ramp) to 1000 N m per period"),
     "ff_ramp_tip_out_q16": (1, 65_536, "a ramp of 1 to 65536 periods"),
     "slip_release_q16": (1, 65_536, "a fall of 1 to 65536 periods"),
     "slip_push_max_q8": (0, 256, "0 (no limit) to 1.0 of the feed-forward torque"),

@@ -17,6 +17,7 @@ from ecu.reference_friction import applied_friction, hedged_friction, learnt_fri
 from ecu.reference_phase import (
     closing_too_fast,
     control_periods,
+    feedforward_along,
     feedforward_ramp,
     feedforward_start,
     idle_torque_nm,
@@ -117,8 +118,8 @@ class ReferenceEcu:
         if g is None:
             return 0.0
         target = max(0.0, tf - g[2] * u + self._jwn(self.gear_raw) * du)
-        frac = min(max(self.event_steps * self._ramp_q16() / 65536.0, 0.0), 1.0)
-        return self.ff_start + (target - self.ff_start) * frac
+        return feedforward_along(self.cal, self.event_mode, self.event_steps, self.gear_raw,
+                                 self.ff_start, target)
 
     def _gain(self, mode: int, t_steps: int) -> float:
         c = self.cal
@@ -149,9 +150,6 @@ class ReferenceEcu:
 
     def _slip_torque(self, slip_raw: int, reengaging: bool) -> float:
         return self._slip_error(slip_raw, reengaging) * self.cal.slip_kp_unm * UNM
-
-    def _ramp_q16(self) -> float:
-        return feedforward_ramp(self.cal, self.event_mode, self.gear_raw)
 
     def _correction(self, k: float) -> float:
         """The feed-forward law's I-correction, either sign (N m)."""
@@ -334,7 +332,8 @@ class ReferenceEcu:
         c = self.cal
         k = self.gain = self._gain(self.mode, self.steps)
         if c.law == LAW_FEEDFORWARD:
-            settled = (self.event_steps - c.accel_window_steps) * self._ramp_q16() >= 65536
+            settled = (self.event_steps - c.accel_window_steps) * feedforward_ramp(
+                c, self.event_mode, self.gear_raw) >= 65536
             self._integrate(u - y if settled else 0.0, k, full,
                             closing_too_fast(c, self.slip_prev_raw, self.slip_raw, None, self.dt))
             ff = self._ff(g, tf, u, 0.0)

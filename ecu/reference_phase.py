@@ -1,6 +1,6 @@
 """The float twin's length of an event's control phase (:func:`ecu.controller.control_steps_for`),
-its limit on the micro-slip push (:func:`ecu.controller.slip_push`), its feed-forward start
-and ramp per gear, its idle clamp's torque, its closing-rate limit and its planned closing
+its limit on the micro-slip push (:func:`ecu.controller.slip_push`), its feed-forward start,
+rise and ramp per gear, its idle clamp's torque, its closing-rate limit and its planned closing
 (:func:`ecu.controller.closing_plan`), in physical units, for :mod:`ecu.reference`."""
 
 from __future__ import annotations
@@ -12,8 +12,9 @@ from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_OUT
 from ecu.units import SLIP_LSB_RAD_S, UNM
 
-__all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_ramp",
-           "feedforward_start", "idle_torque_nm", "planned_push", "slip_push_nm"]
+__all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
+           "feedforward_ramp", "feedforward_start", "idle_torque_nm", "planned_push",
+           "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -53,6 +54,16 @@ def feedforward_start(cal: Calibration, event_mode: int, gear_raw: int) -> float
     if event_mode != TIP_OUT:
         return float(cal.ff_start_q8)
     return cal.ff_start_tip_out_q8 * (gear.tip_out_start_q8 if gear is not None else 256) / 256.0
+
+
+def feedforward_along(cal: Calibration, event_mode: int, event_steps: int, gear_raw: int,
+                      start_nm: float, target_nm: float) -> float:
+    """The feed-forward torque (N m) ``event_steps`` into the event: a tip-in's rises by at
+    most ``ff_rise_unm`` per period, the rest move by the ramp's share of the span."""
+    if cal.ff_rise_unm > 0 and event_mode != TIP_OUT:
+        return min(target_nm, start_nm + cal.ff_rise_unm * UNM * event_steps)
+    share = event_steps * feedforward_ramp(cal, event_mode, gear_raw) / 65536.0
+    return start_nm + (target_nm - start_nm) * min(max(share, 0.0), 1.0)
 
 
 def feedforward_ramp(cal: Calibration, event_mode: int, gear_raw: int) -> float:

@@ -715,12 +715,20 @@ static int64_t feedforward_now(const ecu_state_t *w, const signals_t *s, int64_t
 {
     int64_t target;
     int64_t frac;
+    int64_t now;
     if (s->gear == NULL) {
         return 0;
     }
     target = feedforward_torque(s->tf_cnm, s->u, du, s->gear);
-    frac = clamp((int64_t)w->event_steps * ramp_q16(w, cal, s->gear), 0, 65536);
-    return (int64_t)w->ff_start_unm + mul_shift_round(target - w->ff_start_unm, frac, 16);
+    if ((cal->ff_rise_unm > 0) && (w->event_mode != ECU_MODE_TIP_OUT)) {
+        /* a tip-in's rise (controller.py's feedforward_along): at most ff_rise_unm a period */
+        int64_t risen = (int64_t)w->ff_start_unm + ((int64_t)cal->ff_rise_unm * w->event_steps);
+        now = (target < risen) ? target : risen;
+    } else {
+        frac = clamp((int64_t)w->event_steps * ramp_q16(w, cal, s->gear), 0, 65536);
+        now = (int64_t)w->ff_start_unm + mul_shift_round(target - w->ff_start_unm, frac, 16);
+    }
+    return now;
 }
 
 static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)

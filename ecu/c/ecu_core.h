@@ -97,6 +97,7 @@ typedef struct {
     int32_t tip_out_debounce_steps;
     int32_t ff_start_q8;
     int32_t ff_ramp_q16;
+    int32_t ff_rise_unm;          /* a tip-in's feed-forward rise per period, 1e-6 N m (0: ramp) */
     int32_t ff_start_tip_out_q8;
     int32_t ff_ramp_tip_out_q16;
     int32_t slip_target_raw;

@@ -19,7 +19,8 @@ from plant.scenario import load_scenario
 
 # without the planned closing (close_plan_steps 0; tests/ecu/test_closing_plan): the
 # mechanism here still closes every tip-out, and every tip-in of a calibration without a plan
-FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(close_plan_steps=0)
+FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(
+    close_plan_steps=0, ff_rise_unm=0)  # the closing before the plan, the ramp before the rise
 OFF = FF.with_changes(close_rate_control_raw=0, close_rate_reengage_raw=0,
                       close_rate_rise_q8=0)
 S1 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=2)

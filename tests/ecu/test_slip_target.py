@@ -15,7 +15,8 @@ from plant.scenario import load_scenario
 
 # without the planned closing (close_plan_steps 0; tests/ecu/test_closing_plan): the
 # mechanism here still closes every tip-out, and every tip-in of a calibration without a plan
-FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(close_plan_steps=0)
+FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(
+    close_plan_steps=0, ff_rise_unm=0)  # the closing before the plan, the ramp before the rise
 FULL = FF.with_changes(gears=tuple(replace(g, slip_target_q8=256) for g in FF.gears))
 
 
