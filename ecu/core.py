@@ -354,7 +354,7 @@ def _closing(w: EcuState, s: _Signals, k: int, du: int, integ: int, tc: int,
 
 def _feedforward(w: EcuState, s: _Signals, du: int, cal: Calibration) -> int:
     """The feed-forward law's torque this period: from where the event started it to the
-    desired acceleration's along the ramp (none without a calibrated gear)."""
+    desired acceleration's, along a tip-in's rise or the ramp (none without a gear)."""
     if s.gear is None:
         return 0
     target = feedforward_torque(s.tf_cnm, s.u, du, s.gear)
