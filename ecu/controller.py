@@ -30,7 +30,7 @@ __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_quic
            "control_steps_for", "corrected_torque", "feedforward_along", "feedforward_ramp_q16",
            "feedforward_start_q8", "feedforward_torque", "gain", "idle_clamp", "integrate",
            "integrator_for", "locked_torque", "reengage_accel_offset", "servo_command",
-           "servo_engaged", "slip_closing", "slip_error", "slip_push", "slip_torque",
+           "servo_engaged", "slip_closing", "slip_error", "slip_push", "slip_scaled", "slip_torque",
            "tip_out_feedforward", "torque_from_integrator"]
 
 TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
@@ -318,8 +318,12 @@ def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,
                  cal: Calibration) -> int:
     """What the feed-forward law's re-engagement integrates: :func:`slip_error` times the
     gear's ``slip_scale_q8``, so the closing torque does not scale with the gear's gain."""
-    scale = gear.slip_scale_q8 if gear is not None else 256
-    return mul_shift_round(slip_error(slip_raw, reengage_steps, cal, gear), scale, 8)
+    return slip_scaled(slip_error(slip_raw, reengage_steps, cal, gear), gear)
+
+
+def slip_scaled(value: int, gear: GearCal | None) -> int:
+    """A slip term times the gear's ``slip_scale_q8`` (1.0 without a valid gear)."""
+    return mul_shift_round(value, gear.slip_scale_q8 if gear is not None else 256, 8)
 
 
 def feedforward_start_q8(event_mode: int, cal: Calibration, gear: GearCal) -> int:

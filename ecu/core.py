@@ -50,6 +50,7 @@ from ecu.controller import (
     servo_engaged,
     slip_closing,
     slip_push,
+    slip_scaled,
     slip_torque,
     tip_out_feedforward,
     torque_from_integrator,
@@ -332,7 +333,7 @@ def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> Ecu
     plan_steps = max(cal.close_plan_steps - entry, cal.close_up_steps + cal.close_land_steps)
     planned, rate_q8 = closing_plan(w.steps, w.close_from_raw, plan_steps, cal)
     behind = clamp((s.slip if s.slip >= 0 else -s.slip) - planned, -32767, 32767)
-    integ = integrate(w.integ, mul_shift_round(behind, _slip_scale(s.gear), 8), k,
+    integ = integrate(w.integ, slip_scaled(behind, s.gear), k,
                       w.clamp_raw >= cal.clamp_max_raw, w.tc_unm <= 0, cal)
     kp = cal.close_kp_quick_unm if actuator_quick(w.clamp_moved_raw, w.clamp_lag_raw, cal) \
         else cal.close_kp_unm
@@ -359,11 +360,6 @@ def _feedforward(w: EcuState, s: _Signals, du: int, cal: Calibration) -> int:
         return 0
     target = feedforward_torque(s.tf_cnm, s.u, du, s.gear)
     return feedforward_along(w.ff_start_unm, target, w.event_mode, w.event_steps, cal, s.gear)
-
-
-def _slip_scale(gear: GearCal | None) -> int:
-    """The engaged gear's slip-closing factor (1.0 without a valid gear)."""
-    return gear.slip_scale_q8 if gear is not None else 256
 
 
 def _scale(gear: GearCal | None) -> int:

@@ -438,11 +438,16 @@ static int64_t scaled_clamp(int64_t clamp_raw, int64_t scale_q12, const ecu_cal_
     return clamp(mul_shift_round(clamp_raw, applied, 12), 0, cal->clamp_max_raw);
 }
 
+/* controller.slip_scaled: a slip term times the gear's slip_scale_q8 (1.0 without a gear) */
+static int64_t slip_scaled(int64_t value, const ecu_gear_cal_t *g)
+{
+    return mul_shift_round(value, (g != NULL) ? g->slip_scale_q8 : 256, 8);
+}
+
 static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_gear_cal_t *g,
                             const ecu_cal_t *cal)
 {
-    int64_t scale = (g != NULL) ? g->slip_scale_q8 : 256;
-    return mul_shift_round(slip_error(slip_raw, reengage_steps, cal, g), scale, 8);
+    return slip_scaled(slip_error(slip_raw, reengage_steps, cal, g), g);
 }
 
 /* controller.closing_plan: the planned slip magnitude (slip LSB) and its fall (LSB per
@@ -802,11 +807,10 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     int64_t integ;
     int64_t push;
     int64_t tc;
-    int64_t scale = (s->gear != NULL) ? s->gear->slip_scale_q8 : 256;
     closing_plan(w->steps, w->close_from_raw, (plan_steps > least) ? plan_steps : least, cal,
                  &planned, &rate_q8);
     behind = clamp(abs64(s->slip) - planned, -32767, 32767);
-    integ = integrate(w->integ, mul_shift_round(behind, scale, 8), k,
+    integ = integrate(w->integ, slip_scaled(behind, s->gear), k,
                       w->clamp_raw >= cal->clamp_max_raw, w->tc_unm <= 0, cal);
     push = clamp((behind * (actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm)) +
                      mul_shift_round(rate_q8, cal->friction_if_unm, 8),
