@@ -216,6 +216,10 @@ class Calibration:
     close_kp_unm: int = 0
     close_kp_quick_unm: int = 0
     close_quick_q8: int = 0
+    # the ramp to the idle clamp waits for the slip within lock_exact_raw of 0, or for
+    # lock_settle_steps inside the lock band (controller.lock_confirmed; 0: the band will do)
+    lock_exact_raw: int = 0
+    lock_settle_steps: int = 0
     # the friction learnt in events (ecu.friction, _friction_learning): gain 0 = never
     friction_gain_q16: int = 0
     friction_slip_min_raw: int = 76

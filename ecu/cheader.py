@@ -52,6 +52,7 @@ UNITS = {
     "close_up_steps": "periods", "close_land_steps": "periods",
     "close_kp_unm": "1e-6 N m per 0.25 rpm", "close_kp_quick_unm": "1e-6 N m per 0.25 rpm",
     "close_quick_q8": "fraction of the error per period, Q8 (0: never)",
+    "lock_exact_raw": "0.25 rpm", "lock_settle_steps": "task periods (0: off)",
     "friction_gain_q16": "Q12 of the friction factor per 0.1 N of clamp error, Q16 (0: off)",
     "friction_slip_min_raw": "0.25 rpm", "friction_if_unm": "1e-6 N m per 0.25 rpm per period",
     "friction_stribeck_q16": "Q12 of the factor per 0.25 rpm of slip, Q16",

@@ -50,4 +50,10 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # gain rings the driveline through the delay (S2 in 1st gear: a 42 % first peak). An
         # actuator moves about T / (tau + delay) of its error per period T: the gate scales
         close_kp_quick_unm=10_653, close_quick_q8=max(1, int(round(120 * period_s / 0.010))),
+        # the ramp to the idle clamp waits for the slip within 0.5 rpm of 0 (2 LSB: each
+        # speed's quantisation), or for 0.15 s inside the 5 rpm lock band (a speed sensor's
+        # offset; the slip closes 0.5 rad/s in that time at the slowest nominal rate): the
+        # ramp's first periods closed the last 0.3 rad/s at once, a jolt at lock-up (T50 in
+        # 3rd gear: hump 5.15 -> 4.06 %; the matrix: 87 -> 74 misses; docs/ecu.md)
+        lock_exact_raw=2, lock_settle_steps=steps(0.15),
     )

@@ -44,6 +44,7 @@ from ecu.controller import (
     idle_clamp,
     integrate,
     integrator_for,
+    lock_confirmed,
     locked_torque,
     reengage_accel_offset,
     servo_command,
@@ -288,7 +289,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     if w.steps >= control_steps_for(w.event_mode, s.tf_cnm - w.event_tf_cnm, cal, s.gear):
         w = w._replace(mode=REENGAGE, steps=0, reengage_du=0,
                        close_from_raw=clamp(s.slip if s.slip >= 0 else -s.slip, 0, 32767),
-                       ramping=s.lock_count >= cal.lock_confirm_steps)
+                       ramping=lock_confirmed(s.lock_count, s.slip, cal))
     return w
 
 
@@ -349,7 +350,7 @@ def _closing(w: EcuState, s: _Signals, k: int, du: int, integ: int, tc: int,
     clutch is locked or the clamp is full."""
     clamp_raw = _clamp_for(tc, w, cal)
     return w._replace(gain=k, reengage_du=du, integ=integ, tc_unm=tc, clamp_raw=clamp_raw,
-                      ramping=s.lock_count >= cal.lock_confirm_steps
+                      ramping=lock_confirmed(s.lock_count, s.slip, cal)
                       or clamp_raw >= cal.clamp_max_raw)
 
 

@@ -79,6 +79,8 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "close_kp_unm": (0, 1_000_000, "0 to 38 N m per rad/s: e * it stays below 2**35"),
     "close_kp_quick_unm": (0, 1_000_000, "0 to 38 N m per rad/s: e * it stays below 2**35"),
     "close_quick_q8": (0, 256, "0 (never) to 1.0 of its error per period"),
+    "lock_exact_raw": (0, 32_767, "a slip magnitude"),
+    "lock_settle_steps": (0, 255, "0 (off) to 255 periods, where the lock count saturates"),
     # the learning step at full clamp (39 kN raw) stays below the error itself: no overshoot
     "friction_gain_q16": (0, 6_800, "0 (off) to 6800: at most 1.0 of the error per period"),
     "friction_slip_min_raw": (1, 32_767, "a slip magnitude of at least 1 LSB"),

@@ -21,6 +21,7 @@ from ecu.reference_phase import (
     feedforward_ramp,
     feedforward_start,
     idle_torque_nm,
+    lock_confirmed,
     planned_push,
     slip_push_nm,
 )
@@ -353,7 +354,7 @@ class ReferenceEcu:
         if self.steps >= control_periods(c, self.event_mode, tf - self.event_tf, self.gear_raw):
             self.mode, self.steps, self.du = REENGAGE, 0, 0.0
             self.close_from = min(abs(self.slip_raw), 32767)
-            self.ramping = self.lock_count >= c.lock_confirm_steps
+            self.ramping = lock_confirmed(c, self.lock_count, self.slip_raw)
 
     def _reengage(self, g: tuple[float, float, float] | None, y: float, tf: float, u: float,
                   slip_raw: int, full: float) -> None:
@@ -391,7 +392,7 @@ class ReferenceEcu:
                               + self._slip_torque(slip_raw, True) + self._correction(k))
                           if c.law == LAW_FEEDFORWARD else self._torque(k))
         self.clamp_n = self._clamp_for(self.tc_nm, full)
-        if self.lock_count >= c.lock_confirm_steps or self.clamp_n >= full:
+        if lock_confirmed(c, self.lock_count, slip_raw) or self.clamp_n >= full:
             self.ramping = True
 
     def _feedforward(self, tf: float, u: float, g: tuple[float, float, float]) -> float:

@@ -13,8 +13,8 @@ from ecu.modes import TIP_OUT
 from ecu.units import SLIP_LSB_RAD_S, UNM
 
 __all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
-           "feedforward_ramp", "feedforward_start", "idle_torque_nm", "planned_push",
-           "slip_push_nm"]
+           "feedforward_ramp", "feedforward_start", "idle_torque_nm", "lock_confirmed",
+           "planned_push", "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -129,3 +129,11 @@ def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float
     behind = abs(slip_raw) - planned
     kp = cal.close_kp_quick_unm if quick else cal.close_kp_unm
     return behind, (behind * kp + rate * cal.friction_if_unm) * UNM
+
+
+def lock_confirmed(cal: Calibration, lock_count: int, slip_raw: int) -> bool:
+    """controller.lock_confirmed: in the lock band long enough, and near 0 or settled."""
+    if lock_count < cal.lock_confirm_steps:
+        return False
+    return cal.lock_settle_steps <= 0 or abs(slip_raw) <= cal.lock_exact_raw \
+        or lock_count >= cal.lock_settle_steps

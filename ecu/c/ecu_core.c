@@ -703,6 +703,17 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
     w->clamp_raw = narrow(clamp_for(tc, w, cal));
 }
 
+/* controller.lock_confirmed: the slip counts as locked, so the clamp may ramp to idle */
+static bool lock_confirmed(const signals_t *s, const ecu_cal_t *cal)
+{
+    bool confirmed = s->lock_count >= cal->lock_confirm_steps;
+    if (confirmed && (cal->lock_settle_steps > 0)) {
+        confirmed = (abs64(s->slip) <= cal->lock_exact_raw) ||
+                    (s->lock_count >= cal->lock_settle_steps);
+    }
+    return confirmed;
+}
+
 /* the feed-forward ramp's rate (controller.py's feedforward_ramp_q16) */
 static int64_t ramp_q16(const ecu_state_t *w, const ecu_cal_t *cal, const ecu_gear_cal_t *g)
 {
@@ -777,7 +788,7 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
         w->steps = 0;
         w->reengage_du = 0;
         w->close_from_raw = narrow(clamp(abs64(s->slip), 0, 32767));
-        w->ramping = s->lock_count >= cal->lock_confirm_steps;
+        w->ramping = lock_confirmed(s, cal);
     }
 }
 
@@ -791,7 +802,7 @@ static void store_closing(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
     w->integ = narrow(integ);
     w->tc_unm = narrow(tc);
     w->clamp_raw = narrow(clamp_raw);
-    w->ramping = s->lock_count >= cal->lock_confirm_steps || clamp_raw >= cal->clamp_max_raw;
+    w->ramping = lock_confirmed(s, cal) || (clamp_raw >= cal->clamp_max_raw);
 }
 
 /* core._planned: a tip-in's planned closing (the caller then ramps to idle as it does) */

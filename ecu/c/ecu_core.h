@@ -121,6 +121,8 @@ typedef struct {
     int32_t close_kp_unm;
     int32_t close_kp_quick_unm;
     int32_t close_quick_q8;
+    int32_t lock_exact_raw;
+    int32_t lock_settle_steps;
     int32_t friction_gain_q16;
     int32_t friction_slip_min_raw;
     int32_t friction_if_unm;

@@ -138,6 +138,7 @@ def corner_calibrations() -> dict[str, object]:
         "ff-plan-short": ff.with_changes(close_plan_steps=30),
         # every actuator that moves at all is a quick one: the planned closing's lower gain
         "ff-quick-all": ff.with_changes(close_quick_q8=1),
+        "ff-lock-settle": ff.with_changes(lock_exact_raw=0, lock_settle_steps=5),
     }
 
 
@@ -346,8 +347,14 @@ MUTANTS = [
     ("timeout never", "bool overdue = w->steps >= cal->reengage_timeout_steps;",
      "bool overdue = w->steps > cal->reengage_timeout_steps;"),
     ("ramping needs lock",
-     "w->ramping = s->lock_count >= cal->lock_confirm_steps || clamp_raw >= cal->clamp_max_raw;",
-     "w->ramping = s->lock_count >= cal->lock_confirm_steps;"),
+     "w->ramping = lock_confirmed(s, cal) || (clamp_raw >= cal->clamp_max_raw);",
+     "w->ramping = lock_confirmed(s, cal);"),
+    ("ramping in the lock band", "confirmed = (abs64(s->slip) <= cal->lock_exact_raw) ||",
+     "confirmed = (abs64(s->slip) <= 32767) ||"),
+    ("ramping never settles", "(s->lock_count >= cal->lock_settle_steps);",
+     "(s->lock_count > 255);"),
+    ("short lock settling off", "if (confirmed && (cal->lock_settle_steps > 0)) {",
+     "if (confirmed && (cal->lock_settle_steps > 5)) {"),
     ("intervention flag", "flag((w->clamp_raw < cal->clamp_max_raw) && (w->mode != ECU_MODE_IDLE))",
      "flag(w->clamp_raw < cal->clamp_max_raw)"),
     ("torque report shift", "mul_shift_round(w->tc_unm, 6711, 26)",
