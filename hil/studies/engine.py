@@ -10,7 +10,10 @@ Dask re-runs the tasks of a worker that dies.
 
 Each run has a key derived from its item's content, so results are the same whatever worker
 ran them and in whatever order, and a study that streams its results to a JSON-lines file
-(``results``) skips, when run again with the same file, the runs already in it.
+(``results``) skips, when run again with the same file, the runs already in it. Each result
+carries the fingerprint of the code that computed it (:func:`code_fingerprint`): a file from
+other code is refused, not resumed, since an item's content does not say which controller or
+plant ran it.
 """
 
 from __future__ import annotations
@@ -24,12 +27,13 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, is_dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hil.errors import HilError
+from hil.errors import HilError, UsageError
 
 __all__ = ["MAX_BATCH", "ClusterSpec", "Progress", "batch_size", "dask_client", "run_key",
            "run_study"]
@@ -128,9 +132,31 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _read_done(path: Path) -> dict[str, Any]:
+#: the packages a run's result comes from, and the files of theirs that say how
+_FINGERPRINTED = ("canlink", "dbc", "ecu", "hil", "plant")
+_SOURCE_SUFFIXES = (".py", ".c", ".h", ".dbc", ".toml", ".json")
+_INSTALLED = Path(__file__).resolve().parents[2]  # where those packages are
+
+
+@lru_cache(maxsize=4)
+def code_fingerprint(root: Path = _INSTALLED) -> str:
+    """A digest of the source of the packages the results come from (the C core, the DBC
+    and the scenarios included), as installed: a study resumed on other code would mix two
+    controllers' results under one report (a Monte Carlo file from an older ECU read back
+    P(overshoot > 20 %) = 3.6 % where the shipped one gives 0). ``root``: where the packages
+    are (their installed place by default)."""
+    digest = hashlib.sha256()
+    for package in _FINGERPRINTED:
+        for f in sorted((root / package).rglob("*")):
+            if f.suffix in _SOURCE_SUFFIXES and f.is_file() and "__pycache__" not in f.parts:
+                digest.update(f.relative_to(root).as_posix().encode() + b"\0")
+                digest.update(f.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _read_done(path: Path, fingerprint: str) -> dict[str, Any]:
     """The results already streamed to ``path`` (a torn last line, from a killed study, is
-    ignored: that run is simply done again)."""
+    ignored: that run is simply done again); a result from other code is refused."""
     done: dict[str, Any] = {}
     if not path.exists():
         return done
@@ -140,6 +166,10 @@ def _read_done(path: Path) -> dict[str, Any]:
         except json.JSONDecodeError:
             continue
         if isinstance(row, dict) and "key" in row and "result" in row:
+            if row.get("code") != fingerprint:
+                raise UsageError(f"{path}: holds results of other code (fingerprint "
+                                 f"{row.get('code') or 'none'}, this code {fingerprint}); "
+                                 "expected a new --out, or the file this code wrote")
             done[row["key"]] = row["result"]
     return done
 
@@ -153,13 +183,14 @@ def run_study(fn: Callable[[Any], Any], items: Sequence[Any], cluster: ClusterSp
     items whose key is already there are not run again."""
     keys = [run_key(item) for item in items]
     path = Path(results) if results is not None else None
-    done = _read_done(path) if path is not None else {}
+    fingerprint = code_fingerprint()
+    done = _read_done(path, fingerprint) if path is not None else {}
     todo = {k: item for k, item in zip(keys, items, strict=True) if k not in done}
     total = len(set(keys))
     if progress and len(todo) < total:  # resumed: say how much is there already
         progress(total - len(todo), 0)
     if todo:
-        _run_on_dask(fn, todo, cluster, done, path, progress, total)
+        _run_on_dask(fn, todo, cluster, done, (path, fingerprint), progress, total)
     return [done[k] for k in keys]
 
 
@@ -181,10 +212,11 @@ def _run_batch(fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
 
 
 def _run_on_dask(fn: Callable[[Any], Any], todo: dict[str, Any], cluster: ClusterSpec,
-                 done: dict[str, Any], path: Path | None,
+                 done: dict[str, Any], results: tuple[Path | None, str],
                  progress: Callable[[int, int], None] | None, total: int) -> None:
     from distributed import as_completed
 
+    path, fingerprint = results
     sink = None
     if path is not None:
         try:
@@ -212,7 +244,7 @@ def _run_on_dask(fn: Callable[[Any], Any], todo: dict[str, Any], cluster: Cluste
                     done[key] = result
                     fresh += 1
                     if sink is not None:  # arrays as lists: a resumed study reads them so
-                        sink.write(json.dumps({"key": key,
+                        sink.write(json.dumps({"key": key, "code": fingerprint,
                                                "result": _jsonable(result)}) + "\n")
                 if sink is not None:
                     sink.flush()

@@ -1,17 +1,21 @@
 """Studies on Dask: the same results, run for run, on one local worker, two, and a separate
 scheduler with two worker processes (real ``dask scheduler`` / ``dask worker`` processes on
 127.0.0.1, started and stopped here); a worker killed mid-study loses no run; a study that
-streams its results resumes where it stopped."""
+streams its results resumes where it stopped, and a file other code wrote is refused."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-from hil.studies.engine import ClusterSpec, run_key, run_study
+from hil.errors import UsageError
+from hil.studies import engine
+from hil.studies.engine import ClusterSpec, code_fingerprint, run_key, run_study
 from hil.studies.sweep import Case, run_case
 
 pytestmark = pytest.mark.slow  # worker processes
@@ -119,6 +123,35 @@ def test_a_study_resumes_from_its_results_file(tmp_path):
     assert lines[3] == '{"key": "torn'
     keys = [json.loads(line)["key"] for k, line in enumerate(lines) if k != 3]
     assert sorted(keys) == sorted(run_key(c) for c in CASES)  # each run once
+
+
+def test_a_results_file_from_other_code_is_refused_and_kept(tmp_path):
+    """An item does not say which controller ran it: a file written by other code (here its
+    fingerprint changed, as an edited ECU's would) is refused, not mixed in."""
+    results = tmp_path / "results.jsonl"
+    run_study(run_case, CASES[:2], ClusterSpec(workers=1), results, **QUIET)
+    rows = [json.loads(line) for line in results.read_text().splitlines()]
+    assert {r["code"] for r in rows} == {code_fingerprint()}
+    other = "".join(json.dumps({**r, "code": "0123456789abcdef"}) + "\n" for r in rows)
+    results.write_text(other)
+    with pytest.raises(UsageError, match=r"results\.jsonl: holds results of other code"):
+        run_study(run_case, CASES, ClusterSpec(workers=1), results, **QUIET)
+    assert results.read_text() == other
+
+
+def test_the_fingerprint_follows_the_source_and_nothing_else(tmp_path):
+    installed = Path(engine.__file__).resolve().parents[2]
+    for package in ("canlink", "dbc", "ecu", "hil", "plant"):
+        shutil.copytree(installed / package, tmp_path / package)
+    assert code_fingerprint(tmp_path) == code_fingerprint()
+    cache = tmp_path / "ecu" / "__pycache__"
+    cache.mkdir(exist_ok=True)
+    (cache / "core.cpython-311.pyc").write_bytes(b"stale")
+    (tmp_path / "hil" / "notes.txt").write_text("not source")
+    assert code_fingerprint.__wrapped__(tmp_path) == code_fingerprint()
+    core = tmp_path / "ecu" / "c" / "ecu_core.c"
+    core.write_text(core.read_text() + "\n/* edited */\n")
+    assert code_fingerprint.__wrapped__(tmp_path) != code_fingerprint()
 
 
 def test_progress_reports_every_run(tmp_path):
