@@ -282,16 +282,19 @@ def closing_too_fast(slip_prev_raw: int, slip_raw: int, reengage_steps: int | No
     return limit > 0 and before - now > limit
 
 
-def lock_confirmed(lock_count: int, slip_raw: int, cal: Calibration) -> bool:
+def lock_confirmed(lock_count: int, slip_raw: int, cal: Calibration, late: bool = False
+                   ) -> bool:
     """Whether a closing slip counts as locked, so the clamp may ramp to the idle one: inside
     the lock band for ``lock_confirm_steps``, and (with ``lock_settle_steps``) within
-    ``lock_exact_raw`` of 0 or that long inside the band (a speed sensor's offset). The
-    ramp adds 0.5 N m of capacity per millisecond: with 0.3 rad/s of slip left it closes
-    the rest at once, and the flywheel's If x 0.3 rad/s reaches the wheels as a jolt (T50 in
-    3rd gear: 2.7 % of the step, the case's hump)."""
+    ``lock_exact_raw`` of 0, that long inside the band (a speed sensor's offset), or
+    ``late`` (a planned closing past its plan, where finishing counts more than the jolt: a
+    slip that stalls at the band's edge would never settle). The ramp adds 0.5 N m of
+    capacity per millisecond: with 0.3 rad/s of slip left it closes the rest at once, and
+    the flywheel's If x 0.3 rad/s reaches the wheels as a jolt (T50 in 3rd gear: 2.7 % of
+    the step, the case's hump)."""
     if lock_count < cal.lock_confirm_steps:
         return False
-    if cal.lock_settle_steps <= 0:
+    if cal.lock_settle_steps <= 0 or late:
         return True
     magnitude = slip_raw if slip_raw >= 0 else -slip_raw
     return magnitude <= cal.lock_exact_raw or lock_count >= cal.lock_settle_steps

@@ -341,16 +341,16 @@ def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> Ecu
     push = clamp(behind * kp + mul_shift_round(rate_q8, cal.friction_if_unm, 8),
                  -TC_MAX_UNM, TC_MAX_UNM)
     tc = corrected_torque(_feedforward(w, s, du, cal) + push, integ, k, cal)
-    return _closing(w, s, k, du, integ, tc, cal)
+    return _closing(w, s, k, du, integ, tc, cal, late=planned == 0)
 
 
 def _closing(w: EcuState, s: _Signals, k: int, du: int, integ: int, tc: int,
-             cal: Calibration) -> EcuState:
+             cal: Calibration, late: bool = False) -> EcuState:
     """The state after a period that closes the slip: the ramp to idle starts once the
-    clutch is locked or the clamp is full."""
+    clutch is locked (``late``: past the plan) or the clamp is full."""
     clamp_raw = _clamp_for(tc, w, cal)
     return w._replace(gain=k, reengage_du=du, integ=integ, tc_unm=tc, clamp_raw=clamp_raw,
-                      ramping=lock_confirmed(s.lock_count, s.slip, cal)
+                      ramping=lock_confirmed(s.lock_count, s.slip, cal, late)
                       or clamp_raw >= cal.clamp_max_raw)
 
 

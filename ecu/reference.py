@@ -1,8 +1,7 @@
 """A floating-point reference of the control law, for back-to-back tests of the integer core.
 
-Plain, readable physics units (rad/s^2, N m, N, s) and the same state machine as
-:mod:`ecu.core`, driven by the same raw inputs and the same :class:`Calibration` (its integer
-constants converted back to physical values, so both implement one design). No node uses it."""
+Plain physics units (rad/s^2, N m, N, s), the state machine of :mod:`ecu.core`, the same raw
+inputs and :class:`Calibration` (its integers as physical values: one design); no node uses it."""
 
 from __future__ import annotations
 
@@ -378,9 +377,11 @@ class ReferenceEcu:
             low = abs(slip_raw) <= c.reengage_slip_low_raw
             target = (c.reengage_du_min if low else c.reengage_du_max) * ACCEL_LSB
             self.du = min(max(target, self.du - rate), self.du + rate)
+        late = False  # a planned closing past its plan (controller.lock_confirmed)
         if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
             behind, push = planned_push(c, self.steps, self.event_steps, self.close_from, slip_raw,
                                         self._quick_actuator())
+            late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
             self.tc_nm = max(0.0, self._ff(g, tf, u, self.du) + push + self._correction(k))
         else:
@@ -392,8 +393,7 @@ class ReferenceEcu:
                               + self._slip_torque(slip_raw, True) + self._correction(k))
                           if c.law == LAW_FEEDFORWARD else self._torque(k))
         self.clamp_n = self._clamp_for(self.tc_nm, full)
-        if lock_confirmed(c, self.lock_count, slip_raw) or self.clamp_n >= full:
-            self.ramping = True
+        self.ramping = lock_confirmed(c, self.lock_count, slip_raw, late) or self.clamp_n >= full
 
     def _feedforward(self, tf: float, u: float, g: tuple[float, float, float]) -> float:
         return max(0.0, (tf - g[2] * u) * self.cal.tip_out_margin_q8 / 256.0)

@@ -131,9 +131,11 @@ def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float
     return behind, (behind * kp + rate * cal.friction_if_unm) * UNM
 
 
-def lock_confirmed(cal: Calibration, lock_count: int, slip_raw: int) -> bool:
-    """controller.lock_confirmed: in the lock band long enough, and near 0 or settled."""
+def lock_confirmed(cal: Calibration, lock_count: int, slip_raw: int, late: bool = False
+                   ) -> bool:
+    """controller.lock_confirmed: in the lock band long enough, and near 0, settled or
+    ``late`` (past the plan)."""
     if lock_count < cal.lock_confirm_steps:
         return False
-    return cal.lock_settle_steps <= 0 or abs(slip_raw) <= cal.lock_exact_raw \
+    return cal.lock_settle_steps <= 0 or late or abs(slip_raw) <= cal.lock_exact_raw \
         or lock_count >= cal.lock_settle_steps

@@ -703,11 +703,12 @@ static void mode_idle(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
     w->clamp_raw = narrow(clamp_for(tc, w, cal));
 }
 
-/* controller.lock_confirmed: the slip counts as locked, so the clamp may ramp to idle */
-static bool lock_confirmed(const signals_t *s, const ecu_cal_t *cal)
+/* controller.lock_confirmed: the slip counts as locked, so the clamp may ramp to idle
+   (late: a planned closing past its plan) */
+static bool lock_confirmed(const signals_t *s, const ecu_cal_t *cal, bool late)
 {
     bool confirmed = s->lock_count >= cal->lock_confirm_steps;
-    if (confirmed && (cal->lock_settle_steps > 0)) {
+    if (confirmed && (cal->lock_settle_steps > 0) && !late) {
         confirmed = (abs64(s->slip) <= cal->lock_exact_raw) ||
                     (s->lock_count >= cal->lock_settle_steps);
     }
@@ -788,13 +789,13 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
         w->steps = 0;
         w->reengage_du = 0;
         w->close_from_raw = narrow(clamp(abs64(s->slip), 0, 32767));
-        w->ramping = lock_confirmed(s, cal);
+        w->ramping = lock_confirmed(s, cal, false);
     }
 }
 
 /* core._reengage and core._planned: the state after a period that closes the slip */
 static void store_closing(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal, int64_t k,
-                          int64_t du, int64_t integ, int64_t tc)
+                          int64_t du, int64_t integ, int64_t tc, bool late)
 {
     int64_t clamp_raw = clamp_for(tc, w, cal);
     w->gain = narrow(k);
@@ -802,7 +803,7 @@ static void store_closing(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
     w->integ = narrow(integ);
     w->tc_unm = narrow(tc);
     w->clamp_raw = narrow(clamp_raw);
-    w->ramping = lock_confirmed(s, cal) || (clamp_raw >= cal->clamp_max_raw);
+    w->ramping = lock_confirmed(s, cal, late) || (clamp_raw >= cal->clamp_max_raw);
 }
 
 /* core._planned: a tip-in's planned closing (the caller then ramps to idle as it does) */
@@ -827,7 +828,7 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
                      mul_shift_round(rate_q8, cal->friction_if_unm, 8),
                  -TC_MAX_UNM, TC_MAX_UNM);
     tc = corrected_torque(feedforward_now(w, s, du, cal) + push, integ, k, cal);
-    store_closing(w, s, cal, k, du, integ, tc);
+    store_closing(w, s, cal, k, du, integ, tc, planned == 0);
 }
 
 static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *cal)
@@ -882,7 +883,7 @@ static void mode_reengage(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
     } else {
         tc = torque_from_integrator(integ, k, cal);
     }
-    store_closing(w, s, cal, k, du, integ, tc);
+    store_closing(w, s, cal, k, du, integ, tc, false);
 }
 
 static int32_t flag(bool set)

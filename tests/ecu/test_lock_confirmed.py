@@ -67,3 +67,15 @@ def test_waiting_for_the_slip_takes_the_jolt_out_of_the_lock_up():
     assert waited["hump_pct"] < banded["hump_pct"] - 0.7
     assert waited["relock_s"] <= 1.5 and waited["shunt_pct"] <= 3.0
     assert waited["lockup_jerk_m_s3"] < banded["lockup_jerk_m_s3"]
+
+
+def test_a_closing_that_stalls_at_the_bands_edge_past_its_plan_is_finished():
+    """A heavy car on a weak clutch behind a 46 ms actuator and 10 ms of delay (a Monte Carlo
+    draw, exactly: the hover is sensitive to it): its slip hovers at 0.45-0.7 rad/s, in and out
+    of the 5 rpm band, after the plan's end. Waiting for it to settle relocked at 2.89 s; past
+    the plan the band will do: 1.60 s."""
+    heavy = load_scenario("tip-in").with_overrides(grade_rad=-0.04037472867055787)
+    kpis = trace_kpis(run(heavy, FF, actuator_tau_s=0.04603932633365737, input_delay_s=0.01,
+                          mass_kg=1787.9569113739271, mu_scale=0.9620828249752645,
+                          tyre_stiffness_scale=0.9105380042781915))  # hil montecarlo's run 5003
+    assert kpis["relock_s"] is not None and kpis["relock_s"] < 1.8
