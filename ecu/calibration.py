@@ -115,6 +115,8 @@ class GearCal:
     # a tip-out's feed-forward start and ramp rate here, factors on the law's, Q8
     tip_out_start_q8: int = 256
     tip_out_ramp_q8: int = 256
+    # the re-engagement offset's share of its torque (jwn x du) in a planned closing, Q8
+    close_du_q8: int = 256
 
 
 @dataclass(frozen=True)

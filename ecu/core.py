@@ -340,7 +340,9 @@ def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> Ecu
         else cal.close_kp_unm
     push = clamp(behind * kp + mul_shift_round(rate_q8, cal.friction_if_unm, 8),
                  -TC_MAX_UNM, TC_MAX_UNM)
-    tc = corrected_torque(_feedforward(w, s, du, cal) + push, integ, k, cal)
+    # the gear's share of the offset while the plan runs, all of it once the plan is over
+    share = mul_shift_round(du, s.gear.close_du_q8, 8) if s.gear is not None and planned else du
+    tc = corrected_torque(_feedforward(w, s, share, cal) + push, integ, k, cal)
     return _closing(w, s, k, du, integ, tc, cal, late=planned == 0)
 
 

@@ -33,4 +33,12 @@ def feedforward_gears(gears: tuple[GearCal, ...]) -> tuple[GearCal, ...]:
         # car decelerate 3.4 % past where it settles (S3: 2.6 %; swept, docs/ecu.md)
         tip_out_start_q8=0 if g.gear >= 3 else 256,
         tip_out_ramp_q8=381 if g.gear >= 3 else 256,
+        # a planned closing's share of the re-engagement offset's torque (jwn x du, 0.62 /
+        # 1.05 / 1.55 N m in 1st-3rd): the plan already closes the slip in time, and the
+        # offset's constant push ran 1st gear's slip ahead of it, relocking early with a
+        # higher excess (T50 in 1st gear: 0.8 rad/s ahead, hump 5.95 %); S1 and S2 above
+        # 1st gear lag the plan without it (relock 1.51-1.53 s); past the plan the core
+        # takes all of it. On the matrix, from 1.0 / 1.0 / 1.0 (74 misses): 0 / 1.0 / 0.75
+        # 60, 0 / 1.0 / 0.5 60, 0 / 1.0 / 1.0 62, 0.25 / 1.0 / 0.75 65 (docs/ecu.md)
+        close_du_q8={1: 0, 2: 256}.get(g.gear, 192),
     ) for g in gears)

@@ -70,6 +70,7 @@ class ReferenceEcu:
     gain: float = 0.0  # N m s/rad applied this period
     gear_scale: float = 1.0  # the engaged gear's gain factor
     slip_scale: float = 1.0  # ... and its slip-closing factor
+    du_share: float = 1.0  # ... and the re-engagement offset's share in a planned closing
     ff_start: float = 0.0  # feed-forward law: N m its ramp starts from
     gear_raw: int = 0
     slip_raw: int = 0  # this period's
@@ -87,11 +88,9 @@ class ReferenceEcu:
     def __post_init__(self) -> None:
         c = self.cal
         nw = c.accel_window_steps + c.pedal_window_steps + c.debounce_steps + 1
-        self.wheel = [0.0] * nw
-        self.pedal = [0.0] * (c.pedal_window_steps + 1)
+        self.wheel, self.pedal = [0.0] * nw, [0.0] * (c.pedal_window_steps + 1)
         self.torque = [0.0] * (c.pedal_window_steps + c.debounce_steps + 1)
-        self.clamp_n = c.clamp_max_raw * CLAMP_LSB_N
-        self.dt = c.task_period_us * 1e-6
+        self.clamp_n, self.dt = c.clamp_max_raw * CLAMP_LSB_N, c.task_period_us * 1e-6
 
     # -- physical constants recovered from the calibration --------------------------------
     def _gains(self, gear: int) -> tuple[float, float, float] | None:
@@ -195,8 +194,7 @@ class ReferenceEcu:
         y_pre = (self.wheel[win] - self.wheel[0]) / 2.0 / span
         tf = (x.engine_torque_raw - 1000) * 0.1
         self.torque = self.torque[1:] + [tf if x.engine_ok else self.torque[-1]]
-        vehicle = c.vehicle
-        rw = vehicle["wheel_radius_m"]
+        vehicle, rw = c.vehicle, c.vehicle["wheel_radius_m"]
         wheel = self.wheel[-1] / 2.0
         grade = x.grade_raw * 1e-4 if x.grade_ok else 0.0
         aero_k = 0.5 * vehicle["drag_coefficient"] * vehicle["frontal_area_m2"] * vehicle[
@@ -230,6 +228,7 @@ class ReferenceEcu:
         gear = c.gear(x.gear_raw) if x.trans_ok else None
         self.gear_scale = gear.gain_scale_q8 / 256.0 if gear is not None else 1.0
         self.slip_scale = gear.slip_scale_q8 / 256.0 if gear is not None else 1.0
+        self.du_share = gear.close_du_q8 / 256.0 if gear is not None else 1.0
         self.gear_raw = x.gear_raw
         y, y_pre, tf, u, slip_raw = self._signals(x, ok)
         self._learn_friction(x, tf, slip_raw)
@@ -383,7 +382,8 @@ class ReferenceEcu:
                                         self._quick_actuator())
             late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
-            self.tc_nm = max(0.0, self._ff(g, tf, u, self.du) + push + self._correction(k))
+            share = 1.0 if late else self.du_share  # the offset's share while the plan runs
+            self.tc_nm = max(0.0, self._ff(g, tf, u, self.du * share) + push + self._correction(k))
         else:
             self._integrate(self._slip_error(slip_raw, True) * ACCEL_LSB * self.slip_scale
                             if c.law == LAW_FEEDFORWARD else u + self.du - y, k, full,

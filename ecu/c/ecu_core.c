@@ -818,6 +818,7 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     int64_t behind;
     int64_t integ;
     int64_t push;
+    int64_t share;
     int64_t tc;
     closing_plan(w->steps, w->close_from_raw, (plan_steps > least) ? plan_steps : least, cal,
                  &planned, &rate_q8);
@@ -827,7 +828,10 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     push = clamp((behind * (actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm)) +
                      mul_shift_round(rate_q8, cal->friction_if_unm, 8),
                  -TC_MAX_UNM, TC_MAX_UNM);
-    tc = corrected_torque(feedforward_now(w, s, du, cal) + push, integ, k, cal);
+    /* the gear's share of the re-engagement offset while the plan runs (core._planned) */
+    share = ((s->gear != NULL) && (planned != 0)) ? mul_shift_round(du, s->gear->close_du_q8, 8)
+                                                  : du;
+    tc = corrected_torque(feedforward_now(w, s, share, cal) + push, integ, k, cal);
     store_closing(w, s, cal, k, du, integ, tc, planned == 0);
 }
 

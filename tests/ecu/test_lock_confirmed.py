@@ -73,7 +73,7 @@ def test_a_closing_that_stalls_at_the_bands_edge_past_its_plan_is_finished():
     """A heavy car on a weak clutch behind a 46 ms actuator and 10 ms of delay (a Monte Carlo
     draw, exactly: the hover is sensitive to it): its slip hovers at 0.45-0.7 rad/s, in and out
     of the 5 rpm band, after the plan's end. Waiting for it to settle relocked at 2.89 s; past
-    the plan the band will do: 1.60 s."""
+    the plan the band will do: 1.66 s."""
     heavy = load_scenario("tip-in").with_overrides(grade_rad=-0.04037472867055787)
     kpis = trace_kpis(run(heavy, FF, actuator_tau_s=0.04603932633365737, input_delay_s=0.01,
                           mass_kg=1787.9569113739271, mu_scale=0.9620828249752645,
