@@ -24,7 +24,7 @@ from hil.analysis.kpi import compute_kpis, trace_kpis
 from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig.mil import run
 from hil.studies import robust
-from hil.studies.hump_floor import FIRST_PEAK_END_S, budget
+from hil.studies.hump_floor import FIRST_PEAK_END_S, budget, car_side_kg_m2
 
 
 def main() -> None:
@@ -33,12 +33,13 @@ def main() -> None:
     args = ap.parse_args()
     cal = build_calibration(parse_params(args.param)[2])
     flywheel = float(cal.vehicle["flywheel_inertia_kg_m2"])
-    print("case              dT N m  w_max rad/s   If*w  budget N m s  ratio  relock s"
+    print("case              dT N m  w_max rad/s    J*w  budget N m s  ratio  relock s"
           "  floor %   hump %  v2's hump %  final %")
     for case in robust.cases([s for s in robust.SCENARIOS if s != "S3"], None, ["nominal"]):
         scen, model, _ = parse_params(case.params())
         trace = run(scenario_with(robust.SCENARIOS[case.scenario][0], scen), cal, **model)
-        kpis, b = trace_kpis(trace), budget(trace, flywheel)
+        kpis = trace_kpis(trace)
+        b = budget(trace, flywheel, car_side_kg_m2(cal.vehicle, case.gear))
         t = np.asarray(trace["t_s"]) - trace.scenario.event_s
         a = np.asarray(trace["accel_m_s2"])
         late = t > FIRST_PEAK_END_S

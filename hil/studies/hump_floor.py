@@ -1,21 +1,25 @@
 """The re-engagement hump's floor: the least hump any closing could give with the slip a
 case's controller left, if the clutch must relock by the nominal relock target.
 
-The slip's angular momentum If x w_max (w_max the largest slip after the event) is spent as
+The slip's angular momentum J x w_max (w_max the largest slip after the event) is spent as
 clutch torque above the locked torque before the clutch relocks, and the car feels that
-torque as the hump. Spent as a constant excess from the slip's peak to the relock target,
-the excess is
+torque as the hump. The excess E both slows the engine (E / If) and speeds up the car's side
+(E / Jc, the car's inertia through the gear's ratio), so the slip closes at E / J with J =
+If Jc / (If + Jc): 16 % below If in 1st gear, 3 % in 3rd. Spent as a constant excess from
+the slip's peak to the relock target, the excess is
 
-    floor = If x w_max / (dT x (1.5 - t_max))
+    floor = J x w_max / (dT x (1.5 - t_max))
 
-of the clutch torque step dT. A hump target below it cannot be met together with the relock
-target by any closing of that slip: only a smaller slip (a larger first peak) or a later
-relock can. The first-peak window needs no share of its own: an excess that rises into the
-closing is no first peak (the first-peak shunt reads 0) and the hump target bounds it.
-(The floor first allowed only the 3 % first-peak target until 0.5 s and read S2 in 1st gear
-7.85 %; the planned closing, which has no first peak, humped 6.93 %.) An estimate: the
-torque's share of the step is taken as the acceleration's. ``ratio`` is the same momentum
-against what the 5 % hump allows (above 1: the hump and relock targets do not fit).
+of the clutch torque step dT. (With If alone the floor read S1 and S2 in 1st gear 4.47 /
+6.89 %, above the 4.25 / 6.57 % the ECU then humped.) A hump target below it cannot be met
+together with the relock target by any closing of that slip: only a smaller slip (a larger
+first peak) or a later relock can. The first-peak window needs no share of its own: an
+excess that rises into the closing is no first peak (the first-peak shunt reads 0) and the
+hump target bounds it. (The floor first allowed only the 3 % first-peak target until 0.5 s
+and read S2 in 1st gear 7.85 %; the planned closing, which has no first peak, humped 6.93
+%.) An estimate: the torque's share of the step is taken as the acceleration's. ``ratio`` is
+the same momentum against what the 5 % hump allows (above 1: the hump and relock targets do
+not fit).
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ import numpy as np
 from hil.analysis.kpi import trace_kpis
 from hil.studies import robust
 
-__all__ = ["FIRST_PEAK_END_S", "budget", "floor_rows"]
+__all__ = ["FIRST_PEAK_END_S", "budget", "car_side_kg_m2", "floor_rows"]
 
 _NOMINAL = {lim.kpi: lim.nominal if lim.nominal is not None else lim.worst
             for lim in robust.LIMITS if not lim.scenarios}  # the targets every tip-in has
@@ -37,9 +41,22 @@ RELOCK_S = _NOMINAL["relock_s"]
 FIRST_PEAK_END_S = 0.5  # the first-peak window (hil.analysis.kpi)
 
 
-def budget(trace: Any, flywheel_kg_m2: float) -> dict[str, float]:
+def car_side_kg_m2(vehicle: dict[str, Any], gear: int) -> float:
+    """The car's inertia as the clutch's driven side sees it in ``gear`` (kg m^2):
+    (2 Iw + m rw^2) / n^2, from a calibration's vehicle data."""
+    n = float(vehicle["gear_ratios"][str(gear)])
+    wheels = 2.0 * vehicle["wheel_inertia_kg_m2"] + vehicle["mass_kg"] * \
+        vehicle["wheel_radius_m"] ** 2
+    return wheels / (n * n)
+
+
+def budget(trace: Any, flywheel_kg_m2: float, car_side: float = float("inf")
+           ) -> dict[str, float]:
     """The momentum to spend (N m s), the budget the targets leave, their ratio and the
-    floor (% of the step) for one recorded tip-in (see the module's docstring)."""
+    floor (% of the step) for one recorded tip-in (see the module's docstring); ``car_side``
+    is Jc in kg m^2 (infinite: the flywheel alone)."""
+    inertia = flywheel_kg_m2 if car_side == float("inf") else \
+        flywheel_kg_m2 * car_side / (flywheel_kg_m2 + car_side)
     t = np.asarray(trace["t_s"]) - trace.scenario.event_s
     slip = np.abs(np.asarray(trace["slip_rad_s"]))
     tc = np.asarray(trace["clutch_torque_nm"])
@@ -48,7 +65,7 @@ def budget(trace: Any, flywheel_kg_m2: float) -> dict[str, float]:
     t_max = float(t[k])
     window_s = RELOCK_S - t_max
     allowed = max(0.0, step_nm * HUMP_SHARE * window_s)
-    need = flywheel_kg_m2 * float(slip[k])
+    need = inertia * float(slip[k])
     floor = (100.0 * need / (step_nm * window_s)
              if window_s > 0.0 and step_nm > 0.0 else float("inf"))
     return {"step_nm": step_nm, "slip_max_rad_s": float(slip[k]), "t_max_s": t_max,
@@ -73,5 +90,6 @@ def floor_rows(selected: Sequence[robust.RobustCase], calibration: Any
                     **model)
         kpis = trace_kpis(trace)
         rows.append({"case": case.label, "hump_pct": kpis["hump_pct"],
-                     "relock_s": kpis["relock_s"], **budget(trace, flywheel)})
+                     "relock_s": kpis["relock_s"],
+                     **budget(trace, flywheel, car_side_kg_m2(calibration.vehicle, case.gear))})
     return rows

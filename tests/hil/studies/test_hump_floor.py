@@ -4,6 +4,7 @@ run that relocked in time humped at least its floor."""
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 
 from hil.params import build_calibration
 from hil.studies import robust
-from hil.studies.hump_floor import budget, floor_rows
+from hil.studies.hump_floor import budget, car_side_kg_m2, floor_rows
 
 DT = 0.001
 
@@ -39,6 +40,18 @@ def test_the_floor_spends_the_momentum_from_the_slips_peak_by_the_relock_target(
     assert b["floor_pct"] == pytest.approx(100 * 3.4 / (60 * 1.25), rel=2e-3)
     # the budget: 5 % of the step from the peak to 1.5 s
     assert b["ratio"] == pytest.approx(3.4 / (60 * 0.05 * 1.25), rel=2e-3)
+
+
+def test_the_cars_side_takes_its_share_of_the_closing():
+    """The excess also speeds up the car's side: the slip closes at E / J, J = If Jc /
+    (If + Jc). 1st gear's Jc is (2 x 1 + 1400 x 0.32^2) / 12.98^2 = 0.863 kg m^2."""
+    vehicle = build_calibration({}).vehicle
+    jc = car_side_kg_m2(vehicle, 1)
+    assert jc == pytest.approx((2.0 + 1400 * 0.32**2) / 12.98**2, rel=1e-3)
+    assert car_side_kg_m2(vehicle, 3) > car_side_kg_m2(vehicle, 2) > jc
+    alone, shared = (budget(_trace(20.0, 0.25, 60.0), 0.17, side) for side in (math.inf, jc))
+    assert shared["need_nm_s"] == pytest.approx(alone["need_nm_s"] * jc / (0.17 + jc))
+    assert shared["floor_pct"] < alone["floor_pct"]
 
 
 def test_a_slip_that_peaks_late_has_less_time_to_close():
