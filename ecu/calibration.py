@@ -32,6 +32,7 @@ from typing import Any
 from ecu.closing_constants import closing_constants
 from ecu.event_constants import event_constants
 from ecu.friction_constants import friction_constants
+from ecu.gear_cal import GearCal
 from ecu.gear_choices import feedforward_gears
 from ecu.limits import LIMITS, CalibrationError, check, check_choices
 from ecu.units import ACCEL_LSB, CLAMP_LSB_N, CNM, GAIN_LSB, GRADE_LSB_RAD, UNM, WHEEL_SUM_LSB_RAD_S
@@ -88,35 +89,6 @@ def desired_accel_gains(v: VehicleData, gear: int) -> tuple[float, float]:
     n = v.gear_ratios[gear]
     j = v.flywheel_inertia_kg_m2 * n * n + v.vehicle_inertia_kg_m2
     return n / j, -1.0 / j
-
-
-@dataclass(frozen=True)
-class GearCal:
-    """Per-gear constants."""
-
-    gear: int
-    gf_q16: int  # desired accel per engine torque: mrad/s^2 per cNm, Q16
-    gt_q16: int  # desired accel per load torque (positive; subtracted): mrad/s^2 per cNm, Q16
-    ifn_q8: int  # flywheel inertia torque If*n*y: uNm per mrad/s^2, Q8 (bumpless start)
-    # the gains' factor in this gear, Q8: while the clutch slips, the wheels see n*Tc over
-    # the same inertia in every gear, so the loop gain K*n/(Ic+It) is the same as in the
-    # lowest gear (where the paper tuned its gains) with K scaled by n_lowest/n (1.0 there)
-    gain_scale_q8: int = 256
-    # the slip-closing integral's factor, n/n_lowest (Q8), undoing gain_scale_q8 there: the
-    # slip's dynamics see the flywheel (If, the same in every gear), and an extra torque
-    # dTc lifts the car's acceleration by dTc/Tc of the step in any gear, so closing the
-    # slip wants the same torque, not the gear's gain
-    slip_scale_q8: int = 256
-    # the clutch torque per wheel acceleration while it slips, Ic/n: uNm per mrad/s^2, Q8
-    jwn_q8: int = 0  # (the feed-forward law's extra torque for a raised desired acceleration)
-    slip_target_q8: int = 256  # the micro-slip target's share here, Q8 (controller.slip_error)
-    slip_release_q8: int = 256  # its fall's rate re-engaging, a factor on slip_release_q16, Q8
-    control_cut_q8: int = 256  # the control phase's cuts here, Q8 (controller.control_steps_for)
-    # a tip-out's feed-forward start and ramp rate here, factors on the law's, Q8
-    tip_out_start_q8: int = 256
-    tip_out_ramp_q8: int = 256
-    # the re-engagement offset's share of its torque (jwn x du) in a planned closing, Q8
-    close_du_q8: int = 256
 
 
 @dataclass(frozen=True)
@@ -388,6 +360,7 @@ def _gear_table(v: VehicleData, gear_scaling: bool = False) -> tuple[GearCal, ..
     n_low = v.gear_ratios[min(v.gear_ratios)]
     for g in sorted(v.gear_ratios):
         gf, gt = desired_accel_gains(v, g)
+        jc = v.vehicle_inertia_kg_m2 / v.gear_ratios[g] ** 2  # the car's side through n
         gears.append(GearCal(
             gear=g,
             gf_q16=_q(gf * CNM / ACCEL_LSB, 16),
@@ -396,5 +369,6 @@ def _gear_table(v: VehicleData, gear_scaling: bool = False) -> tuple[GearCal, ..
             gain_scale_q8=_q(n_low / v.gear_ratios[g], 8) if gear_scaling else 256,
             slip_scale_q8=_q(v.gear_ratios[g] / n_low, 8) if gear_scaling else 256,
             jwn_q8=_q(v.vehicle_inertia_kg_m2 / v.gear_ratios[g] * ACCEL_LSB / UNM, 8),
+            close_j_q8=_q(jc / (v.flywheel_inertia_kg_m2 + jc), 8),
         ))
     return tuple(gears)

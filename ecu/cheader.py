@@ -69,6 +69,7 @@ GEAR_UNITS = {
     "slip_release_q8": "factor, Q8", "control_cut_q8": "factor, Q8",
     "tip_out_start_q8": "factor, Q8", "tip_out_ramp_q8": "factor, Q8",
     "close_du_q8": "factor, Q8",
+    "close_j_q8": "Jc / (If + Jc), Q8",
 }
 
 

@@ -24,6 +24,7 @@ from ecu.calibration import FORM_GAIN_AFTER, IDLE_LARGER, SCHEDULE_PAPER, Calibr
 from ecu.fixed import clamp, mul_shift_round, sat_s32
 from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
+from ecu.planned_closing import closing_plan
 
 __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_quick",
            "actuator_response", "clamp_command", "closing_plan", "closing_too_fast",
@@ -307,29 +308,6 @@ def actuator_quick(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
     it, so :attr:`Calibration.close_kp_quick_unm` applies."""
     return (cal.close_quick_q8 > 0 and moved_raw >= cal.servo_evidence_raw
             and moved_raw * 256 > lag_raw * cal.close_quick_q8)
-
-
-def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
-                 ) -> tuple[int, int]:
-    """The planned slip magnitude (slip LSB) ``steps`` into the re-engagement and its planned
-    fall (slip LSB per period, Q8): from ``from_raw`` at the entry to 0 after ``plan_steps``,
-    at a constant rate but for its rise over ``close_up_steps`` and its fall to 0 over
-    ``close_land_steps``. The clutch torque above the locked one that closes the slip at a
-    rate r is If*r, the hump: constant, it is the least that closes the slip in time."""
-    n = clamp(plan_steps, 1, 1 << 20)
-    land = clamp(cal.close_land_steps, 0, n)
-    up = clamp(cal.close_up_steps, 0, n - land)
-    start = clamp(from_raw, 0, 32767)
-    rate_q8 = start * 512 // (2 * n - land - up)  # the area under the rate is the slip
-    if steps >= n or steps < 0:
-        return 0, 0
-    if steps < up:
-        return clamp(start - (rate_q8 * steps * steps // (2 * up) >> 8), 0, start), \
-            rate_q8 * steps // up
-    if steps <= n - land:
-        return clamp(start - (rate_q8 * (2 * steps - up) // 2 >> 8), 0, start), rate_q8
-    left = n - steps
-    return clamp(rate_q8 * left * left // (2 * land) >> 8, 0, start), rate_q8 * left // land
 
 
 def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,

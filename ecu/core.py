@@ -32,7 +32,6 @@ from ecu.controller import (
     actuator_quick,
     actuator_response,
     clamp_command,
-    closing_plan,
     closing_too_fast,
     control_steps_for,
     corrected_torque,
@@ -70,6 +69,7 @@ from ecu.modes import (
     torque_follows,
     update_debounce,
 )
+from ecu.planned_closing import closing_plan, planned_excess_unm
 from ecu.ports import EcuInputs, EcuOutputs
 from ecu.signals import ACCEL_LIMIT, desired_accel, load_torque_cnm, measured_accel
 from ecu.state import EcuState, initial_state
@@ -338,8 +338,7 @@ def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> Ecu
                       w.clamp_raw >= cal.clamp_max_raw, w.tc_unm <= 0, cal)
     kp = cal.close_kp_quick_unm if actuator_quick(w.clamp_moved_raw, w.clamp_lag_raw, cal) \
         else cal.close_kp_unm
-    push = clamp(behind * kp + mul_shift_round(rate_q8, cal.friction_if_unm, 8),
-                 -TC_MAX_UNM, TC_MAX_UNM)
+    push = clamp(behind * kp + planned_excess_unm(rate_q8, s.gear, cal), -TC_MAX_UNM, TC_MAX_UNM)
     # the gear's share of the offset while the plan runs, all of it once the plan is over
     share = mul_shift_round(du, s.gear.close_du_q8, 8) if s.gear is not None and planned else du
     tc = corrected_torque(_feedforward(w, s, share, cal) + push, integ, k, cal)

@@ -39,6 +39,8 @@ def feedforward_gears(gears: tuple[GearCal, ...]) -> tuple[GearCal, ...]:
         # higher excess (T50 in 1st gear: 0.8 rad/s ahead, hump 5.95 %); S1 and S2 above
         # 1st gear lag the plan without it (relock 1.51-1.53 s); past the plan the core
         # takes all of it. On the matrix, from 1.0 / 1.0 / 1.0 (74 misses): 0 / 1.0 / 0.75
-        # 60, 0 / 1.0 / 0.5 60, 0 / 1.0 / 1.0 62, 0.25 / 1.0 / 0.75 65 (docs/ecu.md)
-        close_du_q8={1: 0, 2: 256}.get(g.gear, 192),
+        # 60, 0 / 1.0 / 0.5 60, 0 / 1.0 / 1.0 62, 0.25 / 1.0 / 0.75 65. With the excess
+        # on J, not If (GearCal.close_j_q8), 1st gear's slip runs ahead less: 0.25 / 1.0 /
+        # 0.75 58, 0 / 1.0 / 0.75 59, 0.125 or 0.375 / 1.0 / 0.75 59 (docs/ecu.md)
+        close_du_q8={1: 64, 2: 256}.get(g.gear, 192),
     ) for g in gears)

@@ -19,6 +19,7 @@ from ecu.reference_phase import (
     feedforward_along,
     feedforward_ramp,
     feedforward_start,
+    gear_factors,
     idle_torque_nm,
     lock_confirmed,
     planned_push,
@@ -71,6 +72,7 @@ class ReferenceEcu:
     gear_scale: float = 1.0  # the engaged gear's gain factor
     slip_scale: float = 1.0  # ... and its slip-closing factor
     du_share: float = 1.0  # ... and the re-engagement offset's share in a planned closing
+    j_share: float = 1.0  # ... and the slip's inertia over If
     ff_start: float = 0.0  # feed-forward law: N m its ramp starts from
     gear_raw: int = 0
     slip_raw: int = 0  # this period's
@@ -226,9 +228,7 @@ class ReferenceEcu:
         ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
         g = self._gains(x.gear_raw) if x.trans_ok else None
         gear = c.gear(x.gear_raw) if x.trans_ok else None
-        self.gear_scale = gear.gain_scale_q8 / 256.0 if gear is not None else 1.0
-        self.slip_scale = gear.slip_scale_q8 / 256.0 if gear is not None else 1.0
-        self.du_share = gear.close_du_q8 / 256.0 if gear is not None else 1.0
+        self.gear_scale, self.slip_scale, self.du_share, self.j_share = gear_factors(gear)
         self.gear_raw = x.gear_raw
         y, y_pre, tf, u, slip_raw = self._signals(x, ok)
         self._learn_friction(x, tf, slip_raw)
@@ -379,7 +379,7 @@ class ReferenceEcu:
         late = False  # a planned closing past its plan (controller.lock_confirmed)
         if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
             behind, push = planned_push(c, self.steps, self.event_steps, self.close_from, slip_raw,
-                                        self._quick_actuator())
+                                        self._quick_actuator(), self.j_share)
             late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
             share = 1.0 if late else self.du_share  # the offset's share while the plan runs

@@ -7,14 +7,14 @@ from __future__ import annotations
 
 import math
 
-from ecu.calibration import IDLE_LARGER, Calibration
+from ecu.calibration import IDLE_LARGER, Calibration, GearCal
 from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_OUT
 from ecu.units import SLIP_LSB_RAD_S, UNM
 
 __all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
-           "feedforward_ramp", "feedforward_start", "idle_torque_nm", "lock_confirmed",
-           "planned_push", "slip_push_nm"]
+           "feedforward_ramp", "feedforward_start", "gear_factors", "idle_torque_nm",
+           "lock_confirmed", "planned_push", "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -119,16 +119,16 @@ def closing_plan(cal: Calibration, steps: int, from_raw: float, plan_steps: int
 
 
 def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float,
-                 slip_raw: int, quick: bool) -> tuple[float, float]:
+                 slip_raw: int, quick: bool, j_share: float = 1.0) -> tuple[float, float]:
     """(how far the slip is behind the plan, slip LSB; the torque above the feed-forward's,
-    N m: close_kp per LSB behind, close_kp_quick with a ``quick`` actuator, plus If times
-    the planned rate)."""
+    N m: close_kp per LSB behind, close_kp_quick with a ``quick`` actuator, plus J times
+    the planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc))."""
     entry = event_steps - steps
     plan = max(cal.close_plan_steps - entry, cal.close_up_steps + cal.close_land_steps)
     planned, rate = closing_plan(cal, steps, from_raw, plan)
     behind = abs(slip_raw) - planned
     kp = cal.close_kp_quick_unm if quick else cal.close_kp_unm
-    return behind, (behind * kp + rate * cal.friction_if_unm) * UNM
+    return behind, (behind * kp + rate * cal.friction_if_unm * j_share) * UNM
 
 
 def lock_confirmed(cal: Calibration, lock_count: int, slip_raw: int, late: bool = False
@@ -139,3 +139,12 @@ def lock_confirmed(cal: Calibration, lock_count: int, slip_raw: int, late: bool 
         return False
     return cal.lock_settle_steps <= 0 or late or abs(slip_raw) <= cal.lock_exact_raw \
         or lock_count >= cal.lock_settle_steps
+
+
+def gear_factors(gear: GearCal | None) -> tuple[float, float, float, float]:
+    """The engaged gear's Q8 factors as floats (all 1.0 without a valid gear): the gains',
+    the slip-closing integral's, the offset's share in a planned closing, and J / If."""
+    if gear is None:
+        return 1.0, 1.0, 1.0, 1.0
+    return (gear.gain_scale_q8 / 256.0, gear.slip_scale_q8 / 256.0, gear.close_du_q8 / 256.0,
+            gear.close_j_q8 / 256.0)

@@ -806,6 +806,14 @@ static void store_closing(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
     w->ramping = lock_confirmed(s, cal, late) || (clamp_raw >= cal->clamp_max_raw);
 }
 
+/* planned_closing.planned_excess_unm: the torque above the locked one that closes the slip at
+ * rate_q8, If times the rate times the gear's J / If */
+static int64_t planned_excess(int64_t rate_q8, const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
+{
+    int64_t excess = mul_shift_round(rate_q8, cal->friction_if_unm, 8);
+    return (gear != NULL) ? mul_shift_round(excess, gear->close_j_q8, 8) : excess;
+}
+
 /* core._planned: a tip-in's planned closing (the caller then ramps to idle as it does) */
 static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int64_t k,
                             const ecu_cal_t *cal)
@@ -826,7 +834,7 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     integ = integrate(w->integ, slip_scaled(behind, s->gear), k,
                       w->clamp_raw >= cal->clamp_max_raw, w->tc_unm <= 0, cal);
     push = clamp((behind * (actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm)) +
-                     mul_shift_round(rate_q8, cal->friction_if_unm, 8),
+                     planned_excess(rate_q8, s->gear, cal),
                  -TC_MAX_UNM, TC_MAX_UNM);
     /* the gear's share of the re-engagement offset while the plan runs (core._planned) */
     share = ((s->gear != NULL) && (planned != 0)) ? mul_shift_round(du, s->gear->close_du_q8, 8)

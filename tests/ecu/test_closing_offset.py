@@ -1,8 +1,8 @@
 """A planned closing takes only its gear's share of the re-engagement offset's torque
 (:attr:`ecu.calibration.GearCal.close_du_q8`, ``jwn x du``): the plan already closes the slip
 in time, and in 1st gear the offset's constant push ran the slip ahead of the plan, so it
-relocked early with a higher excess, the hump. The unplanned closing (a tip-out) keeps the
-whole offset."""
+relocked early with a higher excess, the hump. 1st gear takes a quarter of it. The unplanned
+closing (a tip-out) keeps the whole offset."""
 
 from __future__ import annotations
 
@@ -25,14 +25,14 @@ def _with_share(cal: Calibration, gear: int, share_q8: int) -> Calibration:
     return cal.with_changes(gears=gears)
 
 
-def test_first_gear_takes_none_of_the_offset_and_the_paper_law_all():
-    assert FF.gear(1).close_du_q8 == 0 and FF.gear(2).close_du_q8 == 256
+def test_first_gear_takes_a_quarter_of_the_offset_and_the_paper_law_all():
+    assert FF.gear(1).close_du_q8 == 64 and FF.gear(2).close_du_q8 == 256
     assert all(g.close_du_q8 == 256 for g in calibrate(vehicle_data(default_params())).gears)
 
 
-def test_without_the_offset_first_gear_uses_its_time_and_humps_less():
-    """Measured on T50 in 1st gear: hump 4.74 % against 5.95 % with the whole offset, relock
-    1.46 s against 1.38 s, slip energy 358 J against 332 J."""
+def test_with_a_quarter_of_the_offset_first_gear_uses_its_time_and_humps_less():
+    """Measured on T50 in 1st gear: hump 4.57 % against 5.28 % with the whole offset, relock
+    1.47 s against 1.41 s, slip energy 362 J against 342 J."""
     t50 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, torque_to_nm=50.0)
     alone, pushed = (trace_kpis(run(t50, cal)) for cal in (FF, _with_share(FF, 1, 256)))
     assert alone["hump_pct"] < 5.0 < pushed["hump_pct"]

@@ -103,13 +103,14 @@ def test_the_clamp_scales_by_the_factor_less_its_deadband_within_full_clamp():
 def test_a_strong_clutch_on_the_plant_shunts_less_and_a_weak_one_wears_less():
     """S1 with the clutch's friction 15 % above and below the calibration's mu_c: learning
     it cuts the strong clutch's first peak (16.9 -> 6.9 % measured; 10.9 % without the hedge
-    of test_friction_hedge) and the weak one's slip energy (2.92 -> 1.43 kJ; before the
-    planned closing relocked the weak clutch in time, 4.0 -> 1.8 kJ), and leaves the nominal
-    clutch within 0.1 point of its first peak."""
+    of test_friction_hedge) and the weak one's slip energy (2.93 -> 1.48 kJ; 1.43 kJ before
+    the planned excess closed on J, whose slower closing slips longer; before the planned
+    closing relocked the weak clutch in time, 4.0 -> 1.8 kJ), and leaves the nominal clutch
+    within 0.1 point of its first peak."""
     learnt, fixed = ({mu: trace_kpis(run(S1, cal, mu_scale=mu)) for mu in (0.85, 1.0, 1.15)}
                      for cal in (FF, OFF))
     assert fixed[1.15]["shunt_pct"] > 14.0 and learnt[1.15]["shunt_pct"] < 12.0
-    assert learnt[0.85]["slip_energy_j"] < 0.5 * fixed[0.85]["slip_energy_j"]
+    assert learnt[0.85]["slip_energy_j"] < 0.55 * fixed[0.85]["slip_energy_j"]
     assert learnt[0.85]["relock_s"] < 2.0
     assert learnt[1.0]["shunt_pct"] == pytest.approx(fixed[1.0]["shunt_pct"], abs=0.3)
 

@@ -1,0 +1,49 @@
+"""A tip-in's planned closing (:mod:`ecu.closing_constants` says why each constant): the slip
+planned from its value entering the re-engagement to 0 by the relock target, and the torque
+that follows the plan.
+
+The torque above the locked one that closes the slip at a rate r is J r, J = If Jc / (If + Jc)
+(Jc the car's side through the gear's ratio): the excess slows the engine and speeds up the
+car. Constant, it is the least excess that closes the slip in time (the hump's floor,
+``hil/studies/hump_floor.py``)."""
+
+from __future__ import annotations
+
+from ecu.calibration import Calibration, GearCal
+from ecu.fixed import clamp, mul_shift_round
+
+__all__ = ["closing_plan", "planned_excess_unm"]
+
+
+def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
+                 ) -> tuple[int, int]:
+    """The planned slip magnitude (slip LSB) ``steps`` into the re-engagement and its planned
+    fall (slip LSB per period, Q8): from ``from_raw`` at the entry to 0 after ``plan_steps``,
+    at a constant rate but for its rise over ``close_up_steps`` and its fall to 0 over
+    ``close_land_steps``. The clutch torque above the locked one that closes the slip at a
+    rate r is If*r, the hump: constant, it is the least that closes the slip in time."""
+    n = clamp(plan_steps, 1, 1 << 20)
+    land = clamp(cal.close_land_steps, 0, n)
+    up = clamp(cal.close_up_steps, 0, n - land)
+    start = clamp(from_raw, 0, 32767)
+    rate_q8 = start * 512 // (2 * n - land - up)  # the area under the rate is the slip
+    if steps >= n or steps < 0:
+        return 0, 0
+    if steps < up:
+        return clamp(start - (rate_q8 * steps * steps // (2 * up) >> 8), 0, start), \
+            rate_q8 * steps // up
+    if steps <= n - land:
+        return clamp(start - (rate_q8 * (2 * steps - up) // 2 >> 8), 0, start), rate_q8
+    left = n - steps
+    return clamp(rate_q8 * left * left // (2 * land) >> 8, 0, start), rate_q8 * left // land
+
+
+def planned_excess_unm(rate_q8: int, gear: GearCal | None, cal: Calibration) -> int:
+    """The torque above the locked one (uNm) that closes the slip at ``rate_q8`` (slip LSB
+    per period, Q8): ``friction_if_unm`` (If) times the rate times the gear's
+    :attr:`GearCal.close_j_q8` (J / If; If alone without a gear). With If alone 1st gear's
+    slip ran ahead of its plan (J is 16 % below If there) and the plan's P-term pulled back
+    late, so the excess fell through the closing and the hump came early."""
+    excess = mul_shift_round(rate_q8, cal.friction_if_unm, 8)
+    return mul_shift_round(excess, gear.close_j_q8, 8) if gear is not None else excess
+
