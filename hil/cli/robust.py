@@ -62,10 +62,12 @@ def run(args: argparse.Namespace) -> int:
     summary = robust.summary(results, args.calibration, args.param)
     from hil.studies.release_bound import bound_rows  # the slow-actuator tip-outs' floor
 
-    summary["release_oracle"] = bound_rows(selected, {c["case"]: c for c in summary["cases"]})
-    from hil.studies.hump_floor import floor_rows  # what the nominal tip-ins' slip allows
+    summary["release_oracle"] = bound_rows(selected, {c["case"]: c for c in summary["cases"]},
+                                           cal)
+    from hil.studies.hump_floor import floor_rows  # what the tip-ins' slip allows
 
-    summary["hump_floor"] = floor_rows(selected, cal)
+    summary["hump_floor"] = floor_rows(selected, cal, {m["case"] for m in summary["misses"]
+                                                       if m["kpi"] == "hump_pct"})
     if args.out:
         write_report(Path(args.out), summary, "hil " + " ".join(sys.argv[1:]))
     if args.json:

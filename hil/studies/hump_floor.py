@@ -24,7 +24,7 @@ not fit).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from typing import Any
 
 import numpy as np
@@ -50,11 +50,12 @@ def car_side_kg_m2(vehicle: dict[str, Any], gear: int) -> float:
     return wheels / (n * n)
 
 
-def budget(trace: Any, flywheel_kg_m2: float, car_side: float = float("inf")
-           ) -> dict[str, float]:
+def budget(trace: Any, flywheel_kg_m2: float, car_side: float = float("inf"),
+           relock_s: float | None = None) -> dict[str, Any]:
     """The momentum to spend (N m s), the budget the targets leave, their ratio and the
     floor (% of the step) for one recorded tip-in (see the module's docstring); ``car_side``
-    is Jc in kg m^2 (infinite: the flywheel alone)."""
+    is Jc in kg m^2 (infinite: the flywheel alone). ``floor_at_relock_pct``: the floor by
+    ``relock_s`` (the run's own relock) instead of the target (None without one)."""
     inertia = flywheel_kg_m2 if car_side == float("inf") else \
         flywheel_kg_m2 * car_side / (flywheel_kg_m2 + car_side)
     t = np.asarray(trace["t_s"]) - trace.scenario.event_s
@@ -66,30 +67,39 @@ def budget(trace: Any, flywheel_kg_m2: float, car_side: float = float("inf")
     window_s = RELOCK_S - t_max
     allowed = max(0.0, step_nm * HUMP_SHARE * window_s)
     need = inertia * float(slip[k])
-    floor = (100.0 * need / (step_nm * window_s)
-             if window_s > 0.0 and step_nm > 0.0 else float("inf"))
     return {"step_nm": step_nm, "slip_max_rad_s": float(slip[k]), "t_max_s": t_max,
-            "need_nm_s": need, "budget_nm_s": allowed, "floor_pct": floor,
+            "need_nm_s": need, "budget_nm_s": allowed,
+            "floor_pct": _floor_pct(need, step_nm, window_s),
+            "floor_at_relock_pct": None if relock_s is None else
+            _floor_pct(need, step_nm, relock_s - t_max),
             "ratio": need / allowed if allowed > 0.0 else float("inf")}
 
 
-def floor_rows(selected: Sequence[robust.RobustCase], calibration: Any
-               ) -> list[dict[str, Any]]:
-    """Per nominal tip-in among ``selected`` (run in process with ``calibration``): its
-    hump, relock and floor."""
+def _floor_pct(need_nm_s: float, step_nm: float, window_s: float) -> float:
+    """The constant excess that spends ``need_nm_s`` in ``window_s``, % of the step."""
+    return (100.0 * need_nm_s / (step_nm * window_s)
+            if window_s > 0.0 and step_nm > 0.0 else float("inf"))
+
+
+def floor_rows(selected: Sequence[robust.RobustCase], calibration: Any,
+               missed: Collection[str] = ()) -> list[dict[str, Any]]:
+    """Per nominal tip-in among ``selected``, and per tip-in whose label is in ``missed``
+    (run in process with ``calibration``): its hump, relock and floors."""
     from hil.params import parse_params, scenario_with
     from hil.rig.mil import run
 
     flywheel = float(calibration.vehicle["flywheel_inertia_kg_m2"])
     rows = []
     for case in selected:
-        if case.perturbation != "nominal" or case.scenario == "S3":
+        if case.scenario == "S3" or (case.perturbation != "nominal"
+                                     and case.label not in missed):
             continue
         scen, model, _ = parse_params(case.params())
         trace = run(scenario_with(robust.SCENARIOS[case.scenario][0], scen), calibration,
                     **model)
         kpis = trace_kpis(trace)
         rows.append({"case": case.label, "hump_pct": kpis["hump_pct"],
-                     "relock_s": kpis["relock_s"],
-                     **budget(trace, flywheel, car_side_kg_m2(calibration.vehicle, case.gear))})
+                     "relock_s": kpis["relock_s"], "nominal": case.perturbation == "nominal",
+                     **budget(trace, flywheel, car_side_kg_m2(calibration.vehicle, case.gear),
+                              kpis["relock_s"])})
     return rows

@@ -35,8 +35,8 @@ from hil.studies.robust import SCENARIOS, RobustCase
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
-__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "WEAKEST", "OracleResult", "bound_rows", "oracle_tip_out",
-           "slow_tip_outs"]
+__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "WEAKEST", "OracleResult", "bound_rows", "detection_s",
+           "oracle_tip_out", "slow_tip_outs"]
 
 #: the oracle's clamp above the engine torque's static capacity before the event: 2 %, the
 #: least that keeps a steady clutch locked through the plant's own torque ripple
@@ -106,15 +106,34 @@ def slow_tip_outs(selected: Sequence[RobustCase], min_tau_s: float = 0.05
     return out
 
 
-def bound_rows(selected: Sequence[RobustCase], shipped: dict[str, dict[str, Any]]
-               ) -> list[dict[str, Any]]:
-    """Per slow-actuator tip-out: the shipped calibration's first peak, the oracle's and the
-    blind oracle's (the idle clamp of an ECU that does not know the friction)."""
+def detection_s(case: RobustCase, calibration: Any) -> float:
+    """How long after the pedal moved ``calibration``'s ECU first reports TIP_OUT in ``case``
+    (s; its in-process run, the case's input delay included)."""
+    from ecu.modes import TIP_OUT
+    from hil.params import scenario_with
+    from hil.rig.mil import run
+
+    scen, model, _ = parse_params(case.params())
+    scenario = scenario_with(SCENARIOS[case.scenario][0], scen)
+    trace = run(scenario, calibration, **model)
+    seen = np.flatnonzero(np.asarray(trace["ecu_mode"]) == TIP_OUT)
+    return float(trace["t_s"][seen[0]] - scenario.event_s) if seen.size else float("inf")
+
+
+def bound_rows(selected: Sequence[RobustCase], shipped: dict[str, dict[str, Any]],
+               calibration: Any = None) -> list[dict[str, Any]]:
+    """Per slow-actuator tip-out: the shipped calibration's first peak, the oracle's, the
+    blind oracle's (the idle clamp of an ECU that does not know the friction) and, with
+    ``calibration``, the blind oracle's started when that ECU detects the tip-out."""
     rows = []
     for case in slow_tip_outs(selected):
         oracle = oracle_tip_out(case)
-        rows.append({"case": case.label, "shipped_shunt_pct": shipped[case.label]["shunt_pct"],
-                     "oracle_shunt_pct": oracle.shunt_pct,
-                     "oracle_locked_s": oracle.locked_s,
-                     "blind_oracle_shunt_pct": oracle_tip_out(case, blind=True).shunt_pct})
+        row = {"case": case.label, "shipped_shunt_pct": shipped[case.label]["shunt_pct"],
+               "oracle_shunt_pct": oracle.shunt_pct, "oracle_locked_s": oracle.locked_s,
+               "blind_oracle_shunt_pct": oracle_tip_out(case, blind=True).shunt_pct}
+        if calibration is not None:
+            row["detect_s"] = detect = detection_s(case, calibration)
+            row["late_blind_oracle_shunt_pct"] = oracle_tip_out(
+                case, blind=True, detect_s=detect).shunt_pct
+        rows.append(row)
     return rows

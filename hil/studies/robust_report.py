@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from hil.analysis.html_index import write_index
+from hil.studies.miss_bounds import classify, counts
 from hil.studies.provenance import header
 from hil.studies.robust import GEARS, KPIS, LIMITS, PERTURBATIONS, SCENARIOS
 
@@ -45,6 +46,7 @@ def write_report(out: Path, summary: dict[str, Any], command: str) -> None:
               "|---|---|---|---|"]
     for kpi, w in summary["worst"].items():
         lines.append(f"| `{kpi}` | {_fmt(w['value'])} | {w['case']} | `{w['replay']}` |")
+    lines += _bounds_section(summary)
     lines += _oracle_section(summary.get("release_oracle", []))
     lines += _floor_section(summary.get("hump_floor", []))
     lines += ["", "![heat-map](heatmap.png)", "", "## Every case", "",
@@ -54,6 +56,33 @@ def write_report(out: Path, summary: dict[str, Any], command: str) -> None:
         lines.append(f"| {row['case']} | " + " | ".join(_fmt(row[k]) for k in KPIS) + " |")
     (out / "README.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     write_index(out, "Robustness benchmark")
+
+
+def _bounds_section(summary: dict[str, Any]) -> list[str]:
+    """Every miss against its bound (hil/studies/miss_bounds.py)."""
+    if not summary["misses"] or "hump_floor" not in summary:
+        return []
+    rows = classify(summary)
+    n = counts(rows)
+    lines = ["", "## The misses against their bounds", "",
+             f"{n['out_of_reach']} of the {n['misses']} misses are out of reach of their "
+             f"bound: the bound itself misses the target. {n['controller']} are the "
+             "controller's: no bound, or one that meets the target. The hump's bound is the "
+             "floor of the ECU's slip by the ECU's own relock: it takes both as given, and a "
+             "smaller slip (a larger first peak) or a later relock (a perturbed case may "
+             "take 2.5 s) could do better. The slow tip-out's is the blind release oracle "
+             "started when the ECU detected the tip-out: what is above it is the "
+             "controller's even where the bound misses too (the two sections below; "
+             "`hil/studies/miss_bounds.py`).", "",
+             "| KPI | case | value | target | bound | value minus bound | bound from | "
+             "out of reach |", "|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["kpi"], not r["out_of_reach"], r["case"])):
+        bound, gap = ("-", "-") if r["bound"] is None or r["value"] is None else (
+            f"{r['bound']:.2f}", f"{r['value'] - r['bound']:+.2f}")
+        lines.append(f"| `{r['kpi']}` | {r['case']} | {_fmt(r['value'])} | {r['limit']:g} | "
+                     f"{bound} | {gap} | {r['bound_from']} | "
+                     f"{'yes' if r['out_of_reach'] else 'no'} |")
+    return lines
 
 
 def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
@@ -71,22 +100,27 @@ def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
              "ECU's is the controller's (it is not a proven floor: the ECU matches it within "
              "0.1 point in places). The blind oracle holds, before the event, the clamp an "
              "ECU that does not know the friction must hold (a clutch 15 % weaker than "
-             "calibrated kept locked on the engine torque).", "",
+             "calibrated kept locked on the engine torque); started late, it starts its "
+             "release when the ECU detected the tip-out (the task period's sampling of the "
+             "pedal): the ECU's handicaps, no others.", "",
              "| case | ECU first peak % | oracle first peak % | oracle locked for ms | "
-             "ECU minus oracle, points | blind oracle first peak % |", "|---|---|---|---|---|---|"]
+             "ECU minus oracle, points | blind oracle first peak % | ECU detects after ms | "
+             "blind oracle started then, first peak % |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         ecu, oracle = r["shipped_shunt_pct"], r["oracle_shunt_pct"]
         gap = "-" if ecu is None else f"{ecu - oracle:+.1f}"
         locked = r["oracle_locked_s"]
+        late = ((f"{r['detect_s'] * 1e3:.0f} | {r['late_blind_oracle_shunt_pct']:.3g}")
+                if "detect_s" in r else "- | -")
         lines.append(f"| {r['case']} | {_fmt(ecu)} | {oracle:.3g} | "
                      f"{'never slipped' if locked is None else f'{locked * 1e3:.0f}'} | {gap} | "
-                     f"{r['blind_oracle_shunt_pct']:.3g} |")
+                     f"{r['blind_oracle_shunt_pct']:.3g} | {late} |")
     return lines
 
 
 def _floor_section(rows: list[dict[str, Any]]) -> list[str]:
-    """The nominal tip-ins' humps against the least hump a closing of their slip could give
-    (hil/studies/hump_floor.py)."""
+    """The nominal tip-ins' humps, and the missed ones', against the least hump a closing of
+    their slip could give (hil/studies/hump_floor.py)."""
     if not rows:
         return []
     lines = ["", "## Re-engagement humps against the floor of their slip", "",
@@ -96,11 +130,15 @@ def _floor_section(rows: list[dict[str, Any]]) -> list[str]:
              "from the slip's peak to the 1.5 s relock "
              "(`hil/studies/hump_floor.py`; an estimate, the torque's share taken as the "
              "acceleration's). A floor above the 5 % target: no closing of that slip meets "
-             "both; below it, the gap is the closing's shape.", "",
-             "| case | hump % | floor % | largest slip rad/s at s | relock s |",
-             "|---|---|---|---|---|"]
-    for r in rows:
+             "both; below it, the gap is the closing's shape. The floor by its relock "
+             "spends it by when the ECU relocked instead. The nominal tip-ins, then every "
+             "tip-in that misses the hump.", "",
+             "| case | hump % | floor % | floor by its relock % | largest slip rad/s at s | "
+             "relock s |", "|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: not r.get("nominal", True)):
+        own = r.get("floor_at_relock_pct")
         lines.append(f"| {r['case']} | {_fmt(r['hump_pct'])} | {r['floor_pct']:.3g} | "
+                     f"{'-' if own is None else f'{own:.3g}'} | "
                      f"{r['slip_max_rad_s']:.3g} at {r['t_max_s']:.2f} | "
                      f"{_fmt(r['relock_s'])} |")
     return lines

@@ -1,0 +1,60 @@
+"""Each benchmark miss against the bound the benchmark computes for it: out of reach, or the
+controller's.
+
+Two bounds, each from its own module, each with what it assumes:
+
+* a tip-in's hump against the floor of its slip by its own relock
+  (:mod:`hil.studies.hump_floor`, ``floor_at_relock_pct``): the least constant excess that
+  spends the slip's momentum between its peak and when the ECU relocked. Above the target,
+  no closing of that slip relocking then meets it: only a smaller slip (a larger first peak)
+  or a later relock could. It takes the ECU's slip and relock as given;
+* a slow-actuator tip-out's first peak (and its overshoot, the same peak) against the blind
+  release oracle started when the ECU detected the tip-out
+  (:mod:`hil.studies.release_bound`, ``late_blind_oracle_shunt_pct``): the actuator's
+  fastest release from the clamp an ECU that does not know the friction must hold, with the
+  ECU's own detection delay. Above the target, no release with that idle clamp and that
+  detection meets it.
+
+A miss with neither bound, or whose bound meets the target, is the controller's.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["TIP_OUT_KPIS", "classify", "counts"]
+
+#: the KPIs a tip-out's first peak sets (its overshoot is that peak)
+TIP_OUT_KPIS = ("shunt_pct", "overshoot_pct")
+
+
+def _bound(miss: dict[str, Any], floors: dict[str, dict[str, Any]],
+           releases: dict[str, dict[str, Any]]) -> tuple[float | None, str]:
+    """The miss's bound (same unit as its value; None: none) and where it comes from."""
+    if miss["kpi"] == "hump_pct" and miss["case"] in floors:
+        return floors[miss["case"]].get("floor_at_relock_pct"), "hump floor by its relock"
+    release = releases.get(miss["case"], {})
+    if miss["kpi"] in TIP_OUT_KPIS and "late_blind_oracle_shunt_pct" in release:
+        return release["late_blind_oracle_shunt_pct"], "blind release oracle, ECU's detection"
+    return None, "-"
+
+
+def classify(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every miss of ``summary`` (:func:`hil.studies.robust.summary` with the report's
+    ``hump_floor`` and ``release_oracle`` rows) with its bound, the bound's source and
+    whether the bound itself misses the target (``out_of_reach``)."""
+    floors = {r["case"]: r for r in summary.get("hump_floor", [])}
+    releases = {r["case"]: r for r in summary.get("release_oracle", [])}
+    out = []
+    for miss in summary["misses"]:
+        bound, source = _bound(miss, floors, releases)
+        out.append({**miss, "bound": bound, "bound_from": source,
+                    "out_of_reach": bound is not None and bound > miss["limit"]})
+    return out
+
+
+def counts(classified: list[dict[str, Any]]) -> dict[str, int]:
+    """How many misses are out of reach of their bound, and how many are the controller's."""
+    reach = sum(1 for m in classified if m["out_of_reach"])
+    return {"misses": len(classified), "out_of_reach": reach,
+            "controller": len(classified) - reach}

@@ -1,0 +1,76 @@
+"""Each benchmark miss against its bound (:mod:`hil.studies.miss_bounds`): out of reach when
+the bound itself misses the target, else the controller's; and the two bounds' new readings
+(the hump floor by the ECU's own relock, the blind release oracle started at the ECU's
+detection)."""
+
+from __future__ import annotations
+
+import pytest
+
+from hil.params import build_calibration
+from hil.studies import robust
+from hil.studies.hump_floor import budget, floor_rows
+from hil.studies.miss_bounds import classify, counts
+from hil.studies.release_bound import detection_s, oracle_tip_out
+from tests.hil.studies.test_hump_floor import _trace
+
+
+def _summary(misses, floors=(), releases=()):
+    return {"misses": list(misses), "hump_floor": list(floors),
+            "release_oracle": list(releases)}
+
+
+def _miss(kpi, case, value, limit):
+    return {"kpi": kpi, "case": case, "value": value, "limit": limit, "what": kpi}
+
+
+def test_a_hump_whose_floor_by_its_relock_misses_too_is_out_of_reach():
+    rows = classify(_summary(
+        [_miss("hump_pct", "S2/g1/nominal", 6.4, 5.0), _miss("hump_pct", "T50/g1/gross", 5.1, 5.0)],
+        [{"case": "S2/g1/nominal", "floor_at_relock_pct": 5.9},
+         {"case": "T50/g1/gross", "floor_at_relock_pct": 4.3}]))
+    assert [(r["case"], r["bound"], r["out_of_reach"]) for r in rows] == [
+        ("S2/g1/nominal", 5.9, True), ("T50/g1/gross", 4.3, False)]
+    assert counts(rows) == {"misses": 2, "out_of_reach": 1, "controller": 1}
+
+
+def test_a_slow_tip_outs_peak_is_bounded_by_the_late_blind_oracle_and_others_by_nothing():
+    release = {"case": "S3/g2/lag-100ms", "late_blind_oracle_shunt_pct": 10.5}
+    rows = classify(_summary(
+        [_miss("shunt_pct", "S3/g2/lag-100ms", 10.5, 8.0),
+         _miss("overshoot_pct", "S3/g2/lag-100ms", 10.5, 5.0),
+         _miss("hump_pct", "S3/g2/lag-100ms", 6.0, 5.0),  # a tip-out's hump: no bound
+         _miss("shunt_pct", "S2/g1/mu+15%", 8.4, 8.0)],  # a tip-in's first peak: none
+        releases=[release]))
+    assert [r["out_of_reach"] for r in rows] == [True, True, False, False]
+    assert [r["bound"] for r in rows] == [10.5, 10.5, None, None]
+
+
+def test_an_oracle_row_without_the_ecus_detection_bounds_nothing():
+    rows = classify(_summary([_miss("shunt_pct", "S3/g1/lag-100ms", 25.0, 8.0)],
+                             releases=[{"case": "S3/g1/lag-100ms", "oracle_shunt_pct": 12.6}]))
+    assert rows[0]["bound"] is None and not rows[0]["out_of_reach"]
+
+
+def test_the_floor_by_a_later_relock_is_lower_and_by_the_target_the_same():
+    trace = _trace(20.0, 0.25, 60.0)
+    by_target, later = (budget(trace, 0.17, relock_s=r) for r in (1.5, 2.0))
+    assert by_target["floor_at_relock_pct"] == pytest.approx(by_target["floor_pct"])
+    assert later["floor_at_relock_pct"] == pytest.approx(by_target["floor_pct"] * 1.25 / 1.75)
+    assert budget(trace, 0.17)["floor_at_relock_pct"] is None
+
+
+def test_the_floor_rows_take_the_missed_perturbed_tip_ins_too():
+    selected = robust.cases(["T50", "S3"], [1], ["nominal", "gross", "curb"])
+    rows = floor_rows(selected, build_calibration({}), missed={"T50/g1/gross", "S3/g1/curb"})
+    assert [(r["case"], r["nominal"]) for r in rows] == [("T50/g1/nominal", True),
+                                                          ("T50/g1/gross", False)]
+    assert all(r["floor_at_relock_pct"] is not None for r in rows)
+
+
+def test_the_ecu_detects_a_tip_out_within_two_periods_and_a_later_start_cannot_help():
+    case = robust.RobustCase("S3", 1, "lag-100ms")
+    detect = detection_s(case, build_calibration({}))
+    assert 0.0 < detect <= 0.020
+    blind = oracle_tip_out(case, blind=True).shunt_pct
+    assert oracle_tip_out(case, blind=True, detect_s=detect).shunt_pct >= blind
