@@ -13,30 +13,20 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
-from ecu.modes import TIP_OUT
 from hil.analysis.kpi import trace_kpis
 from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig.mil import run
-from hil.studies.release_bound import oracle_tip_out
+from hil.studies.release_bound import ecu_handicaps, oracle_tip_out
 from hil.studies.robust import SCENARIOS, RobustCase
-from plant.params import default_params
+
+CAL = build_calibration({})
 
 
-def _ecu(case: RobustCase) -> tuple[float, float, float]:
-    """The ECU's first peak %, its idle clamp over the engine torque's capacity, and its
-    detection delay (s), from the shipped calibration's in-process run."""
+def _ecu_shunt_pct(case: RobustCase) -> float:
+    """The shipped calibration's first peak in ``case`` (its in-process run)."""
     scen, model, _ = parse_params(case.params())
-    scenario = scenario_with(SCENARIOS[case.scenario][0], scen)
-    tr = run(scenario, build_calibration({}), **model)
-    p = default_params()
-    per_nm = 1.0 / (p.mu_stick * model.get("mu_scale", 1.0) * p.clutch_radius_m)
-    t = tr["t_s"]
-    k = int(np.searchsorted(t, scenario.event_s))
-    factor = float(tr["clamp_force_n"][k] / (abs(tr["engine_torque_nm"][k]) * per_nm))
-    detect = float(t[np.flatnonzero(tr["ecu_mode"] == TIP_OUT)[0]] - scenario.event_s)
-    return float(trace_kpis(tr)["shunt_pct"]), factor, detect
+    return float(trace_kpis(run(scenario_with(SCENARIOS[case.scenario][0], scen), CAL,
+                                **model))["shunt_pct"])
 
 
 def main() -> None:
@@ -48,7 +38,8 @@ def main() -> None:
     for perturbation in ("lag-50ms", "lag-100ms"):
         for gear in args.gears:
             case = RobustCase("S3", gear, perturbation)
-            ecu, factor, detect = _ecu(case)
+            ecu = _ecu_shunt_pct(case)
+            detect, factor = ecu_handicaps(case, CAL)
             cells = [oracle_tip_out(case, detect_s=d, idle_factor=f).shunt_pct
                      for d, f in ((0.0, None), (detect, None), (0.0, factor), (detect, factor))]
             print(f"{case.label:18s} oracle {cells[0]:5.1f} | +{detect * 1e3:.0f} ms "

@@ -8,12 +8,13 @@ Two bounds, each from its own module, each with what it assumes:
   spends the slip's momentum between its peak and when the ECU relocked. Above the target,
   no closing of that slip relocking then meets it: only a smaller slip (a larger first peak)
   or a later relock could. It takes the ECU's slip and relock as given;
-* a slow-actuator tip-out's first peak (and its overshoot, the same peak) against the blind
-  release oracle started when the ECU detected the tip-out
-  (:mod:`hil.studies.release_bound`, ``late_blind_oracle_shunt_pct``): the actuator's
-  fastest release from the clamp an ECU that does not know the friction must hold, with the
-  ECU's own detection delay. Above the target, no release with that idle clamp and that
-  detection meets it.
+* a slow-actuator tip-out's first peak (and its overshoot, the same peak) against the
+  release oracle (:mod:`hil.studies.release_bound`, ``oracle_shunt_pct``): it knows the
+  plant, holds the clamp 2 % above the engine torque's capacity and drives the actuator at
+  its fastest from the instant the pedal moves. Above the target, no release with that
+  actuator meets it from a clamp that keeps the clutch locked before the event (2 %: the
+  plant's own torque ripple), whatever it knows. (The oracle given the ECU's own detection and idle
+  clamp is no bound: the ECU holds less than a blind clamp, and beats it in places.)
 
 A miss with neither bound, or whose bound meets the target, is the controller's.
 """
@@ -34,8 +35,8 @@ def _bound(miss: dict[str, Any], floors: dict[str, dict[str, Any]],
     if miss["kpi"] == "hump_pct" and miss["case"] in floors:
         return floors[miss["case"]].get("floor_at_relock_pct"), "hump floor by its relock"
     release = releases.get(miss["case"], {})
-    if miss["kpi"] in TIP_OUT_KPIS and "late_blind_oracle_shunt_pct" in release:
-        return release["late_blind_oracle_shunt_pct"], "blind release oracle, ECU's detection"
+    if miss["kpi"] in TIP_OUT_KPIS and "oracle_shunt_pct" in release:
+        return release["oracle_shunt_pct"], "release oracle"
     return None, "-"
 
 

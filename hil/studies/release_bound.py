@@ -32,10 +32,11 @@ import numpy as np
 from hil.analysis.kpi import compute_kpis
 from hil.params import parse_params
 from hil.studies.robust import SCENARIOS, RobustCase
+from plant.params import default_params
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
-__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "WEAKEST", "OracleResult", "bound_rows", "detection_s",
+__all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "WEAKEST", "OracleResult", "bound_rows", "ecu_handicaps",
            "oracle_tip_out", "slow_tip_outs"]
 
 #: the oracle's clamp above the engine torque's static capacity before the event: 2 %, the
@@ -106,9 +107,11 @@ def slow_tip_outs(selected: Sequence[RobustCase], min_tau_s: float = 0.05
     return out
 
 
-def detection_s(case: RobustCase, calibration: Any) -> float:
-    """How long after the pedal moved ``calibration``'s ECU first reports TIP_OUT in ``case``
-    (s; its in-process run, the case's input delay included)."""
+def ecu_handicaps(case: RobustCase, calibration: Any) -> tuple[float, float]:
+    """What ``calibration``'s ECU starts a tip-out with in ``case`` (its in-process run, the
+    case's input delay included): how long after the pedal moved it first reports TIP_OUT
+    (s), and its clamp at the pedal over the capacity the engine torque needs at the true
+    friction (its idle clamp's factor)."""
     from ecu.modes import TIP_OUT
     from hil.params import scenario_with
     from hil.rig.mil import run
@@ -116,15 +119,22 @@ def detection_s(case: RobustCase, calibration: Any) -> float:
     scen, model, _ = parse_params(case.params())
     scenario = scenario_with(SCENARIOS[case.scenario][0], scen)
     trace = run(scenario, calibration, **model)
+    t = np.asarray(trace["t_s"])
     seen = np.flatnonzero(np.asarray(trace["ecu_mode"]) == TIP_OUT)
-    return float(trace["t_s"][seen[0]] - scenario.event_s) if seen.size else float("inf")
+    detect = float(t[seen[0]] - scenario.event_s) if seen.size else float("inf")
+    p = default_params()
+    per_nm = 1.0 / (p.mu_stick * model.get("mu_scale", 1.0) * p.clutch_radius_m)
+    k = int(np.searchsorted(t, scenario.event_s))
+    factor = float(trace["clamp_force_n"][k] / (abs(trace["engine_torque_nm"][k]) * per_nm))
+    return detect, factor
 
 
 def bound_rows(selected: Sequence[RobustCase], shipped: dict[str, dict[str, Any]],
                calibration: Any = None) -> list[dict[str, Any]]:
     """Per slow-actuator tip-out: the shipped calibration's first peak, the oracle's, the
     blind oracle's (the idle clamp of an ECU that does not know the friction) and, with
-    ``calibration``, the blind oracle's started when that ECU detects the tip-out."""
+    ``calibration``, the oracle's given that ECU's handicaps (:func:`ecu_handicaps`: it
+    starts when the ECU detected the tip-out, from the ECU's idle clamp)."""
     rows = []
     for case in slow_tip_outs(selected):
         oracle = oracle_tip_out(case)
@@ -132,8 +142,9 @@ def bound_rows(selected: Sequence[RobustCase], shipped: dict[str, dict[str, Any]
                "oracle_shunt_pct": oracle.shunt_pct, "oracle_locked_s": oracle.locked_s,
                "blind_oracle_shunt_pct": oracle_tip_out(case, blind=True).shunt_pct}
         if calibration is not None:
-            row["detect_s"] = detect = detection_s(case, calibration)
-            row["late_blind_oracle_shunt_pct"] = oracle_tip_out(
-                case, blind=True, detect_s=detect).shunt_pct
+            detect, factor = ecu_handicaps(case, calibration)
+            row.update(detect_s=detect, idle_factor=factor,
+                       handicapped_oracle_shunt_pct=oracle_tip_out(
+                           case, detect_s=detect, idle_factor=factor).shunt_pct)
         rows.append(row)
     return rows

@@ -70,10 +70,11 @@ def _bounds_section(summary: dict[str, Any]) -> list[str]:
              "controller's: no bound, or one that meets the target. The hump's bound is the "
              "floor of the ECU's slip by the ECU's own relock: it takes both as given, and a "
              "smaller slip (a larger first peak) or a later relock (a perturbed case may "
-             "take 2.5 s) could do better. The slow tip-out's is the blind release oracle "
-             "started when the ECU detected the tip-out: what is above it is the "
-             "controller's even where the bound misses too (the two sections below; "
-             "`hil/studies/miss_bounds.py`).", "",
+             "take 2.5 s) could do better. The slow tip-out's is the release oracle, the "
+             "actuator's fastest release with no delay from a clamp 2 % above the engine "
+             "torque's capacity: what is above it is "
+             "the controller's (detection, idle clamp) even where the bound misses too (the "
+             "two sections below; `hil/studies/miss_bounds.py`).", "",
              "| KPI | case | value | target | bound | value minus bound | bound from | "
              "out of reach |", "|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["kpi"], not r["out_of_reach"], r["case"])):
@@ -100,18 +101,21 @@ def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
              "ECU's is the controller's (it is not a proven floor: the ECU matches it within "
              "0.1 point in places). The blind oracle holds, before the event, the clamp an "
              "ECU that does not know the friction must hold (a clutch 15 % weaker than "
-             "calibrated kept locked on the engine torque); started late, it starts its "
-             "release when the ECU detected the tip-out (the task period's sampling of the "
-             "pedal): the ECU's handicaps, no others.", "",
+             "calibrated kept locked on the engine torque). Given the ECU's handicaps, the "
+             "oracle starts its release when the ECU detected the tip-out (the task "
+             "period's sampling of the pedal, the case's delay) from the ECU's idle clamp "
+             "(x the capacity the engine torque needs): an ECU at or below it loses nothing "
+             "beyond them.", "",
              "| case | ECU first peak % | oracle first peak % | oracle locked for ms | "
              "ECU minus oracle, points | blind oracle first peak % | ECU detects after ms | "
-             "blind oracle started then, first peak % |", "|---|---|---|---|---|---|---|---|"]
+             "ECU idle clamp x | oracle given both, first peak % |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         ecu, oracle = r["shipped_shunt_pct"], r["oracle_shunt_pct"]
         gap = "-" if ecu is None else f"{ecu - oracle:+.1f}"
         locked = r["oracle_locked_s"]
-        late = ((f"{r['detect_s'] * 1e3:.0f} | {r['late_blind_oracle_shunt_pct']:.3g}")
-                if "detect_s" in r else "- | -")
+        late = ((f"{r['detect_s'] * 1e3:.0f} | {r['idle_factor']:.2f} | "
+                 f"{r['handicapped_oracle_shunt_pct']:.3g}") if "detect_s" in r else "- | - | -")
         lines.append(f"| {r['case']} | {_fmt(ecu)} | {oracle:.3g} | "
                      f"{'never slipped' if locked is None else f'{locked * 1e3:.0f}'} | {gap} | "
                      f"{r['blind_oracle_shunt_pct']:.3g} | {late} |")

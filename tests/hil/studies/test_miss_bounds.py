@@ -1,7 +1,7 @@
 """Each benchmark miss against its bound (:mod:`hil.studies.miss_bounds`): out of reach when
-the bound itself misses the target, else the controller's; and the two bounds' new readings
-(the hump floor by the ECU's own relock, the blind release oracle started at the ECU's
-detection)."""
+the bound itself misses the target, else the controller's; and the new readings beside the
+bounds (the hump floor by the ECU's own relock, the release oracle given the ECU's
+handicaps)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hil.params import build_calibration
 from hil.studies import robust
 from hil.studies.hump_floor import budget, floor_rows
 from hil.studies.miss_bounds import classify, counts
-from hil.studies.release_bound import detection_s, oracle_tip_out
+from hil.studies.release_bound import ecu_handicaps, oracle_tip_out
 from tests.hil.studies.test_hump_floor import _trace
 
 
@@ -34,8 +34,9 @@ def test_a_hump_whose_floor_by_its_relock_misses_too_is_out_of_reach():
     assert counts(rows) == {"misses": 2, "out_of_reach": 1, "controller": 1}
 
 
-def test_a_slow_tip_outs_peak_is_bounded_by_the_late_blind_oracle_and_others_by_nothing():
-    release = {"case": "S3/g2/lag-100ms", "late_blind_oracle_shunt_pct": 10.5}
+def test_a_slow_tip_outs_peak_is_bounded_by_the_release_oracle_and_others_by_nothing():
+    release = {"case": "S3/g2/lag-100ms", "oracle_shunt_pct": 10.5,
+               "handicapped_oracle_shunt_pct": 10.5}
     rows = classify(_summary(
         [_miss("shunt_pct", "S3/g2/lag-100ms", 10.5, 8.0),
          _miss("overshoot_pct", "S3/g2/lag-100ms", 10.5, 5.0),
@@ -46,10 +47,14 @@ def test_a_slow_tip_outs_peak_is_bounded_by_the_late_blind_oracle_and_others_by_
     assert [r["bound"] for r in rows] == [10.5, 10.5, None, None]
 
 
-def test_an_oracle_row_without_the_ecus_detection_bounds_nothing():
-    rows = classify(_summary([_miss("shunt_pct", "S3/g1/lag-100ms", 25.0, 8.0)],
-                             releases=[{"case": "S3/g1/lag-100ms", "oracle_shunt_pct": 12.6}]))
-    assert rows[0]["bound"] is None and not rows[0]["out_of_reach"]
+def test_an_oracle_that_meets_the_target_leaves_the_miss_to_the_controller():
+    """S3 in 2nd gear, worst-lively: the oracle peaks at 7.25 %, under the 8 % first-peak
+    target and over the 5 % tip-out overshoot target; the ECU at 15 %."""
+    release = {"case": "S3/g2/worst-lively", "oracle_shunt_pct": 7.25}
+    rows = classify(_summary([_miss("shunt_pct", "S3/g2/worst-lively", 15.0, 8.0),
+                              _miss("overshoot_pct", "S3/g2/worst-lively", 15.0, 5.0)],
+                             releases=[release]))
+    assert [r["out_of_reach"] for r in rows] == [False, True]
 
 
 def test_the_floor_by_a_later_relock_is_lower_and_by_the_target_the_same():
@@ -68,9 +73,12 @@ def test_the_floor_rows_take_the_missed_perturbed_tip_ins_too():
     assert all(r["floor_at_relock_pct"] is not None for r in rows)
 
 
-def test_the_ecu_detects_a_tip_out_within_two_periods_and_a_later_start_cannot_help():
+def test_the_ecus_handicaps_a_period_of_detection_and_a_clamp_above_the_need_cost_the_oracle():
+    """S3 in 1st gear behind a 0.1 s actuator: the ECU detects after 11 ms and holds 1.13x
+    the capacity the engine torque needs; given both, the oracle peaks at 27.8 % against
+    12.6 % (the ECU: 25.1 %)."""
     case = robust.RobustCase("S3", 1, "lag-100ms")
-    detect = detection_s(case, build_calibration({}))
-    assert 0.0 < detect <= 0.020
-    blind = oracle_tip_out(case, blind=True).shunt_pct
-    assert oracle_tip_out(case, blind=True, detect_s=detect).shunt_pct >= blind
+    detect, factor = ecu_handicaps(case, build_calibration({}))
+    assert 0.0 < detect <= 0.020 and 1.0 < factor < 1.5
+    free = oracle_tip_out(case).shunt_pct
+    assert oracle_tip_out(case, detect_s=detect, idle_factor=factor).shunt_pct > free

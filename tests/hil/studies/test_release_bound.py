@@ -68,12 +68,12 @@ def test_hil_robust_reports_the_ecu_against_the_oracle(tmp_path):
     page = (tmp_path / "README.md").read_text(encoding="utf-8")
     assert "release oracle" in page
     row = next(line for line in page.splitlines() if line.startswith("| S3/g1/lag-100ms | ")
-               and line.count("|") == 9)
+               and line.count("|") == 10)
     ecu, oracle = (float(v) for v in row.split("|")[2:4])
-    blind, detect_ms, late = (float(v) for v in row.split("|")[6:9])
+    blind, detect_ms, factor, handicapped = (float(v) for v in row.split("|")[6:10])
     assert ecu >= blind > oracle > 5.0
-    assert 0.0 < detect_ms <= 20.0 and late >= blind  # started later, it cannot do better
-    # the miss is out of reach: the late blind oracle misses the 8 % first-peak target too
+    assert 0.0 < detect_ms <= 20.0 and factor > 1.0 and handicapped > oracle
+    # the miss is out of reach: the oracle misses the 8 % first-peak target too
     bounded = [line for line in page.splitlines() if line.startswith("| `shunt_pct` | "
                                                                        "S3/g1/lag-100ms |")]
     assert len(bounded) == 1 and bounded[0].endswith("| yes |")
