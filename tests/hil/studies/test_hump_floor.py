@@ -70,3 +70,5 @@ def test_a_tip_in_that_relocked_in_time_humped_at_least_its_floor():
     assert len(in_time) >= 3
     for r in in_time:
         assert r["hump_pct"] >= r["floor_pct"], r
+    for r in rows:  # ... and every run at least the floor by its own relock
+        assert r["hump_pct"] >= r["floor_at_relock_pct"], r
