@@ -42,9 +42,18 @@ def builder(relative: bool = True) -> cffi.FFI:
     return ffi
 
 
-if __name__ == "__main__":  # an in-place build: ecu/_ecu_c*.so next to the sources
+def install(built: Path, target: Path) -> None:
+    """Copy ``built`` to ``target`` as a new file renamed over the old one: a process that
+    has the old library loaded keeps its mapping (copying into it crashed such processes)."""
+    import os
     import shutil
 
+    part = target.with_name(target.name + ".part")
+    shutil.copy2(built, part)
+    os.replace(part, target)
+
+
+if __name__ == "__main__":  # an in-place build: ecu/_ecu_c*.so next to the sources
     built = Path(builder(relative=False).compile(tmpdir=str(ROOT / "build" / "cffi")))
-    shutil.copy2(built, ROOT / "ecu" / built.name)
+    install(built, ROOT / "ecu" / built.name)
     print(f"built {ROOT / 'ecu' / built.name}")
