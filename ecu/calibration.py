@@ -187,6 +187,7 @@ class Calibration:
     close_start_steps: int = 0
     close_up_steps: int = 0
     close_land_steps: int = 0
+    close_du_slew_steps: int = 0  # the offset's share rises to all of it past the plan
     close_kp_unm: int = 0
     close_kp_quick_unm: int = 0
     close_quick_q8: int = 0

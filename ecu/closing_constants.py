@@ -38,6 +38,11 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # ... and falls to 0 over the last 0.15 s: the excess torque ends without a jerk
         # (0.08 s: 7 jerk misses, 0.25 s: a larger hump; the matrix)
         close_land_steps=steps(0.15),
+        # past the plan the re-engagement offset's share rises to all of it over the landing's
+        # 0.15 s, not at once: at once it stepped 1st gear's torque 0.47 N m under a slip
+        # still open (T50 in 1st gear, gross: hump 5.04 -> 4.89 %; the matrix 58 -> 57
+        # misses, the same over 0.1 s or 0.3 s)
+        close_du_slew_steps=steps(0.15),
         # 0.81 N m per rad/s of slip behind the plan (2x the micro-slip term's): the slip
         # follows the plan; 1x lets it lag and close late. 3x met 10 more matrix targets, but
         # over the car's tolerances (hil montecarlo tip-in --n 10000) S1 overshot 20 % in

@@ -69,7 +69,7 @@ from ecu.modes import (
     torque_follows,
     update_debounce,
 )
-from ecu.planned_closing import closing_plan, planned_excess_unm
+from ecu.planned_closing import closing_plan, offset_share_q8, planned_excess_unm
 from ecu.ports import EcuInputs, EcuOutputs
 from ecu.signals import ACCEL_LIMIT, desired_accel, load_torque_cnm, measured_accel
 from ecu.state import EcuState, initial_state
@@ -339,8 +339,8 @@ def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> Ecu
     kp = cal.close_kp_quick_unm if actuator_quick(w.clamp_moved_raw, w.clamp_lag_raw, cal) \
         else cal.close_kp_unm
     push = clamp(behind * kp + planned_excess_unm(rate_q8, s.gear, cal), -TC_MAX_UNM, TC_MAX_UNM)
-    # the gear's share of the offset while the plan runs, all of it once the plan is over
-    share = mul_shift_round(du, s.gear.close_du_q8, 8) if s.gear is not None and planned else du
+    # the gear's share of the offset while the plan runs, rising to all of it past the plan
+    share = mul_shift_round(du, offset_share_q8(s.gear, planned, w.steps - plan_steps, cal), 8)
     tc = corrected_torque(_feedforward(w, s, share, cal) + push, integ, k, cal)
     return _closing(w, s, k, du, integ, tc, cal, late=planned == 0)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 from ecu.calibration import Calibration, GearCal
 from ecu.fixed import clamp, mul_shift_round
 
-__all__ = ["closing_plan", "planned_excess_unm"]
+__all__ = ["closing_plan", "offset_share_q8", "planned_excess_unm"]
 
 
 def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
@@ -47,3 +47,19 @@ def planned_excess_unm(rate_q8: int, gear: GearCal | None, cal: Calibration) -> 
     excess = mul_shift_round(rate_q8, cal.friction_if_unm, 8)
     return mul_shift_round(excess, gear.close_j_q8, 8) if gear is not None else excess
 
+
+def offset_share_q8(gear: GearCal | None, planned_raw: int, past_steps: int,
+                    cal: Calibration) -> int:
+    """The re-engagement offset's share (Q8) a planned closing takes: the gear's
+    :attr:`GearCal.close_du_q8` while the plan runs (``planned_raw`` above 0), rising to all
+    of it over ``close_du_slew_steps`` once ``past_steps`` past the plan (at once with 0);
+    all of it without a gear."""
+    if gear is None:
+        return 256
+    if planned_raw != 0:
+        return gear.close_du_q8
+    n = cal.close_du_slew_steps
+    if n <= 0:
+        return 256
+    past = clamp(past_steps, 0, n)  # the blend below never divides a negative: C's division
+    return (gear.close_du_q8 * (n - past) + 256 * past) // n

@@ -22,6 +22,7 @@ from ecu.reference_phase import (
     gear_factors,
     idle_torque_nm,
     lock_confirmed,
+    offset_share,
     planned_push,
     slip_push_nm,
 )
@@ -236,8 +237,7 @@ class ReferenceEcu:
         if not ok and self.mode != INIT:
             if self.mode != FAULT:
                 self.mode, self.steps = FAULT, 0
-            self.integ = self.tc_nm = self.du = 0.0
-            self.ramping = self.feedforward = False
+            self.integ, self.tc_nm, self.du, self.ramping, self.feedforward = 0, 0, 0, False, False
             self.clamp_n = min(self.clamp_n + ramp_n, full)
         elif self.mode == INIT:
             self.clamp_n = full
@@ -378,11 +378,11 @@ class ReferenceEcu:
             self.du = min(max(target, self.du - rate), self.du + rate)
         late = False  # a planned closing past its plan (controller.lock_confirmed)
         if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
-            behind, push = planned_push(c, self.steps, self.event_steps, self.close_from, slip_raw,
-                                        self._quick_actuator(), self.j_share)
+            behind, push, past = planned_push(c, self.steps, self.event_steps, self.close_from,
+                                              slip_raw, self._quick_actuator(), self.j_share)
             late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
-            share = 1.0 if late else self.du_share  # the offset's share while the plan runs
+            share = offset_share(c, self.du_share, late, past)  # the offset's share
             self.tc_nm = max(0.0, self._ff(g, tf, u, self.du * share) + push + self._correction(k))
         else:
             self._integrate(self._slip_error(slip_raw, True) * ACCEL_LSB * self.slip_scale

@@ -14,7 +14,7 @@ from ecu.units import SLIP_LSB_RAD_S, UNM
 
 __all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
            "feedforward_ramp", "feedforward_start", "gear_factors", "idle_torque_nm",
-           "lock_confirmed", "planned_push", "slip_push_nm"]
+           "lock_confirmed", "offset_share", "planned_push", "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -119,16 +119,18 @@ def closing_plan(cal: Calibration, steps: int, from_raw: float, plan_steps: int
 
 
 def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float,
-                 slip_raw: int, quick: bool, j_share: float = 1.0) -> tuple[float, float]:
+                 slip_raw: int, quick: bool, j_share: float = 1.0
+                 ) -> tuple[float, float, int]:
     """(how far the slip is behind the plan, slip LSB; the torque above the feed-forward's,
     N m: close_kp per LSB behind, close_kp_quick with a ``quick`` actuator, plus J times
-    the planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc))."""
+    the planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc); the periods past the
+    plan, negative while it runs)."""
     entry = event_steps - steps
     plan = max(cal.close_plan_steps - entry, cal.close_up_steps + cal.close_land_steps)
     planned, rate = closing_plan(cal, steps, from_raw, plan)
     behind = abs(slip_raw) - planned
     kp = cal.close_kp_quick_unm if quick else cal.close_kp_unm
-    return behind, (behind * kp + rate * cal.friction_if_unm * j_share) * UNM
+    return behind, (behind * kp + rate * cal.friction_if_unm * j_share) * UNM, steps - plan
 
 
 def lock_confirmed(cal: Calibration, lock_count: int, slip_raw: int, late: bool = False
@@ -148,3 +150,12 @@ def gear_factors(gear: GearCal | None) -> tuple[float, float, float, float]:
         return 1.0, 1.0, 1.0, 1.0
     return (gear.gain_scale_q8 / 256.0, gear.slip_scale_q8 / 256.0, gear.close_du_q8 / 256.0,
             gear.close_j_q8 / 256.0)
+
+
+def offset_share(cal: Calibration, du_share: float, late: bool, past_steps: int) -> float:
+    """The re-engagement offset's share in a planned closing: the gear's ``du_share`` while
+    the plan runs, rising to 1 over ``close_du_slew_steps`` once ``late`` (at once with 0)."""
+    if not late:
+        return du_share
+    n = cal.close_du_slew_steps
+    return 1.0 if n <= 0 else du_share + (1.0 - du_share) * min(max(past_steps, 0), n) / n

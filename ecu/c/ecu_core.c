@@ -814,6 +814,26 @@ static int64_t planned_excess(int64_t rate_q8, const ecu_gear_cal_t *gear, const
     return (gear != NULL) ? mul_shift_round(excess, gear->close_j_q8, 8) : excess;
 }
 
+/* planned_closing.offset_share_q8: the re-engagement offset's share (Q8), the gear's while the
+ * plan runs, rising to all of it over close_du_slew_steps past the plan */
+static int64_t offset_share_q8(const ecu_gear_cal_t *gear, int64_t planned, int64_t past,
+                               const ecu_cal_t *cal)
+{
+    int64_t n = cal->close_du_slew_steps;
+    int64_t share = 256;
+    if (gear != NULL) {
+        if (planned != 0) {
+            share = gear->close_du_q8;
+        } else if (n > 0) {
+            int64_t done = clamp(past, 0, n);
+            share = ((gear->close_du_q8 * (n - done)) + (256 * done)) / n;
+        } else {
+            share = 256;
+        }
+    }
+    return share;
+}
+
 /* core._planned: a tip-in's planned closing (the caller then ramps to idle as it does) */
 static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int64_t k,
                             const ecu_cal_t *cal)
@@ -821,6 +841,7 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     int64_t entry = (int64_t)w->event_steps - w->steps;
     int64_t plan_steps = (int64_t)cal->close_plan_steps - entry;
     int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
+    int64_t plan;
     int64_t planned;
     int64_t rate_q8;
     int64_t behind;
@@ -828,17 +849,16 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     int64_t push;
     int64_t share;
     int64_t tc;
-    closing_plan(w->steps, w->close_from_raw, (plan_steps > least) ? plan_steps : least, cal,
-                 &planned, &rate_q8);
+    plan = (plan_steps > least) ? plan_steps : least;
+    closing_plan(w->steps, w->close_from_raw, plan, cal, &planned, &rate_q8);
     behind = clamp(abs64(s->slip) - planned, -32767, 32767);
     integ = integrate(w->integ, slip_scaled(behind, s->gear), k,
                       w->clamp_raw >= cal->clamp_max_raw, w->tc_unm <= 0, cal);
     push = clamp((behind * (actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm)) +
                      planned_excess(rate_q8, s->gear, cal),
                  -TC_MAX_UNM, TC_MAX_UNM);
-    /* the gear's share of the re-engagement offset while the plan runs (core._planned) */
-    share = ((s->gear != NULL) && (planned != 0)) ? mul_shift_round(du, s->gear->close_du_q8, 8)
-                                                  : du;
+    /* the gear's share of the re-engagement offset (core._planned) */
+    share = mul_shift_round(du, offset_share_q8(s->gear, planned, (int64_t)w->steps - plan, cal), 8);
     tc = corrected_torque(feedforward_now(w, s, share, cal) + push, integ, k, cal);
     store_closing(w, s, cal, k, du, integ, tc, planned == 0);
 }

@@ -120,6 +120,7 @@ typedef struct {
     int32_t close_start_steps;
     int32_t close_up_steps;
     int32_t close_land_steps;
+    int32_t close_du_slew_steps;
     int32_t close_kp_unm;
     int32_t close_kp_quick_unm;
     int32_t close_quick_q8;
