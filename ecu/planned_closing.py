@@ -21,7 +21,8 @@ def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
     fall (slip LSB per period, Q8): from ``from_raw`` at the entry to 0 after ``plan_steps``,
     at a constant rate but for its rise over ``close_up_steps`` and its fall to 0 over
     ``close_land_steps``. The clutch torque above the locked one that closes the slip at a
-    rate r is If*r, the hump: constant, it is the least that closes the slip in time."""
+    rate r is J*r (:func:`planned_excess_unm`), the hump: constant, it is the least that
+    closes the slip in time."""
     n = clamp(plan_steps, 1, 1 << 20)
     land = clamp(cal.close_land_steps, 0, n)
     up = clamp(cal.close_up_steps, 0, n - land)
