@@ -69,7 +69,7 @@ from ecu.modes import (
     torque_follows,
     update_debounce,
 )
-from ecu.planned_closing import closing_plan, offset_share_q8, planned_excess_unm
+from ecu.planned_closing import closing_plan, offset_share_q8, plan_steps_for, planned_excess_unm
 from ecu.ports import EcuInputs, EcuOutputs
 from ecu.signals import ACCEL_LIMIT, desired_accel, load_torque_cnm, measured_accel
 from ecu.state import EcuState, initial_state
@@ -330,8 +330,9 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> EcuState:
     """A tip-in's planned closing: the feed-forward torque, If times the planned rate, and a
     P- and an I-term on how far the slip is behind the plan; then the ramp to idle."""
-    entry = w.event_steps - w.steps  # the event's periods before the re-engagement
-    plan_steps = max(cal.close_plan_steps - entry, cal.close_up_steps + cal.close_land_steps)
+    plan_steps = plan_steps_for(w.event_steps - w.steps,  # the periods before the entry
+                                servo_engaged(w.clamp_moved_raw, w.clamp_lag_raw, cal),
+                                w.close_from_raw, (s.tf_cnm - w.event_tf_cnm) * 10_000, s.gear, cal)
     planned, rate_q8 = closing_plan(w.steps, w.close_from_raw, plan_steps, cal)
     behind = clamp((s.slip if s.slip >= 0 else -s.slip) - planned, -32767, 32767)
     integ = integrate(w.integ, slip_scaled(behind, s.gear), k,

@@ -12,7 +12,7 @@ from __future__ import annotations
 from ecu.calibration import Calibration, GearCal
 from ecu.fixed import clamp, mul_shift_round
 
-__all__ = ["closing_plan", "offset_share_q8", "planned_excess_unm"]
+__all__ = ["closing_plan", "offset_share_q8", "plan_steps_for", "planned_excess_unm"]
 
 
 def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
@@ -37,6 +37,30 @@ def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
         return clamp(start - (rate_q8 * (2 * steps - up) // 2 >> 8), 0, start), rate_q8
     left = n - steps
     return clamp(rate_q8 * left * left // (2 * land) >> 8, 0, start), rate_q8 * left // land
+
+
+def plan_steps_for(entry_steps: int, slow: bool, from_raw: int, step_unm: int,
+                   gear: GearCal | None, cal: Calibration) -> int:
+    """The plan's length (periods from the re-engagement), the event ``entry_steps`` in: to
+    ``close_plan_steps`` after the event; behind a ``slow`` actuator (the servo engaged) long
+    enough that the planned excess is at most ``close_slow_excess_q12`` of the engine torque's
+    step ``step_unm`` (uNm), but to ``close_plan_slow_steps`` at most. Behind a slow
+    actuator the torque follows the plan late and the P-term makes up for it late, so the
+    excess overshoots its plan (T130 in 1st gear behind 0.1 s: 5.5 % against 4.8 %
+    nominal): a smaller excess overshoots less, and a perturbed case may relock by 2.5 s."""
+    least = cal.close_up_steps + cal.close_land_steps
+    plan = max(cal.close_plan_steps - entry_steps, least)
+    longest = cal.close_plan_slow_steps - entry_steps
+    if not slow or cal.close_slow_excess_q12 <= 0 or step_unm <= 0 or longest <= plan:
+        return plan
+    cap_unm = mul_shift_round(clamp(step_unm, 0, 1 << 31), cal.close_slow_excess_q12, 12)
+    j_q8 = gear.close_j_q8 if gear is not None else 256
+    rate_cap_q8 = cap_unm * 65536 // max(1, cal.friction_if_unm * j_q8)  # the excess's inverse
+    if rate_cap_q8 <= 0:
+        return longest
+    # the plan whose constant rate is the cap: the area under the rate is the slip
+    needed = (clamp(from_raw, 0, 32767) * 512 // rate_cap_q8 + least + 1) // 2
+    return clamp(needed, plan, longest)
 
 
 def planned_excess_unm(rate_q8: int, gear: GearCal | None, cal: Calibration) -> int:

@@ -306,8 +306,7 @@ class ReferenceEcu:
             event = TIP_OUT
         else:
             return
-        change = self.torque[-1] - self.torque[0]  # plausibility: the torque follows
-        follow = c.torque_follow_cnm * 0.01
+        change, follow = self.torque[-1] - self.torque[0], c.torque_follow_cnm * 0.01  # it follows
         if (change > -follow + 1e-9) if event == TIP_OUT else (change < follow - 1e-9):
             return
         self.mode, self.steps, self.event_mode, self.event_steps = event, 0, event, 0
@@ -379,7 +378,8 @@ class ReferenceEcu:
         late = False  # a planned closing past its plan (controller.lock_confirmed)
         if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
             behind, push, past = planned_push(c, self.steps, self.event_steps, self.close_from,
-                                              slip_raw, self._quick_actuator(), self.j_share)
+                                              slip_raw, self._quick_actuator(), self.j_share,
+                                              tf - self.event_tf if self._slow_actuator() else 0)
             late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
             share = offset_share(c, self.du_share, late, past)  # the offset's share

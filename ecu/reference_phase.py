@@ -14,7 +14,7 @@ from ecu.units import SLIP_LSB_RAD_S, UNM
 
 __all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
            "feedforward_ramp", "feedforward_start", "gear_factors", "idle_torque_nm",
-           "lock_confirmed", "offset_share", "planned_push", "slip_push_nm"]
+           "lock_confirmed", "offset_share", "plan_periods", "planned_push", "slip_push_nm"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -118,15 +118,30 @@ def closing_plan(cal: Calibration, steps: int, from_raw: float, plan_steps: int
     return rate * left * left / (2 * land), rate * left / land
 
 
+def plan_periods(cal: Calibration, entry: int, from_raw: float, slow_step_nm: float,
+                 j_share: float) -> int:
+    """The plan's length (periods from the re-engagement, ``entry`` periods into the event):
+    behind a slow actuator (``slow_step_nm`` the engine torque's step, N m; 0: not slow)
+    long enough that J times its rate is at most ``close_slow_excess_q12`` of the step."""
+    least = cal.close_up_steps + cal.close_land_steps
+    plan = max(cal.close_plan_steps - entry, least)
+    longest = cal.close_plan_slow_steps - entry
+    if slow_step_nm <= 0 or cal.close_slow_excess_q12 <= 0 or longest <= plan:
+        return plan
+    rate_cap = cal.close_slow_excess_q12 / 4096 * slow_step_nm \
+        / (max(cal.friction_if_unm, 1) * UNM * j_share)  # slip LSB per period
+    return min(max(math.ceil((2 * from_raw / rate_cap + least) / 2), plan), longest)
+
+
 def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float,
-                 slip_raw: int, quick: bool, j_share: float = 1.0
+                 slip_raw: int, quick: bool, j_share: float = 1.0, slow_step_nm: float = 0.0
                  ) -> tuple[float, float, int]:
     """(how far the slip is behind the plan, slip LSB; the torque above the feed-forward's,
     N m: close_kp per LSB behind, close_kp_quick with a ``quick`` actuator, plus J times
     the planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc); the periods past the
-    plan, negative while it runs)."""
-    entry = event_steps - steps
-    plan = max(cal.close_plan_steps - entry, cal.close_up_steps + cal.close_land_steps)
+    plan, negative while it runs). The plan is longer behind a slow actuator
+    (:func:`plan_periods`)."""
+    plan = plan_periods(cal, event_steps - steps, from_raw, slow_step_nm, j_share)
     planned, rate = closing_plan(cal, steps, from_raw, plan)
     behind = abs(slip_raw) - planned
     kp = cal.close_kp_quick_unm if quick else cal.close_kp_unm

@@ -814,6 +814,35 @@ static int64_t planned_excess(int64_t rate_q8, const ecu_gear_cal_t *gear, const
     return (gear != NULL) ? mul_shift_round(excess, gear->close_j_q8, 8) : excess;
 }
 
+/* planned_closing.plan_steps_for: the plan's length; behind a slow actuator long enough that
+ * the planned excess is at most close_slow_excess_q12 of the engine torque's step, to
+ * close_plan_slow_steps after the event at most */
+static int64_t plan_steps_for(int64_t entry, bool slow, int64_t from_raw, int64_t step_unm,
+                              const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
+{
+    int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
+    int64_t plan = (int64_t)cal->close_plan_steps - entry;
+    int64_t longest = (int64_t)cal->close_plan_slow_steps - entry;
+    int64_t result;
+    plan = (plan > least) ? plan : least;
+    if (!slow || (cal->close_slow_excess_q12 <= 0) || (step_unm <= 0) || (longest <= plan)) {
+        result = plan;
+    } else {
+        int64_t cap_unm = mul_shift_round(clamp(step_unm, 0, 2147483648LL),
+                                          cal->close_slow_excess_q12, 12);
+        int64_t j_q8 = (gear != NULL) ? gear->close_j_q8 : 256;
+        int64_t per_rate = (int64_t)cal->friction_if_unm * j_q8;
+        int64_t rate_cap_q8 = (cap_unm * 65536) / ((per_rate > 1) ? per_rate : 1);
+        if (rate_cap_q8 <= 0) {
+            result = longest;
+        } else {
+            result = clamp((((clamp(from_raw, 0, 32767) * 512) / rate_cap_q8) + least + 1) / 2,
+                           plan, longest);
+        }
+    }
+    return result;
+}
+
 /* planned_closing.offset_share_q8: the re-engagement offset's share (Q8), the gear's while the
  * plan runs, rising to all of it over close_du_slew_steps past the plan */
 static int64_t offset_share_q8(const ecu_gear_cal_t *gear, int64_t planned, int64_t past,
@@ -838,10 +867,9 @@ static int64_t offset_share_q8(const ecu_gear_cal_t *gear, int64_t planned, int6
 static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int64_t k,
                             const ecu_cal_t *cal)
 {
-    int64_t entry = (int64_t)w->event_steps - w->steps;
-    int64_t plan_steps = (int64_t)cal->close_plan_steps - entry;
-    int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
-    int64_t plan;
+    int64_t plan = plan_steps_for((int64_t)w->event_steps - w->steps, servo_engaged(w, cal),
+                                  w->close_from_raw, (s->tf_cnm - w->event_tf_cnm) * 10000,
+                                  s->gear, cal);
     int64_t planned;
     int64_t rate_q8;
     int64_t behind;
@@ -849,7 +877,6 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     int64_t push;
     int64_t share;
     int64_t tc;
-    plan = (plan_steps > least) ? plan_steps : least;
     closing_plan(w->steps, w->close_from_raw, plan, cal, &planned, &rate_q8);
     behind = clamp(abs64(s->slip) - planned, -32767, 32767);
     integ = integrate(w->integ, slip_scaled(behind, s->gear), k,

@@ -1,0 +1,99 @@
+"""Behind a slow actuator a tip-in's planned closing is longer
+(:func:`ecu.planned_closing.plan_steps_for`, ``close_slow_excess_q12``,
+``close_plan_slow_steps``).
+
+Behind a slow actuator the clutch torque follows the plan late and the P-term makes up for it
+late, so the excess overshoots its plan: T130 in 1st gear behind 0.1 s humped 5.5 % against
+4.8 % behind the nominal 20 ms. A plan long enough that its excess is a small share of the
+engine torque's step overshoots less; a perturbed case may take 2.5 s to relock."""
+
+from __future__ import annotations
+
+import pytest
+
+from ecu.calibration import calibrate
+from ecu.planned_closing import closing_plan, plan_steps_for, planned_excess_unm
+from ecu.reference_phase import plan_periods
+from hil.analysis.kpi import trace_kpis
+from hil.rig.mil import run
+from hil.vehicle import vehicle_data
+from plant.params import default_params
+from plant.scenario import load_scenario
+
+FF = calibrate(vehicle_data(default_params()), law="feedforward")
+OFF = FF.with_changes(close_slow_excess_q12=0)
+ENTRY = 21  # periods: the control phase's 0.2 s and the detection's period
+STEP_UNM = 120 * 1_000_000  # T130's engine torque step, 10 -> 130 N m
+NOMINAL = FF.close_plan_steps - ENTRY
+LONGEST = FF.close_plan_slow_steps - ENTRY
+T130 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, torque_to_nm=130.0)
+
+
+def _constant_excess_unm(plan: int, from_raw: int, gear: int) -> int:
+    """The planned excess in the plan's constant-rate middle."""
+    _, rate_q8 = closing_plan(FF.close_up_steps + 1, from_raw, plan, FF)
+    return planned_excess_unm(rate_q8, FF.gear(gear), FF)
+
+
+def test_the_shipped_calibration_stretches_to_2_4_s_at_most_for_a_step_share_of_1_75_pct():
+    assert FF.close_slow_excess_q12 == round(0.0175 * 4096)
+    assert FF.close_plan_slow_steps * FF.task_period_us == 2_400_000
+    assert FF.close_plan_slow_steps > FF.close_plan_steps
+
+
+@pytest.mark.parametrize("from_raw", [0, 300, 1300, 32767])
+def test_an_actuator_that_follows_gets_the_nominal_plan_whatever_the_slip(from_raw):
+    assert plan_steps_for(ENTRY, False, from_raw, STEP_UNM, FF.gear(1), FF) == NOMINAL
+    assert plan_steps_for(ENTRY, True, from_raw, STEP_UNM, FF.gear(1), OFF) == NOMINAL
+
+
+def test_a_slow_actuator_with_little_slip_keeps_the_nominal_plan():
+    """Its nominal excess is within the share already: nothing to gain by waiting."""
+    from_raw = 100  # 2.6 rad/s
+    assert _constant_excess_unm(NOMINAL, from_raw, 1) * 4096 < STEP_UNM * FF.close_slow_excess_q12
+    assert plan_steps_for(ENTRY, True, from_raw, STEP_UNM, FF.gear(1), FF) == NOMINAL
+
+
+@pytest.mark.parametrize("gear", [1, 2, 3])
+def test_a_slow_actuator_with_a_large_slip_gets_the_shortest_plan_within_the_share(gear):
+    """24 rad/s of slip (900 LSB, about S1's) under T130's step: the plan is stretched until J
+    times its rate is 1.75 % of the step, and one period less would ask for more."""
+    cap_unm = STEP_UNM * FF.close_slow_excess_q12 / 4096
+    plan = plan_steps_for(ENTRY, True, 900, STEP_UNM, FF.gear(gear), FF)
+    assert NOMINAL < plan < LONGEST
+    assert _constant_excess_unm(plan, 900, gear) <= cap_unm * 1.005  # the rate's rounding
+    assert _constant_excess_unm(plan - 1, 900, gear) > cap_unm
+
+
+def test_a_slow_actuator_never_plans_past_the_longest_or_for_a_fall_in_torque():
+    assert plan_steps_for(ENTRY, True, 32767, STEP_UNM, FF.gear(1), FF) == LONGEST
+    assert plan_steps_for(ENTRY, True, 1300, 0, FF.gear(1), FF) == NOMINAL
+    assert plan_steps_for(ENTRY, True, 1300, -STEP_UNM, FF.gear(1), FF) == NOMINAL
+    late = FF.close_plan_slow_steps - FF.close_up_steps  # entered near the longest's end
+    least = FF.close_up_steps + FF.close_land_steps
+    assert plan_steps_for(late, True, 1300, STEP_UNM, FF.gear(1), FF) == least
+
+
+@pytest.mark.parametrize("from_raw", [100, 600, 1300, 2000, 32767])
+@pytest.mark.parametrize("gear", [1, 3])
+def test_the_float_twin_plans_the_same_length_within_a_period(from_raw, gear):
+    j_share = FF.gear(gear).close_j_q8 / 256
+    want = plan_steps_for(ENTRY, True, from_raw, STEP_UNM, FF.gear(gear), FF)
+    assert abs(plan_periods(FF, ENTRY, float(from_raw), STEP_UNM * 1e-6, j_share) - want) <= 1
+    assert plan_periods(FF, ENTRY, float(from_raw), 0.0, j_share) == NOMINAL
+
+
+def test_behind_a_tenth_of_a_second_t130_in_first_gear_humps_half_as_much_by_2_5_s():
+    """Measured: hump 2.74 % against 5.52 % on the nominal plan, relock 2.24 s against
+    1.40 s; the slip energy is the cost, 4.35 kJ against 2.82 kJ."""
+    slow, nominal = (trace_kpis(run(T130, cal, actuator_tau_s=0.1)) for cal in (FF, OFF))
+    assert nominal["hump_pct"] > 5.0 > 3.5 > slow["hump_pct"]
+    assert nominal["relock_s"] < 1.5 < slow["relock_s"] < 2.5
+    assert slow["slip_energy_j"] > nominal["slip_energy_j"]
+
+
+def test_behind_the_nominal_actuator_the_plan_and_the_run_are_unchanged():
+    """The nominal 20 ms actuator does not engage the servo: the same run to the bit."""
+    on, off = (run(T130, cal) for cal in (FF, OFF))
+    assert (on["clutch_torque_nm"] == off["clutch_torque_nm"]).all()
+    assert trace_kpis(on)["relock_s"] <= 1.5
