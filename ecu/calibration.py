@@ -190,6 +190,7 @@ class Calibration:
     close_du_slew_steps: int = 0  # the offset's share rises to all of it past the plan
     close_slow_excess_q12: int = 0  # behind a slow actuator, the excess's share of the step
     close_plan_slow_steps: int = 0  # ... and the longest plan then (planned_closing)
+    close_slow_q8: int = 0  # ... for an actuator following less of its error per period
     close_kp_unm: int = 0
     close_kp_quick_unm: int = 0
     close_quick_q8: int = 0

@@ -12,7 +12,8 @@ from __future__ import annotations
 from ecu.calibration import Calibration, GearCal
 from ecu.fixed import clamp, mul_shift_round
 
-__all__ = ["closing_plan", "offset_share_q8", "plan_steps_for", "planned_excess_unm"]
+__all__ = ["actuator_slow", "closing_plan", "offset_share_q8", "plan_steps_for",
+           "planned_excess_unm"]
 
 
 def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
@@ -39,19 +40,32 @@ def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
     return clamp(rate_q8 * left * left // (2 * land) >> 8, 0, start), rate_q8 * left // land
 
 
-def plan_steps_for(entry_steps: int, slow: bool, from_raw: int, step_unm: int,
-                   gear: GearCal | None, cal: Calibration) -> int:
+def actuator_slow(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
+    """Whether the actuator is known (``servo_evidence_raw`` moved) to follow less than
+    ``close_slow_q8`` of its error per period (the response sums:
+    :func:`ecu.controller.actuator_response`): its lag and delay add up to more than 40 ms,
+    and a closing behind it takes the longer plan (:func:`plan_steps_for`). Its own gate, not
+    the servo's: behind 10 ms of delay a 35-45 ms actuator's servo comes and goes (it rings
+    with it on), and the plan must not."""
+    return (cal.close_slow_q8 > 0 and moved_raw >= cal.servo_evidence_raw
+            and moved_raw * 256 < lag_raw * cal.close_slow_q8)
+
+
+def plan_steps_for(entry_steps: int, moved_raw: int, lag_raw: int, from_raw: int,
+                   step_unm: int, gear: GearCal | None, cal: Calibration) -> int:
     """The plan's length (periods from the re-engagement), the event ``entry_steps`` in: to
-    ``close_plan_steps`` after the event; behind a ``slow`` actuator (the servo engaged) long
-    enough that the planned excess is at most ``close_slow_excess_q12`` of the engine torque's
-    step ``step_unm`` (uNm), but to ``close_plan_slow_steps`` at most. Behind a slow
-    actuator the torque follows the plan late and the P-term makes up for it late, so the
-    excess overshoots its plan (T130 in 1st gear behind 0.1 s: 5.5 % against 4.8 %
-    nominal): a smaller excess overshoots less, and a perturbed case may relock by 2.5 s."""
+    ``close_plan_steps`` after the event; behind a slow actuator (:func:`actuator_slow` on
+    the response sums ``moved_raw``, ``lag_raw``) long enough that the planned excess is at
+    most ``close_slow_excess_q12`` of the engine torque's step ``step_unm`` (uNm), but to
+    ``close_plan_slow_steps`` at most. Behind a slow actuator the torque follows the plan
+    late and the P-term makes up for it late, so the excess overshoots its plan (T130 in
+    1st gear behind 0.1 s: 5.5 % against 4.8 % nominal): a smaller excess overshoots less,
+    and a perturbed case may relock by 2.5 s."""
     least = cal.close_up_steps + cal.close_land_steps
     plan = max(cal.close_plan_steps - entry_steps, least)
     longest = cal.close_plan_slow_steps - entry_steps
-    if not slow or cal.close_slow_excess_q12 <= 0 or step_unm <= 0 or longest <= plan:
+    if not actuator_slow(moved_raw, lag_raw, cal) or cal.close_slow_excess_q12 <= 0 \
+            or step_unm <= 0 or longest <= plan:
         return plan
     cap_unm = mul_shift_round(clamp(step_unm, 0, 1 << 31), cal.close_slow_excess_q12, 12)
     j_q8 = gear.close_j_q8 if gear is not None else 256

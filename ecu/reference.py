@@ -287,12 +287,6 @@ class ReferenceEcu:
         return (c.actuator_kf_q8 > 0 and self.moved_n >= c.servo_evidence_raw * CLAMP_LSB_N
                 and self.moved_n < self.lag_n * c.servo_gate_q8 / 256.0)
 
-    def _quick_actuator(self) -> bool:
-        """It moves more than close_quick_q8 of its error per period (0: never)."""
-        c = self.cal
-        return (c.close_quick_q8 > 0 and self.moved_n >= c.servo_evidence_raw * CLAMP_LSB_N
-                and self.moved_n * 256 > self.lag_n * c.close_quick_q8)
-
     def _idle(self, g: tuple[float, float, float] | None, y: float, y_pre: float, tf: float,
               u: float, full: float) -> None:
         c = self.cal
@@ -378,8 +372,8 @@ class ReferenceEcu:
         late = False  # a planned closing past its plan (controller.lock_confirmed)
         if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
             behind, push, past = planned_push(c, self.steps, self.event_steps, self.close_from,
-                                              slip_raw, self._quick_actuator(), self.j_share,
-                                              tf - self.event_tf if self._slow_actuator() else 0)
+                                              slip_raw, (self.moved_n, self.lag_n),
+                                              self.j_share, tf - self.event_tf)
             late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
             share = offset_share(c, self.du_share, late, past)  # the offset's share

@@ -10,11 +10,12 @@ import math
 from ecu.calibration import IDLE_LARGER, Calibration, GearCal
 from ecu.limits import IDLE_FLOOR_UNM
 from ecu.modes import TIP_OUT
-from ecu.units import SLIP_LSB_RAD_S, UNM
+from ecu.units import CLAMP_LSB_N, SLIP_LSB_RAD_S, UNM
 
 __all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
            "feedforward_ramp", "feedforward_start", "gear_factors", "idle_torque_nm",
-           "lock_confirmed", "offset_share", "plan_periods", "planned_push", "slip_push_nm"]
+           "lock_confirmed", "offset_share", "plan_periods", "planned_push", "quick_actuator",
+           "slip_push_nm", "slow_for_plan"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -118,6 +119,24 @@ def closing_plan(cal: Calibration, steps: int, from_raw: float, plan_steps: int
     return rate * left * left / (2 * land), rate * left / land
 
 
+def _moved_enough(cal: Calibration, moved_n: float) -> bool:
+    return moved_n >= cal.servo_evidence_raw * CLAMP_LSB_N
+
+
+def quick_actuator(cal: Calibration, moved_n: float, lag_n: float) -> bool:
+    """It has moved ``servo_evidence_raw`` and more than ``close_quick_q8`` of its error per
+    period (``moved_n``, ``lag_n``: its response sums, N; :func:`ecu.controller.actuator_quick`)."""
+    return cal.close_quick_q8 > 0 and _moved_enough(cal, moved_n) \
+        and moved_n * 256 > lag_n * cal.close_quick_q8
+
+
+def slow_for_plan(cal: Calibration, moved_n: float, lag_n: float) -> bool:
+    """... and less than ``close_slow_q8``: the longer plan's gate
+    (:func:`ecu.planned_closing.actuator_slow`)."""
+    return cal.close_slow_q8 > 0 and _moved_enough(cal, moved_n) \
+        and moved_n * 256 < lag_n * cal.close_slow_q8
+
+
 def plan_periods(cal: Calibration, entry: int, from_raw: float, slow_step_nm: float,
                  j_share: float) -> int:
     """The plan's length (periods from the re-engagement, ``entry`` periods into the event):
@@ -134,17 +153,19 @@ def plan_periods(cal: Calibration, entry: int, from_raw: float, slow_step_nm: fl
 
 
 def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float,
-                 slip_raw: int, quick: bool, j_share: float = 1.0, slow_step_nm: float = 0.0
-                 ) -> tuple[float, float, int]:
+                 slip_raw: int, response_n: tuple[float, float], j_share: float = 1.0,
+                 step_nm: float = 0.0) -> tuple[float, float, int]:
     """(how far the slip is behind the plan, slip LSB; the torque above the feed-forward's,
-    N m: close_kp per LSB behind, close_kp_quick with a ``quick`` actuator, plus J times
-    the planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc); the periods past the
-    plan, negative while it runs). The plan is longer behind a slow actuator
-    (:func:`plan_periods`)."""
-    plan = plan_periods(cal, event_steps - steps, from_raw, slow_step_nm, j_share)
+    N m: close_kp per LSB behind, close_kp_quick behind a quick actuator, plus J times the
+    planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc); the periods past the
+    plan, negative while it runs). ``response_n``: the actuator's response sums (moved,
+    lag; N); behind a slow one the plan is longer (:func:`plan_periods`, ``step_nm`` the
+    engine torque's step, N m)."""
+    slow = slow_for_plan(cal, *response_n)
+    plan = plan_periods(cal, event_steps - steps, from_raw, step_nm if slow else 0.0, j_share)
     planned, rate = closing_plan(cal, steps, from_raw, plan)
     behind = abs(slip_raw) - planned
-    kp = cal.close_kp_quick_unm if quick else cal.close_kp_unm
+    kp = cal.close_kp_quick_unm if quick_actuator(cal, *response_n) else cal.close_kp_unm
     return behind, (behind * kp + rate * cal.friction_if_unm * j_share) * UNM, steps - plan
 
 

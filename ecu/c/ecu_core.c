@@ -357,6 +357,13 @@ static bool actuator_quick(const ecu_state_t *w, const ecu_cal_t *cal)
            (((int64_t)w->clamp_moved_raw * 256) > ((int64_t)w->clamp_lag_raw * cal->close_quick_q8));
 }
 
+/* planned_closing.actuator_slow: known to follow less than close_slow_q8 of its error */
+static bool actuator_slow(const ecu_state_t *w, const ecu_cal_t *cal)
+{
+    return (cal->close_slow_q8 > 0) && (w->clamp_moved_raw >= cal->servo_evidence_raw) &&
+           (((int64_t)w->clamp_moved_raw * 256) < ((int64_t)w->clamp_lag_raw * cal->close_slow_q8));
+}
+
 static bool is_measured(const ecu_inputs_t *x)
 {
     return x->actuator_ok && (x->actuator_status_raw == 0);
@@ -814,9 +821,9 @@ static int64_t planned_excess(int64_t rate_q8, const ecu_gear_cal_t *gear, const
     return (gear != NULL) ? mul_shift_round(excess, gear->close_j_q8, 8) : excess;
 }
 
-/* planned_closing.plan_steps_for: the plan's length; behind a slow actuator long enough that
- * the planned excess is at most close_slow_excess_q12 of the engine torque's step, to
- * close_plan_slow_steps after the event at most */
+/* planned_closing.plan_steps_for: the plan's length; behind a slow actuator (actuator_slow)
+ * long enough that the planned excess is at most close_slow_excess_q12 of the engine torque's
+ * step, to close_plan_slow_steps after the event at most */
 static int64_t plan_steps_for(int64_t entry, bool slow, int64_t from_raw, int64_t step_unm,
                               const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
 {
@@ -867,7 +874,7 @@ static int64_t offset_share_q8(const ecu_gear_cal_t *gear, int64_t planned, int6
 static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int64_t k,
                             const ecu_cal_t *cal)
 {
-    int64_t plan = plan_steps_for((int64_t)w->event_steps - w->steps, servo_engaged(w, cal),
+    int64_t plan = plan_steps_for((int64_t)w->event_steps - w->steps, actuator_slow(w, cal),
                                   w->close_from_raw, (s->tf_cnm - w->event_tf_cnm) * 10000,
                                   s->gear, cal);
     int64_t planned;

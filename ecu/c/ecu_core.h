@@ -123,6 +123,7 @@ typedef struct {
     int32_t close_du_slew_steps;
     int32_t close_slow_excess_q12;
     int32_t close_plan_slow_steps;
+    int32_t close_slow_q8;
     int32_t close_kp_unm;
     int32_t close_kp_quick_unm;
     int32_t close_quick_q8;

@@ -74,8 +74,8 @@ def test_a_closing_that_stalls_at_the_bands_edge_past_its_plan_is_finished(slow_
     """A heavy car on a weak clutch behind a 46 ms actuator and 10 ms of delay (a Monte Carlo
     draw, exactly: the hover is sensitive to it): its slip hovers at 0.45-0.7 rad/s, in and out
     of the 5 rpm band, after the plan's end. Waiting for it to settle relocked at 2.89 s; past
-    the plan the band will do: 1.66 s on the 1.5 s plan. That actuator is slow (the servo
-    engages), so the shipped plan runs to 2.4 s (``close_plan_slow_steps``): 2.42 s."""
+    the plan the band will do: 1.66 s on the 1.5 s plan. That actuator is slow (its lag and
+    delay over 40 ms), so the shipped plan runs to 2.4 s (``close_plan_slow_steps``): 2.42 s."""
     cal = FF if slow_plan else FF.with_changes(close_slow_excess_q12=0)
     heavy = load_scenario("tip-in").with_overrides(grade_rad=-0.04037472867055787)
     kpis = trace_kpis(run(heavy, cal, actuator_tau_s=0.04603932633365737, input_delay_s=0.01,

@@ -113,7 +113,8 @@ def corner_calibrations() -> dict[str, object]:
     gain (full clamp while slipping), a feed-forward law with a huge micro-slip target
     and a ramp that divides 65536, one with the clamp-force servo on, one whose control
     phase shortens to its floor on S1 (without the planned closing), plans without a rise
-    and landing or shorter than them, and one whose every actuator is a quick one."""
+    and landing or shorter than them, one whose every actuator is a quick one and one whose
+    every actuator is slow for the plan."""
     cals = calibrations()
     paper, ff = cals["paper-constant-10ms"], cals["feedforward-10ms"]
     return {
@@ -138,6 +139,8 @@ def corner_calibrations() -> dict[str, object]:
         "ff-plan-short": ff.with_changes(close_plan_steps=30),
         # every actuator that moves at all is a quick one: the planned closing's lower gain
         "ff-quick-all": ff.with_changes(close_quick_q8=1),
+        # ... and a slow one for the plan (its gate, not the servo's)
+        "ff-slow-all": ff.with_changes(close_slow_q8=256),
         "ff-lock-settle": ff.with_changes(lock_exact_raw=0, lock_settle_steps=5),
     }
 
@@ -263,8 +266,8 @@ MUTANTS = [
      "mul_shift_round(error, cal->actuator_kf_q8, 9)"),
     ("servo not in re-engagement", "return is_control_mode(mode) || (mode == ECU_MODE_REENGAGE);",
      "return is_control_mode(mode);"),
-    ("servo gate < to <=", "((int64_t)w->clamp_moved_raw * 256) < ((int64_t)",
-     "((int64_t)w->clamp_moved_raw * 256) <= ((int64_t)"),
+    ("servo gate < to <=", "* 256) < ((int64_t)w->clamp_lag_raw * cal->servo_gate_q8)",
+     "* 256) <= ((int64_t)w->clamp_lag_raw * cal->servo_gate_q8)"),
     ("servo evidence >= to >",
      "(cal->actuator_kf_q8 > 0) && (w->clamp_moved_raw >= cal->servo_evidence_raw)",
      "(cal->actuator_kf_q8 > 0) && (w->clamp_moved_raw > cal->servo_evidence_raw)"),
@@ -416,6 +419,10 @@ MUTANTS = [
     ("plan from the event, not the entry",
      "int64_t plan = plan_steps_for((int64_t)w->event_steps - w->steps,",
      "int64_t plan = plan_steps_for(0,"),
+    ("the plan's gate is the servo's",
+     "plan_steps_for((int64_t)w->event_steps - w->steps, actuator_slow(w, cal),",
+     "plan_steps_for((int64_t)w->event_steps - w->steps, servo_engaged(w, cal),"),
+    ("no actuator slow for the plan", "(cal->close_slow_q8 > 0) &&", "(cal->close_slow_q8 < 0) &&"),
     ("a slow actuator's plan not stretched", "if (!slow || (cal->close_slow_excess_q12 <= 0)",
      "if (true || (cal->close_slow_excess_q12 <= 0)"),
     ("a slow actuator's plan past its longest", "                           plan, longest);",
