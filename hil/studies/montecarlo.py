@@ -22,6 +22,7 @@ import numpy as np
 from hil.errors import UsageError
 from hil.params import KNOWN
 from hil.studies.engine import ClusterSpec, Progress, run_study
+from hil.studies.robust import LIMITS as MATRIX_LIMITS
 from hil.studies.sweep import Case, run_case
 
 __all__ = ["DEFAULT_DISTRIBUTIONS", "KPI_LIMITS", "Distribution", "draw_cases", "drawn",
@@ -73,8 +74,12 @@ KPI_LIMITS: dict[str, float] = {
     "relock_s": 3.5,
     # 1 kJ: a tenth of a hill start's heat into the clutch per anti-shuffle event
     "slip_energy_j": 1000.0,
+    # the robustness matrix's re-engagement hump target (hil/studies/robust.py): the kick
+    # a driver feels while the clutch closes, apart from the first peak
+    "hump_pct": next(lim.worst for lim in MATRIX_LIMITS if lim.kpi == "hump_pct"),
 }
-KPIS = ("overshoot_pct", "settling_s", "slip_area_rad", "slip_energy_j", "relock_s")
+KPIS = ("overshoot_pct", "shunt_pct", "hump_pct", "settling_s", "slip_area_rad",
+        "slip_energy_j", "relock_s")
 
 _DIST = re.compile(r"^\s*(uniform|normal|choice|fixed)\s*\(([^)]*)\)\s*$")
 

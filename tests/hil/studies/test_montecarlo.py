@@ -81,6 +81,22 @@ def test_exceedances_count_every_run_beyond_the_limit_and_every_run_without_a_kp
     assert s["kpis"]["slip_area_rad"]["spearman"] == pytest.approx(1.0)
 
 
+def test_the_first_peak_and_the_hump_are_summarised_and_the_hump_held_to_the_matrix_target():
+    """Over the car's tolerances the hump is the KPI that misses most (a clutch weaker than
+    calibrated humps more): the study reports it apart from the overshoot, which mixes the
+    two peaks."""
+    cases = [Case("tip-in", (f"mu_scale={0.9 + 0.05 * i}",)) for i in range(4)]
+    results = [{"overshoot_pct": 6.0, "shunt_pct": 0.0, "hump_pct": h, "relock_s": 1.5,
+                "slip_energy_j": 900.0, "settling_s": 1.0, "slip_area_rad": 20.0}
+               for h in (6.5, 5.5, 4.0, 3.0)]
+    s = summarise(cases, results)
+    assert s["limits"]["hump_pct"]["exceeded"] == 2
+    assert s["kpis"]["hump_pct"]["max"] == 6.5 and s["kpis"]["shunt_pct"]["max"] == 0.0
+    assert s["kpis"]["hump_pct"]["most_sensitive_to"] == "mu_scale"
+    assert s["kpis"]["hump_pct"]["spearman"] == pytest.approx(-1.0)
+    assert "hump_pct" in s["worst"][0]
+
+
 @pytest.mark.slow  # Dask workers
 def test_a_small_study_end_to_end_and_resumed(tmp_path, capsys):
     out = tmp_path / "mc"
