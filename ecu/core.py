@@ -328,8 +328,9 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 
 
 def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> EcuState:
-    """A tip-in's planned closing: the feed-forward torque, If times the planned rate, and a
-    P- and an I-term on how far the slip is behind the plan; then the ramp to idle."""
+    """A tip-in's planned closing: the feed-forward torque, J times the planned rate (a
+    longer plan behind a slow actuator), and a P- and an I-term on how far the slip is
+    behind the plan; then the ramp to idle."""
     plan_steps = plan_steps_for(w.event_steps - w.steps, w.clamp_moved_raw, w.clamp_lag_raw,
                                 w.close_from_raw, (s.tf_cnm - w.event_tf_cnm) * 10_000, s.gear, cal)
     planned, rate_q8 = closing_plan(w.steps, w.close_from_raw, plan_steps, cal)
