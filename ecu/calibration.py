@@ -191,6 +191,8 @@ class Calibration:
     close_slow_excess_q12: int = 0  # behind a slow actuator, the excess's share of the step
     close_plan_slow_steps: int = 0  # ... and the longest plan then (planned_closing)
     close_slow_q8: int = 0  # ... for an actuator following less of its error per period
+    close_weak_excess_q12: int = 0  # on a clutch found weak, the excess's share of the step
+    close_weak_span_q12: int = 0  # ... all of it once the learnt factor is 1 + this (0: off)
     close_kp_unm: int = 0
     close_kp_quick_unm: int = 0
     close_quick_q8: int = 0

@@ -43,18 +43,7 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # still open (T50 in 1st gear, gross: hump 5.04 -> 4.89 %; the matrix 58 -> 57
         # misses, the same over 0.1 s or 0.3 s)
         close_du_slew_steps=steps(0.15),
-        # behind a slow actuator (its lag and delay add up to more than 40 ms: one moving less
-        # than T / 40 ms of its error per period T) the plan is long enough that its excess
-        # is at most 1.75 % of the engine torque's step, to 2.4 s after the event at most
-        # (0.1 s inside a perturbed case's relock limit): the torque follows the plan late
-        # there and the P-term's late push overshoots it (T130 in 1st gear behind 0.1 s: a
-        # 5.5 % hump against 4.8 % nominal; 2.7 % so). The matrix: 57 -> 38 misses; 1.5 % and
-        # 2.25 % the same, 2.5 % 41; to 2.2 s or 2.3 s at most 40. The servo's gate (50 ms)
-        # left 35-45 ms actuators out (T50: 6.1 % behind 40 ms), and behind 10 ms of delay
-        # the servo comes and goes there; 27-32 ms (the matrix: 34-36 misses) is too near
-        # the nominal 20 ms actuator's 0.39 of its error per period (docs/ecu.md)
-        close_slow_excess_q12=int(round(0.0175 * 4096)), close_plan_slow_steps=steps(2.40),
-        close_slow_q8=max(1, int(round(256 * period_s / 0.040))),
+        **_longer_plans(steps, period_s),
         # 0.81 N m per rad/s of slip behind the plan (2x the micro-slip term's): the slip
         # follows the plan; 1x lets it lag and close late. 3x met 10 more matrix targets, but
         # over the car's tolerances (hil montecarlo tip-in --n 10000) S1 overshot 20 % in
@@ -73,4 +62,34 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # ramp's first periods closed the last 0.3 rad/s at once, a jolt at lock-up (T50 in
         # 3rd gear: hump 5.15 -> 4.06 %; the matrix: 87 -> 74 misses; docs/ecu.md)
         lock_exact_raw=2, lock_settle_steps=steps(0.15),
+    )
+
+
+def _longer_plans(steps: Callable[[float], int], period_s: float) -> dict[str, Any]:
+    """When a tip-in's plan runs past the nominal relock target: behind a slow actuator, on a
+    clutch found weak (:func:`ecu.planned_closing.plan_steps_for`)."""
+    return dict(
+        # behind a slow actuator (its lag and delay add up to more than 40 ms: one moving less
+        # than T / 40 ms of its error per period T) the plan is long enough that its excess
+        # is at most 1.75 % of the engine torque's step, to 2.4 s after the event at most
+        # (0.1 s inside a perturbed case's relock limit): the torque follows the plan late
+        # there and the P-term's late push overshoots it (T130 in 1st gear behind 0.1 s: a
+        # 5.5 % hump against 4.8 % nominal; 2.7 % so). The matrix: 57 -> 38 misses; 1.5 % and
+        # 2.25 % the same, 2.5 % 41; to 2.2 s or 2.3 s at most 40. The servo's gate (50 ms)
+        # left 35-45 ms actuators out (T50: 6.1 % behind 40 ms), and behind 10 ms of delay
+        # the servo comes and goes there; 27-32 ms (the matrix: 34-36 misses) is too near
+        # the nominal 20 ms actuator's 0.39 of its error per period (docs/ecu.md)
+        close_slow_excess_q12=int(round(0.0175 * 4096)), close_plan_slow_steps=steps(2.40),
+        close_slow_q8=max(1, int(round(256 * period_s / 0.040))),
+        # on a clutch found weak (the applied factor mu_c / mu above 1, past the learner's
+        # 2 % deadband), graded: all of the way, 0.10 above 1 (mu 11 % low), to a plan whose
+        # excess is 2.25 % of the step. It slips more before the learner has its friction
+        # (0.2 s), so the plan starts from more slip (T50 in 1st gear, mu - 15 %: 14 against
+        # 11 rad/s) and the clutch torque rises further into it: a 6.5 % hump against 4.6 %,
+        # and 5.2 % is the least that still relocks by 1.5 s. The matrix: 38 -> 33 misses,
+        # every mu - 15 % hump; 2 % or a span of 0.075 or 0.15 the same. Over the car's
+        # tolerances (hil montecarlo tip-in --n 10000) the hump exceeds 5 % in 6.6 % of the
+        # runs against 15.9 % (a span of 0.15: 8.2 %, 0.075: 5.9 %; docs/ecu.md)
+        close_weak_excess_q12=int(round(0.0225 * 4096)),
+        close_weak_span_q12=int(round(0.10 * 4096)),
     )

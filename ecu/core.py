@@ -56,7 +56,7 @@ from ecu.controller import (
     torque_from_integrator,
 )
 from ecu.fixed import clamp, mul_shift_round
-from ecu.friction import carried_torque, friction_scale, hedged, scaled_clamp
+from ecu.friction import applied_scale, carried_torque, friction_scale, hedged, scaled_clamp
 from ecu.modes import (
     FAULT,
     IDLE,
@@ -329,10 +329,11 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 
 def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> EcuState:
     """A tip-in's planned closing: the feed-forward torque, J times the planned rate (a
-    longer plan behind a slow actuator), and a P- and an I-term on how far the slip is
-    behind the plan; then the ramp to idle."""
+    longer plan behind a slow actuator or on a clutch found weak), and a P- and an I-term
+    on how far the slip is behind the plan; then the ramp to idle."""
     plan_steps = plan_steps_for(w.event_steps - w.steps, w.clamp_moved_raw, w.clamp_lag_raw,
-                                w.close_from_raw, (s.tf_cnm - w.event_tf_cnm) * 10_000, s.gear, cal)
+                                applied_scale(w.friction_scale_q12, cal), w.close_from_raw,
+                                (s.tf_cnm - w.event_tf_cnm) * 10_000, s.gear, cal)
     planned, rate_q8 = closing_plan(w.steps, w.close_from_raw, plan_steps, cal)
     behind = clamp((s.slip if s.slip >= 0 else -s.slip) - planned, -32767, 32767)
     integ = integrate(w.integ, slip_scaled(behind, s.gear), k,

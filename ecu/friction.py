@@ -23,7 +23,7 @@ from ecu.calibration import Calibration
 from ecu.fixed import clamp, mul_shift_round, sat_s32
 
 __all__ = ["FRICTION_SCALE_MAX_Q12", "FRICTION_SCALE_MIN_Q12", "FRICTION_SCALE_ONE_Q12",
-           "carried_torque", "friction_scale", "hedged", "scaled_clamp"]
+           "applied_scale", "carried_torque", "friction_scale", "hedged", "scaled_clamp"]
 
 FRICTION_SCALE_ONE_Q12 = 4096
 #: mu_c / mu_true within 0.7 .. 1.4: a dry clutch's friction spans about that between a cold
@@ -68,15 +68,21 @@ def friction_scale(scale_q12: int, carried_unm: int, clamp_raw: int, slip_prev_r
                  FRICTION_SCALE_MIN_Q12, FRICTION_SCALE_MAX_Q12)
 
 
-def scaled_clamp(clamp_raw: int, scale_q12: int, cal: Calibration) -> int:
-    """A clamp request for the calibrated mu, for the learnt friction: the factor less
-    ``friction_deadband_q12`` towards 1, so the estimate's noise and the Stribeck fit's error
-    (a few 0.1 % on the nominal clutch) leave a calibration tuned on that clutch alone."""
+def applied_scale(scale_q12: int, cal: Calibration) -> int:
+    """The learnt factor as applied (Q12): less ``friction_deadband_q12`` towards 1, so the
+    estimate's noise and the Stribeck fit's error (a few 0.1 % on the nominal clutch) leave
+    a calibration tuned on that clutch alone."""
     band = cal.friction_deadband_q12
     one = FRICTION_SCALE_ONE_Q12
-    applied = scale_q12 - band if scale_q12 > one + band else \
+    return scale_q12 - band if scale_q12 > one + band else \
         scale_q12 + band if scale_q12 < one - band else one
-    return clamp(mul_shift_round(clamp_raw, applied, 12), 0, cal.clamp_max_raw)
+
+
+def scaled_clamp(clamp_raw: int, scale_q12: int, cal: Calibration) -> int:
+    """A clamp request for the calibrated mu, for the learnt friction (as applied:
+    :func:`applied_scale`)."""
+    return clamp(mul_shift_round(clamp_raw, applied_scale(scale_q12, cal), 12), 0,
+                 cal.clamp_max_raw)
 
 
 def hedged(scale_q12: int, slipped: bool, cal: Calibration) -> int:

@@ -51,30 +51,53 @@ def actuator_slow(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
             and moved_raw * 256 < lag_raw * cal.close_slow_q8)
 
 
-def plan_steps_for(entry_steps: int, moved_raw: int, lag_raw: int, from_raw: int,
-                   step_unm: int, gear: GearCal | None, cal: Calibration) -> int:
+def plan_steps_for(entry_steps: int, moved_raw: int, lag_raw: int, friction_q12: int,
+                   from_raw: int, step_unm: int, gear: GearCal | None, cal: Calibration) -> int:
     """The plan's length (periods from the re-engagement), the event ``entry_steps`` in: to
-    ``close_plan_steps`` after the event; behind a slow actuator (:func:`actuator_slow` on
-    the response sums ``moved_raw``, ``lag_raw``) long enough that the planned excess is at
-    most ``close_slow_excess_q12`` of the engine torque's step ``step_unm`` (uNm), but to
-    ``close_plan_slow_steps`` at most. Behind a slow actuator the torque follows the plan
-    late and the P-term makes up for it late, so the excess overshoots its plan (T130 in
-    1st gear behind 0.1 s: 5.5 % against 4.8 % nominal): a smaller excess overshoots less,
-    and a perturbed case may relock by 2.5 s."""
+    ``close_plan_steps`` after the event, or longer, to ``close_plan_slow_steps`` at most:
+
+    * behind a slow actuator (:func:`actuator_slow` on the response sums ``moved_raw``,
+      ``lag_raw``), long enough that the planned excess is at most ``close_slow_excess_q12``
+      of the engine torque's step ``step_unm`` (uNm). Behind it the torque follows the plan
+      late and the P-term makes up for it late, so the excess overshoots its plan (T130 in
+      1st gear behind 0.1 s: 5.5 % against 4.8 % nominal): a smaller excess overshoots less;
+    * on a clutch found weak (the applied factor ``friction_q12``, mu_c / mu, above 1), by
+      its share of ``close_weak_span_q12`` (all of it past 1 + span) of the way to a plan
+      whose excess is ``close_weak_excess_q12`` of the step. A weak clutch slips more
+      before the learner has it, so the plan starts from more slip, and the clutch torque
+      rises further into it (T50 in 1st gear, mu - 15 %: 6.5 % against 4.6 %). Graded, not
+      gated: the plan never jumps while the factor settles.
+
+    A perturbed case may relock by 2.5 s."""
     least = cal.close_up_steps + cal.close_land_steps
     plan = max(cal.close_plan_steps - entry_steps, least)
     longest = cal.close_plan_slow_steps - entry_steps
-    if not actuator_slow(moved_raw, lag_raw, cal) or cal.close_slow_excess_q12 <= 0 \
-            or step_unm <= 0 or longest <= plan:
+    if step_unm <= 0 or longest <= plan:
         return plan
-    cap_unm = mul_shift_round(clamp(step_unm, 0, 1 << 31), cal.close_slow_excess_q12, 12)
+    slow = plan
+    if actuator_slow(moved_raw, lag_raw, cal):
+        slow = _plan_within(cal.close_slow_excess_q12, from_raw, step_unm, gear, cal)
+    weak = plan
+    weak_q8 = clamp((friction_q12 - 4096) * 256 // max(1, cal.close_weak_span_q12), 0, 256)
+    if weak_q8 > 0 and cal.close_weak_span_q12 > 0:
+        within = _plan_within(cal.close_weak_excess_q12, from_raw, step_unm, gear, cal)
+        weak = plan + (clamp(within, plan, longest) - plan) * weak_q8 // 256
+    return clamp(max(slow, weak), plan, longest)
+
+
+def _plan_within(share_q12: int, from_raw: int, step_unm: int, gear: GearCal | None,
+                 cal: Calibration) -> int:
+    """The plan (periods) whose constant rate's excess is ``share_q12`` of the step: the
+    area under the rate is the slip (0 with no share: no stretch; the longest with no rate)."""
+    if share_q12 <= 0:
+        return 0
+    cap_unm = mul_shift_round(clamp(step_unm, 0, 1 << 31), share_q12, 12)
     j_q8 = gear.close_j_q8 if gear is not None else 256
     rate_cap_q8 = cap_unm * 65536 // max(1, cal.friction_if_unm * j_q8)  # the excess's inverse
     if rate_cap_q8 <= 0:
-        return longest
-    # the plan whose constant rate is the cap: the area under the rate is the slip
-    needed = (clamp(from_raw, 0, 32767) * 512 // rate_cap_q8 + least + 1) // 2
-    return clamp(needed, plan, longest)
+        return 1 << 20
+    least = cal.close_up_steps + cal.close_land_steps
+    return (clamp(from_raw, 0, 32767) * 512 // rate_cap_q8 + least + 1) // 2
 
 
 def planned_excess_unm(rate_q8: int, gear: GearCal | None, cal: Calibration) -> int:

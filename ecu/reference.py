@@ -373,7 +373,8 @@ class ReferenceEcu:
         if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
             behind, push, past = planned_push(c, self.steps, self.event_steps, self.close_from,
                                               slip_raw, (self.moved_n, self.lag_n),
-                                              self.j_share, tf - self.event_tf)
+                                              self.j_share, tf - self.event_tf,
+                                              applied_friction(c, self.friction))
             late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
             share = offset_share(c, self.du_share, late, past)  # the offset's share

@@ -137,32 +137,44 @@ def slow_for_plan(cal: Calibration, moved_n: float, lag_n: float) -> bool:
         and moved_n * 256 < lag_n * cal.close_slow_q8
 
 
-def plan_periods(cal: Calibration, entry: int, from_raw: float, slow_step_nm: float,
-                 j_share: float) -> int:
+def plan_periods(cal: Calibration, entry: int, from_raw: float, step_nm: float,
+                 j_share: float, slow: bool = False, friction: float = 1.0) -> int:
     """The plan's length (periods from the re-engagement, ``entry`` periods into the event):
-    behind a slow actuator (``slow_step_nm`` the engine torque's step, N m; 0: not slow)
-    long enough that J times its rate is at most ``close_slow_excess_q12`` of the step."""
+    behind a ``slow`` actuator long enough that J times its rate is at most
+    ``close_slow_excess_q12`` of the engine torque's step ``step_nm`` (N m); on a clutch
+    found weak (the learnt factor ``friction`` above 1) its share of ``close_weak_span_q12``
+    of the way to the plan whose excess is ``close_weak_excess_q12`` of it."""
     least = cal.close_up_steps + cal.close_land_steps
     plan = max(cal.close_plan_steps - entry, least)
     longest = cal.close_plan_slow_steps - entry
-    if slow_step_nm <= 0 or cal.close_slow_excess_q12 <= 0 or longest <= plan:
+    if step_nm <= 0 or longest <= plan:
         return plan
-    rate_cap = cal.close_slow_excess_q12 / 4096 * slow_step_nm \
-        / (max(cal.friction_if_unm, 1) * UNM * j_share)  # slip LSB per period
-    return min(max(math.ceil((2 * from_raw / rate_cap + least) / 2), plan), longest)
+
+    def within(share_q12: int) -> int:  # the area under the constant rate is the slip
+        rate_cap = share_q12 / 4096 * step_nm / (max(cal.friction_if_unm, 1) * UNM * j_share)
+        return math.ceil((2 * from_raw / rate_cap + least) / 2)
+
+    lengths: list[float] = [plan]
+    if slow and cal.close_slow_excess_q12 > 0:
+        lengths.append(within(cal.close_slow_excess_q12))
+    weak = min(max((friction - 1.0) * 4096 / max(cal.close_weak_span_q12, 1), 0.0), 1.0)
+    if weak > 0 and cal.close_weak_span_q12 > 0 and cal.close_weak_excess_q12 > 0:
+        lengths.append(plan + (min(max(within(cal.close_weak_excess_q12), plan), longest)
+                               - plan) * weak)
+    return int(min(max(lengths), longest))
 
 
 def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float,
                  slip_raw: int, response_n: tuple[float, float], j_share: float = 1.0,
-                 step_nm: float = 0.0) -> tuple[float, float, int]:
+                 step_nm: float = 0.0, friction: float = 1.0) -> tuple[float, float, int]:
     """(how far the slip is behind the plan, slip LSB; the torque above the feed-forward's,
     N m: close_kp per LSB behind, close_kp_quick behind a quick actuator, plus J times the
     planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc); the periods past the
     plan, negative while it runs). ``response_n``: the actuator's response sums (moved,
-    lag; N); behind a slow one the plan is longer (:func:`plan_periods`, ``step_nm`` the
-    engine torque's step, N m)."""
-    slow = slow_for_plan(cal, *response_n)
-    plan = plan_periods(cal, event_steps - steps, from_raw, step_nm if slow else 0.0, j_share)
+    lag; N); behind a slow one, or on a clutch found weak (``friction``, the learnt factor),
+    the plan is longer (:func:`plan_periods`, ``step_nm`` the engine torque's step, N m)."""
+    plan = plan_periods(cal, event_steps - steps, from_raw, step_nm, j_share,
+                        slow_for_plan(cal, *response_n), friction)
     planned, rate = closing_plan(cal, steps, from_raw, plan)
     behind = abs(slip_raw) - planned
     kp = cal.close_kp_quick_unm if quick_actuator(cal, *response_n) else cal.close_kp_unm

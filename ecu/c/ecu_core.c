@@ -430,7 +430,8 @@ static int64_t hedged(int64_t scale_q12, bool slipped, const ecu_cal_t *cal)
     return scale;
 }
 
-static int64_t scaled_clamp(int64_t clamp_raw, int64_t scale_q12, const ecu_cal_t *cal)
+/* friction.applied_scale: the learnt factor less friction_deadband_q12 towards 1 */
+static int64_t applied_scale(int64_t scale_q12, const ecu_cal_t *cal)
 {
     int64_t band = cal->friction_deadband_q12;
     int64_t one = ECU_FRICTION_SCALE_ONE_Q12;
@@ -442,7 +443,14 @@ static int64_t scaled_clamp(int64_t clamp_raw, int64_t scale_q12, const ecu_cal_
     } else {
         applied = one;
     }
-    return clamp(mul_shift_round(clamp_raw, applied, 12), 0, cal->clamp_max_raw);
+    return applied;
+}
+
+/* friction.scaled_clamp: a clamp request for the calibrated mu, for the applied factor */
+static int64_t scaled_clamp(int64_t clamp_raw, int64_t scale_q12, const ecu_cal_t *cal)
+{
+    return clamp(mul_shift_round(clamp_raw, applied_scale(scale_q12, cal), 12), 0,
+                 cal->clamp_max_raw);
 }
 
 /* controller.slip_scaled: a slip term times the gear's slip_scale_q8 (1.0 without a gear) */
@@ -821,31 +829,53 @@ static int64_t planned_excess(int64_t rate_q8, const ecu_gear_cal_t *gear, const
     return (gear != NULL) ? mul_shift_round(excess, gear->close_j_q8, 8) : excess;
 }
 
-/* planned_closing.plan_steps_for: the plan's length; behind a slow actuator (actuator_slow)
- * long enough that the planned excess is at most close_slow_excess_q12 of the engine torque's
- * step, to close_plan_slow_steps after the event at most */
-static int64_t plan_steps_for(int64_t entry, bool slow, int64_t from_raw, int64_t step_unm,
-                              const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
+/* planned_closing._plan_within: the plan whose constant rate's excess is share_q12 of the step
+ * (0 with no share; the longest with no rate) */
+static int64_t plan_within(int64_t share_q12, int64_t from_raw, int64_t step_unm,
+                           const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
+{
+    int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
+    int64_t result = 0;
+    if (share_q12 > 0) {
+        int64_t cap_unm = mul_shift_round(clamp(step_unm, 0, 2147483648LL), share_q12, 12);
+        int64_t j_q8 = (gear != NULL) ? gear->close_j_q8 : 256;
+        int64_t per_rate = (int64_t)cal->friction_if_unm * j_q8;
+        int64_t rate_cap_q8 = (cap_unm * 65536) / ((per_rate > 1) ? per_rate : 1);
+        if (rate_cap_q8 <= 0) {
+            result = 1048576; /* 2 ** 20 periods: past any longest plan */
+        } else {
+            result = (((clamp(from_raw, 0, 32767) * 512) / rate_cap_q8) + least + 1) / 2;
+        }
+    }
+    return result;
+}
+
+/* planned_closing.plan_steps_for: the plan's length; longer behind a slow actuator
+ * (actuator_slow: its excess at most close_slow_excess_q12 of the engine torque's step) and,
+ * by the learnt factor's share of close_weak_span_q12, on a clutch found weak (on the way to
+ * close_weak_excess_q12); to close_plan_slow_steps after the event at most */
+static int64_t plan_steps_for(int64_t entry, bool slow, int64_t friction_q12, int64_t from_raw,
+                              int64_t step_unm, const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
 {
     int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
     int64_t plan = (int64_t)cal->close_plan_steps - entry;
     int64_t longest = (int64_t)cal->close_plan_slow_steps - entry;
     int64_t result;
     plan = (plan > least) ? plan : least;
-    if (!slow || (cal->close_slow_excess_q12 <= 0) || (step_unm <= 0) || (longest <= plan)) {
+    if ((step_unm <= 0) || (longest <= plan)) {
         result = plan;
     } else {
-        int64_t cap_unm = mul_shift_round(clamp(step_unm, 0, 2147483648LL),
-                                          cal->close_slow_excess_q12, 12);
-        int64_t j_q8 = (gear != NULL) ? gear->close_j_q8 : 256;
-        int64_t per_rate = (int64_t)cal->friction_if_unm * j_q8;
-        int64_t rate_cap_q8 = (cap_unm * 65536) / ((per_rate > 1) ? per_rate : 1);
-        if (rate_cap_q8 <= 0) {
-            result = longest;
-        } else {
-            result = clamp((((clamp(from_raw, 0, 32767) * 512) / rate_cap_q8) + least + 1) / 2,
-                           plan, longest);
+        int64_t slow_plan = slow ? plan_within(cal->close_slow_excess_q12, from_raw, step_unm,
+                                               gear, cal) : plan;
+        int64_t span = (cal->close_weak_span_q12 > 1) ? cal->close_weak_span_q12 : 1;
+        int64_t weak_q8 = clamp(((friction_q12 - 4096) * 256) / span, 0, 256);
+        int64_t weak_plan = plan;
+        if ((weak_q8 > 0) && (cal->close_weak_span_q12 > 0)) {
+            int64_t within = clamp(plan_within(cal->close_weak_excess_q12, from_raw, step_unm,
+                                               gear, cal), plan, longest);
+            weak_plan = plan + (((within - plan) * weak_q8) / 256);
         }
+        result = clamp((slow_plan > weak_plan) ? slow_plan : weak_plan, plan, longest);
     }
     return result;
 }
@@ -875,6 +905,7 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
                             const ecu_cal_t *cal)
 {
     int64_t plan = plan_steps_for((int64_t)w->event_steps - w->steps, actuator_slow(w, cal),
+                                  applied_scale(w->friction_scale_q12, cal),
                                   w->close_from_raw, (s->tf_cnm - w->event_tf_cnm) * 10000,
                                   s->gear, cal);
     int64_t planned;

@@ -106,12 +106,18 @@ def test_a_strong_clutch_on_the_plant_shunts_less_and_a_weak_one_wears_less():
     of test_friction_hedge) and the weak one's slip energy (2.93 -> 1.48 kJ; 1.43 kJ before
     the planned excess closed on J, whose slower closing slips longer; before the planned
     closing relocked the weak clutch in time, 4.0 -> 1.8 kJ), and leaves the nominal clutch
-    within 0.1 point of its first peak."""
+    within 0.1 point of its first peak. The weak clutch's plan is the nominal one here: on a
+    clutch found weak it is longer (test_weak_plan), and slips more for a lower hump (2.09 kJ,
+    relock 2.12 s), still less than without the learner."""
+    nominal_plan = FF.with_changes(close_weak_span_q12=0)
     learnt, fixed = ({mu: trace_kpis(run(S1, cal, mu_scale=mu)) for mu in (0.85, 1.0, 1.15)}
-                     for cal in (FF, OFF))
+                     for cal in (nominal_plan, OFF))
     assert fixed[1.15]["shunt_pct"] > 14.0 and learnt[1.15]["shunt_pct"] < 12.0
     assert learnt[0.85]["slip_energy_j"] < 0.55 * fixed[0.85]["slip_energy_j"]
     assert learnt[0.85]["relock_s"] < 2.0
+    longer = trace_kpis(run(S1, FF, mu_scale=0.85))
+    assert longer["slip_energy_j"] < 0.8 * fixed[0.85]["slip_energy_j"]
+    assert longer["relock_s"] < 2.5
     assert learnt[1.0]["shunt_pct"] == pytest.approx(fixed[1.0]["shunt_pct"], abs=0.3)
 
 

@@ -28,6 +28,7 @@ NOMINAL = FF.close_plan_steps - ENTRY
 LONGEST = FF.close_plan_slow_steps - ENTRY
 SLOW = (2000, 20000)  # response sums (0.1 N): 0.1 of its error per period, a 0.1 s actuator
 QUICK = (2000, 4000)  # 0.5: a 2 ms one seen through 10 ms of delay
+CALIBRATED = 4096  # the applied friction factor (Q12) on the calibrated clutch
 T130 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, torque_to_nm=130.0)
 
 
@@ -59,15 +60,15 @@ def test_an_actuator_is_slow_for_the_plan_once_seen_to_follow_under_t_over_40_ms
 
 @pytest.mark.parametrize("from_raw", [0, 300, 1300, 32767])
 def test_an_actuator_that_follows_gets_the_nominal_plan_whatever_the_slip(from_raw):
-    assert plan_steps_for(ENTRY, *QUICK, from_raw, STEP_UNM, FF.gear(1), FF) == NOMINAL
-    assert plan_steps_for(ENTRY, *SLOW, from_raw, STEP_UNM, FF.gear(1), OFF) == NOMINAL
+    assert plan_steps_for(ENTRY, *QUICK, CALIBRATED, from_raw, STEP_UNM, FF.gear(1), FF) == NOMINAL
+    assert plan_steps_for(ENTRY, *SLOW, CALIBRATED, from_raw, STEP_UNM, FF.gear(1), OFF) == NOMINAL
 
 
 def test_a_slow_actuator_with_little_slip_keeps_the_nominal_plan():
     """Its nominal excess is within the share already: nothing to gain by waiting."""
     from_raw = 100  # 2.6 rad/s
     assert _constant_excess_unm(NOMINAL, from_raw, 1) * 4096 < STEP_UNM * FF.close_slow_excess_q12
-    assert plan_steps_for(ENTRY, *SLOW, from_raw, STEP_UNM, FF.gear(1), FF) == NOMINAL
+    assert plan_steps_for(ENTRY, *SLOW, CALIBRATED, from_raw, STEP_UNM, FF.gear(1), FF) == NOMINAL
 
 
 @pytest.mark.parametrize("gear", [1, 2, 3])
@@ -75,19 +76,19 @@ def test_a_slow_actuator_with_a_large_slip_gets_the_shortest_plan_within_the_sha
     """24 rad/s of slip (900 LSB, about S1's) under T130's step: the plan is stretched until J
     times its rate is 1.75 % of the step, and one period less would ask for more."""
     cap_unm = STEP_UNM * FF.close_slow_excess_q12 / 4096
-    plan = plan_steps_for(ENTRY, *SLOW, 900, STEP_UNM, FF.gear(gear), FF)
+    plan = plan_steps_for(ENTRY, *SLOW, CALIBRATED, 900, STEP_UNM, FF.gear(gear), FF)
     assert NOMINAL < plan < LONGEST
     assert _constant_excess_unm(plan, 900, gear) <= cap_unm * 1.005  # the rate's rounding
     assert _constant_excess_unm(plan - 1, 900, gear) > cap_unm
 
 
 def test_a_slow_actuator_never_plans_past_the_longest_or_for_a_fall_in_torque():
-    assert plan_steps_for(ENTRY, *SLOW, 32767, STEP_UNM, FF.gear(1), FF) == LONGEST
-    assert plan_steps_for(ENTRY, *SLOW, 1300, 0, FF.gear(1), FF) == NOMINAL
-    assert plan_steps_for(ENTRY, *SLOW, 1300, -STEP_UNM, FF.gear(1), FF) == NOMINAL
+    assert plan_steps_for(ENTRY, *SLOW, CALIBRATED, 32767, STEP_UNM, FF.gear(1), FF) == LONGEST
+    assert plan_steps_for(ENTRY, *SLOW, CALIBRATED, 1300, 0, FF.gear(1), FF) == NOMINAL
+    assert plan_steps_for(ENTRY, *SLOW, CALIBRATED, 1300, -STEP_UNM, FF.gear(1), FF) == NOMINAL
     late = FF.close_plan_slow_steps - FF.close_up_steps  # entered near the longest's end
     least = FF.close_up_steps + FF.close_land_steps
-    assert plan_steps_for(late, *SLOW, 1300, STEP_UNM, FF.gear(1), FF) == least
+    assert plan_steps_for(late, *SLOW, CALIBRATED, 1300, STEP_UNM, FF.gear(1), FF) == least
 
 
 @pytest.mark.parametrize("from_raw", [100, 600, 1300, 2000, 32767])
@@ -95,9 +96,11 @@ def test_a_slow_actuator_never_plans_past_the_longest_or_for_a_fall_in_torque():
 def test_the_float_twin_plans_the_same_length_within_a_period(from_raw, gear):
     assert not quick_actuator(FF, SLOW[0] * 0.1, SLOW[1] * 0.1)
     j_share = FF.gear(gear).close_j_q8 / 256
-    want = plan_steps_for(ENTRY, *SLOW, from_raw, STEP_UNM, FF.gear(gear), FF)
-    assert abs(plan_periods(FF, ENTRY, float(from_raw), STEP_UNM * 1e-6, j_share) - want) <= 1
-    assert plan_periods(FF, ENTRY, float(from_raw), 0.0, j_share) == NOMINAL
+    want = plan_steps_for(ENTRY, *SLOW, CALIBRATED, from_raw, STEP_UNM, FF.gear(gear), FF)
+    assert abs(plan_periods(FF, ENTRY, float(from_raw), STEP_UNM * 1e-6, j_share, True)
+               - want) <= 1
+    assert plan_periods(FF, ENTRY, float(from_raw), STEP_UNM * 1e-6, j_share) == NOMINAL
+    assert plan_periods(FF, ENTRY, float(from_raw), 0.0, j_share, True) == NOMINAL
 
 
 def test_behind_a_tenth_of_a_second_t130_in_first_gear_humps_half_as_much_by_2_5_s():

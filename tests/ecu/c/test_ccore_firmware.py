@@ -141,19 +141,23 @@ def corner_calibrations() -> dict[str, object]:
         "ff-quick-all": ff.with_changes(close_quick_q8=1),
         # ... and a slow one for the plan (its gate, not the servo's)
         "ff-slow-all": ff.with_changes(close_slow_q8=256),
+        # the shipped law on a weak clutch: the plan stretched, by part of the way at first
+        "ff-weak-clutch": ff,
         "ff-lock-settle": ff.with_changes(lock_exact_raw=0, lock_settle_steps=5),
     }
 
 
 #: the corners whose S1 runs with a slow (0.1 s) actuator, so the servo's gate opens
 SLOW_ACTUATOR_CORNERS = ("ff-servo", "ff-servo-half-gate", "ff-servo-evidence")
+#: ... and on a clutch 8 % weak, so the plan stretches part of the way, by the friction learnt
+WEAK_CLUTCH_CORNERS = ("ff-weak-clutch",)
 
 
-def _corner_log(cal, slow: bool) -> list:
+def _corner_log(cal, slow: bool, weak: bool = False) -> list:
     log: list = []
     sc = load_scenario("tip-in")
     run(sc.with_overrides(duration_s=sc.event_s + 6.0), cal, ecu_log=log,
-        **({"actuator_tau_s": 0.1} if slow else {}))
+        **({"actuator_tau_s": 0.1} if slow else {}), **({"mu_scale": 0.92} if weak else {}))
     return log
 
 
@@ -183,7 +187,8 @@ def kill_suite() -> tuple[tuple[object, tuple[EcuInputs, ...]], ...]:
     suite.append((cals["feedforward-10ms"],
                   event_inputs("feedforward-10ms", "tip-in-backlash", 1)))
     for name, cal in corner_calibrations().items():
-        log = _corner_log(cal, slow=name in SLOW_ACTUATOR_CORNERS)
+        log = _corner_log(cal, slow=name in SLOW_ACTUATOR_CORNERS,
+                          weak=name in WEAK_CLUTCH_CORNERS)
         drive = driving_trace(rng, 6000)
         suite.append((cal, tuple([x for x, _ in log] + drive + implausible_pedals(300))))
     return tuple(suite)
@@ -423,10 +428,20 @@ MUTANTS = [
      "plan_steps_for((int64_t)w->event_steps - w->steps, actuator_slow(w, cal),",
      "plan_steps_for((int64_t)w->event_steps - w->steps, servo_engaged(w, cal),"),
     ("no actuator slow for the plan", "(cal->close_slow_q8 > 0) &&", "(cal->close_slow_q8 < 0) &&"),
-    ("a slow actuator's plan not stretched", "if (!slow || (cal->close_slow_excess_q12 <= 0)",
-     "if (true || (cal->close_slow_excess_q12 <= 0)"),
-    ("a slow actuator's plan past its longest", "                           plan, longest);",
-     "                           plan, longest + 50);"),
+    ("a slow actuator's plan not stretched", "int64_t slow_plan = slow ? plan_within(",
+     "int64_t slow_plan = false ? plan_within("),
+    ("a stretched plan past its longest", "slow_plan : weak_plan, plan, longest);",
+     "slow_plan : weak_plan, plan, longest + 50);"),
+    ("a weak clutch's plan not stretched", "if ((weak_q8 > 0) && (cal->close_weak_span_q12 > 0)) {",
+     "if ((weak_q8 > 256) && (cal->close_weak_span_q12 > 0)) {"),
+    ("a weak clutch's plan stretched all the way at once",
+     "weak_plan = plan + (((within - plan) * weak_q8) / 256);", "weak_plan = within;"),
+    ("a weak clutch's plan on the learnt factor, not the applied",
+     "                                  applied_scale(w->friction_scale_q12, cal),",
+     "                                  w->friction_scale_q12,"),
+    ("a weak clutch's plan on the slow actuator's share",
+     "plan_within(cal->close_weak_excess_q12, from_raw,",
+     "plan_within(cal->close_slow_excess_q12, from_raw,"),
     ("a slow actuator's plan on If", "int64_t j_q8 = (gear != NULL) ? gear->close_j_q8 : 256;",
      "int64_t j_q8 = 256;"),
     ("plan starts from 0", "w->close_from_raw = narrow(clamp(abs64(s->slip), 0, 32767));",
