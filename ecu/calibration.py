@@ -195,6 +195,7 @@ class Calibration:
     close_weak_span_q12: int = 0  # ... all of it once the learnt factor is 1 + this (0: off)
     close_kp_unm: int = 0
     close_kp_quick_unm: int = 0
+    close_quick_lag_q8: int = 0  # ... its P-term's first-order lag per period (0: none)
     close_quick_q8: int = 0
     # the ramp to the idle clamp waits for the slip within lock_exact_raw of 0, or for
     # lock_settle_steps inside the lock band (controller.lock_confirmed; 0: the band will do)

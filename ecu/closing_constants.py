@@ -8,6 +8,7 @@ the relock target, so the plan does that, with a soft start and landing."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -50,12 +51,20 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # 3.6 % of the runs, a 5-10 ms or a 35-50 ms actuator behind 8-10 ms of delay ringing
         # the driveline; 2x: 0.03 % (docs/ecu.md)
         close_kp_unm=21_306,
-        # ... but 0.4 N m per rad/s (the micro-slip term's) behind an actuator known to follow
-        # more than 0.47 of its error per 10 ms period: a 2 ms one seen through 10 ms of delay
-        # moves 0.55, the nominal 20 ms one 0.39 (a 10 ms delay: 0.30), and there the higher
-        # gain rings the driveline through the delay (S2 in 1st gear: a 42 % first peak). An
-        # actuator moves about T / (tau + delay) of its error per period T: the gate scales
-        close_kp_quick_unm=10_653, close_quick_q8=max(1, int(round(120 * period_s / 0.010))),
+        # ... and the same gain behind an actuator known to follow more than 0.47 of its error
+        # per 10 ms period (a 2 ms one moves 0.99, seen through 10 ms of delay 0.55; the
+        # nominal 20 ms one 0.39, behind a 10 ms delay 0.30), the gate scaling with T: an
+        # actuator moves about T / (tau + delay) of its error per period T
+        close_kp_quick_unm=21_306, close_quick_q8=max(1, int(round(120 * period_s / 0.010))),
+        # behind an actuator that follows more of its error per period than the nominal 20 ms
+        # one (1 - exp(-T / 20 ms) = 0.39), the P-term goes through the lag that adds up with
+        # the actuator's to the nominal one's: unlagged the gain rings the driveline there
+        # (S2 in 1st gear behind 2 ms and 10 ms of delay: a 42 % first peak; S1 behind 2 ms:
+        # 23 %), and half the gain let the slip lag the plan (S1 behind 2-10 ms: humps of
+        # 4.9 % against 4.2 % behind 20 ms). Graded with the actuator's response: lagged
+        # only behind a quick one, a 7-9 ms actuator behind 10 ms of delay at the gate rang
+        # (hil montecarlo: 10 runs over 20 %) (docs/ecu.md)
+        close_quick_lag_q8=int(round(256 * (1.0 - math.exp(-period_s / 0.020)))),
         # the ramp to the idle clamp waits for the slip within 0.5 rpm of 0 (2 LSB: each
         # speed's quantisation), or for 0.15 s inside the 5 rpm lock band (a speed sensor's
         # offset; the slip closes 0.5 rad/s in that time at the slowest nominal rate): the

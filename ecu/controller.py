@@ -22,9 +22,9 @@ from __future__ import annotations
 
 from ecu.calibration import FORM_GAIN_AFTER, IDLE_LARGER, SCHEDULE_PAPER, Calibration, GearCal
 from ecu.fixed import clamp, mul_shift_round, sat_s32
-from ecu.limits import IDLE_FLOOR_UNM
+from ecu.limits import IDLE_FLOOR_UNM, TC_MAX_UNM
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
-from ecu.planned_closing import closing_plan
+from ecu.planned_closing import actuator_quick, closing_plan
 
 __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_quick",
            "actuator_response", "clamp_command", "closing_plan", "closing_too_fast",
@@ -34,7 +34,6 @@ __all__ = ["INTEG_AFTER_LIMIT", "RESPONSE_SUM_MAX", "TC_MAX_UNM", "actuator_quic
            "servo_engaged", "slip_closing", "slip_error", "slip_push", "slip_scaled", "slip_torque",
            "tip_out_feedforward", "torque_from_integrator"]
 
-TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
 INTEG_AFTER_LIMIT = 1 << 20  # 10.5 rad/s of integrated error: 1000 N m at K = 95
 
 
@@ -299,15 +298,6 @@ def lock_confirmed(lock_count: int, slip_raw: int, cal: Calibration, late: bool 
         return True
     magnitude = slip_raw if slip_raw >= 0 else -slip_raw
     return magnitude <= cal.lock_exact_raw or lock_count >= cal.lock_settle_steps
-
-
-def actuator_quick(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
-    """Whether the actuator is known (``servo_evidence_raw`` moved) to follow more than
-    ``close_quick_q8`` of its error per period (the response sums: :func:`actuator_response`):
-    the planned closing's slip term then sees a driveline mode through the delay and rings
-    it, so :attr:`Calibration.close_kp_quick_unm` applies."""
-    return (cal.close_quick_q8 > 0 and moved_raw >= cal.servo_evidence_raw
-            and moved_raw * 256 > lag_raw * cal.close_quick_q8)
 
 
 def slip_closing(slip_raw: int, reengage_steps: int, gear: GearCal | None,

@@ -26,10 +26,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from ecu import planned_closing as plan
 from ecu.calibration import LAW_FEEDFORWARD, Calibration, GearCal
 from ecu.controller import (
     TC_MAX_UNM,
-    actuator_quick,
     actuator_response,
     clamp_command,
     closing_too_fast,
@@ -69,7 +69,6 @@ from ecu.modes import (
     torque_follows,
     update_debounce,
 )
-from ecu.planned_closing import closing_plan, offset_share_q8, plan_steps_for, planned_excess_unm
 from ecu.ports import EcuInputs, EcuOutputs
 from ecu.signals import ACCEL_LIMIT, desired_accel, load_torque_cnm, measured_accel
 from ecu.state import EcuState, initial_state
@@ -287,7 +286,7 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
     w = w._replace(gain=k, integ=integ, tc_unm=tc, clamp_raw=_clamp_for(tc, w, cal),
                    feedforward=feedforward)
     if w.steps >= control_steps_for(w.event_mode, s.tf_cnm - w.event_tf_cnm, cal, s.gear):
-        w = w._replace(mode=REENGAGE, steps=0, reengage_du=0,
+        w = w._replace(mode=REENGAGE, steps=0, reengage_du=0, close_p_unm=0,
                        close_from_raw=clamp(s.slip if s.slip >= 0 else -s.slip, 0, 32767),
                        ramping=lock_confirmed(s.lock_count, s.slip, cal))
     return w
@@ -328,23 +327,22 @@ def _reengage(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
 
 
 def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> EcuState:
-    """A tip-in's planned closing: the feed-forward torque, J times the planned rate (a
-    longer plan behind a slow actuator or on a clutch found weak), and a P- and an I-term
-    on how far the slip is behind the plan; then the ramp to idle."""
-    plan_steps = plan_steps_for(w.event_steps - w.steps, w.clamp_moved_raw, w.clamp_lag_raw,
-                                applied_scale(w.friction_scale_q12, cal), w.close_from_raw,
-                                (s.tf_cnm - w.event_tf_cnm) * 10_000, s.gear, cal)
-    planned, rate_q8 = closing_plan(w.steps, w.close_from_raw, plan_steps, cal)
+    """A tip-in's planned closing (:mod:`ecu.planned_closing`): the feed-forward torque, J
+    times the planned rate (a longer plan behind a slow actuator or on a clutch found weak),
+    and a P- and an I-term on how far the slip is behind the plan; then the ramp to idle."""
+    length = plan.plan_steps_for(w.event_steps - w.steps, w.clamp_moved_raw, w.clamp_lag_raw,
+                                 applied_scale(w.friction_scale_q12, cal), w.close_from_raw,
+                                 (s.tf_cnm - w.event_tf_cnm) * 10_000, s.gear, cal)
+    planned, rate_q8 = plan.closing_plan(w.steps, w.close_from_raw, length, cal)
     behind = clamp((s.slip if s.slip >= 0 else -s.slip) - planned, -32767, 32767)
     integ = integrate(w.integ, slip_scaled(behind, s.gear), k,
                       w.clamp_raw >= cal.clamp_max_raw, w.tc_unm <= 0, cal)
-    kp = cal.close_kp_quick_unm if actuator_quick(w.clamp_moved_raw, w.clamp_lag_raw, cal) \
-        else cal.close_kp_unm
-    push = clamp(behind * kp + planned_excess_unm(rate_q8, s.gear, cal), -TC_MAX_UNM, TC_MAX_UNM)
+    p_unm = plan.behind_torque_unm(w.close_p_unm, behind, w.clamp_moved_raw, w.clamp_lag_raw, cal)
+    push = clamp(p_unm + plan.planned_excess_unm(rate_q8, s.gear, cal), -TC_MAX_UNM, TC_MAX_UNM)
     # the gear's share of the offset while the plan runs, rising to all of it past the plan
-    share = mul_shift_round(du, offset_share_q8(s.gear, planned, w.steps - plan_steps, cal), 8)
+    share = mul_shift_round(du, plan.offset_share_q8(s.gear, planned, w.steps - length, cal), 8)
     tc = corrected_torque(_feedforward(w, s, share, cal) + push, integ, k, cal)
-    return _closing(w, s, k, du, integ, tc, cal, late=planned == 0)
+    return _closing(w._replace(close_p_unm=p_unm), s, k, du, integ, tc, cal, late=planned == 0)
 
 
 def _closing(w: EcuState, s: _Signals, k: int, du: int, integ: int, tc: int,

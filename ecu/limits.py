@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from ecu.calibration import Calibration
 
-__all__ = ["IDLE_FLOOR_UNM", "LIMITS", "SUPPORTED_PERIODS_US", "CalibrationError", "check",
-           "check_choices"]
+__all__ = ["IDLE_FLOOR_UNM", "LIMITS", "SUPPORTED_PERIODS_US", "TC_MAX_UNM", "CalibrationError",
+           "check", "check_choices"]
 
 
 class CalibrationError(ValueError):
@@ -84,6 +84,7 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "close_weak_span_q12": (0, 4_096, "0 (off) to a factor of 2.0"),
     "close_kp_unm": (0, 1_000_000, "0 to 38 N m per rad/s: e * it stays below 2**35"),
     "close_kp_quick_unm": (0, 1_000_000, "0 to 38 N m per rad/s: e * it stays below 2**35"),
+    "close_quick_lag_q8": (0, 256, "0 (off) to 1.0 of the way per period (no lag)"),
     "close_quick_q8": (0, 256, "0 (never) to 1.0 of its error per period"),
     "lock_exact_raw": (0, 32_767, "a slip magnitude"),
     "lock_settle_steps": (0, 255, "0 (off) to 255 periods, where the lock count saturates"),
@@ -101,6 +102,7 @@ LIMITS: dict[str, tuple[int, int, str]] = {
 IDLE_FLOOR_UNM = 2_000_000  # 2 N m above the margin (20 LSB of the EMS torque): the
 # torque-following clamp's floor over the carried-torque estimate's quantisation, so an idle
 # clutch never sits at the edge of slip (the tuner searches 2 to 40 N m)
+TC_MAX_UNM = 1_000_000_000  # 1000 N m: far above any clutch capacity, far below int32
 
 
 def check(cal: Calibration) -> None:

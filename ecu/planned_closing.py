@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from ecu.calibration import Calibration, GearCal
 from ecu.fixed import clamp, mul_shift_round
+from ecu.limits import TC_MAX_UNM
 
-__all__ = ["actuator_slow", "closing_plan", "offset_share_q8", "plan_steps_for",
-           "planned_excess_unm"]
+__all__ = ["actuator_quick", "actuator_slow", "behind_torque_unm", "closing_plan",
+           "offset_share_q8", "plan_steps_for", "planned_excess_unm", "quick_lag_q8"]
 
 
 def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
@@ -38,6 +39,15 @@ def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
         return clamp(start - (rate_q8 * (2 * steps - up) // 2 >> 8), 0, start), rate_q8
     left = n - steps
     return clamp(rate_q8 * left * left // (2 * land) >> 8, 0, start), rate_q8 * left // land
+
+
+def actuator_quick(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
+    """Whether the actuator is known (``servo_evidence_raw`` moved) to follow more than
+    ``close_quick_q8`` of its error per period (the response sums:
+    :func:`ecu.controller.actuator_response`): :attr:`Calibration.close_kp_quick_unm` is
+    then the planned closing's P-gain (:func:`behind_torque_unm`)."""
+    return (cal.close_quick_q8 > 0 and moved_raw >= cal.servo_evidence_raw
+            and moved_raw * 256 > lag_raw * cal.close_quick_q8)
 
 
 def actuator_slow(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
@@ -98,6 +108,38 @@ def _plan_within(share_q12: int, from_raw: int, step_unm: int, gear: GearCal | N
         return 1 << 20
     least = cal.close_up_steps + cal.close_land_steps
     return (clamp(from_raw, 0, 32767) * 512 // rate_cap_q8 + least + 1) // 2
+
+
+def behind_torque_unm(prev_unm: int, behind_raw: int, moved_raw: int, lag_raw: int,
+                      cal: Calibration) -> int:
+    """The torque (uNm) on how far the slip is behind the plan (``behind_raw``, slip LSB):
+    ``close_kp_unm`` per LSB (``close_kp_quick_unm`` behind a quick actuator:
+    :func:`ecu.controller.actuator_quick`), behind an actuator that follows more of its
+    error per period than ``close_quick_lag_q8`` (the response sums ``moved_raw``,
+    ``lag_raw``) through a first-order lag from last period's ``prev_unm``: the lag that,
+    added to the actuator's, makes the nominal actuator's response (:func:`quick_lag_q8`).
+    The nominal actuator's lag keeps the driveline's mode out of the loop; without it a quick
+    one rang it at the same gain (S1 behind 2 ms: a 23 % first peak), and a lower gain let
+    the slip lag the plan, so it humped more (4.9 % against 4.2 %)."""
+    kp = cal.close_kp_quick_unm if actuator_quick(moved_raw, lag_raw, cal) else cal.close_kp_unm
+    target = clamp(behind_raw * kp, -TC_MAX_UNM, TC_MAX_UNM)
+    share_q8 = quick_lag_q8(moved_raw, lag_raw, cal)
+    if share_q8 >= 256:
+        return target
+    return prev_unm + mul_shift_round(target - prev_unm, share_q8, 8)
+
+
+def quick_lag_q8(moved_raw: int, lag_raw: int, cal: Calibration) -> int:
+    """The P-term's lag behind a quick actuator, as the share of the way it goes per period
+    (Q8; 256: none). An actuator known (``servo_evidence_raw`` moved) to follow a share r of
+    its error per period (the response sums) lags about T (1/r - 1); the ECU's lag adds up
+    with it to the nominal actuator's, ``close_quick_lag_q8`` = c: its share a has
+    1/a = 1/c + 1 - 1/r. None for an actuator as slow as that or slower (r <= c): graded
+    with r, so an actuator at a gate never switches the loop's dynamics."""
+    c = cal.close_quick_lag_q8
+    if c <= 0 or moved_raw < cal.servo_evidence_raw or moved_raw * 256 <= lag_raw * c:
+        return 256
+    return clamp(256 * c * moved_raw // (moved_raw * (256 + c) - c * lag_raw), 1, 256)
 
 
 def planned_excess_unm(rate_q8: int, gear: GearCal | None, cal: Calibration) -> int:

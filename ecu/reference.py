@@ -87,6 +87,7 @@ class ReferenceEcu:
     slipped: bool = False  # the clutch slipped in this event (ecu.friction.hedged)
     event_tf: float = 0.0  # N m, the engine torque before the event
     close_from: int = 0  # slip LSB, its magnitude entering REENGAGE (the planned closing's start)
+    close_p: float = 0.0  # N m, the planned closing's P-term last period
 
     def __post_init__(self) -> None:
         c = self.cal
@@ -343,7 +344,7 @@ class ReferenceEcu:
             self.tc_nm = self._torque(k)
         self.clamp_n = self._clamp_for(self.tc_nm, full)
         if self.steps >= control_periods(c, self.event_mode, tf - self.event_tf, self.gear_raw):
-            self.mode, self.steps, self.du = REENGAGE, 0, 0.0
+            self.mode, self.steps, self.du, self.close_p = REENGAGE, 0, 0.0, 0.0
             self.close_from = min(abs(self.slip_raw), 32767)
             self.ramping = lock_confirmed(c, self.lock_count, self.slip_raw)
 
@@ -371,10 +372,10 @@ class ReferenceEcu:
             self.du = min(max(target, self.du - rate), self.du + rate)
         late = False  # a planned closing past its plan (controller.lock_confirmed)
         if c.law == LAW_FEEDFORWARD and c.close_plan_steps > 0 and self.event_mode != TIP_OUT:
-            behind, push, past = planned_push(c, self.steps, self.event_steps, self.close_from,
-                                              slip_raw, (self.moved_n, self.lag_n),
-                                              self.j_share, tf - self.event_tf,
-                                              applied_friction(c, self.friction))
+            behind, push, past, self.close_p = planned_push(
+                c, self.steps, self.event_steps, self.close_from, slip_raw,
+                (self.moved_n, self.lag_n), self.j_share, tf - self.event_tf,
+                applied_friction(c, self.friction), self.close_p)
             late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
             share = offset_share(c, self.du_share, late, past)  # the offset's share

@@ -15,7 +15,7 @@ from ecu.units import CLAMP_LSB_N, SLIP_LSB_RAD_S, UNM
 __all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
            "feedforward_ramp", "feedforward_start", "gear_factors", "idle_torque_nm",
            "lock_confirmed", "offset_share", "plan_periods", "planned_push", "quick_actuator",
-           "slip_push_nm", "slow_for_plan"]
+           "quick_lag", "behind_torque", "slip_push_nm", "slow_for_plan"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -164,21 +164,42 @@ def plan_periods(cal: Calibration, entry: int, from_raw: float, step_nm: float,
     return int(min(max(lengths), longest))
 
 
+def quick_lag(cal: Calibration, moved_n: float, lag_n: float) -> float:
+    """The P-term's lag behind an actuator quicker than the nominal one, the share of the way
+    per period (1: none; :func:`ecu.planned_closing.quick_lag_q8`): 1/a = 1/c + 1 - 1/r."""
+    c = cal.close_quick_lag_q8 / 256
+    if c <= 0 or not _moved_enough(cal, moved_n) or moved_n * 256 <= lag_n * cal.close_quick_lag_q8:
+        return 1.0
+    return 1.0 / (1.0 / c + 1.0 - lag_n / moved_n)
+
+
+def behind_torque(cal: Calibration, prev_nm: float, behind: float,
+                  response_n: tuple[float, float]) -> float:
+    """The torque on how far the slip is behind the plan (N m): close_kp per LSB behind
+    (close_kp_quick behind a quick actuator), through the lag :func:`quick_lag` from last
+    period's ``prev_nm`` (:func:`ecu.planned_closing.behind_torque_unm`)."""
+    quick = quick_actuator(cal, *response_n)
+    target = behind * (cal.close_kp_quick_unm if quick else cal.close_kp_unm) * UNM
+    return prev_nm + (target - prev_nm) * quick_lag(cal, *response_n)
+
+
 def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float,
                  slip_raw: int, response_n: tuple[float, float], j_share: float = 1.0,
-                 step_nm: float = 0.0, friction: float = 1.0) -> tuple[float, float, int]:
+                 step_nm: float = 0.0, friction: float = 1.0, p_prev_nm: float = 0.0
+                 ) -> tuple[float, float, int, float]:
     """(how far the slip is behind the plan, slip LSB; the torque above the feed-forward's,
-    N m: close_kp per LSB behind, close_kp_quick behind a quick actuator, plus J times the
+    N m: the P-term on it (:func:`behind_torque`, from ``p_prev_nm``) plus J times the
     planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc); the periods past the
-    plan, negative while it runs). ``response_n``: the actuator's response sums (moved,
-    lag; N); behind a slow one, or on a clutch found weak (``friction``, the learnt factor),
-    the plan is longer (:func:`plan_periods`, ``step_nm`` the engine torque's step, N m)."""
+    plan, negative while it runs; the P-term, N m). ``response_n``: the actuator's response
+    sums (moved, lag; N); behind a slow one, or on a clutch found weak (``friction``, the
+    learnt factor), the plan is longer (:func:`plan_periods`, ``step_nm`` the engine
+    torque's step, N m)."""
     plan = plan_periods(cal, event_steps - steps, from_raw, step_nm, j_share,
                         slow_for_plan(cal, *response_n), friction)
     planned, rate = closing_plan(cal, steps, from_raw, plan)
     behind = abs(slip_raw) - planned
-    kp = cal.close_kp_quick_unm if quick_actuator(cal, *response_n) else cal.close_kp_unm
-    return behind, (behind * kp + rate * cal.friction_if_unm * j_share) * UNM, steps - plan
+    p_nm = behind_torque(cal, p_prev_nm, behind, response_n)
+    return behind, p_nm + rate * cal.friction_if_unm * j_share * UNM, steps - plan, p_nm
 
 
 def lock_confirmed(cal: Calibration, lock_count: int, slip_raw: int, late: bool = False

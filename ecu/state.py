@@ -46,6 +46,7 @@ class EcuState(NamedTuple):
     event_tf_cnm: int = 0  # engine torque before the event (the torque window's oldest)
     event_slipped: bool = False  # the clutch slipped in this event (ecu.friction.hedged)
     close_from_raw: int = 0  # the slip's magnitude entering REENGAGE (0.25 rpm): the plan's start
+    close_p_unm: int = 0  # the plan's P-term last period (1e-6 N m): planned_closing's lag
 
 
 def history_lengths(cal: Calibration) -> tuple[int, int, int]:

@@ -804,6 +804,7 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
         w->steps = 0;
         w->reengage_du = 0;
         w->close_from_raw = narrow(clamp(abs64(s->slip), 0, 32767));
+        w->close_p_unm = 0;
         w->ramping = lock_confirmed(s, cal, false);
     }
 }
@@ -819,6 +820,31 @@ static void store_closing(ecu_state_t *w, const signals_t *s, const ecu_cal_t *c
     w->tc_unm = narrow(tc);
     w->clamp_raw = narrow(clamp_raw);
     w->ramping = lock_confirmed(s, cal, late) || (clamp_raw >= cal->clamp_max_raw);
+}
+
+/* planned_closing.quick_lag_q8: the P-term's lag behind an actuator quicker than the nominal
+ * one, the share of the way per period (Q8; 256: none): 1/a = 1/c + 1 - 1/r */
+static int64_t quick_lag_q8(const ecu_state_t *w, const ecu_cal_t *cal)
+{
+    int64_t c = cal->close_quick_lag_q8;
+    int64_t moved = w->clamp_moved_raw;
+    int64_t lag = w->clamp_lag_raw;
+    int64_t share = 256;
+    if ((c > 0) && (moved >= cal->servo_evidence_raw) && ((moved * 256) > (lag * c))) {
+        share = clamp((256 * c * moved) / ((moved * (256 + c)) - (c * lag)), 1, 256);
+    }
+    return share;
+}
+
+/* planned_closing.behind_torque_unm: the torque on how far the slip is behind the plan, through
+ * the lag quick_lag_q8 from last period's */
+static int64_t behind_torque(int64_t prev_unm, int64_t behind, const ecu_state_t *w,
+                             const ecu_cal_t *cal)
+{
+    int64_t kp = actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm;
+    int64_t target = clamp(behind * kp, -TC_MAX_UNM, TC_MAX_UNM);
+    int64_t share = quick_lag_q8(w, cal);
+    return (share >= 256) ? target : (prev_unm + mul_shift_round(target - prev_unm, share, 8));
 }
 
 /* planned_closing.planned_excess_unm: the torque above the locked one that closes the slip at
@@ -919,9 +945,9 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     behind = clamp(abs64(s->slip) - planned, -32767, 32767);
     integ = integrate(w->integ, slip_scaled(behind, s->gear), k,
                       w->clamp_raw >= cal->clamp_max_raw, w->tc_unm <= 0, cal);
-    push = clamp((behind * (actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm)) +
-                     planned_excess(rate_q8, s->gear, cal),
-                 -TC_MAX_UNM, TC_MAX_UNM);
+    w->close_p_unm = narrow(behind_torque(w->close_p_unm, behind, w, cal));
+    push = clamp((int64_t)w->close_p_unm + planned_excess(rate_q8, s->gear, cal), -TC_MAX_UNM,
+                 TC_MAX_UNM);
     /* the gear's share of the re-engagement offset (core._planned) */
     share = mul_shift_round(du, offset_share_q8(s->gear, planned, (int64_t)w->steps - plan, cal), 8);
     tc = corrected_torque(feedforward_now(w, s, share, cal) + push, integ, k, cal);
@@ -1061,6 +1087,7 @@ bool ecu_init(ecu_state_t *st, const ecu_cal_t *cal)
     st->event_tf_cnm = 0;
     st->event_slipped = false;
     st->close_from_raw = 0;
+    st->close_p_unm = 0;
     return true;
 }
 

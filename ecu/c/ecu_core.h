@@ -128,6 +128,7 @@ typedef struct {
     int32_t close_weak_span_q12;
     int32_t close_kp_unm;
     int32_t close_kp_quick_unm;
+    int32_t close_quick_lag_q8;
     int32_t close_quick_q8;
     int32_t lock_exact_raw;
     int32_t lock_settle_steps;
@@ -214,6 +215,7 @@ typedef struct {
     int32_t event_tf_cnm;    /* engine torque before the event (the torque window's oldest) */
     bool event_slipped;      /* the clutch slipped in this event (friction.py hedged) */
     int32_t close_from_raw;  /* the slip's magnitude entering REENGAGE (0.25 rpm) */
+    int32_t close_p_unm;     /* the plan's P-term last period (1e-6 N m) */
 } ecu_state_t;
 
 /* Power-up state: INIT at full clamp. Returns false if the calibration's windows do not fit

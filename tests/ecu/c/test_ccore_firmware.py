@@ -137,8 +137,10 @@ def corner_calibrations() -> dict[str, object]:
         "ff-plan-bare": ff.with_changes(close_up_steps=0, close_land_steps=0,
                                         close_plan_steps=10),
         "ff-plan-short": ff.with_changes(close_plan_steps=30),
-        # every actuator that moves at all is a quick one: the planned closing's lower gain
-        "ff-quick-all": ff.with_changes(close_quick_q8=1),
+        # every actuator that moves at all is a quick one, at half the gain (behind a 5 ms
+        # actuator: the P-term lagged)
+        "ff-quick-all": ff.with_changes(close_quick_q8=1,
+                                        close_kp_quick_unm=ff.close_kp_unm // 2),
         # ... and a slow one for the plan (its gate, not the servo's)
         "ff-slow-all": ff.with_changes(close_slow_q8=256),
         # the shipped law on a weak clutch: the plan stretched, by part of the way at first
@@ -147,17 +149,19 @@ def corner_calibrations() -> dict[str, object]:
     }
 
 
-#: the corners whose S1 runs with a slow (0.1 s) actuator, so the servo's gate opens
-SLOW_ACTUATOR_CORNERS = ("ff-servo", "ff-servo-half-gate", "ff-servo-evidence")
-#: ... and on a clutch 8 % weak, so the plan stretches part of the way, by the friction learnt
-WEAK_CLUTCH_CORNERS = ("ff-weak-clutch",)
+#: the plant each corner's S1 runs on, where not the nominal one: a slow (0.1 s) actuator, so
+#: the servo's gate opens; a clutch 8 % weak, so the plan stretches part of the way, by the
+#: friction learnt; a 5 ms actuator, so the plan's P-term is lagged (the quick gain too)
+CORNER_PLANTS = {name: {"actuator_tau_s": 0.1} for name in
+                 ("ff-servo", "ff-servo-half-gate", "ff-servo-evidence")}
+CORNER_PLANTS.update({"ff-weak-clutch": {"mu_scale": 0.92},
+                      "ff-quick-all": {"actuator_tau_s": 0.005}})
 
 
-def _corner_log(cal, slow: bool, weak: bool = False) -> list:
+def _corner_log(cal, **plant) -> list:
     log: list = []
     sc = load_scenario("tip-in")
-    run(sc.with_overrides(duration_s=sc.event_s + 6.0), cal, ecu_log=log,
-        **({"actuator_tau_s": 0.1} if slow else {}), **({"mu_scale": 0.92} if weak else {}))
+    run(sc.with_overrides(duration_s=sc.event_s + 6.0), cal, ecu_log=log, **plant)
     return log
 
 
@@ -165,7 +169,7 @@ def first_move(cal) -> int:
     """How far the slow actuator has moved at the first period the ECU learns from (the
     evidence threshold met exactly there)."""
     st = initial_state(cal)
-    for x, _ in _corner_log(cal, slow=True):
+    for x, _ in _corner_log(cal, actuator_tau_s=0.1):
         st, _ = step(st, x, cal)
         if st.clamp_moved_raw > 0:
             return st.clamp_moved_raw
@@ -187,8 +191,7 @@ def kill_suite() -> tuple[tuple[object, tuple[EcuInputs, ...]], ...]:
     suite.append((cals["feedforward-10ms"],
                   event_inputs("feedforward-10ms", "tip-in-backlash", 1)))
     for name, cal in corner_calibrations().items():
-        log = _corner_log(cal, slow=name in SLOW_ACTUATOR_CORNERS,
-                          weak=name in WEAK_CLUTCH_CORNERS)
+        log = _corner_log(cal, **CORNER_PLANTS.get(name, {}))
         drive = driving_trace(rng, 6000)
         suite.append((cal, tuple([x for x, _ in log] + drive + implausible_pedals(300))))
     return tuple(suite)
@@ -368,8 +371,9 @@ MUTANTS = [
      "share = gear->close_du_q8;"),
     ("the planned excess on If", "? mul_shift_round(excess, gear->close_j_q8, 8) : excess;",
      "? excess : excess;"),
-    ("the planned excess unplanned", "                     planned_excess(rate_q8, s->gear, cal),",
-     "                     0,"),
+    ("the planned excess unplanned",
+     "(int64_t)w->close_p_unm + planned_excess(rate_q8, s->gear, cal),",
+     "(int64_t)w->close_p_unm + 0,"),
     ("a late plan still waits", "store_closing(w, s, cal, k, du, integ, tc, planned == 0);",
      "store_closing(w, s, cal, k, du, integ, tc, false);"),
     ("short lock settling off", "if (confirmed && (cal->lock_settle_steps > 0) && !late) {",
@@ -448,8 +452,21 @@ MUTANTS = [
      "w->close_from_raw = 0;"),
     ("quick actuator never", "return (cal->close_quick_q8 > 0) &&",
      "return (cal->close_quick_q8 > 256) &&"),
-    ("quick actuator's gain unused", "? cal->close_kp_quick_unm : cal->close_kp_unm",
-     "? cal->close_kp_unm : cal->close_kp_unm"),
+    ("quick actuator's gain unused",
+     "int64_t kp = actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm;",
+     "int64_t kp = actuator_quick(w, cal) ? 2 * cal->close_kp_quick_unm : cal->close_kp_unm;"),
+    ("the P-term never lagged", "return (share >= 256) ? target :",
+     "return (share >= 0) ? target :"),
+    ("the P-term's lag not reset per closing", "        w->close_p_unm = 0;\n",
+     "        w->close_p_unm = w->close_p_unm;\n"),
+    ("the P-term lagged from 0", "(prev_unm + mul_shift_round(target - prev_unm, share, 8))",
+     "(0 + mul_shift_round(target - 0, share, 8))"),
+    ("the P-term's lag the nominal one's whatever the actuator",
+     "share = clamp((256 * c * moved) / ((moved * (256 + c)) - (c * lag)), 1, 256);",
+     "share = c;"),
+    ("the P-term lagged behind a slower actuator than the nominal one too",
+     "if ((c > 0) && (moved >= cal->servo_evidence_raw) && ((moved * 256) > (lag * c))) {",
+     "if ((c > 0) && (moved >= cal->servo_evidence_raw) && (lag >= 0)) {"),
     ("plan's least length ignored", "plan = (plan > least) ? plan : least;", "plan = plan;"),
     ("tip-in rise ignored", "if ((cal->ff_rise_unm > 0) && (w->event_mode != ECU_MODE_TIP_OUT))",
      "if ((cal->ff_rise_unm < 0) && (w->event_mode != ECU_MODE_TIP_OUT))"),
