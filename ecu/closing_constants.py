@@ -90,6 +90,15 @@ def _longer_plans(steps: Callable[[float], int], period_s: float) -> dict[str, A
         # the nominal 20 ms actuator's 0.39 of its error per period (docs/ecu.md)
         close_slow_excess_q12=int(round(0.0175 * 4096)), close_plan_slow_steps=steps(2.40),
         close_slow_q8=max(1, int(round(256 * period_s / 0.040))),
+        # ... and part of the way behind one between it and T / 29 ms (the nominal 20 ms
+        # actuator follows 0.39 of its error per period, behind 5 ms of delay 0.33, 10 ms
+        # 0.30): graded, not gated, so a rig whose delay varies never switches the plan. T50
+        # in 1st gear behind 10 ms of delay: hump 5.17 -> 4.58 %, relock 1.45 -> 1.73 s; the
+        # matrix 31 -> 30 misses; over the car's tolerances P(hump > 5 %) 0.020 -> 0.010, none
+        # of the cars whose lag and delay add up to 30-40 ms (19 % of them at 0.93-1.0 of the
+        # friction before). From T / 28 ms or T / 26 ms: 31 (relocks past 1.8 s, measured
+        # against a_final)
+        close_slow_from_q8=max(1, int(round(256 * period_s / 0.029))),
         # on a clutch found weak (the applied factor mu_c / mu above 1, past the learner's
         # 2 % deadband), graded: all of the way, 0.10 above 1 (mu 11 % low), to a plan whose
         # excess is 2.25 % of the step. It slips more before the learner has its friction

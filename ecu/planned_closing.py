@@ -14,7 +14,8 @@ from ecu.fixed import clamp, mul_shift_round
 from ecu.limits import TC_MAX_UNM
 
 __all__ = ["actuator_quick", "actuator_slow", "behind_torque_unm", "closing_plan",
-           "offset_share_q8", "plan_steps_for", "planned_excess_unm", "quick_lag_q8"]
+           "offset_share_q8", "plan_steps_for", "planned_excess_unm", "quick_lag_q8",
+           "slow_share_q8"]
 
 
 def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
@@ -61,6 +62,21 @@ def actuator_slow(moved_raw: int, lag_raw: int, cal: Calibration) -> bool:
             and moved_raw * 256 < lag_raw * cal.close_slow_q8)
 
 
+def slow_share_q8(moved_raw: int, lag_raw: int, cal: Calibration) -> int:
+    """How much of the slow actuator's longer plan a closing takes (Q8): all of it behind a
+    slow one (:func:`actuator_slow`), none behind one known to follow ``close_slow_from_q8``
+    of its error per period or more, graded in between (the nominal 20 ms actuator follows
+    0.39, behind 10 ms of delay 0.30): an actuator near the gate never switches the plan."""
+    if actuator_slow(moved_raw, lag_raw, cal):
+        return 256
+    span = cal.close_slow_from_q8 - cal.close_slow_q8
+    if cal.close_slow_q8 <= 0 or span <= 0 or moved_raw < cal.servo_evidence_raw \
+            or lag_raw <= 0:
+        return 0
+    return clamp((lag_raw * cal.close_slow_from_q8 - moved_raw * 256) * 256 // (lag_raw * span),
+                 0, 256)
+
+
 def plan_steps_for(entry_steps: int, moved_raw: int, lag_raw: int, friction_q12: int,
                    from_raw: int, step_unm: int, gear: GearCal | None, cal: Calibration) -> int:
     """The plan's length (periods from the re-engagement), the event ``entry_steps`` in: to
@@ -68,9 +84,11 @@ def plan_steps_for(entry_steps: int, moved_raw: int, lag_raw: int, friction_q12:
 
     * behind a slow actuator (:func:`actuator_slow` on the response sums ``moved_raw``,
       ``lag_raw``), long enough that the planned excess is at most ``close_slow_excess_q12``
-      of the engine torque's step ``step_unm`` (uNm). Behind it the torque follows the plan
-      late and the P-term makes up for it late, so the excess overshoots its plan (T130 in
-      1st gear behind 0.1 s: 5.5 % against 4.8 % nominal): a smaller excess overshoots less;
+      of the engine torque's step ``step_unm`` (uNm); part of the way behind one between
+      the nominal and a slow one (:func:`slow_share_q8`). Behind it the torque follows the
+      plan late and the P-term makes up for it late, so the excess overshoots its plan
+      (T130 in 1st gear behind 0.1 s: 5.5 % against 4.8 % nominal): a smaller excess
+      overshoots less;
     * on a clutch found weak (the applied factor ``friction_q12``, mu_c / mu, above 1), by
       its share of ``close_weak_span_q12`` (all of it past 1 + span) of the way to a plan
       whose excess is ``close_weak_excess_q12`` of the step. A weak clutch slips more
@@ -85,8 +103,10 @@ def plan_steps_for(entry_steps: int, moved_raw: int, lag_raw: int, friction_q12:
     if step_unm <= 0 or longest <= plan:
         return plan
     slow = plan
-    if actuator_slow(moved_raw, lag_raw, cal):
-        slow = _plan_within(cal.close_slow_excess_q12, from_raw, step_unm, gear, cal)
+    slow_q8 = slow_share_q8(moved_raw, lag_raw, cal)
+    if slow_q8 > 0:
+        within = _plan_within(cal.close_slow_excess_q12, from_raw, step_unm, gear, cal)
+        slow = plan + (clamp(within, plan, longest) - plan) * slow_q8 // 256
     weak = plan
     weak_q8 = clamp((friction_q12 - 4096) * 256 // max(1, cal.close_weak_span_q12), 0, 256)
     if weak_q8 > 0 and cal.close_weak_span_q12 > 0:

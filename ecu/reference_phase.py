@@ -15,7 +15,7 @@ from ecu.units import CLAMP_LSB_N, SLIP_LSB_RAD_S, UNM
 __all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
            "feedforward_ramp", "feedforward_start", "gear_factors", "idle_torque_nm",
            "lock_confirmed", "offset_share", "plan_periods", "planned_push", "quick_actuator",
-           "quick_lag", "behind_torque", "slip_push_nm", "slow_for_plan"]
+           "quick_lag", "behind_torque", "slip_push_nm", "slow_for_plan", "slow_share"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -137,11 +137,23 @@ def slow_for_plan(cal: Calibration, moved_n: float, lag_n: float) -> bool:
         and moved_n * 256 < lag_n * cal.close_slow_q8
 
 
+def slow_share(cal: Calibration, moved_n: float, lag_n: float) -> float:
+    """How much of the slow actuator's longer plan (0-1; :func:`ecu.planned_closing.slow_share_q8`):
+    all behind a slow one, none from ``close_slow_from_q8`` of its error per period up."""
+    if slow_for_plan(cal, moved_n, lag_n):
+        return 1.0
+    span = cal.close_slow_from_q8 - cal.close_slow_q8
+    if cal.close_slow_q8 <= 0 or span <= 0 or not _moved_enough(cal, moved_n) or lag_n <= 0:
+        return 0.0
+    return min(max((cal.close_slow_from_q8 - 256 * moved_n / lag_n) / span, 0.0), 1.0)
+
+
 def plan_periods(cal: Calibration, entry: int, from_raw: float, step_nm: float,
-                 j_share: float, slow: bool = False, friction: float = 1.0) -> int:
+                 j_share: float, slow: float = 0.0, friction: float = 1.0) -> int:
     """The plan's length (periods from the re-engagement, ``entry`` periods into the event):
-    behind a ``slow`` actuator long enough that J times its rate is at most
-    ``close_slow_excess_q12`` of the engine torque's step ``step_nm`` (N m); on a clutch
+    behind a slow actuator (``slow`` of the way: :func:`slow_share`) long enough that J
+    times its rate is at most ``close_slow_excess_q12`` of the engine torque's step
+    ``step_nm`` (N m); on a clutch
     found weak (the learnt factor ``friction`` above 1) its share of ``close_weak_span_q12``
     of the way to the plan whose excess is ``close_weak_excess_q12`` of it."""
     least = cal.close_up_steps + cal.close_land_steps
@@ -155,8 +167,9 @@ def plan_periods(cal: Calibration, entry: int, from_raw: float, step_nm: float,
         return math.ceil((2 * from_raw / rate_cap + least) / 2)
 
     lengths: list[float] = [plan]
-    if slow and cal.close_slow_excess_q12 > 0:
-        lengths.append(within(cal.close_slow_excess_q12))
+    if slow > 0 and cal.close_slow_excess_q12 > 0:
+        lengths.append(plan + (min(max(within(cal.close_slow_excess_q12), plan), longest)
+                               - plan) * slow)
     weak = min(max((friction - 1.0) * 4096 / max(cal.close_weak_span_q12, 1), 0.0), 1.0)
     if weak > 0 and cal.close_weak_span_q12 > 0 and cal.close_weak_excess_q12 > 0:
         lengths.append(plan + (min(max(within(cal.close_weak_excess_q12), plan), longest)
@@ -195,7 +208,7 @@ def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float
     learnt factor), the plan is longer (:func:`plan_periods`, ``step_nm`` the engine
     torque's step, N m)."""
     plan = plan_periods(cal, event_steps - steps, from_raw, step_nm, j_share,
-                        slow_for_plan(cal, *response_n), friction)
+                        slow_share(cal, *response_n), friction)
     planned, rate = closing_plan(cal, steps, from_raw, plan)
     behind = abs(slip_raw) - planned
     p_nm = behind_torque(cal, p_prev_nm, behind, response_n)

@@ -364,6 +364,26 @@ static bool actuator_slow(const ecu_state_t *w, const ecu_cal_t *cal)
            (((int64_t)w->clamp_moved_raw * 256) < ((int64_t)w->clamp_lag_raw * cal->close_slow_q8));
 }
 
+/* planned_closing.slow_share_q8: how much of the slow actuator's longer plan (Q8), graded
+ * from none at close_slow_from_q8 of its error per period to all at actuator_slow */
+static int64_t slow_share_q8(const ecu_state_t *w, const ecu_cal_t *cal)
+{
+    int64_t span = (int64_t)cal->close_slow_from_q8 - cal->close_slow_q8;
+    int64_t moved = w->clamp_moved_raw;
+    int64_t lag = w->clamp_lag_raw;
+    int64_t share = 0;
+    if (actuator_slow(w, cal)) {
+        share = 256;
+    } else if ((cal->close_slow_q8 > 0) && (span > 0) && (moved >= cal->servo_evidence_raw) &&
+               (lag > 0)) {
+        share = clamp((((lag * cal->close_slow_from_q8) - (moved * 256)) * 256) / (lag * span),
+                      0, 256);
+    } else {
+        share = 0;
+    }
+    return share;
+}
+
 static bool is_measured(const ecu_inputs_t *x)
 {
     return x->actuator_ok && (x->actuator_status_raw == 0);
@@ -880,8 +900,9 @@ static int64_t plan_within(int64_t share_q12, int64_t from_raw, int64_t step_unm
  * (actuator_slow: its excess at most close_slow_excess_q12 of the engine torque's step) and,
  * by the learnt factor's share of close_weak_span_q12, on a clutch found weak (on the way to
  * close_weak_excess_q12); to close_plan_slow_steps after the event at most */
-static int64_t plan_steps_for(int64_t entry, bool slow, int64_t friction_q12, int64_t from_raw,
-                              int64_t step_unm, const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
+static int64_t plan_steps_for(int64_t entry, int64_t slow_q8, int64_t friction_q12,
+                              int64_t from_raw, int64_t step_unm, const ecu_gear_cal_t *gear,
+                              const ecu_cal_t *cal)
 {
     int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
     int64_t plan = (int64_t)cal->close_plan_steps - entry;
@@ -891,8 +912,12 @@ static int64_t plan_steps_for(int64_t entry, bool slow, int64_t friction_q12, in
     if ((step_unm <= 0) || (longest <= plan)) {
         result = plan;
     } else {
-        int64_t slow_plan = slow ? plan_within(cal->close_slow_excess_q12, from_raw, step_unm,
-                                               gear, cal) : plan;
+        int64_t slow_plan = plan;
+        if (slow_q8 > 0) {
+            int64_t slow_within = clamp(plan_within(cal->close_slow_excess_q12, from_raw,
+                                                    step_unm, gear, cal), plan, longest);
+            slow_plan = plan + (((slow_within - plan) * slow_q8) / 256);
+        }
         int64_t span = (cal->close_weak_span_q12 > 1) ? cal->close_weak_span_q12 : 1;
         int64_t weak_q8 = clamp(((friction_q12 - 4096) * 256) / span, 0, 256);
         int64_t weak_plan = plan;
@@ -930,7 +955,7 @@ static int64_t offset_share_q8(const ecu_gear_cal_t *gear, int64_t planned, int6
 static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int64_t k,
                             const ecu_cal_t *cal)
 {
-    int64_t plan = plan_steps_for((int64_t)w->event_steps - w->steps, actuator_slow(w, cal),
+    int64_t plan = plan_steps_for((int64_t)w->event_steps - w->steps, slow_share_q8(w, cal),
                                   applied_scale(w->friction_scale_q12, cal),
                                   w->close_from_raw, (s->tf_cnm - w->event_tf_cnm) * 10000,
                                   s->gear, cal);

@@ -12,8 +12,14 @@ from __future__ import annotations
 import pytest
 
 from ecu.calibration import calibrate
-from ecu.planned_closing import actuator_slow, closing_plan, plan_steps_for, planned_excess_unm
-from ecu.reference_phase import plan_periods, quick_actuator, slow_for_plan
+from ecu.planned_closing import (
+    actuator_slow,
+    closing_plan,
+    plan_steps_for,
+    planned_excess_unm,
+    slow_share_q8,
+)
+from ecu.reference_phase import plan_periods, quick_actuator, slow_for_plan, slow_share
 from hil.analysis.kpi import trace_kpis
 from hil.rig.mil import run
 from hil.vehicle import vehicle_data
@@ -112,13 +118,45 @@ def test_behind_a_tenth_of_a_second_t130_in_first_gear_humps_half_as_much_by_2_5
     assert slow["slip_energy_j"] > nominal["slip_energy_j"]
 
 
-@pytest.mark.parametrize("delay_s", [0.0, 0.01])
-def test_behind_the_nominal_actuator_the_plan_and_the_run_are_unchanged(delay_s):
-    """The nominal 20 ms actuator is not slow, even behind a period's delay: the same run to
-    the bit."""
-    on, off = (run(T130, cal, input_delay_s=delay_s) for cal in (FF, OFF))
+def test_behind_the_nominal_actuator_the_plan_and_the_run_are_unchanged():
+    """The nominal 20 ms actuator is not slow: the same run to the bit."""
+    on, off = (run(T130, cal) for cal in (FF, OFF))
     assert (on["clutch_torque_nm"] == off["clutch_torque_nm"]).all()
     assert trace_kpis(on)["relock_s"] <= 1.5
+
+
+def test_the_shipped_calibration_grades_the_longer_plan_from_t_over_29_ms():
+    assert FF.close_slow_from_q8 == round(256 * FF.task_period_us * 1e-6 / 0.029)
+
+
+@pytest.mark.parametrize("lag, low, high", [
+    (20000, 256, 256),  # 0.1 of its error per period: slow, all of it
+    (8200, 256, 256),  # 0.244: 40 ms, at the gate
+    (6667, 118, 120),  # 0.30: the nominal actuator behind 10 ms of delay, nearly half
+    (5950, 20, 40),  # 0.336: ... behind 5 ms, a ninth
+    (5100, 0, 0),  # 0.39: the nominal actuator, none
+])
+def test_between_the_nominal_actuator_and_a_slow_one_the_plan_is_graded(lag, low, high):
+    got = slow_share_q8(2000, lag, FF)
+    assert low <= got <= high
+    assert abs(slow_share(FF, 200.0, lag * 0.1) * 256 - got) <= 1
+    assert slow_share_q8(FF.servo_evidence_raw - 1, lag, FF) == 0  # not known yet
+
+
+def test_the_graded_plan_grows_a_period_at_a_time_as_the_actuator_slows():
+    plans = [plan_steps_for(ENTRY, 2000, lag, CALIBRATED, 900, STEP_UNM, FF.gear(1), FF)
+             for lag in range(5800, 8300, 20)]
+    assert plans[0] == NOMINAL and plans[-1] > NOMINAL + 20
+    assert all(0 <= b - a <= 2 for a, b in zip(plans, plans[1:], strict=False))
+
+
+def test_behind_10_ms_of_delay_t50_in_first_gear_takes_part_of_the_longer_plan():
+    """Measured on T50 in 1st gear behind the nominal actuator and 10 ms of delay: hump 4.58 %
+    against 5.17 % on the nominal plan, relock 1.73 s against 1.45 s."""
+    t50 = T130.with_overrides(torque_to_nm=50.0)
+    graded, nominal = (trace_kpis(run(t50, cal, input_delay_s=0.01)) for cal in (FF, OFF))
+    assert nominal["hump_pct"] > 5.0 > 4.8 > graded["hump_pct"]
+    assert nominal["relock_s"] < graded["relock_s"] < 2.0
 
 
 def test_behind_40_ms_below_the_servos_gate_t50_takes_the_longer_plan():

@@ -145,17 +145,21 @@ def corner_calibrations() -> dict[str, object]:
         "ff-slow-all": ff.with_changes(close_slow_q8=256),
         # the shipped law on a weak clutch: the plan stretched, by part of the way at first
         "ff-weak-clutch": ff,
+        # ... behind the nominal actuator and 10 ms of delay: part of the slow plan
+        "ff-slow-graded": ff.with_changes(),
         "ff-lock-settle": ff.with_changes(lock_exact_raw=0, lock_settle_steps=5),
     }
 
 
 #: the plant each corner's S1 runs on, where not the nominal one: a slow (0.1 s) actuator, so
 #: the servo's gate opens; a clutch 8 % weak, so the plan stretches part of the way, by the
-#: friction learnt; a 5 ms actuator, so the plan's P-term is lagged (the quick gain too)
+#: friction learnt; a 5 ms actuator, so the plan's P-term is lagged (the quick gain too);
+#: 10 ms of delay, so the slow plan is graded
 CORNER_PLANTS = {name: {"actuator_tau_s": 0.1} for name in
                  ("ff-servo", "ff-servo-half-gate", "ff-servo-evidence")}
 CORNER_PLANTS.update({"ff-weak-clutch": {"mu_scale": 0.92},
-                      "ff-quick-all": {"actuator_tau_s": 0.005}})
+                      "ff-quick-all": {"actuator_tau_s": 0.005},
+                      "ff-slow-graded": {"input_delay_s": 0.01}})
 
 
 def _corner_log(cal, **plant) -> list:
@@ -429,13 +433,20 @@ MUTANTS = [
      "int64_t plan = plan_steps_for((int64_t)w->event_steps - w->steps,",
      "int64_t plan = plan_steps_for(0,"),
     ("the plan's gate is the servo's",
-     "plan_steps_for((int64_t)w->event_steps - w->steps, actuator_slow(w, cal),",
-     "plan_steps_for((int64_t)w->event_steps - w->steps, servo_engaged(w, cal),"),
-    ("no actuator slow for the plan", "(cal->close_slow_q8 > 0) &&", "(cal->close_slow_q8 < 0) &&"),
-    ("a slow actuator's plan not stretched", "int64_t slow_plan = slow ? plan_within(",
-     "int64_t slow_plan = false ? plan_within("),
-    ("a stretched plan past its longest", "slow_plan : weak_plan, plan, longest);",
-     "slow_plan : weak_plan, plan, longest + 50);"),
+     "plan_steps_for((int64_t)w->event_steps - w->steps, slow_share_q8(w, cal),",
+     "plan_steps_for((int64_t)w->event_steps - w->steps, servo_engaged(w, cal) ? 256 : 0,"),
+    ("no actuator slow for the plan", "return (cal->close_slow_q8 > 0) &&",
+     "return (cal->close_slow_q8 < 0) &&"),
+    ("a slow actuator's plan not stretched", "if (slow_q8 > 0) {", "if (slow_q8 > 256) {"),
+    ("the slow plan gated, not graded", "    if (actuator_slow(w, cal)) {\n        share = 256;",
+     "    if (true) {\n        share = actuator_slow(w, cal) ? 256 : 0;"),
+    ("the slow plan graded all the way at once",
+     "slow_plan = plan + (((slow_within - plan) * slow_q8) / 256);", "slow_plan = slow_within;"),
+    ("the slow plan graded from the gate's other side",
+     "share = clamp((((lag * cal->close_slow_from_q8) - (moved * 256)) * 256) / (lag * span),",
+     "share = clamp((((moved * 256) - (lag * cal->close_slow_q8)) * 256) / (lag * span),"),
+    ("a slow actuator's plan past its longest", "step_unm, gear, cal), plan, longest);",
+     "step_unm, gear, cal), plan, longest + 50);"),
     ("a weak clutch's plan not stretched", "if ((weak_q8 > 0) && (cal->close_weak_span_q12 > 0)) {",
      "if ((weak_q8 > 256) && (cal->close_weak_span_q12 > 0)) {"),
     ("a weak clutch's plan stretched all the way at once",
