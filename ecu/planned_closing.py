@@ -102,17 +102,24 @@ def plan_steps_for(entry_steps: int, moved_raw: int, lag_raw: int, friction_q12:
     longest = cal.close_plan_slow_steps - entry_steps
     if step_unm <= 0 or longest <= plan:
         return plan
-    slow = plan
-    slow_q8 = slow_share_q8(moved_raw, lag_raw, cal)
-    if slow_q8 > 0:
-        within = _plan_within(cal.close_slow_excess_q12, from_raw, step_unm, gear, cal)
-        slow = plan + (clamp(within, plan, longest) - plan) * slow_q8 // 256
-    weak = plan
-    weak_q8 = clamp((friction_q12 - 4096) * 256 // max(1, cal.close_weak_span_q12), 0, 256)
-    if weak_q8 > 0 and cal.close_weak_span_q12 > 0:
-        within = _plan_within(cal.close_weak_excess_q12, from_raw, step_unm, gear, cal)
-        weak = plan + (clamp(within, plan, longest) - plan) * weak_q8 // 256
+    weak_q8 = 0
+    if cal.close_weak_span_q12 > 0:
+        weak_q8 = clamp((friction_q12 - 4096) * 256 // cal.close_weak_span_q12, 0, 256)
+    slow = _part_way(plan, longest, slow_share_q8(moved_raw, lag_raw, cal),
+                     cal.close_slow_excess_q12, from_raw, step_unm, gear, cal)
+    weak = _part_way(plan, longest, weak_q8, cal.close_weak_excess_q12, from_raw, step_unm,
+                     gear, cal)
     return clamp(max(slow, weak), plan, longest)
+
+
+def _part_way(plan: int, longest: int, part_q8: int, share_q12: int, from_raw: int,
+              step_unm: int, gear: GearCal | None, cal: Calibration) -> int:
+    """``part_q8`` of the way from ``plan`` to the plan within ``share_q12`` of the step
+    (:func:`_plan_within`, ``longest`` at most)."""
+    if part_q8 <= 0:
+        return plan
+    within = clamp(_plan_within(share_q12, from_raw, step_unm, gear, cal), plan, longest)
+    return plan + (within - plan) * part_q8 // 256
 
 
 def _plan_within(share_q12: int, from_raw: int, step_unm: int, gear: GearCal | None,
@@ -134,7 +141,7 @@ def behind_torque_unm(prev_unm: int, behind_raw: int, moved_raw: int, lag_raw: i
                       cal: Calibration) -> int:
     """The torque (uNm) on how far the slip is behind the plan (``behind_raw``, slip LSB):
     ``close_kp_unm`` per LSB (``close_kp_quick_unm`` behind a quick actuator:
-    :func:`ecu.controller.actuator_quick`), behind an actuator that follows more of its
+    :func:`actuator_quick`), behind an actuator that follows more of its
     error per period than ``close_quick_lag_q8`` (the response sums ``moved_raw``,
     ``lag_raw``) through a first-order lag from last period's ``prev_unm``: the lag that,
     added to the actuator's, makes the nominal actuator's response (:func:`quick_lag_q8`).
@@ -150,10 +157,11 @@ def behind_torque_unm(prev_unm: int, behind_raw: int, moved_raw: int, lag_raw: i
 
 
 def quick_lag_q8(moved_raw: int, lag_raw: int, cal: Calibration) -> int:
-    """The P-term's lag behind a quick actuator, as the share of the way it goes per period
-    (Q8; 256: none). An actuator known (``servo_evidence_raw`` moved) to follow a share r of
-    its error per period (the response sums) lags about T (1/r - 1); the ECU's lag adds up
-    with it to the nominal actuator's, ``close_quick_lag_q8`` = c: its share a has
+    """The P-term's lag behind an actuator quicker than the nominal one, as the share of the
+    way it goes per period (Q8; 256: none). An actuator known (``servo_evidence_raw``
+    moved) to follow a share r of its error per period (the response sums) lags about
+    T (1/r - 1); the ECU's lag adds up with it to the nominal actuator's,
+    ``close_quick_lag_q8`` = c: its share a has
     1/a = 1/c + 1 - 1/r. None for an actuator as slow as that or slower (r <= c): graded
     with r, so an actuator at a gate never switches the loop's dynamics."""
     c = cal.close_quick_lag_q8
