@@ -23,10 +23,13 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["TIP_OUT_KPIS", "classify", "counts"]
+__all__ = ["TIP_OUT_BOUNDS", "classify", "counts"]
 
-#: the KPIs a tip-out's first peak sets (its overshoot is that peak)
-TIP_OUT_KPIS = ("shunt_pct", "overshoot_pct")
+#: the KPIs a tip-out's first peak sets (its overshoot is that peak, its hump what it
+#: leaves past 0.5 s), each with the sampled oracle's reading that bounds it
+TIP_OUT_BOUNDS = {"shunt_pct": "sampled_oracle_shunt_pct",
+                "overshoot_pct": "sampled_oracle_shunt_pct",
+                "hump_pct": "sampled_oracle_hump_pct"}
 
 
 def _bound(miss: dict[str, Any], floors: dict[str, dict[str, Any]],
@@ -35,8 +38,9 @@ def _bound(miss: dict[str, Any], floors: dict[str, dict[str, Any]],
     if miss["kpi"] == "hump_pct" and miss["case"] in floors:
         return floors[miss["case"]].get("floor_at_relock_pct"), "hump floor by its relock"
     release = releases.get(miss["case"], {})
-    if miss["kpi"] in TIP_OUT_KPIS and "oracle_shunt_pct" in release:
-        return release["oracle_shunt_pct"], "release oracle"
+    key = TIP_OUT_BOUNDS.get(miss["kpi"], "")
+    if key in release:
+        return release[key], "sampled release oracle"
     return None, "-"
 
 

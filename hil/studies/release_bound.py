@@ -19,6 +19,12 @@ The blind oracle is the same but for the clamp before the event: the one an ECU 
 does not know the friction yet, enough to keep a clutch :data:`WEAKEST` of the calibrated
 friction locked on the engine torque. Behind a 50 ms actuator that costs it nothing; behind a
 0.1 s one it starts the race further above the falling torque.
+
+The sampled oracle is the oracle held to causality, as any ECU of this rig is: it starts the
+release at the first task period whose inputs show the moved pedal (:func:`sampled_detect_s`:
+the period's sampling and the case's input delay; no debounce, no estimate). It still knows
+the plant and the friction exactly. What it leaves, first peak and hump, no ECU sampling at
+that period behind that actuator is known to beat: the benchmark's bound for a tip-out.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
 __all__ = ["MARGIN", "TIP_OUT_SCENARIOS", "WEAKEST", "OracleResult", "bound_rows", "ecu_handicaps",
-           "oracle_tip_out", "slow_tip_outs"]
+           "oracle_tip_out", "sampled_detect_s", "slow_tip_outs"]
 
 #: the oracle's clamp above the engine torque's static capacity before the event: 2 %, the
 #: least that keeps a steady clutch locked through the plant's own torque ripple
@@ -53,6 +59,7 @@ TIP_OUT_SCENARIOS = ("S3",)
 class OracleResult:
     case: str
     shunt_pct: float  # the oracle's first peak, % of the step
+    hump_pct: float  # its hump (hil.analysis.kpi): what the first peak leaves past 0.5 s
     locked_s: float | None  # how long after the pedal moved the clutch stayed locked (None:
     # it never slipped)
 
@@ -93,7 +100,22 @@ def oracle_tip_out(case: RobustCase, blind: bool = False, detect_s: float = 0.0,
     after = t >= scenario.event_s
     slipping = np.flatnonzero(after & (slip != 0.0))
     locked_s = float(t[slipping[0]] - scenario.event_s) if slipping.size else None
-    return OracleResult(case.label, float(kpis["shunt_pct"]), locked_s)
+    return OracleResult(case.label, float(kpis["shunt_pct"]), float(kpis["hump_pct"]), locked_s)
+
+
+def sampled_detect_s(case: RobustCase, task_period_s: float) -> float:
+    """How long after the pedal moves a task of period ``task_period_s`` can first act on it
+    in ``case`` (s): the first period (from the run's start) whose inputs, read the case's
+    input delay late, show the moved pedal; its command acts from that plant step on. The
+    in-process loop's timing (:mod:`hil.rig.mil`), independent of any controller."""
+    scen_over, model_over, _ = parse_params(case.params())
+    scenario = load_scenario(SCENARIOS[case.scenario][0]).with_overrides(**scen_over)
+    step_s = default_params().step_s
+    every = int(round(task_period_s / step_s))
+    event_k = int(round(scenario.event_s / step_s))
+    delay_k = int(round(float(model_over.get("input_delay_s", 0.0)) / step_s))
+    tick_k = ((event_k + delay_k) // every + 1) * every  # its inputs: step tick - delay > event
+    return (tick_k - event_k) * step_s
 
 
 def slow_tip_outs(selected: Sequence[RobustCase], min_tau_s: float = 0.05
@@ -132,15 +154,27 @@ def ecu_handicaps(case: RobustCase, calibration: Any) -> tuple[float, float]:
 def bound_rows(selected: Sequence[RobustCase], shipped: dict[str, dict[str, Any]],
                calibration: Any = None) -> list[dict[str, Any]]:
     """Per slow-actuator tip-out: the shipped calibration's first peak, the oracle's, the
-    blind oracle's (the idle clamp of an ECU that does not know the friction) and, with
-    ``calibration``, the oracle's given that ECU's handicaps (:func:`ecu_handicaps`: it
-    starts when the ECU detected the tip-out, from the ECU's idle clamp)."""
+    blind oracle's (the idle clamp of an ECU that does not know the friction), the sampled
+    oracle's first peak and hump (at ``calibration``'s task period, the default one's
+    without it) and, with ``calibration``, the oracle's given that ECU's handicaps
+    (:func:`ecu_handicaps`: it starts when the ECU detected the tip-out, from the ECU's idle
+    clamp)."""
+    if calibration is None:
+        from hil.params import build_calibration
+
+        period_s = build_calibration({}).task_period_us * 1e-6
+    else:
+        period_s = calibration.task_period_us * 1e-6
     rows = []
     for case in slow_tip_outs(selected):
         oracle = oracle_tip_out(case)
+        sampled = oracle_tip_out(case, detect_s=sampled_detect_s(case, period_s))
         row = {"case": case.label, "shipped_shunt_pct": shipped[case.label]["shunt_pct"],
+               "shipped_hump_pct": shipped[case.label]["hump_pct"],
                "oracle_shunt_pct": oracle.shunt_pct, "oracle_locked_s": oracle.locked_s,
-               "blind_oracle_shunt_pct": oracle_tip_out(case, blind=True).shunt_pct}
+               "blind_oracle_shunt_pct": oracle_tip_out(case, blind=True).shunt_pct,
+               "sampled_oracle_shunt_pct": sampled.shunt_pct,
+               "sampled_oracle_hump_pct": sampled.hump_pct}
         if calibration is not None:
             detect, factor = ecu_handicaps(case, calibration)
             row.update(detect_s=detect, idle_factor=factor,

@@ -70,11 +70,13 @@ def _bounds_section(summary: dict[str, Any]) -> list[str]:
              "controller's: no bound, or one that meets the target. The hump's bound is the "
              "floor of the ECU's slip by the ECU's own relock: it takes both as given, and a "
              "smaller slip (a larger first peak) or a later relock (a perturbed case may "
-             "take 2.5 s) could do better. The slow tip-out's is the release oracle, the "
-             "actuator's fastest release with no delay from a clamp 2 % above the engine "
-             "torque's capacity: what is above it is "
-             "the controller's (detection, idle clamp) even where the bound misses too (the "
-             "two sections below; `hil/studies/miss_bounds.py`).", "",
+             "take 2.5 s) could do better. The slow tip-out's is the sampled release "
+             "oracle: the actuator's fastest release from a clamp 2 % above the engine "
+             "torque's capacity, started at the first task period whose inputs show the "
+             "moved pedal, its first peak for the first peak and the overshoot, its hump for "
+             "the hump. It races for the first peak, so it is not a proven floor, and the "
+             "ECU beats it in places (the two sections below; "
+             "`hil/studies/miss_bounds.py`).", "",
              "| KPI | case | value | target | bound | value minus bound | bound from | "
              "out of reach |", "|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["kpi"], not r["out_of_reach"], r["case"])):
@@ -97,19 +99,24 @@ def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
              "knows the plant, holds the clamp 2 % above the engine torque's capacity before "
              "the event and drives the actuator at its fastest from the instant the pedal "
              "moves (`hil/studies/release_bound.py`): no detection, no margin, no delay. Its "
-             "first peak is what the actuator leaves to any fast release; the rest of the "
-             "ECU's is the controller's (it is not a proven floor: the ECU matches it within "
-             "0.1 point in places). The blind oracle holds, before the event, the clamp an "
+             "first peak is what the actuator leaves to any fast release (it is not a proven "
+             "floor: the ECU matches it within 0.1 point in places). No ECU sees the pedal "
+             "before it samples it: the sampled oracle is the same but starts at the first "
+             "task period whose inputs show the moved pedal (the period's sampling and the "
+             "case's delay), and is the bound the misses are held to; its hump is what its "
+             "first peak leaves past 0.5 s (the shaft's swing through the backlash gap). The "
+             "blind oracle holds, before the event, the clamp an "
              "ECU that does not know the friction must hold (a clutch 15 % weaker than "
              "calibrated kept locked on the engine torque). Given the ECU's handicaps, the "
-             "oracle starts its release when the ECU detected the tip-out (the task "
-             "period's sampling of the pedal, the case's delay) from the ECU's idle clamp "
+             "oracle starts its release when the ECU detected the tip-out "
+             "from the ECU's idle clamp "
              "(x the capacity the engine torque needs): an ECU at or below it loses nothing "
              "beyond them.", "",
              "| case | ECU first peak % | oracle first peak % | oracle locked for ms | "
              "ECU minus oracle, points | blind oracle first peak % | ECU detects after ms | "
-             "ECU idle clamp x | oracle given both, first peak % |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "ECU idle clamp x | oracle given both, first peak % | sampled oracle first "
+             "peak % | ECU hump % | sampled oracle hump % |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         ecu, oracle = r["shipped_shunt_pct"], r["oracle_shunt_pct"]
         gap = "-" if ecu is None else f"{ecu - oracle:+.1f}"
@@ -118,7 +125,9 @@ def _oracle_section(rows: list[dict[str, Any]]) -> list[str]:
                  f"{r['handicapped_oracle_shunt_pct']:.3g}") if "detect_s" in r else "- | - | -")
         lines.append(f"| {r['case']} | {_fmt(ecu)} | {oracle:.3g} | "
                      f"{'never slipped' if locked is None else f'{locked * 1e3:.0f}'} | {gap} | "
-                     f"{r['blind_oracle_shunt_pct']:.3g} | {late} |")
+                     f"{r['blind_oracle_shunt_pct']:.3g} | {late} | "
+                     f"{r['sampled_oracle_shunt_pct']:.3g} | {_fmt(r['shipped_hump_pct'])} | "
+                     f"{r['sampled_oracle_hump_pct']:.3g} |")
     return lines
 
 

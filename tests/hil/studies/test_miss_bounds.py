@@ -34,27 +34,38 @@ def test_a_hump_whose_floor_by_its_relock_misses_too_is_out_of_reach():
     assert counts(rows) == {"misses": 2, "out_of_reach": 1, "controller": 1}
 
 
-def test_a_slow_tip_outs_peak_is_bounded_by_the_release_oracle_and_others_by_nothing():
-    release = {"case": "S3/g2/lag-100ms", "oracle_shunt_pct": 10.5,
+def test_a_slow_tip_outs_peak_and_hump_are_bounded_by_the_sampled_oracle_and_others_by_nothing():
+    release = {"case": "S3/g2/lag-100ms", "oracle_shunt_pct": 9.0,
+               "sampled_oracle_shunt_pct": 10.5, "sampled_oracle_hump_pct": 4.0,
                "handicapped_oracle_shunt_pct": 10.5}
     rows = classify(_summary(
         [_miss("shunt_pct", "S3/g2/lag-100ms", 10.5, 8.0),
          _miss("overshoot_pct", "S3/g2/lag-100ms", 10.5, 5.0),
-         _miss("hump_pct", "S3/g2/lag-100ms", 6.0, 5.0),  # a tip-out's hump: no bound
+         _miss("hump_pct", "S3/g2/lag-100ms", 6.0, 5.0),  # its oracle's hump meets 5 %
          _miss("shunt_pct", "S2/g1/mu+15%", 8.4, 8.0)],  # a tip-in's first peak: none
         releases=[release]))
     assert [r["out_of_reach"] for r in rows] == [True, True, False, False]
-    assert [r["bound"] for r in rows] == [10.5, 10.5, None, None]
+    assert [r["bound"] for r in rows] == [10.5, 10.5, 4.0, None]
+    assert rows[0]["bound_from"] == "sampled release oracle"
 
 
 def test_an_oracle_that_meets_the_target_leaves_the_miss_to_the_controller():
-    """S3 in 2nd gear, worst-lively: the oracle peaks at 7.25 %, under the 8 % first-peak
-    target and over the 5 % tip-out overshoot target; the ECU at 15 %."""
-    release = {"case": "S3/g2/worst-lively", "oracle_shunt_pct": 7.25}
+    """A first peak of 15 % whose sampled oracle peaks at 7.25 %, under the 8 % first-peak
+    target and over the 5 % tip-out overshoot target."""
+    release = {"case": "S3/g2/worst-lively", "sampled_oracle_shunt_pct": 7.25}
     rows = classify(_summary([_miss("shunt_pct", "S3/g2/worst-lively", 15.0, 8.0),
                               _miss("overshoot_pct", "S3/g2/worst-lively", 15.0, 5.0)],
                              releases=[release]))
     assert [r["out_of_reach"] for r in rows] == [False, True]
+
+
+def test_the_oracle_acting_at_the_pedals_instant_bounds_nothing():
+    """No ECU sees the pedal before it samples it: without the sampled oracle's reading a
+    tip-out's miss has no bound."""
+    release = {"case": "S3/g2/worst-lively", "oracle_shunt_pct": 9.0}
+    rows = classify(_summary([_miss("shunt_pct", "S3/g2/worst-lively", 15.0, 8.0)],
+                             releases=[release]))
+    assert rows[0]["bound"] is None and not rows[0]["out_of_reach"]
 
 
 def test_the_floor_by_a_later_relock_is_lower_and_by_the_target_the_same():

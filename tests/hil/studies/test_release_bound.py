@@ -1,7 +1,9 @@
 """The release oracle (hil/studies/release_bound.py): with the nominal actuator it isolates a
 tip-out almost entirely; with a 0.1 s actuator even it overshoots the 5 % tip-out target in
-every gear, and the slower the actuator the higher its first peak. ``hil robust`` puts it
-beside the ECU's figure for every slow-actuator tip-out."""
+every gear, and the slower the actuator the higher its first peak. Held to a sampled ECU's
+causality (it acts at the first task period whose inputs show the pedal), it is the bound of
+a slow tip-out's misses. ``hil robust`` puts it beside the ECU's figure for every
+slow-actuator tip-out."""
 
 from __future__ import annotations
 
@@ -10,8 +12,15 @@ import sys
 
 import pytest
 
+from hil.params import build_calibration
 from hil.studies import robust
-from hil.studies.release_bound import MARGIN, oracle_tip_out, slow_tip_outs
+from hil.studies.release_bound import (
+    MARGIN,
+    ecu_handicaps,
+    oracle_tip_out,
+    sampled_detect_s,
+    slow_tip_outs,
+)
 
 
 def test_with_the_nominal_actuator_the_oracle_isolates_the_tip_out():
@@ -52,6 +61,29 @@ def test_the_ecus_detection_and_idle_clamp_together_lose_the_race_to_a_50_ms_act
     assert max(late, high) < base + 2.0 < both - 5.0
 
 
+@pytest.mark.parametrize("perturbation, period_ms", [("lag-100ms", 10), ("worst-lively", 20)])
+def test_the_sampled_oracle_acts_a_period_and_the_delay_after_the_pedal(perturbation, period_ms):
+    """The first task period whose inputs show the moved pedal: 10 ms after it, 20 ms behind
+    10 ms of input delay. The ECU first reports TIP_OUT then, a plant step later on the
+    trace: it acts as early as its inputs allow."""
+    case = robust.RobustCase("S3", 1, perturbation)
+    detect = sampled_detect_s(case, 0.010)
+    assert detect == pytest.approx(period_ms * 1e-3)
+    ecu_detect, _ = ecu_handicaps(case, build_calibration({}))
+    assert ecu_detect == pytest.approx(detect + 0.001)
+
+
+def test_a_periods_sampling_sends_a_slow_actuators_tip_out_through_the_backlash_gap():
+    """S3 in 1st gear behind 0.1 s: acting at the pedal's instant the oracle keeps the shaft
+    out of the gap (a hump under 1 %); a period later it cannot, and the swing through the
+    gap humps over the 5 % target (13.6 %, measured), with a higher first peak."""
+    case = robust.RobustCase("S3", 1, "lag-100ms")
+    instant = oracle_tip_out(case)
+    sampled = oracle_tip_out(case, detect_s=sampled_detect_s(case, 0.010))
+    assert instant.hump_pct < 1.0 < 5.0 < sampled.hump_pct
+    assert sampled.shunt_pct > instant.shunt_pct
+
+
 def test_only_tip_outs_with_a_slow_actuator_are_bounded():
     chosen = {c.label for c in slow_tip_outs(robust.cases())}
     assert "S3/g1/lag-100ms" in chosen and "S3/g2/worst-slow" in chosen
@@ -68,12 +100,13 @@ def test_hil_robust_reports_the_ecu_against_the_oracle(tmp_path):
     page = (tmp_path / "README.md").read_text(encoding="utf-8")
     assert "release oracle" in page
     row = next(line for line in page.splitlines() if line.startswith("| S3/g1/lag-100ms | ")
-               and line.count("|") == 10)
+               and line.count("|") == 13)
     ecu, oracle = (float(v) for v in row.split("|")[2:4])
-    blind, detect_ms, factor, handicapped = (float(v) for v in row.split("|")[6:10])
+    blind, detect_ms, factor, handicapped, sampled = (float(v) for v in row.split("|")[6:11])
     assert ecu >= blind > oracle > 5.0
     assert 0.0 < detect_ms <= 20.0 and factor > 1.0 and handicapped > oracle
-    # the miss is out of reach: the oracle misses the 8 % first-peak target too
+    assert sampled > oracle
+    # the miss is out of reach: the sampled oracle misses the 8 % first-peak target too
     bounded = [line for line in page.splitlines() if line.startswith("| `shunt_pct` | "
                                                                        "S3/g1/lag-100ms |")]
     assert len(bounded) == 1 and bounded[0].endswith("| yes |")
