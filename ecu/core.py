@@ -266,8 +266,9 @@ def _control(w: EcuState, s: _Signals, cal: Calibration) -> EcuState:
                           or closing_too_fast(w.slip_prev_raw, s.slip, None, cal),
                           w.tc_unm <= 0, cal)
         ff = _feedforward(w, s, 0, cal)
-        # the lower share ahead of the target, not with a slow actuator (it closes late)
-        ahead = w.event_mode == TIP_IN and s.y > s.u \
+        # the lower share ahead of the target (either tip-in), not with a slow actuator (it
+        # closes late)
+        ahead = w.event_mode != TIP_OUT and s.y > s.u \
             and not servo_engaged(w.clamp_moved_raw, w.clamp_lag_raw, cal)
         push = slip_push(slip_torque(s.slip, None, cal, s.gear), ff, cal, ahead)
         tc = corrected_torque(ff + push, integ, k, cal)

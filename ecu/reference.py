@@ -330,7 +330,7 @@ class ReferenceEcu:
             self._integrate(u - y if settled else 0.0, k, full,
                             closing_too_fast(c, self.slip_prev_raw, self.slip_raw, None, self.dt))
             ff = self._ff(g, tf, u, 0.0)
-            ahead = self.event_mode == TIP_IN and y > u and not self._slow_actuator()
+            ahead = self.event_mode != TIP_OUT and y > u and not self._slow_actuator()
             push = slip_push_nm(c, self._slip_torque(self.slip_raw, False), ff, ahead)
             self.tc_nm = max(0.0, ff + push + self._correction(k))
         elif self.feedforward and (tf - self.tf_prev < -c.torque_settled_cnm * 0.01

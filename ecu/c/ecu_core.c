@@ -800,7 +800,7 @@ static void mode_control(ecu_state_t *w, const signals_t *s, const ecu_cal_t *ca
                           sat_low, cal);
         int64_t ff = feedforward_now(w, s, 0, cal);
         int64_t push = slip_push(slip_torque(s->slip, -1, cal, s->gear), ff, cal,
-                                 (w->event_mode == ECU_MODE_TIP_IN) && (s->y > s->u) &&
+                                 (w->event_mode != ECU_MODE_TIP_OUT) && (s->y > s->u) &&
                                      !servo_engaged(w, cal));
         tc = corrected_torque(ff + push, integ, k, cal);
     } else if (feedforward && (s->tf_cnm - w->tf_prev_cnm < -(int64_t)cal->torque_settled_cnm ||

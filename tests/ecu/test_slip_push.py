@@ -3,13 +3,15 @@ any torque above the feed-forward one lifts the car above the acceleration it se
 a slip far above the target (S2 crosses its backlash with ~30 rad/s) must not push the whole
 P-term onto the wheels; pulling back, below the target, stays unlimited. In a tip-in whose
 car already accelerates above its target the limit is lower: the push there only lifts the
-car (the first peak), while a car behind its target (heavier than the model) needs it."""
+car (the first peak), while a car behind its target (heavier than the model) needs it; that
+holds across the backlash too."""
 
 import pytest
 
 from ecu.calibration import calibrate
 from ecu.controller import slip_push
 from hil.analysis.kpi import trace_kpis
+from hil.params import build_calibration
 from hil.rig.mil import run
 from hil.vehicle import vehicle_data
 from plant.params import default_params
@@ -19,7 +21,7 @@ from plant.scenario import load_scenario
 # mechanism here still closes every tip-out, and every tip-in of a calibration without a plan
 FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(
     close_plan_steps=0, ff_rise_unm=0)  # the closing before the plan, the ramp before the rise
-UNLIMITED = FF.with_changes(slip_push_max_q8=0)
+UNLIMITED = FF.with_changes(slip_push_max_q8=0, slip_push_ahead_q8=0)  # no limit, ahead or not
 
 
 def test_the_shipped_law_limits_the_push_and_zero_means_no_limit():
@@ -92,3 +94,16 @@ def test_s2_no_longer_overshoots_the_acceleration_it_settles_at():
     assert unlimited["shunt_pct"] > 8.0
     assert limited["shunt_pct"] < 3.0
     assert limited["relock_s"] is not None and limited["relock_s"] < 2.0
+
+
+def test_a_backlash_tip_in_ahead_of_its_target_gets_the_lower_share_too():
+    """S2 (across the backlash, 1st gear) on a clutch 15 % stronger than calibrated: once the
+    shaft lands the car runs ahead of its target, and the whole push lifted its first peak to
+    8.4 %, over the 8 % target; at the lower share, 6.8 % (measured, the shipped
+    calibration). The cost is the nominal S2's hump, 6.36 -> 6.49 %: its slip is spent
+    later."""
+    shipped = build_calibration({})
+    whole = shipped.with_changes(slip_push_ahead_q8=shipped.slip_push_max_q8)
+    s2 = load_scenario("tip-in-backlash").with_overrides(duration_s=3.0)
+    lower, full = (trace_kpis(run(s2, cal, mu_scale=1.15)) for cal in (shipped, whole))
+    assert full["shunt_pct"] > 8.0 > lower["shunt_pct"]
