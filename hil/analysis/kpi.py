@@ -28,9 +28,14 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   quasi-static acceleration is the straight line fitted to the locked tail: from the later
   of relock + 0.2 s (the lock-up's own transient) and the run's second half, to the end. A
   tail shorter than 0.5 s (a clutch that relocks late, or never) has no trend to fit, and
-  a_final stands in: an upper bound. Without the clutch's state the second half's line is
-  the reference. (Matrix v2 fitted the second half whatever the relock, which takes the
-  closing's end into the trend and read S1 in 1st gear 4.2 % against 7.1 % now:
+  a_final stands in. That is no bound either way: after a relock late in the run a_final's
+  0.5 s still holds the lock-up and its shuffle, and a tail just over 0.5 s carries that
+  shuffle into its line (`python bench/bench_hump_tail.py` reads every case also on a 3.7 s
+  run: S2 in 1st gear with mu - 15 %, relock 2.32 s, 3.5 % on 3 s and 5.5 % on 3.7 s; T130
+  in 1st gear behind 10 ms of delay, relock 1.78 s, 5.0 % and 3.9 %). Without the clutch's
+  state the second half's line is the reference. (Matrix v2 fitted the second half
+  whatever the relock, which takes the closing's end into the trend and read S1 in 1st
+  gear 4.2 % against 7.1 % now:
   ``python bench/bench_momentum_budget.py`` prints every nominal tip-in's readings.)
 * ``residual_shuffle_pct``: half the peak-to-peak swing of a about the straight line fitted
   from 1 s after the event to the end, % of the step: what shuffle is left.
