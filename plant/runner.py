@@ -20,6 +20,7 @@ from plant.compiled import advance_kernel, backend_name, sensors_kernel, use_com
 from plant.engine import torque_from_pedal_nm
 from plant.params import DrivelineParams, default_params
 from plant.physics import PlantInputs, PlantModel, PlantState, step
+from plant.quasi_static import RIGID_ACCEL, rigid_accel_m_s2
 from plant.record import SERIES, step_row
 from plant.scenario import Scenario
 from plant.sensors import (
@@ -148,9 +149,12 @@ class PlantRunner:
             rows.append(step_row(self._state, tr, pedal, clamp_cmd_n, lock_force_n))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Every step so far, one array per :data:`SERIES` name."""
+        """Every step so far, one array per :data:`SERIES` name, and the rigid car's
+        acceleration at each (:data:`plant.quasi_static.RIGID_ACCEL`)."""
         if self.compiled:
             table = self._table[:self.k]
         else:
             table = np.asarray(self._rows, dtype=float).reshape(-1, len(SERIES))
-        return {key: table[:, i].copy() for i, key in enumerate(SERIES)}
+        out = {key: table[:, i].copy() for i, key in enumerate(SERIES)}
+        out[RIGID_ACCEL] = rigid_accel_m_s2(out, self.model, self.scenario.grade_rad)
+        return out

@@ -25,17 +25,17 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   acceleration after the first-peak window (0.5 s after the event), % of the step: the extra
   acceleration while the clutch closes, a separate thing from the shunt (against a_final it
   would count the aero drag the car gains meanwhile). 0.0 when a never rises above it. The
-  quasi-static acceleration is the straight line fitted to the locked tail: from the later
-  of relock + 0.2 s (the lock-up's own transient) and the run's second half, to the end. A
-  tail shorter than 0.5 s (a clutch that relocks late, or never) has no trend to fit, and
-  a_final stands in. That is no bound either way: after a relock late in the run a_final's
+  quasi-static acceleration is the rigid, locked car's at the same engine torque and speeds
+  where the trace has it (``accel_rigid_m_s2``, :mod:`plant.quasi_static`: every trace the
+  plant records; matrix v4). Without it, the straight line fitted to the locked tail: from
+  the later of relock + 0.2 s (the lock-up's own transient) and the run's second half, to
+  the end, or a_final where that tail is shorter than 0.5 s, or the second half's line
+  without the clutch's state. That line depends on the tail: after a late relock a_final's
   0.5 s still holds the lock-up and its shuffle, and a tail just over 0.5 s carries that
-  shuffle into its line (`python bench/bench_hump_tail.py` reads every case also on a 3.7 s
-  run: S2 in 1st gear with mu - 15 %, relock 2.32 s, 3.5 % on 3 s and 5.5 % on 3.7 s; T130
-  in 1st gear behind 10 ms of delay, relock 1.78 s, 5.0 % and 3.9 %). Without the clutch's
-  state the second half's line is the reference. (Matrix v2 fitted the second half
-  whatever the relock, which takes the closing's end into the trend and read S1 in 1st
-  gear 4.2 % against 7.1 % now:
+  shuffle into its line (`python bench/bench_hump_tail.py` reads the matrix both ways and on
+  3 s and 3.7 s runs: S2 in 1st gear with mu - 15 %, relock 2.32 s, read 3.5 % against the
+  line on 3 s and 5.5 % on 3.7 s, 5.0 / 5.1 % against the rigid car). (Matrix v2 fitted
+  the second half whatever the relock, which takes the closing's end into the trend:
   ``python bench/bench_momentum_budget.py`` prints every nominal tip-in's readings.)
 * ``residual_shuffle_pct``: half the peak-to-peak swing of a about the straight line fitted
   from 1 s after the event to the end, % of the step: what shuffle is left.
@@ -60,6 +60,8 @@ from typing import Any
 
 import numpy as np
 
+from plant.quasi_static import RIGID_ACCEL
+
 __all__ = ["KPI_KEYS", "compute_kpis", "trace_kpis"]
 
 KPI_KEYS = ("overshoot_pct", "t_peak_s", "shunt_pct", "t_shunt_s", "hump_pct",
@@ -77,8 +79,10 @@ def _opt(x: float | None) -> float | None:
 def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
                  slip_rad_s: np.ndarray | None = None,
                  clutch_loss_w: np.ndarray | None = None,
-                 locked: np.ndarray | None = None) -> dict[str, Any]:
-    """KPIs of one run sampled at ``t_s`` (uniform step). Missing optional series give null."""
+                 locked: np.ndarray | None = None,
+                 accel_rigid_m_s2: np.ndarray | None = None) -> dict[str, Any]:
+    """KPIs of one run sampled at ``t_s`` (uniform step). Missing optional series give null
+    (``accel_rigid_m_s2``: the hump against a fitted line instead)."""
     t = np.asarray(t_s, dtype=float)
     a = np.asarray(accel_m_s2, dtype=float)
     if t.ndim != 1 or t.shape != a.shape or t.size < 10:
@@ -99,13 +103,10 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     t_peak: float | None = float(ta[k] - event_s)
     if overshoot < _NO_OVERSHOOT_PCT:
         overshoot, t_peak = 0.0, None
-
     shunt, t_shunt = _first_peak(ta - event_s, aa, af, step, sign)
-
     band = 0.05 * abs(step)
     outside = np.nonzero(np.abs(aa - af) > band)[0]
     settling = float(ta[outside[-1]] - event_s) if outside.size else 0.0
-
     freq = _oscillation_hz(ta - event_s, aa, step)
     jerk, lockup_jerk = _jerks(aa, dt, None if slip_rad_s is None else
                                np.asarray(slip_rad_s, dtype=float)[after])
@@ -114,7 +115,9 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     relock = None if locked is None else _relock_s(
         np.asarray(locked, dtype=bool)[after], ta - event_s)
     residual, overshoot_qs = _against_the_trend(ta - event_s, aa, a0, step, k)
-    hump = _hump(ta - event_s, aa, af, step, sign, locked is not None, relock)
+    hump = _hump(ta - event_s, aa, af, step, sign, locked is not None, relock) \
+        if accel_rigid_m_s2 is None else \
+        _hump_over(ta - event_s, aa, np.asarray(accel_rigid_m_s2, dtype=float)[after], step, sign)
     return {
         "overshoot_pct": float(overshoot),
         "t_peak_s": _opt(t_peak),
@@ -173,6 +176,16 @@ def _hump(tau: np.ndarray, a: np.ndarray, a_final: float, step: float, sign: flo
     else:
         reference = np.polyval(np.polyfit(tau[tail], a[tail], 1), tau[late])
     return max(0.0, 100.0 * float(np.max(sign * (a[late] - reference))) / abs(step))
+
+
+def _hump_over(tau: np.ndarray, a: np.ndarray, rigid: np.ndarray, step: float,
+               sign: float) -> float:
+    """The hump % against the rigid car's acceleration ``rigid`` (see the module's
+    docstring)."""
+    late = tau > _SHUNT_WINDOW_S
+    if not late.any() or step == 0.0:
+        return 0.0
+    return max(0.0, 100.0 * float(np.max(sign * (a[late] - rigid[late]))) / abs(step))
 
 
 def _oscillation_hz(tau: np.ndarray, a: np.ndarray, step: float) -> float | None:
@@ -238,6 +251,11 @@ def _first_peak(tau: np.ndarray, a: np.ndarray, a_final: float, step: float,
 
 def trace_kpis(trace: Any) -> dict[str, Any]:
     """KPIs of a recorded run (a :class:`hil.rig.mil.Trace` or anything with the same series)."""
+    try:
+        rigid = trace[RIGID_ACCEL]
+    except KeyError:  # a trace recorded before the plant recorded it
+        rigid = None
     return compute_kpis(trace["t_s"], trace["accel_m_s2"], trace.scenario.event_s,
                         slip_rad_s=trace["slip_rad_s"], clutch_loss_w=trace["clutch_loss_w"],
-                        locked=np.asarray(trace["slip_rad_s"]) == 0.0)
+                        locked=np.asarray(trace["slip_rad_s"]) == 0.0,
+                        accel_rigid_m_s2=rigid)

@@ -35,6 +35,7 @@ from hil.analysis.kpi import compute_kpis
 from hil.params import parse_params
 from hil.studies.robust import SCENARIOS, RobustCase
 from plant.physics import stribeck_mu
+from plant.quasi_static import RIGID_ACCEL
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
@@ -109,7 +110,8 @@ def oracle_tip_in(case: RobustCase, strategy: Strategy) -> OraclePoint:
         runner.advance(min(full, max(0.0, command)), 1)
     s = runner.arrays()
     kpis = compute_kpis(s["t_s"], s["accel_m_s2"], scenario.event_s, slip_rad_s=s["slip_rad_s"],
-                        clutch_loss_w=s["clutch_loss_w"], locked=s["slip_rad_s"] == 0.0)
+                        clutch_loss_w=s["clutch_loss_w"], locked=s["slip_rad_s"] == 0.0,
+                        accel_rigid_m_s2=s[RIGID_ACCEL])
     return OraclePoint(strategy, float(kpis["shunt_pct"]),
                        float(kpis["hump_pct"]), kpis["relock_s"],
                        float(kpis["slip_energy_j"] or 0.0))

@@ -20,11 +20,6 @@ and read S2 in 1st gear 7.85 %; the planned closing, which has no first peak, hu
 %.) An estimate: the torque's share of the step is taken as the acceleration's. ``ratio`` is
 the same momentum against what the 5 % hump allows (above 1: the hump and relock targets do
 not fit).
-
-Each row also carries the case's hump on a run :data:`LONG_RUN_S` long: the hump is measured
-against the line fitted to the locked tail, and the matrix's 3 s runs leave a clutch that
-relocks late (or rings after it) a short tail, whose fit carries the lock-up's own shuffle.
-Where the two readings differ, the 3 s hump is uncertain by about that much.
 """
 
 from __future__ import annotations
@@ -37,16 +32,13 @@ import numpy as np
 from hil.analysis.kpi import trace_kpis
 from hil.studies import robust
 
-__all__ = ["FIRST_PEAK_END_S", "LONG_RUN_S", "budget", "car_side_kg_m2", "floor_rows"]
+__all__ = ["FIRST_PEAK_END_S", "budget", "car_side_kg_m2", "floor_rows"]
 
 _NOMINAL = {lim.kpi: lim.nominal if lim.nominal is not None else lim.worst
             for lim in robust.LIMITS if not lim.scenarios}  # the targets every tip-in has
 HUMP_SHARE = _NOMINAL["hump_pct"] / 100.0
 RELOCK_S = _NOMINAL["relock_s"]
 FIRST_PEAK_END_S = 0.5  # the first-peak window (hil.analysis.kpi)
-#: the longer run's length (s): a locked tail of 0.5 s after a relock at the 2.5 s worst-case
-#: target, and short of T130's fuel cut in 1st gear (6500 rpm at about 4.3 s, worst-lively)
-LONG_RUN_S = 3.7
 
 
 def car_side_kg_m2(vehicle: dict[str, Any], gear: int) -> float:
@@ -92,8 +84,7 @@ def _floor_pct(need_nm_s: float, step_nm: float, window_s: float) -> float:
 def floor_rows(selected: Sequence[robust.RobustCase], calibration: Any,
                missed: Collection[str] = ()) -> list[dict[str, Any]]:
     """Per nominal tip-in among ``selected``, and per tip-in whose label is in ``missed``
-    (run in process with ``calibration``): its hump, relock and floors, and its hump on a
-    run :data:`LONG_RUN_S` long (``long_run_hump_pct``)."""
+    (run in process with ``calibration``): its hump, relock and floors."""
     from hil.params import parse_params, scenario_with
     from hil.rig.mil import run
 
@@ -107,11 +98,7 @@ def floor_rows(selected: Sequence[robust.RobustCase], calibration: Any,
         trace = run(scenario_with(robust.SCENARIOS[case.scenario][0], scen), calibration,
                     **model)
         kpis = trace_kpis(trace)
-        longer = trace_kpis(run(scenario_with(robust.SCENARIOS[case.scenario][0],
-                                              {**scen, "duration_s": LONG_RUN_S}),
-                                calibration, **model))
         rows.append({"case": case.label, "hump_pct": kpis["hump_pct"],
-                     "long_run_hump_pct": longer["hump_pct"],
                      "relock_s": kpis["relock_s"], "nominal": case.perturbation == "nominal",
                      **budget(trace, flywheel, car_side_kg_m2(calibration.vehicle, case.gear),
                               kpis["relock_s"])})

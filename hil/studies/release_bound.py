@@ -39,6 +39,7 @@ from hil.analysis.kpi import compute_kpis
 from hil.params import parse_params
 from hil.studies.robust import SCENARIOS, RobustCase
 from plant.params import default_params
+from plant.quasi_static import RIGID_ACCEL
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
 
@@ -96,7 +97,8 @@ def oracle_tip_out(case: RobustCase, blind: bool = False, detect_s: float = 0.0,
     series = runner.arrays()
     t, slip = series["t_s"], series["slip_rad_s"]
     kpis = compute_kpis(t, series["accel_m_s2"], scenario.event_s, slip_rad_s=slip,
-                        clutch_loss_w=series["clutch_loss_w"], locked=slip == 0.0)
+                        clutch_loss_w=series["clutch_loss_w"], locked=slip == 0.0,
+                        accel_rigid_m_s2=series[RIGID_ACCEL])
     after = t >= scenario.event_s
     slipping = np.flatnonzero(after & (slip != 0.0))
     locked_s = float(t[slipping[0]] - scenario.event_s) if slipping.size else None

@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 
 from hil.analysis.html_index import write_index
-from hil.studies.hump_floor import LONG_RUN_S
 from hil.studies.miss_bounds import classify, counts
 from hil.studies.provenance import header
 from hil.studies.robust import GEARS, KPIS, LIMITS, PERTURBATIONS, SCENARIOS
@@ -145,20 +144,16 @@ def _floor_section(rows: list[dict[str, Any]]) -> list[str]:
              "(`hil/studies/hump_floor.py`; an estimate, the torque's share taken as the "
              "acceleration's). A floor above the 5 % target: no closing of that slip meets "
              "both; below it, the gap is the closing's shape. The floor by its relock "
-             "spends it by when the ECU relocked instead. The hump is read against the line "
-             "fitted to the locked tail; the same case run to "
-             f"{LONG_RUN_S:g} s has a longer tail, and "
-             "where its hump differs the 3 s reading is uncertain by about that much "
-             "(a late relock, or the lock-up's own shuffle in a short tail). The nominal "
-             "tip-ins, then every tip-in that misses the hump.", "",
+             "spends it by when the ECU relocked instead. The nominal tip-ins, then every "
+             "tip-in that misses the hump.", "",
              "| case | hump % | floor % | floor by its relock % | largest slip rad/s at s | "
-             f"relock s | hump on a {LONG_RUN_S:g} s run % |", "|---|---|---|---|---|---|---|"]
+             "relock s |", "|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: not r.get("nominal", True)):
         own = r.get("floor_at_relock_pct")
         lines.append(f"| {r['case']} | {_fmt(r['hump_pct'])} | {r['floor_pct']:.3g} | "
                      f"{'-' if own is None else f'{own:.3g}'} | "
                      f"{r['slip_max_rad_s']:.3g} at {r['t_max_s']:.2f} | "
-                     f"{_fmt(r['relock_s'])} | {_fmt(r.get('long_run_hump_pct'))} |")
+                     f"{_fmt(r['relock_s'])} |")
     return lines
 
 

@@ -33,11 +33,12 @@ def test_first_gear_takes_a_quarter_of_the_offset_and_the_paper_law_all():
 
 
 def test_with_a_quarter_of_the_offset_first_gear_uses_its_time_and_humps_less():
-    """Measured on T50 in 1st gear: hump 4.57 % against 5.28 % with the whole offset, relock
-    1.47 s against 1.41 s, slip energy 362 J against 342 J."""
+    """Measured on T50 in 1st gear: hump 5.08 % against 5.26 % with the whole offset (against
+    the rigid car; 4.57 / 5.28 % against matrix v3's fitted line), relock 1.47 s against
+    1.41 s, slip energy 362 J against 342 J."""
     t50 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, torque_to_nm=50.0)
     alone, pushed = (trace_kpis(run(t50, cal)) for cal in (FF, _with_share(FF, 1, 256)))
-    assert alone["hump_pct"] < 5.0 < pushed["hump_pct"]
+    assert alone["hump_pct"] < pushed["hump_pct"] - 0.1
     assert pushed["relock_s"] < alone["relock_s"] <= 1.5
     assert alone["shunt_pct"] <= 3.0
 
@@ -72,10 +73,11 @@ def test_the_float_twin_blends_the_share_as_the_core_does():
 
 def test_a_slip_open_past_the_plan_takes_the_offset_without_a_step():
     """T50 in 1st gear on a gross-mass car: its slip is still open when the plan ends; the
-    offset's share rising over 0.15 s humps 4.89 % against 5.04 % at once, relocking 7 ms
-    later (1.521 s against 1.514 s)."""
+    offset's share rising over 0.15 s relocks 7 ms later (1.521 s against 1.514 s) and humps
+    no more (5.50 % either way against the rigid car: the 4.89 against 5.04 % it read against
+    matrix v3's fitted line was the line's)."""
     t50 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, torque_to_nm=50.0)
     slewed, at_once = (trace_kpis(run(t50, cal, mass_kg=1850.0))
                        for cal in (FF, FF.with_changes(close_du_slew_steps=0)))
-    assert slewed["hump_pct"] < 5.0 < at_once["hump_pct"]
+    assert slewed["hump_pct"] <= at_once["hump_pct"] + 0.05
     assert 0.0 < slewed["relock_s"] - at_once["relock_s"] < 0.02

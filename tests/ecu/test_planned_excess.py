@@ -52,8 +52,8 @@ def test_the_excess_is_if_times_the_rate_times_the_share():
 
 def test_on_j_the_first_gear_closing_holds_its_torque_and_humps_less():
     """Measured on T50 in 1st gear: the clutch torque falls 0.18 N m from 0.6 s to 1.3 s after
-    the pedal against 0.29 N m on If; hump 4.57 % against 5.03 %; relock 1.47 s against
-    1.44 s."""
+    the pedal against 0.29 N m on If; hump 5.08 % against 5.40 % (against the rigid car;
+    4.57 / 5.03 % against matrix v3's fitted line); relock 1.47 s against 1.44 s."""
     t50 = load_scenario("tip-in").with_overrides(duration_s=3.0, gear=1, torque_to_nm=50.0)
     falls, kpis = [], []
     for cal in (FF, ON_IF):
@@ -63,5 +63,5 @@ def test_on_j_the_first_gear_closing_holds_its_torque_and_humps_less():
         falls.append(tc[np.searchsorted(t, 0.6)] - tc[np.searchsorted(t, 1.3)])
         kpis.append(trace_kpis(trace))
     assert falls[0] < 0.75 * falls[1]
-    assert kpis[0]["hump_pct"] < 5.0 < kpis[1]["hump_pct"]
+    assert kpis[0]["hump_pct"] < kpis[1]["hump_pct"] - 0.2
     assert kpis[1]["relock_s"] < kpis[0]["relock_s"] <= 1.5

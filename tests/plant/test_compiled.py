@@ -13,6 +13,7 @@ from hil.vehicle import vehicle_data
 from plant import compiled
 from plant.params import default_params
 from plant.physics import PlantModel
+from plant.quasi_static import RIGID_ACCEL
 from plant.record import SERIES
 from plant.runner import PlantRunner
 from plant.scenario import load_scenario
@@ -62,7 +63,7 @@ def test_a_runner_reports_the_same_state_and_sensors_whichever_plant_runs() -> N
         assert b.sensor_raw(clamp_actual_status=1) == a.sensor_raw(clamp_actual_status=1)
         assert b.engine_torque_nm == a.engine_torque_nm
     assert (a.backend, b.backend) == ("python", "compiled (numba)")
-    for key in SERIES:
+    for key in (*SERIES, RIGID_ACCEL):
         np.testing.assert_allclose(b.arrays()[key], a.arrays()[key], rtol=1e-12)
 
 
@@ -128,10 +129,11 @@ def test_the_pedal_trace_is_the_scenario_pedal_at_every_step(name: str) -> None:
 
 
 def test_the_plant_record_is_one_row_per_step_in_series_order() -> None:
+    """And the rigid car's acceleration derived from it (plant.quasi_static)."""
     r = PlantRunner(load_scenario("tip-in"), compiled=True)
     r.advance(4000.0, 3)
     arrays = r.arrays()
-    assert list(arrays) == list(SERIES)
+    assert list(arrays) == [*SERIES, RIGID_ACCEL]
     assert arrays["t_s"].tolist() == pytest.approx([0.001, 0.002, 0.003])
 
 

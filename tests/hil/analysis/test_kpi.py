@@ -109,13 +109,32 @@ def test_the_hump_is_measured_against_the_locked_tail_not_the_closing():
 
 def test_a_late_relock_leaves_no_tail_to_fit_and_the_hump_is_taken_against_a_final():
     """Relocked 2.2 s after the event: 0.3 s of locked tail, under the 0.5 s a trend needs;
-    the run's final value is the reference (an upper bound: it includes the drag's fall)."""
+    the run's final value is the reference (without the rigid car's acceleration)."""
     a, locked = _closing(2.2)
     k = compute_kpis(T, a, EVENT, slip_rad_s=np.where(locked, 0.0, 1.0), locked=locked)
     after_first_peak = T - EVENT > 0.5
     expected = 100 * float(np.max(a[after_first_peak] - k["a_final_m_s2"])) / (
         k["a_final_m_s2"] - k["a_initial_m_s2"])
     assert k["hump_pct"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_with_the_rigid_cars_acceleration_the_hump_is_read_against_it_whatever_the_tail():
+    """Matrix v4: the plant records the rigid car's acceleration (plant/quasi_static.py); the
+    hump is the car's excess over it, a late relock or none at all, and the lock-up's shuffle
+    in the tail moves it not at all."""
+    tau = T - EVENT
+    rigid = _with_trend(2.0 * (1 - np.exp(-np.clip(tau, 0, None) / 0.05)), -0.01)
+    for relock in (1.4, 2.2, 3.0):  # 3.0: past the run's end, never relocked
+        a, locked = _closing(relock)
+        shuffle = np.where(locked & (tau > relock), 0.1 * np.sin(2 * math.pi * 2.5 * tau), 0.0)
+        k = compute_kpis(T, a + shuffle, EVENT, slip_rad_s=np.where(locked, 0.0, 1.0),
+                         locked=locked, accel_rigid_m_s2=rigid)
+        step = k["a_final_m_s2"] - k["a_initial_m_s2"]
+        closing = (tau > 0.5) & ~locked
+        expected = 100 * float(np.max((a - rigid)[closing])) / step
+        assert k["hump_pct"] == pytest.approx(max(expected, 100 * 0.1 / step), rel=1e-9)
+    flat = compute_kpis(T, rigid, EVENT, accel_rigid_m_s2=rigid)
+    assert flat["hump_pct"] == 0.0
 
 
 def test_residual_shuffle_is_half_the_swing_about_the_trend_after_one_second():

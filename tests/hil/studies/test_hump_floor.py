@@ -72,22 +72,3 @@ def test_a_tip_in_that_relocked_in_time_humped_at_least_its_floor():
         assert r["hump_pct"] >= r["floor_pct"], r
     for r in rows:  # ... and every run at least the floor by its own relock
         assert r["hump_pct"] >= r["floor_at_relock_pct"], r
-
-
-def test_a_late_relocks_hump_reads_lower_on_a_longer_run():
-    """T130 in 1st gear behind 10 ms of delay relocks at 1.78 s: on the matrix's 3 s run its
-    locked tail is 0.52 s, and the line fitted to it carries the lock-up's own shuffle (5.01 %,
-    measured); run to 3.7 s the same closing reads 3.90 %. The nominal S1 in 1st gear, which
-    relocks by 1.5 s, reads within half a point either way (4.20 / 4.38 %)."""
-    from hil.params import build_calibration
-    from hil.studies import robust
-    from hil.studies.hump_floor import LONG_RUN_S, floor_rows
-
-    selected = robust.cases(["S1", "T130"], [1], ["nominal", "delay-10ms"])
-    rows = {r["case"]: r for r in floor_rows(selected, build_calibration({}),
-                                             missed={"T130/g1/delay-10ms"})}
-    assert LONG_RUN_S > robust.DURATION_S
-    late, s1 = rows["T130/g1/delay-10ms"], rows["S1/g1/nominal"]
-    assert late["hump_pct"] > late["long_run_hump_pct"] + 0.8
-    assert abs(s1["hump_pct"] - s1["long_run_hump_pct"]) < 0.5
-    assert "S1/g1/delay-10ms" not in rows  # neither nominal nor missed

@@ -27,8 +27,11 @@ SLACK = 0.02
 WHY = {
     "shunt_pct": "the first peak: the clutch is still locked while the event is detected "
                  "(40 ms), so the shaft winds up before it slips; worst with a slow actuator",
-    "hump_pct": "a tip-out with a 0.1 s actuator in 1st gear (12.1 %): the late release has "
-                "already set the shaft swinging (first peak 28.8 %) when the clutch closes",
+    "hump_pct": "S2 in 1st gear: the engine crosses the backlash 34 rad/s ahead, and "
+                "spending that by the 1.5 s relock takes a 5.7 % excess at the least "
+                "(hil/studies/hump_floor.py); a tip-out behind a 0.1 s actuator in 1st gear: "
+                "a period's sampling already sends the shaft through its backlash gap "
+                "(hil/studies/release_bound.py's sampled oracle)",
     "relock_s": "nominal relock in 1.5-1.7 s: the tuner traded it for a gentler lock-up",
     "slip_energy_j": "S1 nominal in 1st gear, 1446 J against 1410: 3 % more wear than the "
                      "paper's programme, for a first peak of 4.3 % instead of its 9.8 % "
