@@ -41,6 +41,7 @@ def rigid_accel_m_s2(series: Mapping[str, np.ndarray], model: PlantModel,
     v = np.asarray(series["v_m_s"], dtype=float)
     ww = np.asarray(series["omega_w_rad_s"], dtype=float)
     tf = np.asarray(series["engine_torque_nm"], dtype=float)
+    # plant.physics._resistance_n, over arrays: aero, rolling and grade
     resistance_n = (c.aero_k * v * np.abs(v)
                     + c.rolling_n * np.tanh(v / c.rolling_speed_smoothing_m_s)
                     + c.mass_kg * c.gravity_m_s2 * np.sin(grade_rad))

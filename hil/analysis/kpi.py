@@ -117,7 +117,7 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     residual, overshoot_qs = _against_the_trend(ta - event_s, aa, a0, step, k)
     hump = _hump(ta - event_s, aa, af, step, sign, locked is not None, relock) \
         if accel_rigid_m_s2 is None else \
-        _hump_over(ta - event_s, aa, np.asarray(accel_rigid_m_s2, dtype=float)[after], step, sign)
+        _excess_pct(ta - event_s, aa, np.asarray(accel_rigid_m_s2, dtype=float)[after], step, sign)
     return {
         "overshoot_pct": float(overshoot),
         "t_peak_s": _opt(t_peak),
@@ -164,28 +164,25 @@ def _hump(tau: np.ndarray, a: np.ndarray, a_final: float, step: float, sign: flo
     """The hump % against the locked tail's trend, against ``a_final`` where the tail is too
     short for one, or (``locked_known`` False) against the second half's line (see the
     module's docstring)."""
-    late = tau > _SHUNT_WINDOW_S
-    if not late.any() or step == 0.0:
-        return 0.0
     start = 0.5 * tau[-1]
     if locked_known and relock_s is not None:
         start = max(start, relock_s + _LOCKUP_SETTLE_S)
     tail = tau >= start
     if locked_known and (relock_s is None or tau[-1] - start < _LOCKED_TAIL_MIN_S):
-        reference = np.full(int(late.sum()), a_final)
+        reference = np.full_like(tau, a_final)
     else:
-        reference = np.polyval(np.polyfit(tau[tail], a[tail], 1), tau[late])
-    return max(0.0, 100.0 * float(np.max(sign * (a[late] - reference))) / abs(step))
+        reference = np.polyval(np.polyfit(tau[tail], a[tail], 1), tau)
+    return _excess_pct(tau, a, reference, step, sign)
 
 
-def _hump_over(tau: np.ndarray, a: np.ndarray, rigid: np.ndarray, step: float,
-               sign: float) -> float:
-    """The hump % against the rigid car's acceleration ``rigid`` (see the module's
-    docstring)."""
+def _excess_pct(tau: np.ndarray, a: np.ndarray, reference: np.ndarray, step: float,
+                sign: float) -> float:
+    """The hump %: the largest excess of ``a`` over ``reference`` (the quasi-static
+    acceleration, the rigid car's or a fitted line) after the first-peak window."""
     late = tau > _SHUNT_WINDOW_S
     if not late.any() or step == 0.0:
         return 0.0
-    return max(0.0, 100.0 * float(np.max(sign * (a[late] - rigid[late]))) / abs(step))
+    return max(0.0, 100.0 * float(np.max(sign * (a[late] - reference[late]))) / abs(step))
 
 
 def _oscillation_hz(tau: np.ndarray, a: np.ndarray, step: float) -> float | None:

@@ -28,8 +28,8 @@ __all__ = ["TIP_OUT_BOUNDS", "classify", "counts"]
 #: the KPIs a tip-out's first peak sets (its overshoot is that peak, its hump what it
 #: leaves past 0.5 s), each with the sampled oracle's reading that bounds it
 TIP_OUT_BOUNDS = {"shunt_pct": "sampled_oracle_shunt_pct",
-                "overshoot_pct": "sampled_oracle_shunt_pct",
-                "hump_pct": "sampled_oracle_hump_pct"}
+                  "overshoot_pct": "sampled_oracle_shunt_pct",
+                  "hump_pct": "sampled_oracle_hump_pct"}
 
 
 def _bound(miss: dict[str, Any], floors: dict[str, dict[str, Any]],

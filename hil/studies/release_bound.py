@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from hil.analysis.kpi import compute_kpis
-from hil.params import parse_params
+from hil.params import build_calibration, parse_params
 from hil.studies.robust import SCENARIOS, RobustCase
 from plant.params import default_params
 from plant.quasi_static import RIGID_ACCEL
@@ -161,12 +161,7 @@ def bound_rows(selected: Sequence[RobustCase], shipped: dict[str, dict[str, Any]
     without it) and, with ``calibration``, the oracle's given that ECU's handicaps
     (:func:`ecu_handicaps`: it starts when the ECU detected the tip-out, from the ECU's idle
     clamp)."""
-    if calibration is None:
-        from hil.params import build_calibration
-
-        period_s = build_calibration({}).task_period_us * 1e-6
-    else:
-        period_s = calibration.task_period_us * 1e-6
+    period_s = (calibration or build_calibration({})).task_period_us * 1e-6
     rows = []
     for case in slow_tip_outs(selected):
         oracle = oracle_tip_out(case)
