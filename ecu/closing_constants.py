@@ -33,9 +33,10 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # a tip-in's control ends at 0.2 s, when its first peak is over (S1's at 0.25 s after
         # the pedal, 0.2 s after its detection); 0.25-0.3 s humped more (docs/ecu.md)
         close_start_steps=steps(0.20),
-        # the planned rate rises over 0.25 s: at full rate from the start the early closing
-        # lifts the first 0.5 s above the shunt limit (T50: 6.8 % against 3 %)
-        close_up_steps=steps(0.25),
+        # the planned rate rises over 0.23 s (hil tune; 0.25 s hand-swept): at full rate from
+        # the start the early closing lifts the first 0.5 s above the shunt limit (T50: 6.8 %
+        # against 3 %)
+        close_up_steps=steps(0.23),
         # ... and falls to 0 over the last 0.15 s: the excess torque ends without a jerk
         # (0.08 s: 7 jerk misses, 0.25 s: a larger hump; the matrix)
         close_land_steps=steps(0.15),
@@ -45,13 +46,14 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # misses, the same over 0.1 s or 0.3 s)
         close_du_slew_steps=steps(0.15),
         **_longer_plans(steps, period_s),
-        # 0.81 N m per rad/s of slip behind the plan (2x the micro-slip term's): the slip
-        # follows the plan; 1x lets it lag and close late. 3x met 10 more matrix targets, but
+        # 0.84 N m per rad/s of slip behind the plan (hil tune; about 2x the micro-slip
+        # term's, 0.81, hand-swept): the slip follows the plan; 1x lets it lag and close
+        # late. 3x met 10 more matrix targets, but
         # over the car's tolerances (hil montecarlo tip-in --n 10000) S1 overshot 20 % in
         # 3.6 % of the runs, a 5-10 ms or a 35-50 ms actuator behind 8-10 ms of delay ringing
         # the driveline; 2x: 0.03 % (docs/ecu.md)
-        close_kp_unm=21_306,
-        # ... and the same gain behind an actuator known to follow more than 0.47 of its error
+        close_kp_unm=22_042,
+        # ... and 0.81 behind an actuator known to follow more than 0.47 of its error
         # per 10 ms period (a 2 ms one moves 0.99, seen through 10 ms of delay 0.55; the
         # nominal 20 ms one 0.39, behind a 10 ms delay 0.30), the gate scaling with T: an
         # actuator moves about T / (tau + delay) of its error per period T

@@ -1,6 +1,7 @@
 """``hil tune --out FILE [--seed S] [--budget N] [--gear N ...] [--scenario S ...]
 [--report DIR] [--jobs N] [--scheduler ADDR] [--dashboard]``: tune the feed-forward law's
-calibration on the robustness benchmark's training cases (differential evolution on Dask)
+calibration on the robustness benchmark's training cases (differential evolution, then a
+compass search, on Dask)
 and write it as a calibration file ``hil run --calibration FILE`` takes."""
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--out", metavar="FILE", required=True, help="the tuned calibration (JSON)")
     p.add_argument("--seed", type=int, default=1, help="the search's seed (default 1)")
     p.add_argument("--budget", type=int, default=480,
-                   help="candidate calibrations evaluated (default 480: 10 generations)")
+                   help="candidate calibrations evaluated (default 480: half in "
+                        "differential evolution's generations, the rest in a compass search)")
     p.add_argument("--report", metavar="DIR", help="the search's page: trade-off plot, "
                                                    "training and held-out results")
     p.add_argument("--gear", action="append", type=int, default=[],

@@ -1,6 +1,7 @@
 """Calibration by optimisation (``hil tune``): scipy's differential evolution over the
-feed-forward law's calibration values, each candidate scored on the robustness benchmark's
-training cases, the population evaluated on Dask.
+feed-forward law's calibration values, then a compass search from its best
+(:mod:`hil.studies.compass`: one value at a time, as they were once swept by hand), each
+candidate scored on the robustness benchmark's training cases, evaluated on Dask.
 
 The score is the sum over the training cases of every benchmark limit's squared excess
 (value / limit - 1, 0 when met; a never-relocking case counts 4), plus a small pull towards
@@ -30,6 +31,7 @@ import numpy as np
 from ecu.calibration import Calibration
 from ecu.units import GAIN_LSB, SLIP_LSB_RAD_S, UNM
 from hil.studies import robust
+from hil.studies.compass import compass_search, revert_unneeded
 from hil.studies.engine import ClusterSpec, dask_client
 from hil.studies.sweep import run_case
 
@@ -70,11 +72,20 @@ PARAMETERS: tuple[Knob, ...] = (
     # torque per rad/s the slip lags the plan
     Knob("close_plan_s", 1.2, 1.5, "s", "a tip-in's slip planned to 0 this long after it"),
     Knob("close_kp", 0.2, 2.0, "N m s/rad", "clutch torque per rad/s behind the plan"),
+    # ... and its shape (controller.closing_plan): when it starts, and its rate's rise and
+    # fall (hand-swept at matrix v3; at v4 one-at-a-time moves traded humps for nominal misses)
+    Knob("close_start_s", 0.1, 0.35, "s", "a tip-in's planned closing starts this long after it"),
+    Knob("close_up_s", 0.05, 0.5, "s", "the planned rate's rise to its constant value"),
+    Knob("close_land_s", 0.03, 0.3, "s", "... and its fall to 0 at the plan's end"),
 )
 
-#: the scenarios and perturbations the search scores (all gears); the rest is held out
+#: the scenarios and perturbations the search scores (all gears); the rest is held out. Both
+#: sides of the friction's tolerance: a weak clutch sets the humps and relock, a strong one
+#: the first peak (with the weak one alone the search cut the micro-slip target to 5.8 rad/s,
+#: and the strong clutch's first peak in 1st gear went 6.6-7.7 -> 9.2-9.4 %: only the
+#: held-out cases saw it)
 TRAINING = (("S1", "S2", "S3", "T50"),
-            ("nominal", "lag-100ms", "delay-10ms", "mu-15%", "gross", "tyre+20%"))
+            ("nominal", "lag-100ms", "delay-10ms", "mu-15%", "mu+15%", "gross", "tyre+20%"))
 
 
 def training_cases() -> list[robust.RobustCase]:
@@ -111,7 +122,10 @@ def apply(base: Calibration, x: Sequence[float]) -> Calibration:
         close_rate_reengage_raw=max(1, int(round(v["close_rate"] / (SLIP_LSB_RAD_S * steps)))),
         close_rate_rise_q8=int(round(v["close_rate_rise"] * 256 / (SLIP_LSB_RAD_S * steps**2))),
         close_plan_steps=max(1, int(round(v["close_plan_s"] * steps))),
-        close_kp_unm=int(round(v["close_kp"] * SLIP_LSB_RAD_S / UNM)))
+        close_kp_unm=int(round(v["close_kp"] * SLIP_LSB_RAD_S / UNM)),
+        close_start_steps=max(1, int(round(v["close_start_s"] * steps))),
+        close_up_steps=int(round(v["close_up_s"] * steps)),
+        close_land_steps=max(1, int(round(v["close_land_s"] * steps))))
 
 
 #: a missed target of the nominal car counts this many corner-case misses: the nominal car is
@@ -167,7 +181,9 @@ def knobs_of(cal: Calibration) -> list[float]:
          "close_rate": cal.close_rate_reengage_raw * SLIP_LSB_RAD_S * steps,
          "close_rate_rise": cal.close_rate_rise_q8 / 256 * SLIP_LSB_RAD_S * steps**2,
          "close_plan_s": cal.close_plan_steps / steps,
-         "close_kp": cal.close_kp_unm * UNM / SLIP_LSB_RAD_S}
+         "close_kp": cal.close_kp_unm * UNM / SLIP_LSB_RAD_S,
+         "close_start_s": cal.close_start_steps / steps,
+         "close_up_s": cal.close_up_steps / steps, "close_land_s": cal.close_land_steps / steps}
     return [min(max(v[k.name], k.low), k.high) for k in PARAMETERS]
 
 
@@ -178,16 +194,19 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
          ) -> tuple[Calibration, list[dict[str, Any]]]:
     """The best calibration found within ``budget`` candidate evaluations (scored on
     ``cases``, default :func:`training_cases`), and every candidate's figures (for the
-    trade-off plot). Deterministic for a seed and budget."""
+    trade-off plot). Differential evolution spends about half the budget (whole
+    generations), then a compass search (:mod:`hil.studies.compass`) from its best the rest,
+    and a few rounds more put back the base's values the best does not need.
+    Deterministic for a seed and budget."""
     from scipy.optimize import differential_evolution
 
     bounds = [(k.low, k.high) for k in PARAMETERS]
-    popsize = 4  # x 15 knobs = 60 candidates per generation
+    popsize = 4  # x 20 knobs = 80 candidates per generation
     per_generation = popsize * len(PARAMETERS)
-    maxiter = max(1, budget // per_generation - 1)
+    maxiter = max(1, budget // 2 // per_generation - 1)
     evaluated: list[dict[str, Any]] = []
     fn = functools.partial(evaluate, base.to_json(), list(cases or training_cases()))
-    total = per_generation * (maxiter + 1)
+    total = max(budget, per_generation * (maxiter + 1))
     with dask_client(cluster or ClusterSpec()) as client:
         def parallel_map(func: Callable[[Any], float], xs: Any) -> list[float]:
             rows = client.gather(client.map(fn, [list(map(float, x)) for x in xs],
@@ -200,8 +219,17 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
         result = differential_evolution(
             _unused, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=0.0,
             polish=False, updating="deferred", workers=parallel_map, x0=knobs_of(base))
-    best = apply(base, result.x)
-    return best, evaluated
+        batch = functools.partial(parallel_map, _unused)
+        key = functools.partial(_calibration_key, base)
+        x, fx = compass_search(batch, list(result.x), float(result.fun), bounds,
+                               total - len(evaluated), key=key)
+        x, _, _ = revert_unneeded(batch, x, fx, knobs_of(base), key=key)
+    return apply(base, x), evaluated
+
+
+def _calibration_key(base: Calibration, x: list[float]) -> str:
+    """What a candidate's score depends on: its calibration's integers."""
+    return apply(base, x).to_json()
 
 
 def held_out_score(cal: Calibration, cluster: ClusterSpec | None = None) -> float:

@@ -60,7 +60,9 @@ def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
     _pareto(out / "pareto.png", evaluated, table)
     lines = header("Calibration by optimisation", command)
     lines += [f"Differential evolution (scipy) over {len(tune.PARAMETERS)} values of the "
-              f"feed-forward law, {len(evaluated)} candidates, each scored on the "
+              "feed-forward law, then a compass search from its best (one value up or down "
+              f"at a time, the step halved when none wins), {len(evaluated)} candidates in "
+              "all, each scored on the "
               f"{len(tune.training_cases())} training cases (`hil/studies/tune.py`: "
               "scenarios " + ", ".join(tune.TRAINING[0]) + "; perturbations "
               + ", ".join(tune.TRAINING[1]) + f"; every gear). The {len(tune.held_out_cases())}"

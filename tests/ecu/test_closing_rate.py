@@ -45,9 +45,10 @@ def test_a_limit_of_zero_never_holds():
     assert not closing_too_fast(2000, 0, 0, OFF)
 
 
-def test_re_engaging_the_limit_starts_higher_and_rises_with_time():
+def test_re_engaging_the_limit_starts_no_lower_and_rises_with_time():
+    """(hil tune put the re-engaging start down to the control phase's 5.2 rad/s^2.)"""
     start = FF.close_rate_reengage_raw
-    assert start > FF.close_rate_control_raw
+    assert start >= FF.close_rate_control_raw
     assert closing_too_fast(1000, 1000 - start - 1, 0, FF)
     late = 256 * 2 // FF.close_rate_rise_q8  # steps in: the limit has risen by 2 LSB
     assert not closing_too_fast(1000, 1000 - start - 1, late, FF)

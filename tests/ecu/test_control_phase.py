@@ -6,6 +6,8 @@ step), and it relocks within 1.5 s only if the closing starts earlier."""
 
 from dataclasses import replace
 
+from unplanned import UNPLANNED_FF
+
 from ecu.calibration import Calibration, calibrate
 from ecu.controller import control_steps_for
 from ecu.modes import TIP_IN, TIP_IN_BACKLASH, TIP_OUT
@@ -16,10 +18,7 @@ from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
 
-# without the planned closing (close_plan_steps 0; tests/ecu/test_closing_plan): the
-# mechanism here still closes every tip-out, and every tip-in of a calibration without a plan
-FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(
-    close_plan_steps=0, ff_rise_unm=0)  # the closing before the plan, the ramp before the rise
+FF = UNPLANNED_FF  # without the planned closing (tests/ecu/unplanned.py)
 FIXED = FF.with_changes(control_cnm_per_step=0)
 
 

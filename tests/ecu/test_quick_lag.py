@@ -37,8 +37,10 @@ NOMINAL = (20000, 50800)  # r = 0.394: the nominal 20 ms one, 1 - exp(-T / 20 ms
 SLOW = (20000, 200000)  # r = 0.1: a 0.1 s one
 
 
-def test_the_shipped_calibration_lags_to_the_nominal_20_ms_at_the_nominal_gain():
-    assert FF.close_kp_quick_unm == FF.close_kp_unm
+def test_the_shipped_calibration_lags_to_the_nominal_20_ms_at_about_the_nominal_gain():
+    """The quick actuator's gain hand-swept (0.81 N m per rad/s), the nominal one tuned (hil
+    tune: 0.84)."""
+    assert abs(FF.close_kp_quick_unm - FF.close_kp_unm) <= FF.close_kp_unm // 20
     assert FF.close_quick_lag_q8 == round(256 * (1 - math.exp(-PERIOD_S / 0.020)))
 
 

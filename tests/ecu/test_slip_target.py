@@ -5,6 +5,8 @@ the hump has not, so 2nd and 3rd gear slip less."""
 
 from dataclasses import replace
 
+from unplanned import UNPLANNED_FF
+
 from ecu.calibration import calibrate
 from ecu.controller import slip_closing, slip_error
 from hil.analysis.kpi import trace_kpis
@@ -13,10 +15,7 @@ from hil.vehicle import vehicle_data
 from plant.params import default_params
 from plant.scenario import load_scenario
 
-# without the planned closing (close_plan_steps 0; tests/ecu/test_closing_plan): the
-# mechanism here still closes every tip-out, and every tip-in of a calibration without a plan
-FF = calibrate(vehicle_data(default_params()), law="feedforward").with_changes(
-    close_plan_steps=0, ff_rise_unm=0)  # the closing before the plan, the ramp before the rise
+FF = UNPLANNED_FF  # without the planned closing (tests/ecu/unplanned.py)
 FULL = FF.with_changes(gears=tuple(replace(g, slip_target_q8=256) for g in FF.gears))
 
 
@@ -60,7 +59,7 @@ def test_third_gears_target_falls_slower_than_the_lower_gears():
     factors = {g.gear: g.slip_release_q8 for g in FF.gears}
     assert factors[1] == factors[2] == 256 and 0 < factors[3] < 256
     third, first = FF.gear(3), FF.gear(1)
-    steps = 30  # into the re-engagement
+    steps = 65536 // FF.slip_release_q16 // 2  # into the re-engagement: half the fall
     target3 = 1000 - slip_error(1000, steps, FF, third)
     target1 = 1000 - slip_error(1000, steps, FF, first)
     whole3 = 1000 - slip_error(1000, None, FF, third)

@@ -45,13 +45,15 @@ def test_the_feedforward_law_starts_a_tip_out_a_window_sooner_than_the_papers():
 
 def test_a_tip_out_behind_a_50_ms_actuator_stays_inside_its_target_in_every_gear():
     """S3 with a 50 ms actuator: inside the 5 % tip-out target in gears 1-3 with both the
-    sooner start and the idle clamp's larger form (3.8 / 4.1 / 4.9 %, measured), outside it
-    with either alone in 2nd gear and before both (12.6 / 10.5 / 7.4 %)."""
+    sooner start and the idle clamp's larger form (2.1 / 2.7 / 3.2 %, measured), outside it in
+    2nd and 3rd gear before both (4.9 / 10.5 / 7.4 %) and with the sooner start alone (4.0 /
+    10.5 / 7.4 %). Since hil tune cut the idle offset 24.6 -> 7.2 N m the larger form alone
+    is inside too, but higher (2.6 / 3.2 / 4.6 %)."""
     for gear in (1, 2, 3):
         s3 = load_scenario("tip-out").with_overrides(duration_s=3.0, gear=gear)
         peaks = {name: trace_kpis(run(s3, cal, actuator_tau_s=0.05))["shunt_pct"]
                  for name, cal in (("ff", FF), ("before", BEFORE), ("sum", SUM_FORM),
                                    ("two", TWO_WINDOWS))}
-        assert peaks["ff"] < 5.0 < peaks["before"], (gear, peaks)
-        if gear == 2:
-            assert min(peaks["sum"], peaks["two"]) > 5.0, peaks
+        assert peaks["ff"] < min(5.0, peaks["before"], peaks["sum"], peaks["two"]), (gear, peaks)
+        if gear > 1:
+            assert min(peaks["before"], peaks["two"]) > 5.0, (gear, peaks)

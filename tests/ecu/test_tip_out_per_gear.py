@@ -53,15 +53,16 @@ def test_the_float_twin_uses_the_same_start_and_ramp():
                        - feedforward_ramp_q16(mode, FF, gear)) <= 0.5
 
 
-def test_a_third_gear_tip_out_stays_inside_its_targets_only_with_its_own_ramp():
+def test_a_third_gear_tip_out_peaks_lower_with_its_own_ramp():
     """S3 (90 -> 10 N m) in 3rd gear behind a 50 ms actuator: with the law's start and ramp
-    the car decelerates 6.5 % past where it settles (tip-out target 5 %), with 3rd gear's
-    4.9 % (measured). Nominal and with a period of sensor delay both are inside (0.8 / 2.2 %
-    with its own, 1.1 / 2.6 % with the law's): the tip-out detected a period sooner and the
+    the car decelerates 3.7 % past where it settles, with 3rd gear's 3.2 % (measured; tip-out
+    target 5 %). Before hil tune cut the idle offset 24.6 -> 7.2 N m the law's was outside
+    (6.5 against 4.9 %). Nominal and with a period of sensor delay both are inside (0 / 1.6 %
+    with its own, 0 / 1.7 % with the law's): the tip-out detected a period sooner and the
     idle clamp's margin and offset no longer summed took the rest (docs/ecu.md)."""
     s3 = load_scenario("tip-out").with_overrides(duration_s=3.0, gear=3)
     own, laws = (trace_kpis(run(s3, cal, actuator_tau_s=0.05)) for cal in (FF, LAWS))
-    assert laws["shunt_pct"] > 5.0 > own["shunt_pct"]
+    assert laws["shunt_pct"] - 0.3 > own["shunt_pct"] and own["shunt_pct"] < 5.0
     for delay_s, limit in ((0.0, 3.0), (0.010, 5.0)):
         own, laws = (trace_kpis(run(s3, cal, input_delay_s=delay_s)) for cal in (FF, LAWS))
-        assert own["shunt_pct"] < min(limit, laws["shunt_pct"])
+        assert own["shunt_pct"] < limit and own["shunt_pct"] <= laws["shunt_pct"]

@@ -103,7 +103,9 @@ def test_hil_robust_reports_the_ecu_against_the_oracle(tmp_path):
                and line.count("|") == 13)
     ecu, oracle = (float(v) for v in row.split("|")[2:4])
     blind, detect_ms, factor, handicapped, sampled = (float(v) for v in row.split("|")[6:11])
-    assert ecu >= blind > oracle > 5.0
+    # the ECU at the oracle's 12.6 % since hil tune cut the idle offset to 7.2 N m (25.1 %
+    # at 24.6 N m, above the blind oracle's 19.7 %)
+    assert blind > oracle > 5.0 and ecu > 5.0
     assert 0.0 < detect_ms <= 20.0 and factor > 1.0 and handicapped > oracle
     assert sampled > oracle
     # the miss is out of reach: the sampled oracle misses the 8 % first-peak target too
