@@ -22,7 +22,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=1, help="the search's seed (default 1)")
     p.add_argument("--budget", type=int, default=480,
                    help="candidate calibrations evaluated (default 480: half in "
-                        "differential evolution's generations, the rest in a compass search)")
+                        "differential evolution's generations, the rest in a compass search; "
+                        "a few more put back values the best does not need)")
     p.add_argument("--report", metavar="DIR", help="the search's page: trade-off plot, "
                                                    "training and held-out results")
     p.add_argument("--gear", action="append", type=int, default=[],

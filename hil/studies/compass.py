@@ -67,10 +67,9 @@ def revert_unneeded(evaluate: Callable[[list[list[float]]], list[float]],
     none does. A shipped value then differs from the one it replaces only where that pays."""
     x, used = list(x), 0
     while True:
-        batch = []
-        for i, s in enumerate(start):
-            if _key(key, [*x[:i], s, *x[i + 1:]]) != _key(key, x):
-                batch.append([*x[:i], s, *x[i + 1:]])
+        here = _key(key, x)
+        batch = [y for y in ([*x[:i], s, *x[i + 1:]] for i, s in enumerate(start))
+                 if _key(key, y) != here]
         values = evaluate(batch) if batch else []
         used += len(batch)
         best = min(range(len(batch)), key=values.__getitem__, default=None)
