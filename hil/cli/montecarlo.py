@@ -1,6 +1,7 @@
 """``hil montecarlo SCENARIO --n N [--seed S] [--dist NAME=DIST ...] [--out DIR] [--jobs N]
-[--scheduler ADDR] [--dashboard] [--json]``: KPI distributions over a real car's tolerances,
-on Dask; with ``--out`` the runs stream to ``DIR/results.jsonl`` and a rerun resumes."""
+[--calibration FILE] [--scheduler ADDR] [--dashboard] [--json]``: KPI distributions over a
+real car's tolerances, on Dask; with ``--out`` the runs stream to ``DIR/results.jsonl`` and
+a rerun resumes."""
 
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--dist", action="append", default=[], metavar="NAME=DIST",
                    help="uniform(a,b), normal(mean,sd), choice(v1,...) or fixed(v); "
                         "replaces that parameter's default distribution")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="every car's ECU calibration (default: the shipped one)")
     p.add_argument("--out", metavar="DIR", help="results, report and figures (resumable)")
     p.add_argument("--json", action="store_true")
     add_cluster_args(p)
@@ -28,11 +31,14 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil.params import build_calibration
     from hil.studies.montecarlo import parse_distribution, run_montecarlo
 
     dists = dict(parse_distribution(d) for d in args.dist)
+    cal_json = build_calibration({}, args.calibration).to_json() if args.calibration else ""
     summary = run_montecarlo(args.scenario, args.n, args.seed, dists, cluster_from(args),
-                             args.out)
+                             args.out, calibration_json=cal_json,
+                             calibration_file=args.calibration or "")
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0

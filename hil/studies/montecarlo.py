@@ -74,8 +74,9 @@ KPI_LIMITS: dict[str, float] = {
     "relock_s": 3.5,
     # 1 kJ: a tenth of a hill start's heat into the clutch per anti-shuffle event
     "slip_energy_j": 1000.0,
-    # the robustness matrix's re-engagement hump target (hil/studies/robust.py): the kick
-    # a driver feels while the clutch closes, apart from the first peak
+    # the robustness matrix's worst-case targets (hil/studies/robust.py): the first peak's
+    # shunt, and the re-engagement hump (the kick a driver feels while the clutch closes)
+    "shunt_pct": next(lim.worst for lim in MATRIX_LIMITS if lim.kpi == "shunt_pct"),
     "hump_pct": next(lim.worst for lim in MATRIX_LIMITS if lim.kpi == "hump_pct"),
 }
 KPIS = ("overshoot_pct", "shunt_pct", "hump_pct", "settling_s", "slip_area_rad",
@@ -109,9 +110,10 @@ def parse_distribution(item: str) -> tuple[str, Distribution]:
     return name, Distribution(m.group(1), args)
 
 
-def draw_cases(scenario: str, n: int, seed: int,
-               dists: dict[str, Distribution]) -> list[Case]:
-    """Run ``i``'s parameters from a generator seeded with ``(seed, i)``."""
+def draw_cases(scenario: str, n: int, seed: int, dists: dict[str, Distribution],
+               calibration_json: str = "") -> list[Case]:
+    """Run ``i``'s parameters from a generator seeded with ``(seed, i)``; every run with the
+    calibration ``calibration_json`` ("" the shipped one)."""
     cases = []
     for i in range(n):
         rng = np.random.default_rng([seed, i])
@@ -124,7 +126,8 @@ def draw_cases(scenario: str, n: int, seed: int,
             if name == "input_delay_s":
                 value = round(value * 1000.0) / 1000.0  # whole plant steps
             params.append(f"{name}={value!r}")
-        cases.append(Case(scenario, tuple(params), label=f"run {i}"))
+        cases.append(Case(scenario, tuple(params), label=f"run {i}",
+                          calibration=calibration_json))
     return cases
 
 
@@ -187,19 +190,25 @@ def summarise(cases: list[Case], results: list[dict[str, Any]], worst: int = 5
 def run_montecarlo(scenario: str, n: int, seed: int = 1,
                    dists: dict[str, Distribution] | None = None,
                    cluster: ClusterSpec | None = None, out_dir: str | Path | None = None,
-                   progress: Any = None) -> dict[str, Any]:
-    """Draw, run on Dask (streaming to ``out_dir/results.jsonl``, resumable), summarise."""
+                   progress: Any = None, calibration_json: str = "",
+                   calibration_file: str = "") -> dict[str, Any]:
+    """Draw, run on Dask (streaming to ``out_dir/results.jsonl``, resumable), summarise;
+    every car's ECU calibrated by ``calibration_json`` ("" the shipped calibration), read
+    from ``calibration_file`` (named in the report's commands)."""
     if n < 1:
         raise UsageError(f"--n {n}: expected a positive number of runs")
     dists = {**DEFAULT_DISTRIBUTIONS, **(dists or {})}
-    cases = draw_cases(scenario, n, seed, dists)
+    cases = draw_cases(scenario, n, seed, dists, calibration_json)
     out = Path(out_dir) if out_dir is not None else None
     results = run_study(run_case, cases, cluster or ClusterSpec(),
                         None if out is None else out / "results.jsonl",
                         Progress(n) if progress is None else progress)
-    summary = {"scenario": scenario, "seed": seed,
+    summary = {"scenario": scenario, "seed": seed, "calibration": calibration_file,
                "distributions": {k: str(d) for k, d in sorted(dists.items())},
                **summarise(cases, results)}
+    if calibration_file:
+        for w in summary["worst"]:
+            w["replay"] += f" --calibration {calibration_file}"
     if out is not None:
         from hil.studies.montecarlo_report import write_report
 

@@ -24,8 +24,11 @@ def write_report(out: Path, summary: dict[str, Any], cases: list[Case],
     _figures(out, summary, cases, results)
     lines = header(f"Monte Carlo: {summary['scenario']}, {summary['runs']} runs",
                    f"hil montecarlo {summary['scenario']} --n {summary['runs']} "
-                   f"--seed {summary['seed']}")
-    lines += ["Parameters drawn (the ECU keeps its nominal calibration):", ""]
+                   f"--seed {summary['seed']}" + (f" --calibration {summary['calibration']}"
+                                                 if summary.get("calibration") else ""))
+    which = (f"the calibration in `{summary['calibration']}`" if summary.get("calibration")
+             else "the shipped calibration")
+    lines += [f"Parameters drawn (the ECU keeps {which}, made for the nominal car):", ""]
     lines += [f"* `{k}`: {d}" for k, d in summary["distributions"].items()]
     lines += ["", "| KPI | p5 | p50 | p95 | p99 | max | most sensitive to (Spearman) |",
               "|---|---|---|---|---|---|---|"]

@@ -33,7 +33,8 @@ from ecu.units import GAIN_LSB, SLIP_LSB_RAD_S, UNM
 from hil.studies import robust
 from hil.studies.compass import compass_search, revert_unneeded
 from hil.studies.engine import ClusterSpec, dask_client
-from hil.studies.sweep import run_case
+from hil.studies.sweep import run_case, run_cases
+from hil.studies.tune_fleet import HELD_OUT_FLEET, TRAINING_FLEET, fleet_cases, fleet_score
 
 __all__ = ["HELD_OUT", "PARAMETERS", "TRAINING", "Knob", "apply", "held_out_score", "knobs_of",
            "score", "tune", "winner"]
@@ -77,6 +78,8 @@ PARAMETERS: tuple[Knob, ...] = (
     Knob("close_start_s", 0.1, 0.35, "s", "a tip-in's planned closing starts this long after it"),
     Knob("close_up_s", 0.05, 0.5, "s", "the planned rate's rise to its constant value"),
     Knob("close_land_s", 0.03, 0.3, "s", "... and its fall to 0 at the plan's end"),
+    # a clutch stronger than calibrated first-peaks until it slips (ecu.friction.hedged)
+    Knob("friction_hedge", 0.7, 1.0, "", "of the learnt friction assumed until a slip"),
 )
 
 #: the scenarios and perturbations the search scores (all gears); the rest is held out. Both
@@ -125,7 +128,8 @@ def apply(base: Calibration, x: Sequence[float]) -> Calibration:
         close_kp_unm=int(round(v["close_kp"] * SLIP_LSB_RAD_S / UNM)),
         close_start_steps=max(1, int(round(v["close_start_s"] * steps))),
         close_up_steps=int(round(v["close_up_s"] * steps)),
-        close_land_steps=max(1, int(round(v["close_land_s"] * steps))))
+        close_land_steps=max(1, int(round(v["close_land_s"] * steps))),
+        friction_hedge_q12=int(round(v["friction_hedge"] * 4096)))
 
 
 #: a missed target of the nominal car counts this many corner-case misses: the nominal car is
@@ -150,14 +154,17 @@ def score(results: Sequence[tuple[robust.RobustCase, dict[str, Any]]]) -> float:
     return total + 0.05 * wear / 1410.0 + 0.02 * jerk
 
 
-def evaluate(base_json: str, cases: Sequence[robust.RobustCase],
+def evaluate(base_json: str, cases: Sequence[robust.RobustCase], fleet: tuple[int, int],
              x: Sequence[float]) -> dict[str, Any]:
-    """One candidate, on one worker: its score and the figures the trade-off plot needs."""
+    """One candidate, on one worker: its score (the matrix's cases', plus the fleet's
+    (:mod:`hil.studies.tune_fleet`) over ``fleet``'s cars, (seed, count)) and the figures
+    the trade-off plot needs."""
     cal = apply(Calibration.from_json(base_json), x)
     cal_json = cal.to_json()
     results = [(c, run_case(c.case(cal_json))) for c in cases]
+    cars = fleet_score([run_case(c) for c in fleet_cases(fleet, cal_json)])
     worst = robust.worst(results)
-    return {"x": list(x), "score": score(results),
+    return {"x": list(x), "score": score(results) + cars, "fleet_score": cars,
             "worst_shunt_pct": worst["shunt_pct"][1],
             "mean_slip_energy_j": float(np.mean([k.get("slip_energy_j") or 0.0
                                                  for _, k in results])),
@@ -183,29 +190,30 @@ def knobs_of(cal: Calibration) -> list[float]:
          "close_plan_s": cal.close_plan_steps / steps,
          "close_kp": cal.close_kp_unm * UNM / SLIP_LSB_RAD_S,
          "close_start_s": cal.close_start_steps / steps,
-         "close_up_s": cal.close_up_steps / steps, "close_land_s": cal.close_land_steps / steps}
+         "close_up_s": cal.close_up_steps / steps, "close_land_s": cal.close_land_steps / steps,
+         "friction_hedge": cal.friction_hedge_q12 / 4096}
     return [min(max(v[k.name], k.low), k.high) for k in PARAMETERS]
 
 
 def tune(base: Calibration, seed: int = 1, budget: int = 400,
          cluster: ClusterSpec | None = None,
          progress: Callable[[int, int, float], None] | None = None,
-         cases: Sequence[robust.RobustCase] | None = None
-         ) -> tuple[Calibration, list[dict[str, Any]]]:
+         cases: Sequence[robust.RobustCase] | None = None,
+         fleet: tuple[int, int] = TRAINING_FLEET) -> tuple[Calibration, list[dict[str, Any]]]:
     """The best calibration found within ``budget`` candidate evaluations (scored on
-    ``cases``, default :func:`training_cases`), and every candidate's figures (for the
-    trade-off plot). Differential evolution spends about half the budget (whole
-    generations), then a compass search (:mod:`hil.studies.compass`) from its best the rest,
-    and a few rounds more put back the base's values the best does not need.
-    Deterministic for a seed and budget."""
+    ``cases``, default :func:`training_cases`, and ``fleet``'s cars: (seed, count), count 0
+    for none), and every candidate's figures (for the trade-off plot). Differential
+    evolution spends about half the budget (whole generations), then a compass search
+    (:mod:`hil.studies.compass`) from its best the rest, and a few rounds more put back the
+    base's values the best does not need. Deterministic for a seed and budget."""
     from scipy.optimize import differential_evolution
 
     bounds = [(k.low, k.high) for k in PARAMETERS]
-    popsize = 4  # x 20 knobs = 80 candidates per generation
+    popsize = 4  # x 21 knobs = 84 candidates per generation
     per_generation = popsize * len(PARAMETERS)
     maxiter = max(1, budget // 2 // per_generation - 1)
     evaluated: list[dict[str, Any]] = []
-    fn = functools.partial(evaluate, base.to_json(), list(cases or training_cases()))
+    fn = functools.partial(evaluate, base.to_json(), list(cases or training_cases()), fleet)
     total = max(budget, per_generation * (maxiter + 1))
     with dask_client(cluster or ClusterSpec()) as client:
         def parallel_map(func: Callable[[Any], float], xs: Any) -> list[float]:
@@ -232,19 +240,26 @@ def _calibration_key(base: Calibration, x: list[float]) -> str:
     return apply(base, x).to_json()
 
 
-def held_out_score(cal: Calibration, cluster: ClusterSpec | None = None) -> float:
-    """``cal``'s score on the held-out cases (never seen by the search)."""
-    return score(robust.run_matrix(held_out_cases(), cal.to_json(), cluster))
+def held_out_score(cal: Calibration, cluster: ClusterSpec | None = None,
+                   fleet: tuple[int, int] = HELD_OUT_FLEET) -> float:
+    """``cal``'s score on the held-out cases and ``fleet``'s cars (never seen by the
+    search), in one Dask study."""
+    cal_json = cal.to_json()
+    matrix = held_out_cases()
+    out = run_cases([c.case(cal_json) for c in matrix] + fleet_cases(fleet, cal_json),
+                    cluster=cluster)
+    return score(list(zip(matrix, out, strict=False))) + fleet_score(out[len(matrix):])
 
 
-def winner(base: Calibration, best: Calibration, cluster: ClusterSpec | None = None
-           ) -> tuple[Calibration, str]:
+def winner(base: Calibration, best: Calibration, cluster: ClusterSpec | None = None,
+           fleet: tuple[int, int] = HELD_OUT_FLEET) -> tuple[Calibration, str]:
     """What to ship, and why: the search's best if it also beats ``base`` on the held-out
-    cases, else ``base`` (a best that only fits its training cases is over-fitted)."""
+    cases and cars (``fleet``), else ``base`` (a best that only fits its training cases is
+    over-fitted)."""
     if best == base:
         return base, "the shipped calibration: the search found nothing better on the " \
                      "training cases"
-    mine, theirs = held_out_score(best, cluster), held_out_score(base, cluster)
+    mine, theirs = held_out_score(best, cluster, fleet), held_out_score(base, cluster, fleet)
     if mine < theirs:
         return best, f"the search's best (held-out score {mine:.4g}, the shipped {theirs:.4g})"
     return base, (f"the shipped calibration: the search's best did not beat it on the "

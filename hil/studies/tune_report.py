@@ -16,20 +16,33 @@ from hil.params import build_calibration
 from hil.studies import robust, tune
 from hil.studies.engine import ClusterSpec
 from hil.studies.provenance import header
+from hil.studies.sweep import run_cases
+from hil.studies.tune_fleet import (
+    FLEET_SCENARIO,
+    FLEET_WEIGHT,
+    fleet_cases,
+    fleet_score,
+    fleet_shares,
+)
 
 __all__ = ["compare", "write_report"]
 
 
-def compare(cals: dict[str, Calibration], cluster: ClusterSpec | None = None
-            ) -> dict[str, dict[str, Any]]:
+def compare(cals: dict[str, Calibration], cluster: ClusterSpec | None = None,
+            fleets: dict[str, tuple[int, int]] | None = None) -> dict[str, dict[str, Any]]:
     """Each calibration on the training and the held-out cases: misses, worst shunt, mean
-    slip energy, worst relock (one Dask study for all)."""
+    slip energy, worst relock, and (``fleets``: a part's (seed, cars)) the share of its cars
+    over each target; one Dask study per calibration."""
     parts = {"training": tune.training_cases(), "held-out": tune.held_out_cases()}
     selected = [c for cases in parts.values() for c in cases]
     out: dict[str, dict[str, Any]] = {}
     for name, cal in cals.items():
-        results = dict((c.label, k) for c, k in robust.run_matrix(selected, cal.to_json(),
-                                                                  cluster))
+        cal_json = cal.to_json()
+        cars = {part: fleet_cases(draw, cal_json) for part, draw in (fleets or {}).items()}
+        ran = run_cases([c.case(cal_json) for c in selected] +
+                        [c for part in cars.values() for c in part], cluster=cluster)
+        results = {c.label: k for c, k in zip(selected, ran, strict=False)}
+        rest = ran[len(selected):]
         row: dict[str, Any] = {}
         for part, cases in parts.items():
             mine = [(c, results[c.label]) for c in cases]
@@ -40,8 +53,24 @@ def compare(cals: dict[str, Calibration], cluster: ClusterSpec | None = None
                          "worst_relock_s": worst["relock_s"][1],
                          "mean_slip_energy_j": float(np.mean(
                              [k.get("slip_energy_j") or 0.0 for _, k in mine]))}
+            n = len(cars.get(part, ()))
+            fleet, rest = rest[:n], rest[n:]
+            row[part] |= {"cars": n, "car_shares": fleet_shares(fleet),
+                          "cars_score": fleet_score(fleet)}
         out[name] = row
     return out
+
+
+def _fleet_sentence(fleets: dict[str, tuple[int, int]] | None) -> str:
+    train = (fleets or {}).get("training", (0, 0))
+    held = (fleets or {}).get("held-out", (0, 0))
+    if not train[1]:
+        return ""
+    return (f", and on {train[1]} cars drawn over the tolerances `hil montecarlo` studies "
+            f"(seed {train[0]}; `hil/studies/tune_fleet.py`: every car held to the matrix's "
+            f"worst-case targets, the fleet weighing {FLEET_WEIGHT:g} cases); the held-out "
+            f"cars are the first {held[1]} of `hil montecarlo {FLEET_SCENARIO} --seed "
+            f"{held[0]}`")
 
 
 def _fmt(v: float | None) -> str:
@@ -49,12 +78,13 @@ def _fmt(v: float | None) -> str:
 
 
 def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
-                 cluster: ClusterSpec | None, command: str, written: str = "") -> None:
+                 cluster: ClusterSpec | None, command: str, written: str = "",
+                 fleets: dict[str, tuple[int, int]] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     cals = {"the paper's law (law=paper)": build_calibration({"law": "paper"}),
             "shipped (feed-forward law)": build_calibration({}),
             "this search's best": best}
-    table = compare(cals, cluster)
+    table = compare(cals, cluster, fleets)
     (out / "tune.json").write_text(json.dumps({"comparison": table, "candidates": evaluated},
                                               indent=2) + "\n", encoding="utf-8")
     _pareto(out / "pareto.png", evaluated, table)
@@ -65,18 +95,25 @@ def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
               "all, each scored on the "
               f"{len(tune.training_cases())} training cases (`hil/studies/tune.py`: "
               "scenarios " + ", ".join(tune.TRAINING[0]) + "; perturbations "
-              + ", ".join(tune.TRAINING[1]) + f"; every gear). The {len(tune.held_out_cases())}"
-              " held-out cases were never scored during the search. The search scores each"
+              + ", ".join(tune.TRAINING[1]) + "; every gear)" + _fleet_sentence(fleets)
+              + f". The {len(tune.held_out_cases())} held-out cases"
+              + (" and cars" if (fleets or {}).get("held-out", (0, 0))[1] else "")
+              + " were never scored during the search. The search scores each"
               " candidate as it would ship (the base's clamp-force servo on; its gate shuts it"
               " for a fast actuator) and starts from the base calibration's values, so its"
               " best is never worse on the training cases than the base.", "",
               "| calibration | part | cases | misses | score | worst shunt % | worst relock s "
-              "| mean slip energy J |", "|---|---|---|---|---|---|---|---|"]
+              "| mean slip energy J | cars | cars over the first-peak / hump target | cars' "
+              "score |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, row in table.items():
         for part, r in row.items():
+            shares = r["car_shares"]
+            over = (f"{100 * shares['shunt_pct']:.1f} / {100 * shares['hump_pct']:.1f} %"
+                    if r["cars"] else "-")
             lines.append(f"| {name} | {part} | {r['cases']} | {r['misses']} | "
                          f"{r['score']:.4g} | {_fmt(r['worst_shunt_pct'])} | "
-                         f"{_fmt(r['worst_relock_s'])} | {r['mean_slip_energy_j']:.0f} |")
+                         f"{_fmt(r['worst_relock_s'])} | {r['mean_slip_energy_j']:.0f} | "
+                         f"{r['cars']} | {over} | {r['cars_score']:.4g} |")
     if written:
         lines += ["", f"Written to `--out`: {written}. (The search starts from the shipped "
                   "values; its best ships only if it also beats them on the held-out cases.)"]

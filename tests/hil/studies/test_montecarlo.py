@@ -81,17 +81,19 @@ def test_exceedances_count_every_run_beyond_the_limit_and_every_run_without_a_kp
     assert s["kpis"]["slip_area_rad"]["spearman"] == pytest.approx(1.0)
 
 
-def test_the_first_peak_and_the_hump_are_summarised_and_the_hump_held_to_the_matrix_target():
-    """Over the car's tolerances the hump is the KPI that misses most (a clutch weaker than
-    calibrated humps more): the study reports it apart from the overshoot, which mixes the
-    two peaks."""
+def test_the_first_peak_and_the_hump_are_summarised_and_held_to_the_matrix_targets():
+    """A clutch weaker than calibrated humps more, a stronger one first-peaks more: the study
+    reports both apart from the overshoot, which mixes the two peaks, each against the
+    robustness matrix's worst-case target."""
     cases = [Case("tip-in", (f"mu_scale={0.9 + 0.05 * i}",)) for i in range(4)]
-    results = [{"overshoot_pct": 6.0, "shunt_pct": 0.0, "hump_pct": h, "relock_s": 1.5,
+    results = [{"overshoot_pct": 6.0, "shunt_pct": p, "hump_pct": h, "relock_s": 1.5,
                 "slip_energy_j": 900.0, "settling_s": 1.0, "slip_area_rad": 20.0}
-               for h in (6.5, 5.5, 4.0, 3.0)]
+               for h, p in ((6.5, 0.0), (5.5, 0.0), (4.0, 7.9), (3.0, 8.1))]
     s = summarise(cases, results)
     assert s["limits"]["hump_pct"]["exceeded"] == 2
-    assert s["kpis"]["hump_pct"]["max"] == 6.5 and s["kpis"]["shunt_pct"]["max"] == 0.0
+    assert s["limits"]["shunt_pct"] == {**s["limits"]["shunt_pct"], "limit": 8.0,
+                                        "exceeded": 1, "probability": 0.25}
+    assert s["kpis"]["hump_pct"]["max"] == 6.5 and s["kpis"]["shunt_pct"]["max"] == 8.1
     assert s["kpis"]["hump_pct"]["most_sensitive_to"] == "mu_scale"
     assert s["kpis"]["hump_pct"]["spearman"] == pytest.approx(-1.0)
     assert "hump_pct" in s["worst"][0]
@@ -116,3 +118,30 @@ def test_a_small_study_end_to_end_and_resumed(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["kpis"] == first["kpis"]
     assert (out / "results.jsonl").read_text().splitlines() == lines
     assert "hil run tip-in --mil" in (out / "README.md").read_text()
+
+
+@pytest.mark.slow  # Dask workers
+def test_every_car_runs_the_calibration_file_given_and_its_replays_name_it(tmp_path, capsys):
+    from hil.params import build_calibration
+
+    paper = tmp_path / "paper.json"
+    build_calibration({"law": "paper"}).save(paper)
+    runs = {}
+    for name, extra in (("shipped", []), ("paper", ["--calibration", str(paper)])):
+        assert main(["montecarlo", "tip-in", "--n", "2", "--seed", "3", "--jobs", "1",
+                     "--out", str(tmp_path / name), "--json", *extra]) == 0
+        runs[name] = json.loads(capsys.readouterr().out)
+    assert runs["paper"]["kpis"]["slip_energy_j"] != runs["shipped"]["kpis"]["slip_energy_j"]
+    assert all(w["replay"].endswith(f"--calibration {paper}")
+               for w in runs["paper"]["worst"])
+    assert f"--calibration {paper}" in (tmp_path / "paper" / "README.md").read_text()
+
+
+def test_a_calibration_file_that_is_not_one_is_refused_before_any_run(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    assert main(["montecarlo", "tip-in", "--n", "2", "--calibration", str(bad),
+                 "--out", str(tmp_path / "mc")]) != 0
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"hil: error: --calibration {bad}: ") and "\n" not in err
+    assert not (tmp_path / "mc").exists()

@@ -13,6 +13,7 @@ from hil.params import build_calibration
 from hil.studies import robust, tune
 from hil.studies.engine import ClusterSpec
 from hil.studies.sweep import run_case
+from hil.studies.tune_fleet import TRAINING_FLEET
 
 
 def test_the_matrix_is_every_scenario_gear_and_perturbation_once():
@@ -74,7 +75,7 @@ def test_the_worst_case_per_kpi_and_a_summary_that_names_the_misses():
 def test_the_knobs_land_in_the_calibration_in_its_units():
     base = build_calibration({"law": "feedforward"})
     x = [0.5, 0.2, 0.0, 0.3, 40.0, 1.5, 10.0, 0.3, 0.1, 0.5, 5.0, 1.0, 0.3, 13.09, 40.9,
-         1.3, 0.5, 0.25, 0.1, 0.08]
+         1.3, 0.5, 0.25, 0.1, 0.08, 0.8]
     cal = tune.apply(base, x)
     assert cal.ff_start_q8 == 128 and cal.ff_ramp_q16 == round(65536 / 20)
     assert cal.ff_start_tip_out_q8 == 0 and cal.ff_ramp_tip_out_q16 == round(65536 / 30)
@@ -89,6 +90,7 @@ def test_the_knobs_land_in_the_calibration_in_its_units():
     # the plan's end 1.3 s: 130 periods; 0.5 N m s/rad behind it: 13090 uNm per slip LSB
     assert cal.close_plan_steps == 130 and cal.close_kp_unm == 13090
     assert (cal.close_start_steps, cal.close_up_steps, cal.close_land_steps) == (25, 10, 8)
+    assert cal.friction_hedge_q12 == round(0.8 * 4096)  # 0.8 of the learnt friction, Q12
     assert len(x) == len(tune.PARAMETERS)
 
 
@@ -123,8 +125,9 @@ def test_the_tuner_is_deterministic_for_its_seed():
     base = build_calibration({"law": "feedforward"})
     cases = robust.cases(["S1"], [1], ["nominal"])
     spec = ClusterSpec(workers=1)
-    a, ra = tune.tune(base, seed=3, budget=104, cluster=spec, cases=cases)
-    b, rb = tune.tune(base, seed=3, budget=104, cluster=spec, cases=cases)
+    fleet = (TRAINING_FLEET[0], 2)
+    a, ra = tune.tune(base, seed=3, budget=104, cluster=spec, cases=cases, fleet=fleet)
+    b, rb = tune.tune(base, seed=3, budget=104, cluster=spec, cases=cases, fleet=fleet)
     assert a == b and [r["x"] for r in ra] == [r["x"] for r in rb]
     assert min(r["score"] for r in ra) <= ra[0]["score"]
 
@@ -147,6 +150,7 @@ def test_the_shipped_default_is_the_file_the_tuner_wrote():
      "matrix sets the scenario's and the plant's)"),
     (("tune", "--out", "x.json", "--gear", "7"), "--gear 7: expected one of 1, 2, 3"),
     (("tune", "--out", "x.json", "--budget", "0"), "--budget 0: expected at least 1"),
+    (("tune", "--out", "x.json", "--fleet-cars", "-1"), "--fleet-cars -1: expected 0 or more"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, expected):
     r = subprocess.run([sys.executable, "-m", "hil", *args], capture_output=True, text=True,
@@ -159,7 +163,8 @@ def test_the_search_starts_from_the_base_calibrations_values():
     base = build_calibration({"law": "feedforward"})
     assert tune.apply(base, tune.knobs_of(base)) == base  # the knobs read back exactly
     _, evaluated = tune.tune(base, seed=3, budget=104, cluster=ClusterSpec(workers=1),
-                             cases=robust.cases(["S1"], [1], ["nominal"]))
+                             cases=robust.cases(["S1"], [1], ["nominal"]),
+                             fleet=(TRAINING_FLEET[0], 0))
     assert evaluated[0]["x"] == pytest.approx(tune.knobs_of(base))
 
 
@@ -167,5 +172,5 @@ def test_a_best_that_loses_on_the_held_out_cases_is_not_shipped():
     base = build_calibration({"law": "feedforward"})
     assert tune.winner(base, base)[0] is base  # nothing better found: the base
     worse = base.with_changes(gain_tip_in=1500, gain_backlash=1500, gain_tip_out=1500)
-    chosen, why = tune.winner(base, worse, ClusterSpec(workers=1))
+    chosen, why = tune.winner(base, worse, ClusterSpec(workers=1), fleet=(1, 20))
     assert chosen is base and "did not beat it on the held-out cases" in why

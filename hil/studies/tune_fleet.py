@@ -1,0 +1,76 @@
+"""The fleet's view for ``hil tune``: cars drawn over the tolerances ``hil montecarlo``
+studies (every one at once, as a real car has them), each held to the robustness matrix's
+worst-case targets.
+
+Why: the matrix moves one tolerance at a time (and two worst corners). Tuned on it alone, the
+search cut the micro-slip target, and the matrix's misses went 42 -> 35 while the cars over
+the first-peak target went 4.7 -> 11.9 % (``hil montecarlo tip-in --n 10000``): a clutch
+stronger than calibrated in a light car on a downhill grade behind a slow input is a car the
+matrix never builds. The search scores a fixed draw of training cars; :func:`winner` in
+:mod:`hil.studies.tune` checks a disjoint one, the first cars of the documented study.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from hil.studies import robust
+from hil.studies.montecarlo import DEFAULT_DISTRIBUTIONS, draw_cases
+from hil.studies.sweep import Case
+
+__all__ = ["FLEET_LIMITS", "FLEET_SCENARIO", "FLEET_WEIGHT", "HELD_OUT_FLEET", "TRAINING_FLEET",
+           "fleet_cases", "fleet_score", "fleet_shares"]
+
+#: the shipped scenario the fleet drives: the paper's tip-in in 1st gear, where the first peak
+#: and the hump are largest
+FLEET_SCENARIO = "tip-in"
+#: (seed, cars) the search scores: its own seed, never a study's; 120 cars tell 4.7 % from
+#: 11.9 % over a limit (6 against 14 cars) at a quarter of a candidate's cost
+TRAINING_FLEET = (1001, 120)
+#: (seed, cars) the winner is checked on: the first 1000 cars of ``hil montecarlo tip-in
+#: --seed 1`` (in them the two defaults above read 4.5 and 10.4 %)
+HELD_OUT_FLEET = (1, 1000)
+#: the matrix's targets that hold for every case (hil/studies/robust.py: not one scenario's
+#: or one perturbation's), at their worst-case values
+FLEET_LIMITS: tuple[robust.Limit, ...] = tuple(
+    lim for lim in robust.LIMITS if not lim.scenarios and not lim.perturbations)
+#: the fleet weighs as much as the whole matrix: a share of the cars over a target counts as
+#: that share of the matrix's cases missing it (with 100, 1 % of the fleet as one corner miss,
+#: the matrix's 42 -> 35 still outweighed the fleet's 4.7 -> 11.9 %)
+FLEET_WEIGHT = float(len(robust.cases()))
+
+
+def fleet_cases(draw: tuple[int, int], calibration_json: str) -> list[Case]:
+    """The cars of ``draw`` (seed, count), each with the ECU calibrated by
+    ``calibration_json``."""
+    seed, n = draw
+    return draw_cases(FLEET_SCENARIO, n, seed, DEFAULT_DISTRIBUTIONS, calibration_json)
+
+
+def _misses(kpis: dict[str, Any]) -> list[tuple[robust.Limit, float | None]]:
+    out = []
+    for lim in FLEET_LIMITS:
+        value = kpis.get(lim.kpi)
+        if (value is None and lim.null_is_miss) or (value is not None and value > lim.worst):
+            out.append((lim, value))
+    return out
+
+
+def fleet_score(results: Sequence[dict[str, Any]]) -> float:
+    """:data:`FLEET_WEIGHT` times the mean over the cars of their missed targets, each
+    counted as the matrix's score counts a miss (1 plus its squared excess, at most 1)."""
+    if not results:
+        return 0.0
+    total = 0.0
+    for kpis in results:
+        for lim, value in _misses(kpis):
+            total += 1.0 + (1.0 if value is None else min(1.0, (value / lim.worst - 1.0) ** 2))
+    return FLEET_WEIGHT * total / len(results)
+
+
+def fleet_shares(results: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """The share of the cars over each target (a KPI's name: the fraction)."""
+    n = max(len(results), 1)
+    return {lim.kpi: sum(1 for k in results if any(m is lim for m, _ in _misses(k))) / n
+            for lim in FLEET_LIMITS}
