@@ -37,7 +37,7 @@ from hil.studies.sweep import run_case, run_cases
 from hil.studies.tune_fleet import HELD_OUT_FLEET, TRAINING_FLEET, fleet_cases, fleet_score
 
 __all__ = ["HELD_OUT", "PARAMETERS", "TRAINING", "Knob", "apply", "held_out_score", "knobs_of",
-           "score", "tune", "winner"]
+           "score", "ships", "tune", "winner"]
 
 
 @dataclass(frozen=True)
@@ -241,29 +241,38 @@ def _calibration_key(base: Calibration, x: list[float]) -> str:
 
 
 def held_out_score(cal: Calibration, cluster: ClusterSpec | None = None,
-                   fleet: tuple[int, int] = HELD_OUT_FLEET) -> float:
-    """``cal``'s score on the held-out cases and ``fleet``'s cars (never seen by the
-    search), in one Dask study."""
+                   fleet: tuple[int, int] = HELD_OUT_FLEET) -> tuple[float, float]:
+    """``cal``'s scores on the held-out cases and on ``fleet``'s cars (neither seen by the
+    search), in one Dask study: (matrix, cars)."""
     cal_json = cal.to_json()
     matrix = held_out_cases()
     out = run_cases([c.case(cal_json) for c in matrix] + fleet_cases(fleet, cal_json),
                     cluster=cluster)
-    return score(list(zip(matrix, out, strict=False))) + fleet_score(out[len(matrix):])
+    return score(list(zip(matrix, out, strict=False))), fleet_score(out[len(matrix):])
+
+
+def ships(mine: tuple[float, float], theirs: tuple[float, float]) -> bool:
+    """Whether held-out scores ``mine`` (matrix, cars) beat ``theirs``: lower together and
+    no higher on either."""
+    return sum(mine) < sum(theirs) and all(m <= t for m, t in zip(mine, theirs, strict=True))
 
 
 def winner(base: Calibration, best: Calibration, cluster: ClusterSpec | None = None,
            fleet: tuple[int, int] = HELD_OUT_FLEET) -> tuple[Calibration, str]:
     """What to ship, and why: the search's best if it also beats ``base`` on the held-out
-    cases and cars (``fleet``), else ``base`` (a best that only fits its training cases is
-    over-fitted)."""
+    cases and cars (``fleet``) together and is worse on neither, else ``base``. A best that
+    only fits its training cases is over-fitted; one that buys cars with the benchmark's
+    cases (or the reverse) is a trade of weights, not a better calibration."""
     if best == base:
         return base, "the shipped calibration: the search found nothing better on the " \
                      "training cases"
     mine, theirs = held_out_score(best, cluster, fleet), held_out_score(base, cluster, fleet)
-    if mine < theirs:
-        return best, f"the search's best (held-out score {mine:.4g}, the shipped {theirs:.4g})"
-    return base, (f"the shipped calibration: the search's best did not beat it on the "
-                  f"held-out cases ({mine:.4g} against {theirs:.4g})")
+    figures = (f"held-out cases {mine[0]:.4g} against {theirs[0]:.4g}, "
+               f"cars {mine[1]:.4g} against {theirs[1]:.4g}")
+    if ships(mine, theirs):
+        return best, f"the search's best ({figures})"
+    return base, ("the shipped calibration: the search's best did not beat it on the "
+                  f"held-out cases and cars, or was worse on one ({figures})")
 
 
 def _unused(x: Any) -> float:  # the map above evaluates; scipy wants a function to hand it

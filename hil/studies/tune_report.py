@@ -116,7 +116,8 @@ def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
                          f"{r['cars']} | {over} | {r['cars_score']:.4g} |")
     if written:
         lines += ["", f"Written to `--out`: {written}. (The search starts from the shipped "
-                  "values; its best ships only if it also beats them on the held-out cases.)"]
+                  "values; its best ships only if it also beats them on the held-out cases "
+                  "and cars together, and is worse on neither.)"]
     lines += ["", "The search's best values:", ""]
     x = evaluated[int(np.argmin([r["score"] for r in evaluated]))]["x"]
     lines += [f"* `{k.name}` = {v:.4g} {k.unit} ({k.why}; searched {k.low:g} to {k.high:g})"

@@ -174,3 +174,13 @@ def test_a_best_that_loses_on_the_held_out_cases_is_not_shipped():
     worse = base.with_changes(gain_tip_in=1500, gain_backlash=1500, gain_tip_out=1500)
     chosen, why = tune.winner(base, worse, ClusterSpec(workers=1), fleet=(1, 20))
     assert chosen is base and "did not beat it on the held-out cases" in why
+
+
+def test_a_best_that_buys_cars_with_held_out_cases_is_not_shipped():
+    """Held-out scores (matrix, cars): better on the cars and on the sum but worse on the
+    benchmark's cases is a trade of the two weights, not a better calibration."""
+    shipped = (31.13, 19.56)
+    assert not tune.ships((33.1, 15.99), shipped)
+    assert not tune.ships((31.0, 19.7), shipped)  # worse on the cars alone
+    assert not tune.ships(shipped, shipped)  # a tie keeps the shipped one
+    assert tune.ships((31.13, 19.0), shipped) and tune.ships((30.0, 16.0), shipped)
