@@ -323,7 +323,7 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     enough for the loop's delays (window ~20 ms, sampling 10 ms, actuator lag up to 0.1 s).
     Found by ``hil tune --seed 1 --budget 1040`` (docs/tune), the rest swept on the whole
     matrix (docs/ecu.md). At 10 ms."""
-    k = 150 if k_const is None else k_const  # 15.0 N m s/rad, 1st gear (x n1/n per gear)
+    k = 145 if k_const is None else k_const  # 14.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at
 
     def rate(q16: int) -> int:  # a fraction per step
@@ -332,17 +332,17 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     return replace(
         cal, gears=feedforward_gears(cal.gears), law=LAW_FEEDFORWARD, schedule=SCHEDULE_CONSTANT,
         gain_tip_in=k, gain_backlash=k, gain_tip_out=k,
-        idle_margin_q8=305, idle_offset_unm=7_235_677,  # 1.19 x the carried torque + 7.2 N m
+        idle_margin_q8=305, idle_offset_unm=6_938_802,  # 1.19 x the carried torque + 6.9 N m
         # ... the larger of the two: the margin covers the friction, the offset the torque's
         # rise before an event starts, both and not their sum (docs/ecu.md)
         idle_form=IDLE_LARGER,
         tip_out_debounce_steps=1,  # the engine torque's fall confirms a tip-out: 10 ms sooner
-        ff_start_q8=149, ff_ramp_q16=rate(8_697),  # tip-in: from 0.58 x carried, 75 ms ramp
+        ff_start_q8=148, ff_ramp_q16=rate(8_697),  # tip-in: from 0.58 x carried, 75 ms ramp
         ff_start_tip_out_q8=23, ff_ramp_tip_out_q16=rate(4_369),  # 0.09 x, 0.15 s (docs/ecu.md)
         reengage_du_max=50, reengage_du_min=50,  # 0.05 rad/s^2 while closing
         control_steps=max(1, int(round(80 / per))),  # 0.8 s of control before re-engaging
-        slip_target_raw=278, slip_kp_unm=10_653,  # 7.3 rad/s micro-slip, 0.41 N m per rad/s
-        slip_release_q16=rate(2_357),  # the micro-slip target falls to 0 over 0.28 s
+        slip_target_raw=326, slip_kp_unm=10_653,  # 8.5 rad/s micro-slip, 0.41 N m per rad/s
+        slip_release_q16=rate(2_997),  # the micro-slip target falls to 0 over 0.22 s
         slip_push_max_q8=16,  # 6.25 %: swept on the matrix (docs/ecu.md)
         slip_push_ahead_q8=10,  # 3.9 % once the car is above u: swept on the matrix (docs/ecu.md)
         # a tip-in's step above 40 N m (T50's: no hump margin) ends control a period earlier
@@ -352,10 +352,10 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
         actuator_kf_q8=384,  # 1.5: a 0.1 s actuator then follows like 40 ms
         servo_gate_q8=_q(cal.task_period_us * 1e-6 / SERVO_MIN_LAG_S, 8),
         servo_evidence_raw=1000,  # 100 N moved: a period's delay makes one step look stuck
-        # 5.2 rad/s^2 (If*r = 0.9 N m) in control and re-engaging, rising 20 rad/s^3 (hil
+        # 5.2 rad/s^2 (If*r = 0.9 N m) in control and re-engaging, rising 22.5 rad/s^3 (hil
         # tune; swept on the matrix at 26 rad/s^2 re-engaging, docs/ecu.md)
         close_rate_control_raw=rate(2), close_rate_reengage_raw=rate(2),
-        close_rate_rise_q8=max(1, int(round(20 * per * per))),
+        close_rate_rise_q8=max(1, int(round(22 * per * per))),
         **friction_constants(cal.vehicle, cal.task_period_us * 1e-6),
         **closing_constants(lambda s: max(1, int(round(s * 100 / per))), per * 0.010),
     )

@@ -46,13 +46,13 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # misses, the same over 0.1 s or 0.3 s)
         close_du_slew_steps=steps(0.15),
         **_longer_plans(steps, period_s),
-        # 0.84 N m per rad/s of slip behind the plan (hil tune; about 2x the micro-slip
-        # term's, 0.81, hand-swept): the slip follows the plan; 1x lets it lag and close
+        # 0.81 N m per rad/s of slip behind the plan (hil tune; about 2x the micro-slip
+        # term's, hand-swept): the slip follows the plan; 1x lets it lag and close
         # late. 3x met 10 more matrix targets, but
         # over the car's tolerances (hil montecarlo tip-in --n 10000) S1 overshot 20 % in
         # 3.6 % of the runs, a 5-10 ms or a 35-50 ms actuator behind 8-10 ms of delay ringing
         # the driveline; 2x: 0.03 % (docs/ecu.md)
-        close_kp_unm=22_042,
+        close_kp_unm=21_306,
         # ... and 0.81 behind an actuator known to follow more than 0.47 of its error
         # per 10 ms period (a 2 ms one moves 0.99, seen through 10 ms of delay 0.55; the
         # nominal 20 ms one 0.39, behind a 10 ms delay 0.30), the gate scaling with T: an
