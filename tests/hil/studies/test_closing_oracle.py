@@ -9,7 +9,7 @@ from hil.studies import robust
 from hil.studies.closing_oracle import OraclePoint, Strategy, best_point, oracle_tip_in
 
 CASES = {c.label: c for c in robust.cases()}
-#: T50 in 3rd gear, where the ECU of matrix v3 humped 5.24 % (the shipped one: 3.72 %, docs/robust)
+#: T50 in 3rd gear, where an earlier ECU humped 5.24 % (the shipped one 3.72 %: docs/robust)
 GENTLE = Strategy(drop=0.64, rise_nm_s=450.0, excess_nm=1.2, hold_s=0.25, excess_in_s=0.3)
 
 
