@@ -31,14 +31,11 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.params import build_calibration
     from hil.studies.montecarlo import parse_distribution, run_montecarlo
 
     dists = dict(parse_distribution(d) for d in args.dist)
-    cal_json = build_calibration({}, args.calibration).to_json() if args.calibration else ""
     summary = run_montecarlo(args.scenario, args.n, args.seed, dists, cluster_from(args),
-                             args.out, calibration_json=cal_json,
-                             calibration_file=args.calibration or "")
+                             args.out, calibration_file=args.calibration or "")
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0

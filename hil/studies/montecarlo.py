@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from hil.errors import UsageError
-from hil.params import KNOWN
+from hil.params import KNOWN, build_calibration
 from hil.studies.engine import ClusterSpec, Progress, run_study
 from hil.studies.robust import LIMITS as MATRIX_LIMITS
 from hil.studies.sweep import Case, run_case
@@ -190,14 +190,15 @@ def summarise(cases: list[Case], results: list[dict[str, Any]], worst: int = 5
 def run_montecarlo(scenario: str, n: int, seed: int = 1,
                    dists: dict[str, Distribution] | None = None,
                    cluster: ClusterSpec | None = None, out_dir: str | Path | None = None,
-                   progress: Any = None, calibration_json: str = "",
-                   calibration_file: str = "") -> dict[str, Any]:
+                   progress: Any = None, calibration_file: str = "") -> dict[str, Any]:
     """Draw, run on Dask (streaming to ``out_dir/results.jsonl``, resumable), summarise;
-    every car's ECU calibrated by ``calibration_json`` ("" the shipped calibration), read
-    from ``calibration_file`` (named in the report's commands)."""
+    every car's ECU calibrated by ``calibration_file`` ("" the shipped calibration; named in
+    the report's commands)."""
     if n < 1:
         raise UsageError(f"--n {n}: expected a positive number of runs")
     dists = {**DEFAULT_DISTRIBUTIONS, **(dists or {})}
+    calibration_json = (build_calibration({}, calibration_file).to_json() if calibration_file
+                        else "")
     cases = draw_cases(scenario, n, seed, dists, calibration_json)
     out = Path(out_dir) if out_dir is not None else None
     results = run_study(run_case, cases, cluster or ClusterSpec(),

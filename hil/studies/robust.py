@@ -25,8 +25,8 @@ from hil.studies.engine import ClusterSpec
 from hil.studies.sweep import Case, run_cases
 
 __all__ = ["GEARS", "KPIS", "LIMITS", "MATRIX_VERSION", "PERTURBATIONS", "SCENARIOS", "Limit",
-           "RobustCase", "bound_for", "cases", "replay_command", "run_matrix", "summary",
-           "violations", "worst"]
+           "RobustCase", "bound_for", "cases", "miss_cost", "replay_command", "run_matrix",
+           "summary", "violations", "worst"]
 
 #: bump when a scenario, gear or perturbation of the matrix changes
 MATRIX_VERSION = 4  # 2: the fast-actuator corner (fast-delay); 3: the hump against the locked
@@ -88,6 +88,16 @@ class Limit:
     perturbations: tuple[str, ...] = ()
     why: str = ""
     null_is_miss: bool = False  # (relock: null = never relocked)
+
+    def missed(self, value: float | None, bound: float) -> bool:
+        """Whether ``value`` misses ``bound`` (null: the KPI's event did not happen)."""
+        return (value is None and self.null_is_miss) or (value is not None and value > bound)
+
+
+def miss_cost(value: float | None, bound: float) -> float:
+    """What the tuner counts for one missed target: 1, plus the squared relative excess at
+    most 1 (a null, a case that never relocked: 1)."""
+    return 1.0 + (1.0 if value is None else min(1.0, (value / bound - 1.0) ** 2))
 
 
 #: the targets of the robust controller (issue 15); where one is not met the closing note
@@ -167,7 +177,7 @@ def violations(results: Sequence[tuple[RobustCase, dict[str, Any]]]
                 continue
             value = kpis.get(limit.kpi)
             bound = bound_for(limit, case)
-            if (value is None and limit.null_is_miss) or (value is not None and value > bound):
+            if limit.missed(value, bound):
                 out.append((limit, case, value))
     return out
 

@@ -33,8 +33,14 @@ from ecu.units import GAIN_LSB, SLIP_LSB_RAD_S, UNM
 from hil.studies import robust
 from hil.studies.compass import compass_search, revert_unneeded
 from hil.studies.engine import ClusterSpec, dask_client
-from hil.studies.sweep import run_case, run_cases
-from hil.studies.tune_fleet import HELD_OUT_FLEET, TRAINING_FLEET, fleet_cases, fleet_score
+from hil.studies.sweep import run_case
+from hil.studies.tune_fleet import (
+    HELD_OUT_FLEET,
+    TRAINING_FLEET,
+    fleet_cases,
+    fleet_score,
+    run_with_cars,
+)
 
 __all__ = ["HELD_OUT", "PARAMETERS", "TRAINING", "Knob", "apply", "held_out_score", "knobs_of",
            "score", "ships", "tune", "winner"]
@@ -146,9 +152,8 @@ def score(results: Sequence[tuple[robust.RobustCase, dict[str, Any]]]) -> float:
     excess), then clutch wear and lock-up jerk."""
     total = 0.0
     for lim, case, value in robust.violations(results):
-        bound = robust.bound_for(lim, case)
-        excess = 1.0 if value is None else min(1.0, (value / bound - 1.0) ** 2)
-        total += (1.0 + excess) * (NOMINAL_WEIGHT if case.perturbation == "nominal" else 1.0)
+        total += (robust.miss_cost(value, robust.bound_for(lim, case))
+                  * (NOMINAL_WEIGHT if case.perturbation == "nominal" else 1.0))
     wear = float(np.mean([k.get("slip_energy_j") or 0.0 for _, k in results]))
     jerk = float(np.mean([k.get("lockup_jerk_m_s3") or 0.0 for _, k in results]))
     return total + 0.05 * wear / 1410.0 + 0.02 * jerk
@@ -244,11 +249,8 @@ def held_out_score(cal: Calibration, cluster: ClusterSpec | None = None,
                    fleet: tuple[int, int] = HELD_OUT_FLEET) -> tuple[float, float]:
     """``cal``'s scores on the held-out cases and on ``fleet``'s cars (neither seen by the
     search), in one Dask study: (matrix, cars)."""
-    cal_json = cal.to_json()
-    matrix = held_out_cases()
-    out = run_cases([c.case(cal_json) for c in matrix] + fleet_cases(fleet, cal_json),
-                    cluster=cluster)
-    return score(list(zip(matrix, out, strict=False))), fleet_score(out[len(matrix):])
+    results, (cars,) = run_with_cars(held_out_cases(), [fleet], cal.to_json(), cluster)
+    return score(results), fleet_score(cars)
 
 
 def ships(mine: tuple[float, float], theirs: tuple[float, float]) -> bool:

@@ -16,11 +16,12 @@ from collections.abc import Sequence
 from typing import Any
 
 from hil.studies import robust
+from hil.studies.engine import ClusterSpec
 from hil.studies.montecarlo import DEFAULT_DISTRIBUTIONS, draw_cases
-from hil.studies.sweep import Case
+from hil.studies.sweep import Case, run_cases
 
 __all__ = ["FLEET_LIMITS", "FLEET_SCENARIO", "FLEET_WEIGHT", "HELD_OUT_FLEET", "TRAINING_FLEET",
-           "fleet_cases", "fleet_score", "fleet_shares"]
+           "fleet_cases", "fleet_score", "fleet_shares", "run_with_cars"]
 
 #: the shipped scenario the fleet drives: the paper's tip-in in 1st gear, where the first peak
 #: and the hump are largest
@@ -48,13 +49,26 @@ def fleet_cases(draw: tuple[int, int], calibration_json: str) -> list[Case]:
     return draw_cases(FLEET_SCENARIO, n, seed, DEFAULT_DISTRIBUTIONS, calibration_json)
 
 
+def run_with_cars(matrix: Sequence[robust.RobustCase], draws: Sequence[tuple[int, int]],
+                  calibration_json: str, cluster: ClusterSpec | None = None
+                  ) -> tuple[list[tuple[robust.RobustCase, dict[str, Any]]],
+                             list[list[dict[str, Any]]]]:
+    """``matrix``'s cases and the cars of each of ``draws`` in one Dask study: the cases with
+    their KPIs, and each draw's cars' KPIs."""
+    cars = [fleet_cases(draw, calibration_json) for draw in draws]
+    out = run_cases([c.case(calibration_json) for c in matrix] + [c for d in cars for c in d],
+                    cluster=cluster)
+    results, rest = list(zip(matrix, out[:len(matrix)], strict=True)), out[len(matrix):]
+    per_draw = []
+    for d in cars:
+        per_draw.append(rest[:len(d)])
+        rest = rest[len(d):]
+    return results, per_draw
+
+
 def _misses(kpis: dict[str, Any]) -> list[tuple[robust.Limit, float | None]]:
-    out = []
-    for lim in FLEET_LIMITS:
-        value = kpis.get(lim.kpi)
-        if (value is None and lim.null_is_miss) or (value is not None and value > lim.worst):
-            out.append((lim, value))
-    return out
+    return [(lim, kpis.get(lim.kpi)) for lim in FLEET_LIMITS
+            if lim.missed(kpis.get(lim.kpi), lim.worst)]
 
 
 def fleet_score(results: Sequence[dict[str, Any]]) -> float:
@@ -62,10 +76,8 @@ def fleet_score(results: Sequence[dict[str, Any]]) -> float:
     counted as the matrix's score counts a miss (1 plus its squared excess, at most 1)."""
     if not results:
         return 0.0
-    total = 0.0
-    for kpis in results:
-        for lim, value in _misses(kpis):
-            total += 1.0 + (1.0 if value is None else min(1.0, (value / lim.worst - 1.0) ** 2))
+    total = sum(robust.miss_cost(value, lim.worst) for kpis in results
+                for lim, value in _misses(kpis))
     return FLEET_WEIGHT * total / len(results)
 
 

@@ -16,13 +16,12 @@ from hil.params import build_calibration
 from hil.studies import robust, tune
 from hil.studies.engine import ClusterSpec
 from hil.studies.provenance import header
-from hil.studies.sweep import run_cases
 from hil.studies.tune_fleet import (
     FLEET_SCENARIO,
     FLEET_WEIGHT,
-    fleet_cases,
     fleet_score,
     fleet_shares,
+    run_with_cars,
 )
 
 __all__ = ["compare", "write_report"]
@@ -37,12 +36,10 @@ def compare(cals: dict[str, Calibration], cluster: ClusterSpec | None = None,
     selected = [c for cases in parts.values() for c in cases]
     out: dict[str, dict[str, Any]] = {}
     for name, cal in cals.items():
-        cal_json = cal.to_json()
-        cars = {part: fleet_cases(draw, cal_json) for part, draw in (fleets or {}).items()}
-        ran = run_cases([c.case(cal_json) for c in selected] +
-                        [c for part in cars.values() for c in part], cluster=cluster)
-        results = {c.label: k for c, k in zip(selected, ran, strict=False)}
-        rest = ran[len(selected):]
+        draws = fleets or {}
+        ran, car_runs = run_with_cars(selected, list(draws.values()), cal.to_json(), cluster)
+        results = {c.label: k for c, k in ran}
+        cars = dict(zip(draws, car_runs, strict=True))
         row: dict[str, Any] = {}
         for part, cases in parts.items():
             mine = [(c, results[c.label]) for c in cases]
@@ -53,9 +50,8 @@ def compare(cals: dict[str, Calibration], cluster: ClusterSpec | None = None,
                          "worst_relock_s": worst["relock_s"][1],
                          "mean_slip_energy_j": float(np.mean(
                              [k.get("slip_energy_j") or 0.0 for _, k in mine]))}
-            n = len(cars.get(part, ()))
-            fleet, rest = rest[:n], rest[n:]
-            row[part] |= {"cars": n, "car_shares": fleet_shares(fleet),
+            fleet = cars.get(part, [])
+            row[part] |= {"cars": len(fleet), "car_shares": fleet_shares(fleet),
                           "cars_score": fleet_score(fleet)}
         out[name] = row
     return out

@@ -6,6 +6,7 @@ import pytest
 
 from hil.params import build_calibration
 from hil.studies import robust, tune
+from hil.studies.engine import ClusterSpec
 from hil.studies.montecarlo import DEFAULT_DISTRIBUTIONS, draw_cases
 from hil.studies.sweep import run_case
 from hil.studies.tune_fleet import (
@@ -17,6 +18,7 @@ from hil.studies.tune_fleet import (
     fleet_cases,
     fleet_score,
     fleet_shares,
+    run_with_cars,
 )
 
 WITHIN = {"shunt_pct": 3.0, "hump_pct": 4.0, "relock_s": 1.4, "lockup_jerk_m_s3": 1.0}
@@ -80,3 +82,13 @@ def test_a_candidate_is_scored_on_its_cases_and_its_cars():
     matrix = tune.score([(cases[0], run_case(cases[0].case(base.to_json())))])
     assert row["fleet_score"] == pytest.approx(fleet_score(cars))
     assert row["score"] == pytest.approx(matrix + fleet_score(cars))
+
+
+@pytest.mark.slow  # Dask workers
+def test_the_matrix_and_each_draws_cars_run_in_one_study_and_come_back_apart():
+    cal_json = build_calibration({}).to_json()
+    matrix = robust.cases(["S1"], [1], ["nominal"])
+    draws = [(TRAINING_FLEET[0], 2), (HELD_OUT_FLEET[0], 1)]
+    results, cars = run_with_cars(matrix, draws, cal_json, ClusterSpec(workers=1))
+    assert results == [(matrix[0], run_case(matrix[0].case(cal_json)))]
+    assert cars == [[run_case(c) for c in fleet_cases(d, cal_json)] for d in draws]
