@@ -9,8 +9,14 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   0.5 s. Below 0.5 % it is reported as 0.0 and ``t_peak_s`` as null (the paper's "-").
 * ``t_peak_s``: time of a_peak.
 * ``shunt_pct`` and ``t_shunt_s``: the same for the first peak only, within 0.5 s of the event
-  (the paper's Table 3 "overshoot"; §4.1: the shunt is over in < 0.3 s). A maximum at the end
-  of that window is a rise, not a peak: 0.0 and null.
+  (the paper's Table 3 "overshoot"; §4.1: the shunt is over in < 0.3 s): the largest peak
+  there the acceleration then falls from by 1 % of the step before it rises above it again
+  (its prominence). A maximum at the end of that window is a rise, and the highest point of
+  a plateau that the hump later rises above is neither: 0.0 and null. Matrix v5; v4 took
+  the window's maximum, so a T50 tip-in in 3rd gear whose acceleration stayed within
+  0.001 m/s^2 from 0.4 s to 0.7 s read a 5.0 % first peak or none as its top fell at 0.49 s
+  or 0.51 s, and a first peak followed by the hump's rise before 0.5 s read none (S1 in 1st
+  gear: 2.6 % at 0.23 s, then 1 % of the step lower, then the hump).
 * ``oscillation_hz``: shuffle frequency, from the mean spacing of upward crossings of the
   straight line fitted to the second half of the run after the event (the drift of a with
   speed), while the swing exceeds 1 % of the step;
@@ -59,6 +65,7 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.signal import find_peaks
 
 from plant.quasi_static import RIGID_ACCEL
 
@@ -139,6 +146,9 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
 
 
 _SHUNT_WINDOW_S = 0.5
+#: a first peak's fall, share of the step: over a simulated trace's noise (none) and the
+#: plateau's drift with speed (T50 in 3rd gear: 0.7 % in 0.3 s), under any shunt Table 3 reads
+_PEAK_PROMINENCE = 0.01
 _LOCKUP_SETTLE_S = 0.2  # the lock-up's own transient (its jerk window is 0.1 s each side)
 _LOCKED_TAIL_MIN_S = 0.5  # a trend needs over a shuffle period (1st gear: ~0.4 s)
 
@@ -237,13 +247,16 @@ def _first_peak(tau: np.ndarray, a: np.ndarray, a_final: float, step: float,
     w = tau <= _SHUNT_WINDOW_S
     if step == 0.0 or w.sum() < 3:
         return 0.0, None
-    k = int(np.argmax(sign * a[w]))
-    if k >= int(w.sum()) - 2:  # still rising at the window's end
+    # prominence from the whole trace: a peak's fall may come after the window's end
+    peaks, _ = find_peaks(sign * a, prominence=_PEAK_PROMINENCE * abs(step))
+    peaks = peaks[w[peaks]]
+    if peaks.size == 0:
         return 0.0, None
-    pct = 100.0 * (a[w][k] - a_final) / step
+    k = int(peaks[np.argmax(sign * a[peaks])])
+    pct = 100.0 * (a[k] - a_final) / step
     if pct < _NO_OVERSHOOT_PCT:
         return 0.0, None
-    return float(pct), float(tau[w][k])
+    return float(pct), float(tau[k])
 
 
 def trace_kpis(trace: Any) -> dict[str, Any]:

@@ -47,6 +47,35 @@ def test_first_order_response_has_no_overshoot_and_null_peak():
     assert k["settling_s"] == pytest.approx(0.1 * math.log(20), abs=0.01)
 
 
+def _plateau(top_s: float, later_hump: float) -> np.ndarray:
+    """A fast rise to a plateau 5 % over a_final whose top (+0.2 % of the step) is at
+    ``top_s`` after the event, drifting down 0.5 % by 0.8 s; then ``later_hump`` m/s^2 more
+    at 1.0 s, and the car settling 5 % lower by the end."""
+    tau = np.clip(T - EVENT, 0.0, None)
+    rise = 2.1 * (1 - np.exp(-tau / 0.05))
+    top = 0.004 * np.exp(-(((tau - top_s) / 0.15) ** 2)) - 0.0125 * np.clip(tau - 0.3, 0, 0.5)
+    hump = later_hump * np.exp(-(((tau - 1.0) / 0.1) ** 2))
+    settle = -0.1 * np.clip((tau - 1.2) / 0.5, 0.0, 1.0)
+    return rise + top + hump + settle
+
+
+@pytest.mark.parametrize("top_s", [0.45, 0.49, 0.55])
+def test_a_plateaus_top_is_no_first_peak_wherever_it_falls(top_s):
+    """Its top moving across the window's end must not switch a 5 % first peak on and off."""
+    k = compute_kpis(T, _plateau(top_s, later_hump=0.05), EVENT)
+    assert k["shunt_pct"] == 0.0
+    assert k["t_shunt_s"] is None
+    assert k["overshoot_pct"] > 4.0  # the plateau is still over the final value
+
+
+def test_a_peak_the_acceleration_falls_from_is_a_first_peak_even_past_the_window():
+    """A peak at 0.45 s whose fall comes after 0.5 s, and no later rise above it."""
+    k = compute_kpis(T, _plateau(0.45, later_hump=0.0) + 0.1 * np.exp(
+        -(((np.clip(T - EVENT, 0, None) - 0.45) / 0.08) ** 2)), EVENT)
+    assert k["t_shunt_s"] == pytest.approx(0.45, abs=0.02)
+    assert k["shunt_pct"] > 5.0
+
+
 def test_slip_area_energy_and_relock():
     slip = np.where((T > 0.6) & (T < 1.1), 10.0, 0.0)  # 10 rad/s for 0.5 s
     locked = slip == 0.0
