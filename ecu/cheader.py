@@ -61,7 +61,7 @@ UNITS = {
     "close_quick_q8": "fraction of the error per period, Q8 (0: never)",
     "close_quick_lag_q8": "fraction of the way per period, Q8 (0: off)",
     "lock_exact_raw": "0.25 rpm", "lock_settle_steps": "task periods (0: off)",
-    "friction_gain_q16": "Q12 of the friction factor per 0.1 N of clamp error, Q16 (0: off)",
+    "friction_rate_q8": "share of the way to the period's estimate, Q8 (0: off)",
     "friction_slip_min_raw": "0.25 rpm", "friction_if_unm": "1e-6 N m per 0.25 rpm per period",
     "friction_stribeck_q16": "Q12 of the factor per 0.25 rpm of slip, Q16",
     "friction_deadband_q12": "the factor's band around 1 left unapplied, Q12",

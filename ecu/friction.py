@@ -5,7 +5,8 @@ engine torque and speed the ECU reads give the torque the clutch carries. While 
 torque *is* the capacity of the clamp the actuator reports; while it sticks it is at most
 that. A clutch stronger or weaker than the calibrated mu_c (wear, temperature: +-15 % in the
 benchmark) is then one factor on the clamp, ``friction_scale_q12`` = mu_c / mu_true (4096 =
-as calibrated), learnt by one LMS step per period: the first-peak shunt of a strong clutch came
+as calibrated), learnt by one step per period towards the period's estimate (a share of the
+way: :func:`friction_scale`): the first-peak shunt of a strong clutch came
 from the 15 % more torque it carried through the control phase until the slow I-correction
 took it back.
 
@@ -23,6 +24,7 @@ from ecu.calibration import Calibration
 from ecu.fixed import clamp, mul_shift_round, sat_s32
 
 __all__ = ["FRICTION_SCALE_MAX_Q12", "FRICTION_SCALE_MIN_Q12", "FRICTION_SCALE_ONE_Q12",
+           "FRICTION_TORQUE_MIN_UNM",
            "applied_scale", "carried_torque", "friction_scale", "hedged", "scaled_clamp"]
 
 FRICTION_SCALE_ONE_Q12 = 4096
@@ -30,6 +32,9 @@ FRICTION_SCALE_ONE_Q12 = 4096
 #: new facing and a hot worn one; outside it the ECU trusts no estimate
 FRICTION_SCALE_MIN_Q12 = 2867
 FRICTION_SCALE_MAX_Q12 = 5734
+#: the least torque (uNm) the clutch must carry to teach the factor: one LSB of the engine
+#: speed's change in a period is If x 2.6 rad/s^2 = 0.45 N m, under 5 % of 10 N m
+FRICTION_TORQUE_MIN_UNM = 10_000_000
 
 
 def carried_torque(tf_sum_cnm: int, speed_raw: int, speed_prev_raw: int,
@@ -45,26 +50,31 @@ def friction_scale(scale_q12: int, carried_unm: int, clamp_raw: int, slip_prev_r
                    slip_raw: int, cal: Calibration) -> int:
     """The next factor on the clamp, from last period's carried torque ``carried_unm`` and
     measured clamp ``clamp_raw`` (0.1 N). While the clutch slipped (both slips beyond
-    ``friction_slip_min_raw``, one sign, the torque along them) the clamp that carries that
-    torque at the calibrated mu, times the factor, should be the measured one: the error
-    (0.1 N) moves the factor by ``friction_gain_q16``. While it stuck the factor may only
-    fall, when carrying the torque would take more clamp than there was."""
-    if cal.friction_gain_q16 <= 0 or clamp_raw <= 0:
+    ``friction_slip_min_raw``, one sign, the torque along them) the torque it carried was the
+    measured clamp's capacity: that clamp over the one that carries the torque at the
+    calibrated mu is the period's estimate of the factor, and the factor goes
+    ``friction_rate_q8`` of the way to it. While it stuck the factor may only fall to it, when
+    carrying the torque would take more clamp than there was. A share of the way, not of the
+    error in newtons (before: 30 % of a 1400 N clamp's error per period), learns as fast on a
+    gentle tip-in's clamp as on a hard one's. No evidence below
+    :data:`FRICTION_TORQUE_MIN_UNM`."""
+    magnitude = carried_unm if carried_unm >= 0 else -carried_unm
+    if cal.friction_rate_q8 <= 0 or clamp_raw <= 0 or magnitude < FRICTION_TORQUE_MIN_UNM:
         return scale_q12
-    needed = clamp(mul_shift_round(carried_unm if carried_unm >= 0 else -carried_unm,
-                                   cal.clamp_per_unm_q32, 32), 0, 1 << 20)
+    needed = clamp(mul_shift_round(magnitude, cal.clamp_per_unm_q32, 32), 0, 1 << 20)
     slip_mag = slip_prev_raw if slip_prev_raw >= 0 else -slip_prev_raw
     kinetic_q12 = 4096 + mul_shift_round(clamp(slip_mag, 0, 32767), cal.friction_stribeck_q16, 16)
     needed = mul_shift_round(needed, kinetic_q12, 12)
-    error = clamp_raw - mul_shift_round(needed, scale_q12, 12)
+    estimate = clamp(clamp_raw * 4096 // max(needed, 1), FRICTION_SCALE_MIN_Q12,
+                     FRICTION_SCALE_MAX_Q12)
     low = cal.friction_slip_min_raw
     slipping = (slip_prev_raw >= low and slip_raw >= low and carried_unm > 0) or \
         (slip_prev_raw <= -low and slip_raw <= -low and carried_unm < 0)
     stuck = -cal.lock_slip_raw <= slip_prev_raw <= cal.lock_slip_raw \
         and -cal.lock_slip_raw <= slip_raw <= cal.lock_slip_raw
-    if not (slipping or (stuck and error < 0)):
+    if not (slipping or (stuck and estimate < scale_q12)):
         return scale_q12
-    return clamp(scale_q12 + mul_shift_round(error, cal.friction_gain_q16, 16),
+    return clamp(scale_q12 + mul_shift_round(estimate - scale_q12, cal.friction_rate_q8, 8),
                  FRICTION_SCALE_MIN_Q12, FRICTION_SCALE_MAX_Q12)
 
 
@@ -89,7 +99,7 @@ def hedged(scale_q12: int, slipped: bool, cal: Calibration) -> int:
     """The factor an event's clamp uses: the learnt one once the clutch has slipped in it,
     before that ``friction_hedge_q12`` (Q12) of it (more friction than learnt). Without a
     learner (a gain of 0) there is nothing to hand the hedge to: none."""
-    if slipped or cal.friction_gain_q16 <= 0:
+    if slipped or cal.friction_rate_q8 <= 0:
         return scale_q12
     return clamp(mul_shift_round(scale_q12, cal.friction_hedge_q12, 12), FRICTION_SCALE_MIN_Q12,
                  FRICTION_SCALE_MAX_Q12)

@@ -18,7 +18,7 @@ def friction_constants(v: dict[str, Any], period_s: float) -> dict[str, Any]:
     stick, slip = v["clutch_mu_stick"], v["clutch_mu_slip"]
     stribeck = 3.0 * (stick - slip) / (stick * v["stribeck_speed_rad_s"])
     return dict(
-        friction_gain_q16=5752,  # 30 % of the error of a 1400 N clamp (S1's) per period
+        friction_rate_q8=128,  # half way to each period's estimate: swept (docs/ecu.md)
         friction_slip_min_raw=76,  # 2 rad/s: a slip clear of the lock band and its noise
         friction_if_unm=int(round(v["flywheel_inertia_kg_m2"] * SLIP_LSB_RAD_S / period_s / UNM)),
         friction_stribeck_q16=int(round(4096 * stribeck * SLIP_LSB_RAD_S * (1 << 16))),

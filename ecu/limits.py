@@ -90,7 +90,7 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "lock_exact_raw": (0, 32_767, "a slip magnitude"),
     "lock_settle_steps": (0, 255, "0 (off) to 255 periods, where the lock count saturates"),
     # the learning step at full clamp (39 kN raw) stays below the error itself: no overshoot
-    "friction_gain_q16": (0, 6_800, "0 (off) to 6800: at most 1.0 of the error per period"),
+    "friction_rate_q8": (0, 256, "0 (off) to 256: at most all the way to the estimate per period"),
     "friction_slip_min_raw": (1, 32_767, "a slip magnitude of at least 1 LSB"),
     "friction_stribeck_q16": (0, 1 << 20, "0 to 16 Q12 LSB of the factor per slip LSB"),
     "friction_deadband_q12": (0, 1_229, "0 to 0.3 of the factor"),

@@ -3,8 +3,12 @@ balance, in physical units (the back-to-back tests compare it with the integer c
 
 from __future__ import annotations
 
-from ecu.calibration import CLAMP_LSB_N, Calibration
-from ecu.friction import FRICTION_SCALE_MAX_Q12, FRICTION_SCALE_MIN_Q12
+from ecu.calibration import Calibration
+from ecu.friction import (
+    FRICTION_SCALE_MAX_Q12,
+    FRICTION_SCALE_MIN_Q12,
+    FRICTION_TORQUE_MIN_UNM,
+)
 
 __all__ = ["applied_friction", "hedged_friction", "learnt_friction"]
 
@@ -12,21 +16,23 @@ __all__ = ["applied_friction", "hedged_friction", "learnt_friction"]
 def learnt_friction(c: Calibration, friction: float, tf_nm: float, dwe_rad_s2: float,
                     clamp_n: float, slip_prev_raw: int, slip_raw: int) -> float:
     """The next factor mu_c / mu_true from last period's mean engine torque ``tf_nm``, engine
-    acceleration ``dwe_rad_s2`` and mean measured clamp ``clamp_n``."""
-    if c.friction_gain_q16 <= 0 or clamp_n <= 0:
-        return friction
+    acceleration ``dwe_rad_s2`` and mean measured clamp ``clamp_n``: ``friction_rate_q8`` of
+    the way to the period's estimate, the clamp over the clamp the torque needs."""
     carried = tf_nm - c.vehicle["flywheel_inertia_kg_m2"] * dwe_rad_s2
+    if c.friction_rate_q8 <= 0 or clamp_n <= 0 or abs(carried) * 1e6 < FRICTION_TORQUE_MIN_UNM:
+        return friction
     kinetic = 1.0 + abs(slip_prev_raw) * c.friction_stribeck_q16 / 65536.0 / 4096.0
     needed = abs(carried) / (c.mu_c_milli / 1000.0 * c.vehicle["clutch_radius_m"]) * kinetic
-    error_n = clamp_n - friction * needed
+    low_bound, high_bound = FRICTION_SCALE_MIN_Q12 / 4096, FRICTION_SCALE_MAX_Q12 / 4096
+    estimate = min(max(clamp_n / needed, low_bound), high_bound)
     low, band = c.friction_slip_min_raw, c.lock_slip_raw
     slipping = (min(slip_prev_raw, slip_raw) >= low and carried > 0) or \
         (max(slip_prev_raw, slip_raw) <= -low and carried < 0)
     stuck = max(abs(slip_prev_raw), abs(slip_raw)) <= band
-    if not (slipping or (stuck and error_n < 0)):
+    if not (slipping or (stuck and estimate < friction)):
         return friction
-    step = error_n / CLAMP_LSB_N * c.friction_gain_q16 / 65536.0 / 4096.0
-    return min(max(friction + step, FRICTION_SCALE_MIN_Q12 / 4096), FRICTION_SCALE_MAX_Q12 / 4096)
+    step = (estimate - friction) * c.friction_rate_q8 / 256.0
+    return min(max(friction + step, low_bound), high_bound)
 
 
 def applied_friction(c: Calibration, friction: float) -> float:
@@ -39,7 +45,7 @@ def applied_friction(c: Calibration, friction: float) -> float:
 
 def hedged_friction(c: Calibration, friction: float, slipped: bool) -> float:
     """The factor an event's clamp uses (:func:`ecu.friction.hedged`)."""
-    if slipped or c.friction_gain_q16 <= 0:
+    if slipped or c.friction_rate_q8 <= 0:
         return friction
     return min(max(friction * c.friction_hedge_q12 / 4096, FRICTION_SCALE_MIN_Q12 / 4096),
                FRICTION_SCALE_MAX_Q12 / 4096)

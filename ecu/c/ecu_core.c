@@ -416,7 +416,8 @@ static int64_t carried_torque(int64_t tf_sum_cnm, int64_t speed_raw, int64_t spe
 static int64_t friction_scale(int64_t scale_q12, int64_t carried_unm, int64_t clamp_raw,
                               int64_t slip_prev_raw, int64_t slip_raw, const ecu_cal_t *cal)
 {
-    if ((cal->friction_gain_q16 <= 0) || (clamp_raw <= 0)) {
+    if ((cal->friction_rate_q8 <= 0) || (clamp_raw <= 0) ||
+        (abs64(carried_unm) < ECU_FRICTION_TORQUE_MIN_UNM)) {
         return scale_q12;
     }
     int64_t needed = clamp(mul_shift_round(abs64(carried_unm), cal->clamp_per_unm_q32, 32), 0,
@@ -424,17 +425,19 @@ static int64_t friction_scale(int64_t scale_q12, int64_t carried_unm, int64_t cl
     int64_t kinetic_q12 = 4096 + mul_shift_round(clamp(abs64(slip_prev_raw), 0, 32767),
                                                  cal->friction_stribeck_q16, 16);
     needed = mul_shift_round(needed, kinetic_q12, 12);
-    int64_t error = clamp_raw - mul_shift_round(needed, scale_q12, 12);
+    /* the period's estimate of the factor: the measured clamp over the one the torque needs */
+    int64_t estimate = clamp((clamp_raw * 4096) / ((needed > 0) ? needed : 1), ECU_FRICTION_SCALE_MIN_Q12,
+                             ECU_FRICTION_SCALE_MAX_Q12);
     int64_t low = cal->friction_slip_min_raw;
     int64_t band = cal->lock_slip_raw;
     bool slipping = ((slip_prev_raw >= low) && (slip_raw >= low) && (carried_unm > 0)) ||
                     ((slip_prev_raw <= -low) && (slip_raw <= -low) && (carried_unm < 0));
     bool stuck = (-band <= slip_prev_raw) && (slip_prev_raw <= band) && (-band <= slip_raw) &&
                  (slip_raw <= band);
-    if (!(slipping || (stuck && (error < 0)))) {
+    if (!(slipping || (stuck && (estimate < scale_q12)))) {
         return scale_q12;
     }
-    return clamp(scale_q12 + mul_shift_round(error, cal->friction_gain_q16, 16),
+    return clamp(scale_q12 + mul_shift_round(estimate - scale_q12, cal->friction_rate_q8, 8),
                  ECU_FRICTION_SCALE_MIN_Q12, ECU_FRICTION_SCALE_MAX_Q12);
 }
 
@@ -443,7 +446,7 @@ static int64_t friction_scale(int64_t scale_q12, int64_t carried_unm, int64_t cl
 static int64_t hedged(int64_t scale_q12, bool slipped, const ecu_cal_t *cal)
 {
     int64_t scale = scale_q12;
-    if (!slipped && (cal->friction_gain_q16 > 0)) {
+    if (!slipped && (cal->friction_rate_q8 > 0)) {
         scale = clamp(mul_shift_round(scale_q12, cal->friction_hedge_q12, 12),
                       ECU_FRICTION_SCALE_MIN_Q12, ECU_FRICTION_SCALE_MAX_Q12);
     }

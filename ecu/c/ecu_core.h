@@ -20,6 +20,8 @@
 #define ECU_FRICTION_SCALE_ONE_Q12 4096
 #define ECU_FRICTION_SCALE_MIN_Q12 2867
 #define ECU_FRICTION_SCALE_MAX_Q12 5734
+/* the least torque the clutch must carry to teach the factor, 1e-6 N m (ecu/friction.py) */
+#define ECU_FRICTION_TORQUE_MIN_UNM 10000000
 #define ECU_GEARS_MAX 8 /* calibrated gears */
 
 /* EcuMode (the DBC's values) */
@@ -133,7 +135,7 @@ typedef struct {
     int32_t close_quick_q8;
     int32_t lock_exact_raw;
     int32_t lock_settle_steps;
-    int32_t friction_gain_q16;
+    int32_t friction_rate_q8;
     int32_t friction_slip_min_raw;
     int32_t friction_if_unm;
     int32_t friction_stribeck_q16;

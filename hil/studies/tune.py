@@ -86,6 +86,8 @@ PARAMETERS: tuple[Knob, ...] = (
     Knob("close_land_s", 0.03, 0.3, "s", "... and its fall to 0 at the plan's end"),
     # a clutch stronger than calibrated first-peaks until it slips (ecu.friction.hedged)
     Knob("friction_hedge", 0.7, 1.0, "", "of the learnt friction assumed until a slip"),
+    # ... and until the learner has it (ecu.friction.friction_scale)
+    Knob("friction_rate", 0.1, 1.0, "", "of the way to each period's friction estimate"),
 )
 
 #: the scenarios and perturbations the search scores (all gears); the rest is held out. Both
@@ -135,7 +137,8 @@ def apply(base: Calibration, x: Sequence[float]) -> Calibration:
         close_start_steps=max(1, int(round(v["close_start_s"] * steps))),
         close_up_steps=int(round(v["close_up_s"] * steps)),
         close_land_steps=max(1, int(round(v["close_land_s"] * steps))),
-        friction_hedge_q12=int(round(v["friction_hedge"] * 4096)))
+        friction_hedge_q12=int(round(v["friction_hedge"] * 4096)),
+        friction_rate_q8=int(round(v["friction_rate"] * 256)))
 
 
 #: a missed target of the nominal car counts this many corner-case misses: the nominal car is
@@ -196,7 +199,8 @@ def knobs_of(cal: Calibration) -> list[float]:
          "close_kp": cal.close_kp_unm * UNM / SLIP_LSB_RAD_S,
          "close_start_s": cal.close_start_steps / steps,
          "close_up_s": cal.close_up_steps / steps, "close_land_s": cal.close_land_steps / steps,
-         "friction_hedge": cal.friction_hedge_q12 / 4096}
+         "friction_hedge": cal.friction_hedge_q12 / 4096,
+         "friction_rate": cal.friction_rate_q8 / 256}
     return [min(max(v[k.name], k.low), k.high) for k in PARAMETERS]
 
 
@@ -214,7 +218,7 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
     from scipy.optimize import differential_evolution
 
     bounds = [(k.low, k.high) for k in PARAMETERS]
-    popsize = 4  # x 21 knobs = 84 candidates per generation
+    popsize = 4  # x 22 knobs = 88 candidates per generation
     per_generation = popsize * len(PARAMETERS)
     maxiter = max(1, budget // 2 // per_generation - 1)
     evaluated: list[dict[str, Any]] = []

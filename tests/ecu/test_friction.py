@@ -24,7 +24,7 @@ from plant.params import default_params
 from plant.scenario import load_scenario
 
 FF = calibrate(vehicle_data(default_params()), law="feedforward")
-OFF = FF.with_changes(friction_gain_q16=0)
+OFF = FF.with_changes(friction_rate_q8=0)
 S1 = load_scenario("tip-in").with_overrides(duration_s=3.0)
 SLIP = 400  # 10.5 rad/s, well clear of the lock band
 ONE = FRICTION_SCALE_ONE_Q12
@@ -37,8 +37,8 @@ def _clamp_for(torque_nm: float, slip_raw: int = SLIP) -> int:
 
 
 def test_the_shipped_law_learns_and_the_paper_law_does_not():
-    assert FF.friction_gain_q16 > 0
-    assert calibrate(vehicle_data(default_params())).friction_gain_q16 == 0
+    assert FF.friction_rate_q8 > 0
+    assert calibrate(vehicle_data(default_params())).friction_rate_q8 == 0
     assert friction_scale(ONE, 50_000_000, 100, SLIP, SLIP, OFF) == ONE
 
 
@@ -67,6 +67,25 @@ def test_a_slipping_clutch_stronger_than_calibrated_lowers_it_and_either_slip_si
     assert ahead < ONE and ahead == behind
 
 
+@pytest.mark.parametrize("torque_nm", [20.0, 60.0, 120.0])
+def test_the_learner_goes_its_rate_of_the_way_to_the_periods_estimate_whatever_the_clamp(
+        torque_nm):
+    """A gentle tip-in's clutch learns as fast as a hard one's: a clutch 15 % stronger, one
+    period, ``friction_rate_q8`` of the way from 1 to 1/1.15 (before, 30 % of a 1400 N
+    clamp's error: half as fast at 20 N m, twice at 120)."""
+    carried = int(torque_nm * 1.15e6)
+    estimate = ONE * _clamp_for(torque_nm) // _clamp_for(torque_nm * 1.15)
+    got = friction_scale(ONE, carried, _clamp_for(torque_nm), SLIP, SLIP, FF)
+    assert got == pytest.approx(ONE + (estimate - ONE) * FF.friction_rate_q8 / 256, abs=2)
+    assert ONE - got > 0.25 * (ONE - ONE / 1.15)
+
+
+def test_under_10_nm_the_flywheels_speed_lsb_is_too_coarse_to_teach_the_factor():
+    clamp = _clamp_for(5.0)
+    assert friction_scale(ONE, 9_000_000, clamp, SLIP, SLIP, FF) == ONE
+    assert friction_scale(ONE, 11_000_000, clamp, SLIP, SLIP, FF) < ONE
+
+
 def test_a_torque_against_the_slip_or_a_slip_near_the_band_teaches_nothing():
     clamp = _clamp_for(60.0)
     assert friction_scale(ONE, -50_000_000, clamp, SLIP, SLIP, FF) == ONE
@@ -82,10 +101,10 @@ def test_a_stuck_clutch_only_lowers_the_factor_when_it_carries_more_than_it_shou
 
 
 def test_the_factor_stays_within_its_bounds():
-    fast = FF.with_changes(friction_gain_q16=6_800)
+    fast = FF.with_changes(friction_rate_q8=256)
     weak, strong = ONE, ONE
     for _ in range(20):
-        weak = friction_scale(weak, 1_000_000, _clamp_for(60.0), SLIP, SLIP, fast)
+        weak = friction_scale(weak, 12_000_000, _clamp_for(60.0), SLIP, SLIP, fast)
         strong = friction_scale(strong, 300_000_000, _clamp_for(60.0), SLIP, SLIP, fast)
     assert (weak, strong) == (FRICTION_SCALE_MAX_Q12, FRICTION_SCALE_MIN_Q12)
 

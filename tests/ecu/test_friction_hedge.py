@@ -35,7 +35,7 @@ def test_before_a_slip_the_factor_is_hedged_after_it_as_learnt():
     assert hedged(4_500, False, FF) == mul_shift_round(4_500, share, 12)
     assert hedged(4_500, True, FF) == 4_500
     assert hedged(FRICTION_SCALE_MIN_Q12, False, FF) == FRICTION_SCALE_MIN_Q12  # bounded
-    assert hedged(4_500, False, FF.with_changes(friction_gain_q16=0)) == 4_500  # no learner
+    assert hedged(4_500, False, FF.with_changes(friction_rate_q8=0)) == 4_500  # no learner
 
 
 def _tip_in(scale_q12: int, slipped: bool):
