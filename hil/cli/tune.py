@@ -26,8 +26,9 @@ def add_parser(sub: Any) -> None:
                         "differential evolution's generations, the rest in a compass search; "
                         "a few more put back values the best does not need)")
     p.add_argument("--fleet-cars", type=int, default=TRAINING_FLEET[1], metavar="N",
-                   help=f"cars over the tolerances (hil montecarlo's) each candidate is "
-                        f"also scored on (default {TRAINING_FLEET[1]}; 0: the matrix alone, "
+                   help=f"tip-in cars over the tolerances (hil montecarlo's) each candidate "
+                        f"is also scored on, and half as many across the backlash (default "
+                        f"{TRAINING_FLEET[1]}; 0: the matrix alone, "
                         f"and no held-out cars either)")
     p.add_argument("--report", metavar="DIR", help="the search's page: trade-off plot, "
                                                    "training and held-out results")

@@ -17,8 +17,9 @@ from hil.studies import robust, tune
 from hil.studies.engine import ClusterSpec
 from hil.studies.provenance import header
 from hil.studies.tune_fleet import (
-    FLEET_SCENARIO,
+    FLEET_SCENARIOS,
     FLEET_WEIGHT,
+    by_scenario,
     fleet_score,
     fleet_shares,
     run_with_cars,
@@ -51,8 +52,9 @@ def compare(cals: dict[str, Calibration], cluster: ClusterSpec | None = None,
                          "mean_slip_energy_j": float(np.mean(
                              [k.get("slip_energy_j") or 0.0 for _, k in mine]))}
             fleet = cars.get(part, [])
-            row[part] |= {"cars": len(fleet), "car_shares": fleet_shares(fleet),
-                          "cars_score": fleet_score(fleet)}
+            row[part] |= {"cars": len(fleet), "cars_score": fleet_score(fleet),
+                          "car_shares": {s: fleet_shares(k)
+                                         for s, k in by_scenario(fleet).items()}}
         out[name] = row
     return out
 
@@ -62,11 +64,13 @@ def _fleet_sentence(fleets: dict[str, tuple[int, int]] | None) -> str:
     held = (fleets or {}).get("held-out", (0, 0))
     if not train[1]:
         return ""
-    return (f", and on {train[1]} cars drawn over the tolerances `hil montecarlo` studies "
-            f"(seed {train[0]}; `hil/studies/tune_fleet.py`: every car held to the matrix's "
-            f"worst-case targets, the fleet weighing {FLEET_WEIGHT:g} cases); the held-out "
-            f"cars are the first {held[1]} of `hil montecarlo {FLEET_SCENARIO} --seed "
-            f"{held[0]}`")
+    drives = ", ".join(f"{round(train[1] * share)} {s}" for s, share in FLEET_SCENARIOS.items())
+    studies = " and ".join(f"the first {round(held[1] * share)} of `hil montecarlo {s} "
+                           f"--seed {held[0]}`" for s, share in FLEET_SCENARIOS.items())
+    return (f", and on cars drawn over the tolerances `hil montecarlo` studies ({drives}; "
+            f"seed {train[0]}; `hil/studies/tune_fleet.py`: every car held to the matrix's "
+            f"worst-case targets, each scenario's cars weighing {FLEET_WEIGHT:g} cases); the "
+            f"held-out cars are {studies}")
 
 
 def _fmt(v: float | None) -> str:
@@ -103,9 +107,8 @@ def write_report(out: Path, best: Calibration, evaluated: list[dict[str, Any]],
               "score |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, row in table.items():
         for part, r in row.items():
-            shares = r["car_shares"]
-            over = (f"{100 * shares['shunt_pct']:.1f} / {100 * shares['hump_pct']:.1f} %"
-                    if r["cars"] else "-")
+            over = "; ".join(f"{s} {100 * sh['shunt_pct']:.1f} / {100 * sh['hump_pct']:.1f} %"
+                             for s, sh in r["car_shares"].items()) or "-"
             lines.append(f"| {name} | {part} | {r['cases']} | {r['misses']} | "
                          f"{r['score']:.4g} | {_fmt(r['worst_shunt_pct'])} | "
                          f"{_fmt(r['worst_relock_s'])} | {r['mean_slip_energy_j']:.0f} | "

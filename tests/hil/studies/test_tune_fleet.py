@@ -1,6 +1,7 @@
-"""The tuner's fleet: cars drawn over every tolerance at once, each held to the matrix's
-worst-case targets, scored as the matrix scores a miss, and weighing as much as the whole
-matrix; the winner is checked on cars the search never saw."""
+"""The tuner's fleet: cars drawn over every tolerance at once, driving the tip-in and (half as
+many) the tip-in across the backlash, each held to the matrix's worst-case targets, scored as
+the matrix scores a miss, each scenario's cars weighing as much as the whole matrix; the
+winner is checked on cars the search never saw."""
 
 import pytest
 
@@ -11,7 +12,7 @@ from hil.studies.montecarlo import DEFAULT_DISTRIBUTIONS, draw_cases
 from hil.studies.sweep import run_case
 from hil.studies.tune_fleet import (
     FLEET_LIMITS,
-    FLEET_SCENARIO,
+    FLEET_SCENARIOS,
     FLEET_WEIGHT,
     HELD_OUT_FLEET,
     TRAINING_FLEET,
@@ -21,7 +22,8 @@ from hil.studies.tune_fleet import (
     run_with_cars,
 )
 
-WITHIN = {"shunt_pct": 3.0, "hump_pct": 4.0, "relock_s": 1.4, "lockup_jerk_m_s3": 1.0}
+WITHIN = {"scenario": "tip-in", "shunt_pct": 3.0, "hump_pct": 4.0, "relock_s": 1.4,
+          "lockup_jerk_m_s3": 1.0}
 
 
 def test_every_car_is_held_to_the_targets_that_hold_for_every_matrix_case():
@@ -46,6 +48,16 @@ def test_the_fleet_weighs_as_much_as_the_whole_matrix():
     assert fleet_score([just_over] * 7) == pytest.approx(len(robust.cases()), rel=1e-6)
 
 
+def test_each_scenarios_cars_weigh_as_much_as_the_whole_matrix_however_many_they_are():
+    """Ten tip-in cars within every target and two backlash cars just over one: the backlash
+    fleet's mean counts in full, not diluted by the tip-in cars."""
+    just_over = {**WITHIN, "scenario": "tip-in-backlash", "hump_pct": 5.0001}
+    assert fleet_score([WITHIN] * 10 + [just_over] * 2) == \
+        pytest.approx(len(robust.cases()), rel=1e-6)
+    assert fleet_score([just_over, {**WITHIN, "hump_pct": 5.0001}]) == \
+        pytest.approx(2 * len(robust.cases()), rel=1e-6)
+
+
 def test_shares_count_each_car_once_per_target():
     cars = [WITHIN, {**WITHIN, "shunt_pct": 9.0, "hump_pct": 6.0}, {**WITHIN, "shunt_pct": 8.1}]
     shares = fleet_shares(cars)
@@ -55,14 +67,18 @@ def test_shares_count_each_car_once_per_target():
 
 
 def test_the_held_out_cars_are_the_documented_studys_first_and_none_is_trained_on():
-    """The winner's check reads the same cars as ``hil montecarlo tip-in --seed 1``."""
+    """The winner's check reads the same cars as ``hil montecarlo tip-in --seed 1`` and
+    ``hil montecarlo tip-in-backlash --seed 1``, half as many of the second."""
     seed, n = HELD_OUT_FLEET
-    study = draw_cases(FLEET_SCENARIO, 50, seed, DEFAULT_DISTRIBUTIONS)
     held = fleet_cases((seed, 50), "")
-    assert [c.params for c in held] == [c.params for c in study]
-    trained = {c.params for c in fleet_cases(TRAINING_FLEET, "")}
-    assert len(trained) == TRAINING_FLEET[1]
-    assert not trained & {c.params for c in fleet_cases(HELD_OUT_FLEET, "")}
+    assert FLEET_SCENARIOS == {"tip-in": 1.0, "tip-in-backlash": 0.5}
+    for scenario, count in (("tip-in", 50), ("tip-in-backlash", 25)):
+        study = draw_cases(scenario, count, seed, DEFAULT_DISTRIBUTIONS)
+        assert [c.params for c in held if c.scenario == scenario] == [c.params for c in study]
+    trained = fleet_cases(TRAINING_FLEET, "")
+    assert len(trained) == TRAINING_FLEET[1] * 3 // 2
+    assert len({c.params for c in trained}) == TRAINING_FLEET[1]  # the same cars, both ways
+    assert not {c.params for c in trained} & {c.params for c in fleet_cases(HELD_OUT_FLEET, "")}
 
 
 def test_every_car_runs_the_candidates_calibration():
