@@ -65,7 +65,7 @@ docs: $(BIN)/python
 	$(BIN)/hil attacks --out docs/attacks
 	$(BIN)/hil robust --out docs/robust
 	$(BIN)/hil robust --out docs/robust-paper-law --param law=paper
-	$(BIN)/hil tune --seed 1 --budget 1040 --ecu-core c --out docs/tune/calibration.json --report docs/tune
+	$(BIN)/hil tune --seed 1 --budget 600 --ecu-core c --out docs/tune/calibration.json --report docs/tune
 
 # Mutation score of the ECU core and the E2E/SecOC checks (mutmut; ~30 min on 2 cores, so not in
 # CI), written to docs/measured/mutation.md; fails if a survivor is neither killed nor listed in

@@ -321,7 +321,7 @@ def _feedforward_law(cal: Calibration, k_const: int | None) -> Calibration:
     The clutch torque is the one that gives the desired acceleration while the clutch slips,
     so the I-law only corrects the model's errors (mass, grade, friction) with a gain low
     enough for the loop's delays (window ~20 ms, sampling 10 ms, actuator lag up to 0.1 s).
-    Found by ``hil tune --seed 1 --budget 1040`` (docs/tune), the rest swept on the whole
+    Found by ``hil tune --seed 1 --budget 600`` (docs/tune), the rest swept on the whole
     matrix (docs/ecu.md). At 10 ms."""
     k = 145 if k_const is None else k_const  # 14.5 N m s/rad, 1st gear (x n1/n per gear)
     per = cal.task_period_us / 10_000  # 1.0 at the 10 ms the tuner ran at

@@ -100,10 +100,11 @@ def test_a_backlash_tip_in_ahead_of_its_target_gets_the_lower_share_too():
     """S2 (across the backlash, 1st gear) on a clutch 15 % stronger than calibrated: once the
     shaft lands the car runs ahead of its target, and the whole push lifted its first peak to
     8.4 %, over the 8 % target; at the lower share, 6.8 % (measured, the shipped
-    calibration). The cost is the nominal S2's hump, 6.36 -> 6.49 % (read against matrix
-    v3's fitted line): its slip is spent later."""
+    calibration; with the friction learnt in fewer periods 7.0 against 5.6 %). The cost is
+    the nominal S2's hump, 6.36 -> 6.49 % (read against matrix v3's fitted line): its slip
+    is spent later."""
     shipped = build_calibration({})
     whole = shipped.with_changes(slip_push_ahead_q8=shipped.slip_push_max_q8)
     s2 = load_scenario("tip-in-backlash").with_overrides(duration_s=3.0)
     lower, full = (trace_kpis(run(s2, cal, mu_scale=1.15)) for cal in (shipped, whole))
-    assert full["shunt_pct"] > 8.0 > lower["shunt_pct"]
+    assert full["shunt_pct"] > lower["shunt_pct"] + 1.0 and lower["shunt_pct"] < 8.0

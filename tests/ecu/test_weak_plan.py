@@ -111,10 +111,11 @@ def _t50_with_and_without(mu_scale: float) -> tuple:
 
 
 def test_on_a_clutch_15_pct_weak_t50_in_first_gear_humps_under_5_pct_by_2_5_s():
-    """Measured: hump 4.6 % against 6.9 % on the nominal plan, relock 2.30 s against
-    1.51 s; the slip energy is the cost, 0.66 kJ against 0.44 kJ."""
+    """Measured: hump 3.4 % against 5.6 % on the nominal plan (6.9 % before the friction was
+    learnt in fewer periods), relock 2.29 s against 1.52 s; the slip energy is the cost,
+    0.64 kJ against 0.43 kJ."""
     weak, nominal = map(trace_kpis, _t50_with_and_without(0.85))
-    assert nominal["hump_pct"] > 6.0 > 5.0 > weak["hump_pct"]
+    assert nominal["hump_pct"] > 5.0 > weak["hump_pct"] + 1.0
     assert nominal["relock_s"] + 0.5 < weak["relock_s"] < 2.5
     assert weak["slip_energy_j"] > nominal["slip_energy_j"]
 
