@@ -202,7 +202,7 @@ class Calibration:
     # lock_settle_steps inside the lock band (controller.lock_confirmed; 0: the band will do)
     lock_exact_raw: int = 0
     lock_settle_steps: int = 0
-    # the friction learnt in events (ecu.friction, _friction_learning): gain 0 = never
+    # the friction learnt in events (ecu.friction, _friction_learning): rate 0 = never
     friction_rate_q8: int = 0
     friction_slip_min_raw: int = 76
     friction_if_unm: int = 0

@@ -98,7 +98,7 @@ def scaled_clamp(clamp_raw: int, scale_q12: int, cal: Calibration) -> int:
 def hedged(scale_q12: int, slipped: bool, cal: Calibration) -> int:
     """The factor an event's clamp uses: the learnt one once the clutch has slipped in it,
     before that ``friction_hedge_q12`` (Q12) of it (more friction than learnt). Without a
-    learner (a gain of 0) there is nothing to hand the hedge to: none."""
+    learner (a rate of 0) there is nothing to hand the hedge to: none."""
     if slipped or cal.friction_rate_q8 <= 0:
         return scale_q12
     return clamp(mul_shift_round(scale_q12, cal.friction_hedge_q12, 12), FRICTION_SCALE_MIN_Q12,

@@ -89,7 +89,7 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "close_quick_q8": (0, 256, "0 (never) to 1.0 of its error per period"),
     "lock_exact_raw": (0, 32_767, "a slip magnitude"),
     "lock_settle_steps": (0, 255, "0 (off) to 255 periods, where the lock count saturates"),
-    # the learning step at full clamp (39 kN raw) stays below the error itself: no overshoot
+    # a share of the way to the period's estimate: 256 lands on it, more would pass it
     "friction_rate_q8": (0, 256, "0 (off) to 256: at most all the way to the estimate per period"),
     "friction_slip_min_raw": (1, 32_767, "a slip magnitude of at least 1 LSB"),
     "friction_stribeck_q16": (0, 1 << 20, "0 to 16 Q12 LSB of the factor per slip LSB"),

@@ -426,8 +426,8 @@ static int64_t friction_scale(int64_t scale_q12, int64_t carried_unm, int64_t cl
                                                  cal->friction_stribeck_q16, 16);
     needed = mul_shift_round(needed, kinetic_q12, 12);
     /* the period's estimate of the factor: the measured clamp over the one the torque needs */
-    int64_t estimate = clamp((clamp_raw * 4096) / ((needed > 0) ? needed : 1), ECU_FRICTION_SCALE_MIN_Q12,
-                             ECU_FRICTION_SCALE_MAX_Q12);
+    int64_t estimate = clamp((clamp_raw * 4096) / ((needed > 0) ? needed : 1),
+                             ECU_FRICTION_SCALE_MIN_Q12, ECU_FRICTION_SCALE_MAX_Q12);
     int64_t low = cal->friction_slip_min_raw;
     int64_t band = cal->lock_slip_raw;
     bool slipping = ((slip_prev_raw >= low) && (slip_raw >= low) && (carried_unm > 0)) ||

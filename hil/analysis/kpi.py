@@ -146,8 +146,8 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
 
 
 _SHUNT_WINDOW_S = 0.5
-#: a first peak's fall, share of the step: over a simulated trace's noise (none) and the
-#: plateau's drift with speed (T50 in 3rd gear: 0.7 % in 0.3 s), under any shunt Table 3 reads
+#: a first peak's fall, share of the step: over a simulated trace's noise (none), under any
+#: shunt Table 3 reads
 _PEAK_PROMINENCE = 0.01
 _LOCKUP_SETTLE_S = 0.2  # the lock-up's own transient (its jerk window is 0.1 s each side)
 _LOCKED_TAIL_MIN_S = 0.5  # a trend needs over a shuffle period (1st gear: ~0.4 s)

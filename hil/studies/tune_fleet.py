@@ -85,12 +85,10 @@ def _misses(kpis: dict[str, Any]) -> list[tuple[robust.Limit, float | None]]:
 
 def by_scenario(results: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
     """The cars' KPIs by the scenario they drove, in :data:`FLEET_SCENARIOS`' order."""
-    out: dict[str, list[dict[str, Any]]] = {}
+    out: dict[str, list[dict[str, Any]]] = {s: [] for s in FLEET_SCENARIOS}
     for kpis in results:
         out.setdefault(kpis.get("scenario", ""), []).append(kpis)
-    order = list(FLEET_SCENARIOS)
-    return dict(sorted(out.items(), key=lambda kv: order.index(kv[0]) if kv[0] in order
-                       else len(order)))
+    return {s: cars for s, cars in out.items() if cars}
 
 
 def fleet_score(results: Sequence[dict[str, Any]]) -> float:
