@@ -8,15 +8,20 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
   a_initial is the mean over the 0.1 s before the event, a_final the mean over the run's last
   0.5 s. Below 0.5 % it is reported as 0.0 and ``t_peak_s`` as null (the paper's "-").
 * ``t_peak_s``: time of a_peak.
-* ``shunt_pct`` and ``t_shunt_s``: the same for the first peak only, within 0.5 s of the event
-  (the paper's Table 3 "overshoot"; §4.1: the shunt is over in < 0.3 s): the largest peak
-  there the acceleration then falls from by 1 % of the step before it rises above it again
-  (its prominence). A maximum at the end of that window is a rise, and the highest point of
-  a plateau that the hump later rises above is neither: 0.0 and null. Matrix v5; v4 took
-  the window's maximum, so a T50 tip-in in 3rd gear whose acceleration stayed within
-  0.001 m/s^2 from 0.4 s to 0.7 s read a 5.0 % first peak or none as its top fell at 0.49 s
-  or 0.51 s, and a first peak followed by the hump's rise before 0.5 s read none (S1 in 1st
-  gear: 2.6 % at 0.23 s, then 1 % of the step lower, then the hump).
+* ``shunt_pct`` and ``t_shunt_s``: the same for the first peak only (the paper's Table 3
+  "overshoot"), within the first-peak window: the largest peak there the acceleration then
+  falls from by 1 % of the step before it rises above it again (its prominence). A maximum
+  at the window's end is a rise, and the highest point of a plateau that the hump later
+  rises above is neither: 0.0 and null. The window (matrix v6) is 0.3 s for a tip-in (§4.1:
+  the shunt is over in < 0.3 s; over the robustness matrix every tip-in's peak before 0.3 s
+  comes by 0.25 s, and every one v5 read after it, 0.32 to 0.50 s, came after the clutch's
+  slip was largest, as the clutch closed it: the closing's excess, the hump's) and 0.5 s for
+  a tip-out (its shaft can float in the backlash gap for 0.36 s after its first peak: S3 in
+  1st gear behind a 0.1 s actuator). With 0.5 s for both (v5) a tip-in's closing that rose
+  before 0.5 s read as a first peak, 0 or 5.9 % as its top fell either side of 0.5 s (a T50
+  tip-in in 1st gear, its closing's rise 0.23 s or 0.12 s), so the first-peak target asked
+  for a later closing and a larger hump. v5 took the largest peak instead of the window's
+  maximum (v4), which read a plateau's top 5.0 % or 0 as it fell at 0.49 or 0.51 s.
 * ``oscillation_hz``: shuffle frequency, from the mean spacing of upward crossings of the
   straight line fitted to the second half of the run after the event (the drift of a with
   speed), while the swing exceeds 1 % of the step;
@@ -28,7 +33,8 @@ All times are from the start of the event (``event_s``). On vehicle acceleration
 * ``peak_jerk_m_s3``: the largest |da/dt| after the event, with a over 10 ms windows (a finer
   derivative of a 1 ms plant measures the integrator, not the ride).
 * ``hump_pct``: the re-engagement hump, the largest excess of a over the quasi-static
-  acceleration after the first-peak window (0.5 s after the event), % of the step: the extra
+  acceleration after the first-peak window (0.3 s after a tip-in, 0.5 s after a tip-out),
+  % of the step: the extra
   acceleration while the clutch closes, a separate thing from the shunt (against a_final it
   would count the aero drag the car gains meanwhile). 0.0 when a never rises above it. The
   quasi-static acceleration is the rigid, locked car's at the same engine torque and speeds
@@ -69,7 +75,8 @@ from scipy.signal import find_peaks
 
 from plant.quasi_static import RIGID_ACCEL
 
-__all__ = ["KPI_KEYS", "compute_kpis", "trace_kpis"]
+__all__ = ["KPI_KEYS", "TIP_IN_WINDOW_S", "TIP_OUT_WINDOW_S", "compute_kpis",
+           "first_peak_window_s", "trace_kpis"]
 
 KPI_KEYS = ("overshoot_pct", "t_peak_s", "shunt_pct", "t_shunt_s", "hump_pct",
             "residual_shuffle_pct", "overshoot_qs_pct", "oscillation_hz", "settling_s",
@@ -145,12 +152,20 @@ def compute_kpis(t_s: np.ndarray, accel_m_s2: np.ndarray, event_s: float, *,
     }
 
 
-_SHUNT_WINDOW_S = 0.5
+#: the first-peak window after a tip-in and after a tip-out, s (see the module's docstring)
+TIP_IN_WINDOW_S = 0.3
+TIP_OUT_WINDOW_S = 0.5
 #: a first peak's fall, share of the step: over a simulated trace's noise (none), under any
 #: shunt Table 3 reads
 _PEAK_PROMINENCE = 0.01
 _LOCKUP_SETTLE_S = 0.2  # the lock-up's own transient (its jerk window is 0.1 s each side)
 _LOCKED_TAIL_MIN_S = 0.5  # a trend needs over a shuffle period (1st gear: ~0.4 s)
+
+
+def first_peak_window_s(step: float) -> float:
+    """The first-peak window after the event (s) for a step of ``step`` (m/s^2; >= 0: a
+    tip-in); the hump is read after it."""
+    return TIP_IN_WINDOW_S if step >= 0.0 else TIP_OUT_WINDOW_S
 
 
 def _against_the_trend(tau: np.ndarray, a: np.ndarray, a0: float, step: float,
@@ -189,7 +204,7 @@ def _excess_pct(tau: np.ndarray, a: np.ndarray, reference: np.ndarray, step: flo
                 sign: float) -> float:
     """The hump %: the largest excess of ``a`` over ``reference`` (the quasi-static
     acceleration, the rigid car's or a fitted line) after the first-peak window."""
-    late = tau > _SHUNT_WINDOW_S
+    late = tau > first_peak_window_s(step)
     if not late.any() or step == 0.0:
         return 0.0
     return max(0.0, 100.0 * float(np.max(sign * (a[late] - reference[late]))) / abs(step))
@@ -244,7 +259,7 @@ def _relock_s(locked: np.ndarray, tau: np.ndarray) -> float | None:
 
 def _first_peak(tau: np.ndarray, a: np.ndarray, a_final: float, step: float,
                 sign: float) -> tuple[float, float | None]:
-    w = tau <= _SHUNT_WINDOW_S
+    w = tau <= first_peak_window_s(step)
     if step == 0.0 or w.sum() < 3:
         return 0.0, None
     # prominence from the whole trace: a peak's fall may come after the window's end

@@ -14,12 +14,12 @@ of the clutch torque step dT. (With If alone the floor read S1 and S2 in 1st gea
 6.89 %, above the 4.25 / 6.57 % the ECU then humped.) A hump target below it cannot be met
 together with the relock target by any closing of that slip: only a smaller slip (a larger
 first peak) or a later relock can. The first-peak window needs no share of its own: an
-excess that rises into the closing is no first peak (the first-peak shunt reads 0) and the
-hump target bounds it. (The floor first allowed only the 3 % first-peak target until 0.5 s
-and read S2 in 1st gear 7.85 %; the planned closing, which has no first peak, humped 6.93
-%.) An estimate: the torque's share of the step is taken as the acceleration's. ``ratio`` is
-the same momentum against what the 5 % hump allows (above 1: the hump and relock targets do
-not fit).
+excess that rises into the closing is no first peak (past a tip-in's 0.3 s window, matrix
+v6: the first-peak shunt reads 0) and the hump target bounds it. (The floor first allowed
+only the 3 % first-peak target until 0.5 s and read S2 in 1st gear 7.85 %; the planned
+closing, which has no first peak, humped 6.93 %.) An estimate: the torque's share of the
+step is taken as the acceleration's. ``ratio`` is the same momentum against what the 5 %
+hump allows (above 1: the hump and relock targets do not fit).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from hil.analysis.kpi import trace_kpis
+from hil.analysis.kpi import TIP_IN_WINDOW_S, trace_kpis
 from hil.studies import robust
 
 __all__ = ["FIRST_PEAK_END_S", "budget", "car_side_kg_m2", "floor_rows"]
@@ -38,7 +38,7 @@ _NOMINAL = {lim.kpi: lim.nominal if lim.nominal is not None else lim.worst
             for lim in robust.LIMITS if not lim.scenarios}  # the targets every tip-in has
 HUMP_SHARE = _NOMINAL["hump_pct"] / 100.0
 RELOCK_S = _NOMINAL["relock_s"]
-FIRST_PEAK_END_S = 0.5  # the first-peak window (hil.analysis.kpi)
+FIRST_PEAK_END_S = TIP_IN_WINDOW_S  # a tip-in's first-peak window (hil.analysis.kpi)
 
 
 def car_side_kg_m2(vehicle: dict[str, Any], gear: int) -> float:

@@ -29,9 +29,10 @@ __all__ = ["GEARS", "KPIS", "LIMITS", "MATRIX_VERSION", "PERTURBATIONS", "SCENAR
            "summary", "violations", "worst"]
 
 #: bump when a scenario, gear or perturbation of the matrix changes
-MATRIX_VERSION = 5  # 2: the fast-actuator corner (fast-delay); 3: the hump against the locked
+MATRIX_VERSION = 6  # 2: the fast-actuator corner (fast-delay); 3: the hump against the locked
 # tail; 4: the hump against the rigid car's acceleration, which does not depend on the tail;
-# 5: a first peak is one the acceleration falls from (hil.analysis.kpi: not a plateau's top)
+# 5: a first peak is one the acceleration falls from (hil.analysis.kpi: not a plateau's top);
+# 6: a tip-in's first-peak window is 0.3 s, the closing after it the hump's
 
 #: every case runs 2.5 s after its event (the paper's runs' length, and the relock limit):
 #: longer, a light car in 1st gear reaches the rev limiter and the KPIs measure the fuel cut

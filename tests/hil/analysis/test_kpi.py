@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.analysis.kpi import compute_kpis
+from hil.analysis.kpi import TIP_IN_WINDOW_S, compute_kpis
 
 DT = 0.001
 T = np.arange(0.0, 3.0, DT)
@@ -59,7 +59,7 @@ def _plateau(top_s: float, later_hump: float) -> np.ndarray:
     return rise + top + hump + settle
 
 
-@pytest.mark.parametrize("top_s", [0.45, 0.49, 0.55])
+@pytest.mark.parametrize("top_s", [0.25, 0.29, 0.35])
 def test_a_plateaus_top_is_no_first_peak_wherever_it_falls(top_s):
     """Its top moving across the window's end must not switch a 5 % first peak on and off."""
     k = compute_kpis(T, _plateau(top_s, later_hump=0.05), EVENT)
@@ -68,12 +68,31 @@ def test_a_plateaus_top_is_no_first_peak_wherever_it_falls(top_s):
     assert k["overshoot_pct"] > 4.0  # the plateau is still over the final value
 
 
+def _bump(peak_s: float, height: float = 0.1, width_s: float = 0.08) -> np.ndarray:
+    return height * np.exp(-(((np.clip(T - EVENT, 0, None) - peak_s) / width_s) ** 2))
+
+
 def test_a_peak_the_acceleration_falls_from_is_a_first_peak_even_past_the_window():
-    """A peak at 0.45 s whose fall comes after 0.5 s, and no later rise above it."""
-    k = compute_kpis(T, _plateau(0.45, later_hump=0.0) + 0.1 * np.exp(
-        -(((np.clip(T - EVENT, 0, None) - 0.45) / 0.08) ** 2)), EVENT)
-    assert k["t_shunt_s"] == pytest.approx(0.45, abs=0.02)
+    """A peak at 0.25 s whose fall comes after the 0.3 s window, and no later rise above it."""
+    k = compute_kpis(T, _plateau(0.25, later_hump=0.0) + _bump(0.25), EVENT)
+    assert k["t_shunt_s"] == pytest.approx(0.25, abs=0.02)
     assert k["shunt_pct"] > 5.0
+
+
+def test_a_tip_ins_peak_after_its_first_peak_window_is_the_hump_and_a_tip_outs_is_not():
+    """Matrix v6: 0.3 s after a tip-in the clutch is closing its slip, and the car's excess
+    over the rigid car is the hump; a tip-out's shaft may still float in the backlash gap
+    until 0.5 s, and its peak there is its first."""
+    tau = np.clip(T - EVENT, 0.0, None)
+    rigid = 2.0 * (1 - np.exp(-tau / 0.05))
+    tip_in = compute_kpis(T, rigid + _bump(0.4, width_s=0.04), EVENT, accel_rigid_m_s2=rigid)
+    assert tip_in["shunt_pct"] == 0.0
+    assert tip_in["hump_pct"] == pytest.approx(100 * 0.1 / 2.0, rel=0.01)
+    down = 2.0 - rigid
+    tip_out = compute_kpis(T, down - _bump(0.4, width_s=0.04), EVENT, accel_rigid_m_s2=down)
+    assert tip_out["t_shunt_s"] == pytest.approx(0.4, abs=2 * DT)
+    assert tip_out["shunt_pct"] == pytest.approx(100 * 0.1 / 2.0, rel=0.01)
+    assert tip_out["hump_pct"] == pytest.approx(0.0, abs=0.1)
 
 
 def test_slip_area_energy_and_relock():
@@ -141,7 +160,7 @@ def test_a_late_relock_leaves_no_tail_to_fit_and_the_hump_is_taken_against_a_fin
     the run's final value is the reference (without the rigid car's acceleration)."""
     a, locked = _closing(2.2)
     k = compute_kpis(T, a, EVENT, slip_rad_s=np.where(locked, 0.0, 1.0), locked=locked)
-    after_first_peak = T - EVENT > 0.5
+    after_first_peak = T - EVENT > TIP_IN_WINDOW_S
     expected = 100 * float(np.max(a[after_first_peak] - k["a_final_m_s2"])) / (
         k["a_final_m_s2"] - k["a_initial_m_s2"])
     assert k["hump_pct"] == pytest.approx(expected, rel=1e-9)
@@ -159,7 +178,7 @@ def test_with_the_rigid_cars_acceleration_the_hump_is_read_against_it_whatever_t
         k = compute_kpis(T, a + shuffle, EVENT, slip_rad_s=np.where(locked, 0.0, 1.0),
                          locked=locked, accel_rigid_m_s2=rigid)
         step = k["a_final_m_s2"] - k["a_initial_m_s2"]
-        closing = (tau > 0.5) & ~locked
+        closing = (tau > TIP_IN_WINDOW_S) & ~locked
         expected = 100 * float(np.max((a - rigid)[closing])) / step
         assert k["hump_pct"] == pytest.approx(max(expected, 100 * 0.1 / step), rel=1e-9)
     flat = compute_kpis(T, rigid, EVENT, accel_rigid_m_s2=rigid)
