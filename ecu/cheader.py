@@ -76,7 +76,7 @@ GEAR_UNITS = {
     "jwn_q8": "1e-6 N m per mrad/s^2, Q8", "slip_target_q8": "factor, Q8",
     "slip_release_q8": "factor, Q8", "control_cut_q8": "factor, Q8",
     "tip_out_start_q8": "factor, Q8", "tip_out_ramp_q8": "factor, Q8",
-    "close_du_q8": "factor, Q8",
+    "close_du_q8": "factor, Q8", "close_up_q8": "factor, Q8",
     "close_j_q8": "Jc / (If + Jc), Q8",
 }
 

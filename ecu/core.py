@@ -334,7 +334,7 @@ def _planned(w: EcuState, s: _Signals, du: int, k: int, cal: Calibration) -> Ecu
     length = plan.plan_steps_for(w.event_steps - w.steps, w.clamp_moved_raw, w.clamp_lag_raw,
                                  applied_scale(w.friction_scale_q12, cal), w.close_from_raw,
                                  (s.tf_cnm - w.event_tf_cnm) * 10_000, s.gear, cal)
-    planned, rate_q8 = plan.closing_plan(w.steps, w.close_from_raw, length, cal)
+    planned, rate_q8 = plan.closing_plan(w.steps, w.close_from_raw, length, cal, s.gear)
     behind = clamp((s.slip if s.slip >= 0 else -s.slip) - planned, -32767, 32767)
     integ = integrate(w.integ, slip_scaled(behind, s.gear), k,
                       w.clamp_raw >= cal.clamp_max_raw, w.tc_unm <= 0, cal)

@@ -37,3 +37,5 @@ class GearCal:
     # the slip's inertia over If, Jc / (If + Jc), Jc = Ic/n^2 (Q8): an excess E above the
     # locked torque slows the engine and speeds the car, so the slip closes at E/J
     close_j_q8: int = 256
+    # the planned closing's rate rise here, a factor on close_up_steps, Q8
+    close_up_q8: int = 256

@@ -43,4 +43,11 @@ def feedforward_gears(gears: tuple[GearCal, ...]) -> tuple[GearCal, ...]:
         # on J, not If (GearCal.close_j_q8), 1st gear's slip runs ahead less: 0.25 / 1.0 /
         # 0.75 58, 0 / 1.0 / 0.75 59, 0.125 or 0.375 / 1.0 / 0.75 59 (docs/ecu.md)
         close_du_q8={1: 64, 2: 256}.get(g.gear, 192),
+        # the planned rate's rise: 1st gear's in 0.35 of close_up_steps (0.08 s of 0.23 s).
+        # Its slip is the largest (S1 22 rad/s, 13 in 2nd), and the slower rise leaves less
+        # time to close it: over 1st gear's matrix (v6) the humps fall 0.2-0.5 points (S2
+        # 7.15 -> 6.62 %, T130 on the heavy car 5.32 -> 4.99 %), slip energy 81 J. Above
+        # it the short rise lifts the humps of a strong clutch or a heavy car (T50 in 3rd
+        # gear, gross: 4.31 -> 5.71 %): their closing's excess then peaks at 0.35 s
+        close_up_q8=89 if g.gear == 1 else 256,
     ) for g in gears)

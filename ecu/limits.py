@@ -131,14 +131,15 @@ def check(cal: Calibration) -> None:
                 or not 0 <= g.slip_target_q8 <= 256 or not 1 <= g.slip_release_q8 <= 1024 \
                 or not 0 <= g.control_cut_q8 <= 1024 or not 0 <= g.tip_out_start_q8 <= 256 \
                 or not 1 <= g.tip_out_ramp_q8 <= 4096 or not 0 <= g.close_du_q8 <= 1024 \
-                or not 1 <= g.close_j_q8 <= 256:
+                or not 1 <= g.close_j_q8 <= 256 or not 0 <= g.close_up_q8 <= 1024:
             raise CalibrationError(f"calibration gear {g.gear}: expected a gear 0 to 14, "
                                    f"non-negative gains, factors of 0 to 16.0, a slip "
                                    f"target share of 0 to 1.0, its fall's factor of 1/256 "
                                    f"to 4.0, a control cut's of 0 to 4.0, a tip-out start's "
                                    f"of 0 to 1.0, its ramp's of 1/256 to 16.0, a "
-                                   f"planned closing's share of the offset of 0 to 4.0 "
-                                   f"and a slip inertia share of 1/256 to 1.0")
+                                   f"planned closing's share of the offset of 0 to 4.0, "
+                                   f"a slip inertia share of 1/256 to 1.0 and a rise's "
+                                   f"factor of 0 to 4.0")
 
 
 def check_choices(task_period_s: float, schedule: str, gain_form: str) -> None:

@@ -15,20 +15,28 @@ from ecu.limits import TC_MAX_UNM
 
 __all__ = ["actuator_quick", "actuator_slow", "behind_torque_unm", "closing_plan",
            "offset_share_q8", "plan_steps_for", "planned_excess_unm", "quick_lag_q8",
-           "slow_share_q8"]
+           "rise_steps", "slow_share_q8"]
 
 
-def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration
-                 ) -> tuple[int, int]:
+def rise_steps(gear: GearCal | None, cal: Calibration) -> int:
+    """The planned rate's rise (periods): ``close_up_steps`` times the gear's
+    :attr:`GearCal.close_up_q8` (``ecu.gear_choices`` says why 1st gear's is shorter)."""
+    if gear is None:
+        return cal.close_up_steps
+    return mul_shift_round(cal.close_up_steps, gear.close_up_q8, 8)
+
+
+def closing_plan(steps: int, from_raw: int, plan_steps: int, cal: Calibration,
+                 gear: GearCal | None = None) -> tuple[int, int]:
     """The planned slip magnitude (slip LSB) ``steps`` into the re-engagement and its planned
     fall (slip LSB per period, Q8): from ``from_raw`` at the entry to 0 after ``plan_steps``,
-    at a constant rate but for its rise over ``close_up_steps`` and its fall to 0 over
+    at a constant rate but for its rise over :func:`rise_steps` and its fall to 0 over
     ``close_land_steps``. The clutch torque above the locked one that closes the slip at a
     rate r is J*r (:func:`planned_excess_unm`), the hump: constant, it is the least that
     closes the slip in time."""
     n = clamp(plan_steps, 1, 1 << 20)
     land = clamp(cal.close_land_steps, 0, n)
-    up = clamp(cal.close_up_steps, 0, n - land)
+    up = clamp(rise_steps(gear, cal), 0, n - land)
     start = clamp(from_raw, 0, 32767)
     rate_q8 = start * 512 // (2 * n - land - up)  # the area under the rate is the slip
     if steps >= n or steps < 0:
@@ -97,7 +105,7 @@ def plan_steps_for(entry_steps: int, moved_raw: int, lag_raw: int, friction_q12:
       gated: the plan never jumps while the factor settles.
 
     A perturbed case may relock by 2.5 s."""
-    least = cal.close_up_steps + cal.close_land_steps
+    least = rise_steps(gear, cal) + cal.close_land_steps
     plan = max(cal.close_plan_steps - entry_steps, least)
     longest = cal.close_plan_slow_steps - entry_steps
     if step_unm <= 0 or longest <= plan:
@@ -133,7 +141,7 @@ def _plan_within(share_q12: int, from_raw: int, step_unm: int, gear: GearCal | N
     rate_cap_q8 = cap_unm * 65536 // max(1, cal.friction_if_unm * j_q8)  # the excess's inverse
     if rate_cap_q8 <= 0:
         return 1 << 20
-    least = cal.close_up_steps + cal.close_land_steps
+    least = rise_steps(gear, cal) + cal.close_land_steps
     return (clamp(from_raw, 0, 32767) * 512 // rate_cap_q8 + least + 1) // 2
 
 

@@ -74,6 +74,7 @@ class ReferenceEcu:
     slip_scale: float = 1.0  # ... and its slip-closing factor
     du_share: float = 1.0  # ... and the re-engagement offset's share in a planned closing
     j_share: float = 1.0  # ... and the slip's inertia over If
+    up_share: float = 1.0  # ... and the planned rate's rise
     ff_start: float = 0.0  # feed-forward law: N m its ramp starts from
     gear_raw: int = 0
     slip_raw: int = 0  # this period's
@@ -230,7 +231,8 @@ class ReferenceEcu:
         ok = x.pedal_ok and x.engine_ok and x.wheels_ok and x.trans_ok
         g = self._gains(x.gear_raw) if x.trans_ok else None
         gear = c.gear(x.gear_raw) if x.trans_ok else None
-        self.gear_scale, self.slip_scale, self.du_share, self.j_share = gear_factors(gear)
+        (self.gear_scale, self.slip_scale, self.du_share, self.j_share,
+         self.up_share) = gear_factors(gear)
         self.gear_raw = x.gear_raw
         y, y_pre, tf, u, slip_raw = self._signals(x, ok)
         self._learn_friction(x, tf, slip_raw)
@@ -375,7 +377,7 @@ class ReferenceEcu:
             behind, push, past, self.close_p = planned_push(
                 c, self.steps, self.event_steps, self.close_from, slip_raw,
                 (self.moved_n, self.lag_n), self.j_share, tf - self.event_tf,
-                applied_friction(c, self.friction), self.close_p)
+                applied_friction(c, self.friction), self.close_p, self.up_share)
             late = behind >= abs(slip_raw)  # the planned slip is 0
             self._integrate(behind * ACCEL_LSB * self.slip_scale, k, full)
             share = offset_share(c, self.du_share, late, past)  # the offset's share

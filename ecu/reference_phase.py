@@ -15,7 +15,8 @@ from ecu.units import CLAMP_LSB_N, SLIP_LSB_RAD_S, UNM
 __all__ = ["closing_plan", "closing_too_fast", "control_periods", "feedforward_along",
            "feedforward_ramp", "feedforward_start", "gear_factors", "idle_torque_nm",
            "lock_confirmed", "offset_share", "plan_periods", "planned_push", "quick_actuator",
-           "quick_lag", "behind_torque", "slip_push_nm", "slow_for_plan", "slow_share"]
+           "quick_lag", "behind_torque", "rise_periods", "slip_push_nm", "slow_for_plan",
+           "slow_share"]
 
 
 def control_periods(cal: Calibration, event_mode: int, torque_step_nm: float,
@@ -100,14 +101,21 @@ def closing_too_fast(cal: Calibration, slip_prev_raw: int, slip_raw: int,
     return limit > 0 and rate > limit * SLIP_LSB_RAD_S / dt_s + 1e-9
 
 
-def closing_plan(cal: Calibration, steps: int, from_raw: float, plan_steps: int
-                 ) -> tuple[float, float]:
+def rise_periods(cal: Calibration, up_share: float = 1.0) -> int:
+    """The planned rate's rise: ``close_up_steps`` times the gear's share, to the nearest
+    period (ties up, as :func:`ecu.planned_closing.rise_steps` rounds)."""
+    return math.floor(cal.close_up_steps * up_share + 0.5)
+
+
+def closing_plan(cal: Calibration, steps: int, from_raw: float, plan_steps: int,
+                 up_share: float = 1.0) -> tuple[float, float]:
     """The planned slip magnitude (slip LSB) ``steps`` into the re-engagement and its fall
     (slip LSB per period): from ``from_raw`` to 0 after ``plan_steps``, the rate rising over
-    ``close_up_steps``, constant, and falling to 0 over ``close_land_steps``."""
+    :func:`rise_periods` (``up_share`` the gear's), constant, and falling to 0 over
+    ``close_land_steps``."""
     n = max(plan_steps, 1)
     land = min(cal.close_land_steps, n)
-    up = min(cal.close_up_steps, n - land)
+    up = min(rise_periods(cal, up_share), n - land)
     rate = 2.0 * from_raw / (2 * n - land - up)  # the area under the rate is the slip
     if not 0 <= steps < n:
         return 0.0, 0.0
@@ -149,14 +157,15 @@ def slow_share(cal: Calibration, moved_n: float, lag_n: float) -> float:
 
 
 def plan_periods(cal: Calibration, entry: int, from_raw: float, step_nm: float,
-                 j_share: float, slow: float = 0.0, friction: float = 1.0) -> int:
+                 j_share: float, slow: float = 0.0, friction: float = 1.0,
+                 up_share: float = 1.0) -> int:
     """The plan's length (periods from the re-engagement, ``entry`` periods into the event):
     behind a slow actuator (``slow`` of the way: :func:`slow_share`) long enough that J
     times its rate is at most ``close_slow_excess_q12`` of the engine torque's step
     ``step_nm`` (N m); on a clutch
     found weak (the learnt factor ``friction`` above 1) its share of ``close_weak_span_q12``
     of the way to the plan whose excess is ``close_weak_excess_q12`` of it."""
-    least = cal.close_up_steps + cal.close_land_steps
+    least = rise_periods(cal, up_share) + cal.close_land_steps
     plan = max(cal.close_plan_steps - entry, least)
     longest = cal.close_plan_slow_steps - entry
     if step_nm <= 0 or longest <= plan:
@@ -198,18 +207,18 @@ def behind_torque(cal: Calibration, prev_nm: float, behind: float,
 
 def planned_push(cal: Calibration, steps: int, event_steps: int, from_raw: float,
                  slip_raw: int, response_n: tuple[float, float], j_share: float = 1.0,
-                 step_nm: float = 0.0, friction: float = 1.0, p_prev_nm: float = 0.0
-                 ) -> tuple[float, float, int, float]:
+                 step_nm: float = 0.0, friction: float = 1.0, p_prev_nm: float = 0.0,
+                 up_share: float = 1.0) -> tuple[float, float, int, float]:
     """(how far the slip is behind the plan, slip LSB; the torque above the feed-forward's,
     N m: the P-term on it (:func:`behind_torque`, from ``p_prev_nm``) plus J times the
     planned rate, J = If x ``j_share``, the gear's Jc / (If + Jc); the periods past the
     plan, negative while it runs; the P-term, N m). ``response_n``: the actuator's response
     sums (moved, lag; N); behind a slow one, or on a clutch found weak (``friction``, the
     learnt factor), the plan is longer (:func:`plan_periods`, ``step_nm`` the engine
-    torque's step, N m)."""
+    torque's step, N m; ``up_share``: the gear's share of the rate's rise)."""
     plan = plan_periods(cal, event_steps - steps, from_raw, step_nm, j_share,
-                        slow_share(cal, *response_n), friction)
-    planned, rate = closing_plan(cal, steps, from_raw, plan)
+                        slow_share(cal, *response_n), friction, up_share)
+    planned, rate = closing_plan(cal, steps, from_raw, plan, up_share)
     behind = abs(slip_raw) - planned
     p_nm = behind_torque(cal, p_prev_nm, behind, response_n)
     return behind, p_nm + rate * cal.friction_if_unm * j_share * UNM, steps - plan, p_nm
@@ -225,13 +234,14 @@ def lock_confirmed(cal: Calibration, lock_count: int, slip_raw: int, late: bool 
         or lock_count >= cal.lock_settle_steps
 
 
-def gear_factors(gear: GearCal | None) -> tuple[float, float, float, float]:
+def gear_factors(gear: GearCal | None) -> tuple[float, float, float, float, float]:
     """The engaged gear's Q8 factors as floats (all 1.0 without a valid gear): the gains',
-    the slip-closing integral's, the offset's share in a planned closing, and J / If."""
+    the slip-closing integral's, the offset's share in a planned closing, J / If, and the
+    planned rate's rise's."""
     if gear is None:
-        return 1.0, 1.0, 1.0, 1.0
+        return 1.0, 1.0, 1.0, 1.0, 1.0
     return (gear.gain_scale_q8 / 256.0, gear.slip_scale_q8 / 256.0, gear.close_du_q8 / 256.0,
-            gear.close_j_q8 / 256.0)
+            gear.close_j_q8 / 256.0, gear.close_up_q8 / 256.0)
 
 
 def offset_share(cal: Calibration, du_share: float, late: bool, past_steps: int) -> float:

@@ -488,14 +488,23 @@ static int64_t slip_closing(int64_t slip_raw, int64_t reengage_steps, const ecu_
     return slip_scaled(slip_error(slip_raw, reengage_steps, cal, g), g);
 }
 
+/* planned_closing.rise_steps: the planned rate's rise, close_up_steps times the gear's
+ * close_up_q8 */
+static int64_t rise_steps(const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
+{
+    return (gear != NULL) ? mul_shift_round(cal->close_up_steps, gear->close_up_q8, 8)
+                          : (int64_t)cal->close_up_steps;
+}
+
 /* controller.closing_plan: the planned slip magnitude (slip LSB) and its fall (LSB per
  * period, Q8) steps into the re-engagement; every operand is non-negative, so / is floor */
 static void closing_plan(int64_t steps, int64_t from_raw, int64_t plan_steps,
-                         const ecu_cal_t *cal, int64_t *planned, int64_t *rate)
+                         const ecu_gear_cal_t *gear, const ecu_cal_t *cal, int64_t *planned,
+                         int64_t *rate)
 {
     int64_t n = clamp(plan_steps, 1, 1048576);
     int64_t land = clamp(cal->close_land_steps, 0, n);
-    int64_t up = clamp(cal->close_up_steps, 0, n - land);
+    int64_t up = clamp(rise_steps(gear, cal), 0, n - land);
     int64_t start = clamp(from_raw, 0, 32767);
     int64_t rate_q8 = (start * 512) / ((2 * n) - land - up);
     *planned = 0;
@@ -883,7 +892,7 @@ static int64_t planned_excess(int64_t rate_q8, const ecu_gear_cal_t *gear, const
 static int64_t plan_within(int64_t share_q12, int64_t from_raw, int64_t step_unm,
                            const ecu_gear_cal_t *gear, const ecu_cal_t *cal)
 {
-    int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
+    int64_t least = rise_steps(gear, cal) + cal->close_land_steps;
     int64_t result = 0;
     if (share_q12 > 0) {
         int64_t cap_unm = mul_shift_round(clamp(step_unm, 0, 2147483648LL), share_q12, 12);
@@ -907,7 +916,7 @@ static int64_t plan_steps_for(int64_t entry, int64_t slow_q8, int64_t friction_q
                               int64_t from_raw, int64_t step_unm, const ecu_gear_cal_t *gear,
                               const ecu_cal_t *cal)
 {
-    int64_t least = (int64_t)cal->close_up_steps + cal->close_land_steps;
+    int64_t least = rise_steps(gear, cal) + cal->close_land_steps;
     int64_t plan = (int64_t)cal->close_plan_steps - entry;
     int64_t longest = (int64_t)cal->close_plan_slow_steps - entry;
     int64_t result;
@@ -969,7 +978,7 @@ static void planned_closing(ecu_state_t *w, const signals_t *s, int64_t du, int6
     int64_t push;
     int64_t share;
     int64_t tc;
-    closing_plan(w->steps, w->close_from_raw, plan, cal, &planned, &rate_q8);
+    closing_plan(w->steps, w->close_from_raw, plan, s->gear, cal, &planned, &rate_q8);
     behind = clamp(abs64(s->slip) - planned, -32767, 32767);
     integ = integrate(w->integ, slip_scaled(behind, s->gear), k,
                       w->clamp_raw >= cal->clamp_max_raw, w->tc_unm <= 0, cal);

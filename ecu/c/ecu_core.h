@@ -48,6 +48,7 @@ typedef struct {
     int32_t tip_out_ramp_q8;  /* ... and its ramp's rate, Q8 */
     int32_t close_du_q8;      /* the re-engagement offset's share in a planned closing, Q8 */
     int32_t close_j_q8;       /* the slip's inertia over If, Jc / (If + Jc), Q8 */
+    int32_t close_up_q8;      /* the planned closing's rate rise here, on close_up_steps, Q8 */
 } ecu_gear_cal_t;
 
 /* The calibration: the fields of ecu.calibration.Calibration (same names, same units). */

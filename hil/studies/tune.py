@@ -84,6 +84,7 @@ PARAMETERS: tuple[Knob, ...] = (
     Knob("close_start_s", 0.1, 0.35, "s", "a tip-in's planned closing starts this long after it"),
     Knob("close_up_s", 0.05, 0.5, "s", "the planned rate's rise to its constant value"),
     Knob("close_land_s", 0.03, 0.3, "s", "... and its fall to 0 at the plan's end"),
+    Knob("close_up_g1", 0.0, 1.0, "", "1st gear's share of that rise (GearCal.close_up_q8)"),
     # a clutch stronger than calibrated first-peaks until it slips (ecu.friction.hedged)
     Knob("friction_hedge", 0.7, 1.0, "", "of the learnt friction assumed until a slip"),
     # ... and until the learner has it (ecu.friction.friction_scale)
@@ -138,7 +139,9 @@ def apply(base: Calibration, x: Sequence[float]) -> Calibration:
         close_up_steps=int(round(v["close_up_s"] * steps)),
         close_land_steps=max(1, int(round(v["close_land_s"] * steps))),
         friction_hedge_q12=int(round(v["friction_hedge"] * 4096)),
-        friction_rate_q8=int(round(v["friction_rate"] * 256)))
+        friction_rate_q8=int(round(v["friction_rate"] * 256)),
+        gears=tuple(replace(g, close_up_q8=int(round(v["close_up_g1"] * 256)))
+                    if g.gear == 1 else g for g in base.gears))
 
 
 #: a missed target of the nominal car counts this many corner-case misses: the nominal car is
@@ -183,6 +186,7 @@ def knobs_of(cal: Calibration) -> list[float]:
     """The knobs' physical values in ``cal`` (the inverse of :func:`apply`), each inside its
     search range."""
     steps = 1.0 / (cal.task_period_us * 1e-6)
+    first = cal.gear(1)
     v = {"ff_start": cal.ff_start_q8 / 256, "ff_ramp_s": 65536 / cal.ff_ramp_q16 / steps,
          "ff_start_tip_out": cal.ff_start_tip_out_q8 / 256,
          "ff_ramp_tip_out_s": 65536 / cal.ff_ramp_tip_out_q16 / steps,
@@ -200,7 +204,8 @@ def knobs_of(cal: Calibration) -> list[float]:
          "close_start_s": cal.close_start_steps / steps,
          "close_up_s": cal.close_up_steps / steps, "close_land_s": cal.close_land_steps / steps,
          "friction_hedge": cal.friction_hedge_q12 / 4096,
-         "friction_rate": cal.friction_rate_q8 / 256}
+         "friction_rate": cal.friction_rate_q8 / 256,
+         "close_up_g1": first.close_up_q8 / 256 if first is not None else 1.0}
     return [min(max(v[k.name], k.low), k.high) for k in PARAMETERS]
 
 

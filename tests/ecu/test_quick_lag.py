@@ -97,14 +97,13 @@ def test_the_float_twin_follows_the_same_lag(response):
 
 
 def test_behind_a_2_ms_actuator_s1_humps_as_behind_the_nominal_one_and_does_not_ring():
-    """Measured: hump 4.49 % lagged, 5.08 % at half the gain, and unlagged at the full gain
-    a 23 % first peak; the nominal 20 ms actuator humps 4.56 %. The lagged first peak is
-    3.7 % at 0.18 s (the nominal actuator's 2.6 % at 0.23 s; matrix v4's window maximum hid
-    both)."""
+    """Measured: hump 4.22 % lagged, 4.77 % at half the gain; unlagged at the full gain it
+    rings, 22.6 % over the final value at 0.41 s, in the closing (matrix v6: the hump's,
+    21.4 %). The lagged first peak is 3.7 % at 0.18 s."""
     lagged, half, ringing = (trace_kpis(run(S1, cal, actuator_tau_s=0.002))
                              for cal in (FF, HALF_GAIN, UNLAGGED))
     assert lagged["hump_pct"] < 4.6 < half["hump_pct"]
-    assert lagged["shunt_pct"] < 4.0 and ringing["shunt_pct"] > 15.0
+    assert lagged["shunt_pct"] < 4.0 and ringing["hump_pct"] > 15.0
     assert lagged["relock_s"] < 1.6
 
 

@@ -39,7 +39,7 @@ def _plan(factor_q12: int, from_raw: int = 400, cal=FF) -> int:
 
 def _constant_excess_unm(plan: int, from_raw: int) -> int:
     """The planned excess in the plan's constant-rate middle."""
-    _, rate_q8 = closing_plan(FF.close_up_steps + 1, from_raw, plan, FF)
+    _, rate_q8 = closing_plan(FF.close_up_steps + 1, from_raw, plan, FF, FF.gear(1))
     return planned_excess_unm(rate_q8, FF.gear(1), FF)
 
 
@@ -99,8 +99,9 @@ def test_behind_a_slow_actuator_on_a_weak_clutch_the_longer_of_the_two_plans():
 @pytest.mark.parametrize("from_raw", [100, 500, 1300])
 def test_the_float_twin_plans_the_same_length_within_a_period(factor, from_raw):
     want = _plan(int(round(ONE * factor)), from_raw)
-    j_share = FF.gear(1).close_j_q8 / 256
-    got = plan_periods(FF, ENTRY, float(from_raw), STEP_UNM * 1e-6, j_share, False, factor)
+    j_share, up_share = FF.gear(1).close_j_q8 / 256, FF.gear(1).close_up_q8 / 256
+    got = plan_periods(FF, ENTRY, float(from_raw), STEP_UNM * 1e-6, j_share, False, factor,
+                       up_share)
     assert abs(got - want) <= 1
 
 

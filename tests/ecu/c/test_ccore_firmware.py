@@ -114,7 +114,8 @@ def corner_calibrations() -> dict[str, object]:
     and a ramp that divides 65536, one with the clamp-force servo on, one whose control
     phase shortens to its floor on S1 (without the planned closing), plans without a rise
     and landing or shorter than them, one whose every actuator is a quick one and one whose
-    every actuator is slow for the plan."""
+    every actuator is slow for the plan (and a graded one whose plan is capped at the
+    longest)."""
     cals = calibrations()
     paper, ff = cals["paper-constant-10ms"], cals["feedforward-10ms"]
     return {
@@ -147,6 +148,10 @@ def corner_calibrations() -> dict[str, object]:
         "ff-weak-clutch": ff,
         # ... behind the nominal actuator and 10 ms of delay: part of the slow plan
         "ff-slow-graded": ff.with_changes(),
+        # ... with an excess cap that wants a plan past the longest (1st gear's 0.08 s rise
+        # left the shipped cap's just inside it)
+        "ff-slow-graded-capped": ff.with_changes(
+            close_slow_excess_q12=ff.close_slow_excess_q12 // 3),
         "ff-lock-settle": ff.with_changes(lock_exact_raw=0, lock_settle_steps=5),
     }
 
@@ -159,7 +164,8 @@ CORNER_PLANTS = {name: {"actuator_tau_s": 0.1} for name in
                  ("ff-servo", "ff-servo-half-gate", "ff-servo-evidence")}
 CORNER_PLANTS.update({"ff-weak-clutch": {"mu_scale": 0.92},
                       "ff-quick-all": {"actuator_tau_s": 0.005},
-                      "ff-slow-graded": {"input_delay_s": 0.01}})
+                      "ff-slow-graded": {"input_delay_s": 0.01},
+                      "ff-slow-graded-capped": {"input_delay_s": 0.01}})
 
 
 def _corner_log(cal, **plant) -> list:
@@ -445,6 +451,8 @@ MUTANTS = [
     ("the slow plan graded from the gate's other side",
      "share = clamp((((lag * cal->close_slow_from_q8) - (moved * 256)) * 256) / (lag * span),",
      "share = clamp((((moved * 256) - (lag * cal->close_slow_q8)) * 256) / (lag * span),"),
+    ("the gear's rise factor ignored",
+     "mul_shift_round(cal->close_up_steps, gear->close_up_q8, 8)", "cal->close_up_steps"),
     ("a slow actuator's plan past its longest", "step_unm, gear, cal), plan, longest);",
      "step_unm, gear, cal), plan, longest + 50);"),
     ("a weak clutch's plan not stretched", "if ((weak_q8 > 0) && (cal->close_weak_span_q12 > 0)) {",
