@@ -75,7 +75,7 @@ def test_the_worst_case_per_kpi_and_a_summary_that_names_the_misses():
 def test_the_knobs_land_in_the_calibration_in_its_units():
     base = build_calibration({"law": "feedforward"})
     x = [0.5, 0.2, 0.0, 0.3, 40.0, 1.5, 10.0, 0.3, 0.1, 0.5, 5.0, 1.0, 0.3, 13.09, 40.9,
-         1.3, 0.5, 0.25, 0.1, 0.08, 0.8, 0.75]
+         1.3, 0.5, 0.25, 0.1, 0.08, 0.5, 0.8, 0.75]
     cal = tune.apply(base, x)
     assert cal.ff_start_q8 == 128 and cal.ff_ramp_q16 == round(65536 / 20)
     assert cal.ff_start_tip_out_q8 == 0 and cal.ff_ramp_tip_out_q16 == round(65536 / 30)
@@ -90,6 +90,8 @@ def test_the_knobs_land_in_the_calibration_in_its_units():
     # the plan's end 1.3 s: 130 periods; 0.5 N m s/rad behind it: 13090 uNm per slip LSB
     assert cal.close_plan_steps == 130 and cal.close_kp_unm == 13090
     assert (cal.close_start_steps, cal.close_up_steps, cal.close_land_steps) == (25, 10, 8)
+    # 1st gear's share of the rise 0.5 (Q8), the other gears' untouched
+    assert [g.close_up_q8 for g in cal.gears] == [128] + [g.close_up_q8 for g in base.gears[1:]]
     assert cal.friction_hedge_q12 == round(0.8 * 4096)  # 0.8 of the learnt friction, Q12
     assert cal.friction_rate_q8 == 192  # 0.75 of the way to each period's estimate, Q8
     assert len(x) == len(tune.PARAMETERS)
