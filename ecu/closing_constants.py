@@ -33,11 +33,8 @@ def closing_constants(steps: Callable[[float], int], period_s: float) -> dict[st
         # a tip-in's control ends at 0.2 s, when its first peak is over (S1's at 0.25 s after
         # the pedal, 0.2 s after its detection); 0.25-0.3 s humped more (docs/ecu.md)
         close_start_steps=steps(0.20),
-        # the planned rate rises over 0.23 s (hil tune; 0.25 s hand-swept), 1st gear's over
-        # 0.08 s (GearCal.close_up_q8, ecu.gear_choices): at full rate from the start the
-        # early closing lifted the first 0.5 s above the shunt limit (T50: 6.8 % against 3 %;
-        # matrix v5, whose first-peak window read the closing's excess: v6 reads it as the
-        # hump, and above 1st gear the short rise lifts it over 5 %)
+        # the planned rate rises over 0.23 s (hil tune; 1st gear's over 0.08 s: ecu.gear_choices
+        # says why; above it a short rise humps a strong clutch or heavy car over 5 %)
         close_up_steps=steps(0.23),
         # ... and falls to 0 over the last 0.15 s: the excess torque ends without a jerk
         # (0.08 s: 7 jerk misses, 0.25 s: a larger hump; the matrix)

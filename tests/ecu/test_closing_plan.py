@@ -10,6 +10,7 @@ from ecu.calibration import calibrate
 from ecu.controller import actuator_quick, closing_plan, control_steps_for
 from ecu.core import initial_state, step
 from ecu.modes import REENGAGE, TIP_IN, TIP_IN_BACKLASH, TIP_OUT
+from ecu.planned_closing import rise_steps
 from ecu.reference_phase import closing_plan as float_plan
 from hil.analysis.kpi import trace_kpis
 from hil.rig.mil import run
@@ -113,3 +114,21 @@ def test_on_s1_the_plan_takes_a_point_off_the_hump_and_relocks_in_time():
     assert planned["relock_s"] <= 1.5 and planned["relock_s"] < unplanned["relock_s"]
     assert planned["slip_energy_j"] < unplanned["slip_energy_j"]
     assert planned["lockup_jerk_m_s3"] < 2.0
+
+
+@pytest.mark.parametrize("gear", [1, 2, 3])
+def test_each_gear_rises_over_its_share_of_the_rise_and_the_float_twin_the_same(gear):
+    """1st gear's rate rises over 0.35 of ``close_up_steps`` (8 periods of 23:
+    ``ecu.gear_choices`` says why), the other gears' over all of it; the plan's area is the
+    slip either way."""
+    g = FF.gear(gear)
+    up = rise_steps(g, FF)
+    assert up == (8 if gear == 1 else FF.close_up_steps)
+    plan = [closing_plan(n, 800, 126, FF, g) for n in range(128)]
+    rates = [rate for _, rate in plan]
+    assert rates[up - 1] < rates[up] == rates[up + 1]  # full rate from the gear's rise on
+    assert sum(rates) / 256 == pytest.approx(800, abs=3)
+    for n, (slip, rate_q8) in enumerate(plan):
+        want_slip, want_rate = float_plan(FF, n, 800, 126, g.close_up_q8 / 256)
+        assert slip == pytest.approx(want_slip, abs=1.5)
+        assert rate_q8 / 256 == pytest.approx(want_rate, abs=0.02)
