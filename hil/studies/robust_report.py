@@ -14,11 +14,23 @@ from hil.studies.miss_bounds import classify, counts
 from hil.studies.provenance import header
 from hil.studies.robust import GEARS, KPIS, LIMITS, PERTURBATIONS, SCENARIOS
 
-__all__ = ["write_report"]
+__all__ = ["fmt_miss", "write_report"]
 
 
 def _fmt(value: float | None) -> str:
     return "never" if value is None else f"{value:.3g}"
+
+
+def fmt_miss(value: float | None, limit: float) -> str:
+    """A missed value with the digits that tell it from its target (5.0003 over 5, not 5)."""
+    if value is None:
+        return "never"
+    text = f"{value:.3g}"
+    for digits in range(4, 8):
+        if float(text) != limit:
+            break
+        text = f"{value:.{digits}g}"
+    return text
 
 
 def write_report(out: Path, summary: dict[str, Any], command: str) -> None:
@@ -82,8 +94,8 @@ def _bounds_section(summary: dict[str, Any]) -> list[str]:
     for r in sorted(rows, key=lambda r: (r["kpi"], not r["out_of_reach"], r["case"])):
         bound, gap = ("-", "-") if r["bound"] is None or r["value"] is None else (
             f"{r['bound']:.2f}", f"{r['value'] - r['bound']:+.2f}")
-        lines.append(f"| `{r['kpi']}` | {r['case']} | {_fmt(r['value'])} | {r['limit']:g} | "
-                     f"{bound} | {gap} | {r['bound_from']} | "
+        lines.append(f"| `{r['kpi']}` | {r['case']} | {fmt_miss(r['value'], r['limit'])} | "
+                     f"{r['limit']:g} | {bound} | {gap} | {r['bound_from']} | "
                      f"{'yes' if r['out_of_reach'] else 'no'} |")
     return lines
 

@@ -12,6 +12,7 @@ from hil.studies import robust
 from hil.studies.hump_floor import budget, floor_rows
 from hil.studies.miss_bounds import classify, counts
 from hil.studies.release_bound import ecu_handicaps, oracle_tip_out
+from hil.studies.robust_report import fmt_miss
 from tests.hil.studies.test_hump_floor import _trace
 
 
@@ -93,3 +94,12 @@ def test_the_ecus_handicaps_a_period_of_detection_and_a_clamp_above_the_need_cos
     assert 0.0 < detect <= 0.020 and 1.0 < factor < 1.5
     free = oracle_tip_out(case).shunt_pct
     assert oracle_tip_out(case, detect_s=detect, idle_factor=factor).shunt_pct > free
+
+
+@pytest.mark.parametrize("value, limit, shown", [
+    (5.0003, 5.0, "5.0003"),  # 3 digits would read 5 against a target of 5
+    (6.623, 5.0, "6.62"), (12.57, 8.0, "12.6"), (None, 2.5, "never"),
+    (5.0000000001, 5.0, "5"),  # past 7 digits: the page's table is no place for more
+])
+def test_a_missed_value_shows_the_digits_that_tell_it_from_its_target(value, limit, shown):
+    assert fmt_miss(value, limit) == shown
