@@ -20,11 +20,11 @@ import argparse
 
 import numpy as np
 
-from hil.analysis.kpi import compute_kpis, trace_kpis
+from hil.analysis.kpi import TIP_IN_WINDOW_S, compute_kpis, trace_kpis
 from hil.params import build_calibration, parse_params, scenario_with
 from hil.rig.mil import run
 from hil.studies import robust
-from hil.studies.hump_floor import FIRST_PEAK_END_S, budget, car_side_kg_m2
+from hil.studies.hump_floor import budget, car_side_kg_m2
 
 
 def main() -> None:
@@ -42,7 +42,7 @@ def main() -> None:
         b = budget(trace, flywheel, car_side_kg_m2(cal.vehicle, case.gear))
         t = np.asarray(trace["t_s"]) - trace.scenario.event_s
         a = np.asarray(trace["accel_m_s2"])
-        late = t > FIRST_PEAK_END_S
+        late = t > TIP_IN_WINDOW_S  # after a tip-in's first-peak window
         step = kpis["a_final_m_s2"] - kpis["a_initial_m_s2"]
         final = 100.0 * float(np.max(a[late] - kpis["a_final_m_s2"])) / step
         v2 = compute_kpis(trace["t_s"], a, trace.scenario.event_s)["hump_pct"]  # no clutch state

@@ -29,16 +29,15 @@ from typing import Any
 
 import numpy as np
 
-from hil.analysis.kpi import TIP_IN_WINDOW_S, trace_kpis
+from hil.analysis.kpi import trace_kpis
 from hil.studies import robust
 
-__all__ = ["FIRST_PEAK_END_S", "budget", "car_side_kg_m2", "floor_rows"]
+__all__ = ["budget", "car_side_kg_m2", "floor_rows"]
 
 _NOMINAL = {lim.kpi: lim.nominal if lim.nominal is not None else lim.worst
             for lim in robust.LIMITS if not lim.scenarios}  # the targets every tip-in has
 HUMP_SHARE = _NOMINAL["hump_pct"] / 100.0
 RELOCK_S = _NOMINAL["relock_s"]
-FIRST_PEAK_END_S = TIP_IN_WINDOW_S  # a tip-in's first-peak window (hil.analysis.kpi)
 
 
 def car_side_kg_m2(vehicle: dict[str, Any], gear: int) -> float:

@@ -223,7 +223,7 @@ def tune(base: Calibration, seed: int = 1, budget: int = 400,
     from scipy.optimize import differential_evolution
 
     bounds = [(k.low, k.high) for k in PARAMETERS]
-    popsize = 4  # x 22 knobs = 88 candidates per generation
+    popsize = 4  # x 23 knobs = 92 candidates per generation
     per_generation = popsize * len(PARAMETERS)
     maxiter = max(1, budget // 2 // per_generation - 1)
     evaluated: list[dict[str, Any]] = []
