@@ -20,10 +20,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+
+from canlink.realtime import die_with_parent
 
 __all__ = ["KeepAwake", "main"]
 
@@ -37,11 +40,23 @@ class KeepAwake:
         self.procs: list[subprocess.Popen[bytes]] = []
 
     def __enter__(self) -> KeepAwake:
+        """Start the loops and return once each is at ``SCHED_IDLE`` and dies with this
+        process (or has given up): while a loop starts it runs at normal priority, in the
+        way of the nodes starting next, and a SIGKILL of this process would not end it."""
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-        for cpu in cpus:
-            self.procs.append(subprocess.Popen(
-                [sys.executable, "-m", "canlink.keepawake", "--cpu", str(cpu), "--parent",
-                 str(os.getpid())], stdin=subprocess.DEVNULL))
+        try:
+            for cpu in cpus:
+                self.procs.append(subprocess.Popen(
+                    [sys.executable, "-m", "canlink.keepawake", "--cpu", str(cpu),
+                     "--parent", str(os.getpid())], stdin=subprocess.DEVNULL,
+                    stdout=subprocess.PIPE))
+            for p in self.procs:
+                assert p.stdout is not None
+                p.stdout.readline()  # "spinning", or nothing if it gave up
+                p.stdout.close()
+        except BaseException:
+            self.__exit__()
+            raise
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -55,13 +70,17 @@ class KeepAwake:
                 p.wait()
 
 
-def spin(cpu: int, parent: int) -> None:
-    """Busy-loop on ``cpu`` at the lowest priority until ``parent`` is gone."""
+def spin(cpu: int, parent: int, ready: Callable[[], None] = lambda: None) -> None:
+    """Busy-loop on ``cpu`` at the lowest priority until ``parent`` is gone (the kernel
+    kills the loop when it dies; the loop also checks, for a parent gone before that);
+    ``ready()`` once it is in place."""
+    die_with_parent(signal.SIGKILL)  # nothing to write: no handler, no Python needed
     try:
         os.sched_setaffinity(0, {cpu})
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     except (AttributeError, OSError):
         return  # cannot stay out of the way: do not spin at all
+    ready()
     while os.getppid() == parent:
         end = time.monotonic() + _CHECK_PARENT_S
         while time.monotonic() < end:
@@ -74,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--parent", type=int, required=True)
     args = ap.parse_args(argv)
     try:
-        spin(args.cpu, args.parent)
+        spin(args.cpu, args.parent, ready=lambda: print("spinning", flush=True))
     except KeyboardInterrupt:
         pass
     return 0

@@ -14,7 +14,8 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
 __all__ = ["PARENT_PID_ENV", "CpuMeter", "ParentWatch", "StopRequestedError", "child_env",
-           "fifo_priority", "percentiles", "realtime_section", "run_node", "stop_on_sigterm"]
+           "die_with_parent", "fifo_priority", "percentiles", "realtime_section", "run_node",
+           "stop_on_sigterm"]
 
 
 class StopRequestedError(Exception):
@@ -43,27 +44,35 @@ def child_env() -> dict[str, str]:
 
 class ParentWatch:
     """Exit with the process that started this one, even if it was SIGKILLed: Linux sends us
-    SIGTERM when it dies (``prctl(PR_SET_PDEATHSIG)``). A parent that died before the call
-    (a node's imports take ~0.8 s) is caught by comparing the parent's pid with the one the
-    parent put in our environment (:func:`child_env`). :attr:`orphaned` tells a node its
-    results have no reader left (it then writes none: nothing left behind in a dead
-    harness's folder)."""
-
-    _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+    SIGTERM when it dies (:func:`die_with_parent`, also armed by :mod:`canlink.nodestart`
+    before a node's imports). A parent that died before the call is caught by comparing the
+    parent's pid with the one the parent put in our environment (:func:`child_env`).
+    :attr:`orphaned` tells a node its results have no reader left (it then writes none:
+    nothing left behind in a dead harness's folder)."""
 
     def __init__(self) -> None:
-        started_by = os.environ.get(PARENT_PID_ENV, "")
-        self.parent = int(started_by) if started_by.isdigit() else os.getppid()
-        try:
-            _libc().prctl(self._PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-        except (OSError, AttributeError):  # not Linux: the harness's own stop still works
-            pass
+        self.parent = die_with_parent()
         if self.orphaned:
             raise StopRequestedError
 
     @property
     def orphaned(self) -> bool:
         return os.getppid() != self.parent
+
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def die_with_parent(signum: int = signal.SIGTERM) -> int:
+    """Ask Linux to send ``signum`` when the process that started this one dies; the pid of
+    that process (from :func:`child_env`, else the current parent). Compare it with
+    ``os.getppid()`` after the call: a parent that died before it sends nothing."""
+    started_by = os.environ.get(PARENT_PID_ENV, "")
+    try:
+        _libc().prctl(_PR_SET_PDEATHSIG, int(signum), 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the harness's own stop still works
+        pass
+    return int(started_by) if started_by.isdigit() else os.getppid()
 
 
 def run_node(main: Callable[[Sequence[str] | None, ParentWatch], int],

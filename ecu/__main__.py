@@ -12,13 +12,15 @@ its counters to ``--stats``. Exit status: 0 done, 2 bad input.
 
 from __future__ import annotations
 
+import canlink.nodestart  # noqa: F401 - first of all: see its docstring
+
+# isort: split
 import argparse
 import json
 import os
 import sys
 from collections.abc import Sequence
 
-import canlink.nodestart  # noqa: F401 - before python-can: no asammdf in a node
 from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network

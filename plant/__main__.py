@@ -11,6 +11,9 @@ ends, also on SIGTERM or Ctrl-C. Exit status: 0 done, 2 bad input, 3 the ECU sto
 
 from __future__ import annotations
 
+import canlink.nodestart  # noqa: F401 - first of all: see its docstring
+
+# isort: split
 import argparse
 import json
 import os
@@ -20,7 +23,6 @@ from typing import Any
 
 import numpy as np
 
-import canlink.nodestart  # noqa: F401 - before python-can: no asammdf in a node
 from canlink.bus import BusOpenError, add_bus_arguments, open_bus, parse_bus_options
 from canlink.realtime import CpuMeter, ParentWatch, StopRequestedError, run_node
 from dbc.network import load_network

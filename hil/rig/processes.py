@@ -196,8 +196,7 @@ class _ProcessRun:
         return failure
 
     def _stop_children(self) -> None:
-        for p in self.procs.values():
-            _stop(p)
+        _stop(*self.procs.values())
 
     def _tick(self) -> None:
         if self.progress is not None and self.progress_fd is not None:
@@ -263,14 +262,19 @@ def _supervise(procs: dict[str, subprocess.Popen[bytes]], broker: Broker | None,
             tick()
 
 
-def _stop(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:
-    if proc.poll() is None:
-        proc.terminate()
+def _stop(*procs: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:
+    """SIGTERM to each process still running, then SIGKILL to any still running ``grace_s``
+    later. They stop side by side: a stop costs the slowest node's, not their sum."""
+    running = [p for p in procs if p.poll() is None]
+    for p in running:
+        p.terminate()
+    deadline = time.monotonic() + grace_s
+    for p in running:
         try:
-            proc.wait(grace_s)
+            p.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+            p.kill()
+            p.wait()
 
 
 def _describe(code: int) -> str:

@@ -1,5 +1,5 @@
-"""The keep-awake loops: one per CPU, at SCHED_IDLE (everything else preempts them), pinned,
-and gone when the run ends or their parent dies."""
+"""The keep-awake loops: one per CPU, at SCHED_IDLE (everything else preempts them) and
+pinned by the time KeepAwake is entered, and gone when the run ends or their parent dies."""
 
 import os
 import subprocess
@@ -13,21 +13,13 @@ pytestmark = [pytest.mark.skipif(not hasattr(os, "SCHED_IDLE"), reason="Linux sc
               pytest.mark.realtime]
 
 
-def _wait_for_policy(pid: int) -> int:
-    """The loop sets its policy first thing; poll the kernel's view (no sleeping)."""
-    for _ in range(10**7):
-        policy = os.sched_getscheduler(pid)
-        if policy == os.SCHED_IDLE:
-            return policy
-    return os.sched_getscheduler(pid)
-
-
-def test_one_lowest_priority_loop_per_cpu_that_stops_with_the_run():
+def test_one_lowest_priority_loop_per_cpu_in_place_on_entry_that_stops_with_the_run():
     cpus = os.sched_getaffinity(0)
     with KeepAwake() as awake:
         assert len(awake.procs) == len(cpus)
-        for proc in awake.procs:
-            assert _wait_for_policy(proc.pid) == os.SCHED_IDLE
+        # no loop still starting at normal priority, in the way of what starts next
+        assert [os.sched_getscheduler(p.pid) for p in awake.procs] == \
+            [os.SCHED_IDLE] * len(cpus)
         assert {next(iter(os.sched_getaffinity(p.pid))) for p in awake.procs} == cpus
     assert all(p.returncode is not None for p in awake.procs)
 
@@ -43,7 +35,7 @@ def test_a_loop_stops_by_itself_when_its_parent_dies():
     parent.kill()
     parent.wait()
     for pid in pids:
-        for _ in range(10**7):  # each loop checks its parent every 50 ms
+        for _ in range(10**7):  # the kernel kills a loop whose parent dies
             try:
                 os.kill(pid, 0)
             except ProcessLookupError:

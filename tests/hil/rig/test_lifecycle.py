@@ -53,7 +53,7 @@ def test_a_signal_to_hil_run_stops_every_process_and_leaves_no_file(tmp_path, si
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                            env=env, start_new_session=True, preexec_fn=default_sigint)
     try:
-        for line in hil.stderr:  # the nodes are up once the CLI says so
+        for line in hil.stderr:  # started (a node may still be starting its interpreter)
             if line.startswith("hil: started"):
                 break
         kids = _children(hil.pid)
