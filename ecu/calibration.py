@@ -192,7 +192,6 @@ class Calibration:
     close_plan_slow_steps: int = 0  # ... and the longest plan then (planned_closing)
     close_slow_q8: int = 0  # ... for an actuator following less of its error per period
     close_slow_from_q8: int = 0  # ... part of it below this share (0: none)
-    close_slow_kp_cut_q8: int = 0  # ... and the P-term's gain that much lower (0: none)
     close_weak_excess_q12: int = 0  # on a clutch found weak, the excess's share of the step
     close_weak_span_q12: int = 0  # ... all of it once the learnt factor is 1 + this (0: off)
     close_kp_unm: int = 0

@@ -55,7 +55,6 @@ UNITS = {
     "close_plan_slow_steps": "periods after the event",
     "close_slow_q8": "fraction of the error per period, Q8 (0: never)",
     "close_slow_from_q8": "fraction of the error per period, Q8 (0: none)",
-    "close_slow_kp_cut_q8": "fraction of close_kp_unm, Q8, times the slow share (0: none)",
     "close_weak_excess_q12": "fraction of the engine torque's step, Q12",
     "close_weak_span_q12": "the learnt friction factor above 1, Q12 (0: off)",
     "close_kp_unm": "1e-6 N m per 0.25 rpm", "close_kp_quick_unm": "1e-6 N m per 0.25 rpm",

@@ -100,14 +100,6 @@ def _longer_plans(steps: Callable[[float], int], period_s: float) -> dict[str, A
         # friction before). From T / 28 ms or T / 26 ms: 31 (relocks past 1.8 s, measured
         # against a_final)
         close_slow_from_q8=max(1, int(round(256 * period_s / 0.029))),
-        # ... and behind a slow actuator the plan's P-gain is 20 % lower (graded by the same
-        # share): through its lag and delay the full gain rang the transmission side at a
-        # quarter of the task rate, the clamp request swinging period to period (run 5789 of
-        # hil montecarlo tip-in, a 41 ms actuator behind 10 ms of delay on a 12 % strong
-        # clutch: hump 19.3 -> 3.2 %; 5, 10, 15 %: 13.3, 5.0, 3.3 %). Over 10000 cars P(hump >
-        # 5 %) 0.009 -> 0.004, the largest overshoot 21.2 -> 13.8 %; the matrix keeps 29
-        # misses, slow humps +0.2-0.4 in 2nd and 3rd gear (docs/ecu.md)
-        close_slow_kp_cut_q8=int(round(0.20 * 256)),
         # on a clutch found weak (the applied factor mu_c / mu above 1, past the learner's
         # 2 % deadband), graded: all of the way, 0.10 above 1 (mu 11 % low), to a plan whose
         # excess is 2.25 % of the step. It slips more before the learner has its friction

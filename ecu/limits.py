@@ -81,7 +81,6 @@ LIMITS: dict[str, tuple[int, int, str]] = {
     "close_plan_slow_steps": (0, 100_000, "0 (off) to 1000 s at 10 ms"),
     "close_slow_q8": (0, 256, "0 (never) to 1.0 of its error per period"),
     "close_slow_from_q8": (0, 256, "0 (none) to 1.0 of its error per period"),
-    "close_slow_kp_cut_q8": (0, 256, "0 (none) to all of the P-term's gain"),
     "close_weak_excess_q12": (0, 4_096, "0 (off) to 1.0 of the engine torque's step"),
     "close_weak_span_q12": (0, 4_096, "0 (off) to a factor of 2.0"),
     "close_kp_unm": (0, 1_000_000, "0 to 38 N m per rad/s: e * it stays below 2**35"),

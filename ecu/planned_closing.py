@@ -149,18 +149,14 @@ def behind_torque_unm(prev_unm: int, behind_raw: int, moved_raw: int, lag_raw: i
                       cal: Calibration) -> int:
     """The torque (uNm) on how far the slip is behind the plan (``behind_raw``, slip LSB):
     ``close_kp_unm`` per LSB (``close_kp_quick_unm`` behind a quick actuator:
-    :func:`actuator_quick`; ``close_slow_kp_cut_q8`` of it less behind a slow one, by its
-    :func:`slow_share_q8`: through its lag and delay the gain rang the driveline's
-    transmission side at a quarter of the task rate), behind an actuator that follows more of its
+    :func:`actuator_quick`), behind an actuator that follows more of its
     error per period than ``close_quick_lag_q8`` (the response sums ``moved_raw``,
     ``lag_raw``) through a first-order lag from last period's ``prev_unm``: the lag that,
     added to the actuator's, makes the nominal actuator's response (:func:`quick_lag_q8`).
     The nominal actuator's lag keeps the driveline's mode out of the loop; without it a quick
     one rang it at the same gain (S1 behind 2 ms: a 23 % first peak), and a lower gain let
     the slip lag the plan, so it humped more (4.9 % against 4.2 %)."""
-    kp = cal.close_kp_quick_unm if actuator_quick(moved_raw, lag_raw, cal) else \
-        cal.close_kp_unm - (cal.close_kp_unm * cal.close_slow_kp_cut_q8
-                            * slow_share_q8(moved_raw, lag_raw, cal) >> 16)
+    kp = cal.close_kp_quick_unm if actuator_quick(moved_raw, lag_raw, cal) else cal.close_kp_unm
     target = clamp(behind_raw * kp, -TC_MAX_UNM, TC_MAX_UNM)
     share_q8 = quick_lag_q8(moved_raw, lag_raw, cal)
     if share_q8 >= 256:

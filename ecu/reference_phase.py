@@ -199,12 +199,9 @@ def behind_torque(cal: Calibration, prev_nm: float, behind: float,
                   response_n: tuple[float, float]) -> float:
     """The torque on how far the slip is behind the plan (N m): close_kp per LSB behind
     (close_kp_quick behind a quick actuator), through the lag :func:`quick_lag` from last
-    period's ``prev_nm``; behind a slow one close_slow_kp_cut of it less, by its
-    :func:`slow_share` (:func:`ecu.planned_closing.behind_torque_unm`)."""
+    period's ``prev_nm`` (:func:`ecu.planned_closing.behind_torque_unm`)."""
     quick = quick_actuator(cal, *response_n)
-    cut = cal.close_slow_kp_cut_q8 / 256.0 * slow_share(cal, *response_n)
-    kp = cal.close_kp_quick_unm if quick else cal.close_kp_unm * (1.0 - cut)
-    target = behind * kp * UNM
+    target = behind * (cal.close_kp_quick_unm if quick else cal.close_kp_unm) * UNM
     return prev_nm + (target - prev_nm) * quick_lag(cal, *response_n)
 
 

@@ -868,16 +868,12 @@ static int64_t quick_lag_q8(const ecu_state_t *w, const ecu_cal_t *cal)
     return share;
 }
 
-/* planned_closing.behind_torque_unm: the torque on how far the slip is behind the plan (the
- * gain close_slow_kp_cut_q8 lower behind a slow actuator, by its slow share), through the lag
- * quick_lag_q8 from last period's */
+/* planned_closing.behind_torque_unm: the torque on how far the slip is behind the plan, through
+ * the lag quick_lag_q8 from last period's */
 static int64_t behind_torque(int64_t prev_unm, int64_t behind, const ecu_state_t *w,
                              const ecu_cal_t *cal)
 {
-    int64_t cut = ((int64_t)cal->close_kp_unm * cal->close_slow_kp_cut_q8) * slow_share_q8(w, cal);
-    /* non-negative (the limits): the same as Python's >> 16 */
-    int64_t kp = actuator_quick(w, cal) ? cal->close_kp_quick_unm
-                                        : ((int64_t)cal->close_kp_unm - (cut / 65536));
+    int64_t kp = actuator_quick(w, cal) ? cal->close_kp_quick_unm : cal->close_kp_unm;
     int64_t target = clamp(behind * kp, -TC_MAX_UNM, TC_MAX_UNM);
     int64_t share = quick_lag_q8(w, cal);
     return (share >= 256) ? target : (prev_unm + mul_shift_round(target - prev_unm, share, 8));

@@ -128,7 +128,6 @@ typedef struct {
     int32_t close_plan_slow_steps;
     int32_t close_slow_q8;
     int32_t close_slow_from_q8;
-    int32_t close_slow_kp_cut_q8;
     int32_t close_weak_excess_q12;
     int32_t close_weak_span_q12;
     int32_t close_kp_unm;

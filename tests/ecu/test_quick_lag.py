@@ -47,10 +47,7 @@ def test_the_shipped_calibration_lags_to_the_nominal_20_ms_at_about_the_nominal_
 @pytest.mark.parametrize("response", [NOMINAL, SLOW, (FF.servo_evidence_raw - 1, 1)])
 def test_behind_the_nominal_actuator_or_a_slower_or_an_unknown_one_there_is_no_lag(response):
     assert quick_lag_q8(*response, FF) == 256
-    unlagged = behind_torque_unm(0, 40, *response, FF)  # last period's not followed
-    assert behind_torque_unm(5_000_000, 40, *response, FF) == unlagged
-    # the gain: the nominal one, a slow actuator's cut (tests/ecu/test_slow_gain.py)
-    assert (unlagged == 40 * FF.close_kp_unm) == (response is not SLOW)
+    assert behind_torque_unm(5_000_000, 40, *response, FF) == 40 * FF.close_kp_unm
 
 
 def test_behind_a_2_ms_actuator_the_lag_is_about_the_nominal_actuators():
