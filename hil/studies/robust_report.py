@@ -22,14 +22,11 @@ def _fmt(value: float | None) -> str:
 
 
 def fmt_miss(value: float | None, limit: float) -> str:
-    """A missed value with the digits that tell it from its target (5.0003 over 5, not 5)."""
-    if value is None:
-        return "never"
-    text = f"{value:.3g}"
-    for digits in range(4, 8):
-        if float(text) != limit:
-            break
-        text = f"{value:.{digits}g}"
+    """A missed value with the digits that tell it from its target (5.0003 over 5, not 5),
+    7 at most."""
+    text, digits = _fmt(value), 4
+    while value is not None and digits < 8 and float(text) == limit:
+        text, digits = f"{value:.{digits}g}", digits + 1
     return text
 
 
